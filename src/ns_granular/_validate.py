@@ -1,0 +1,69 @@
+"""Input validation shared by the package: every error names the value and its range."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+ALLOWED_DIMS = (2, 3)
+
+
+def check_alpha(alpha: ArrayLike, *, inelastic: bool = False) -> tuple[NDArray[np.float64], bool]:
+    """Validate the coefficient of restitution element-wise.
+
+    Parameters
+    ----------
+    alpha
+        Scalar or array of restitution coefficients.
+    inelastic
+        If true, ``alpha = 1`` is rejected too, for quantities (like the critical length
+        of the shear instability) that only exist for inelastic collisions.
+
+    Returns
+    -------
+    tuple
+        The values as a float array, and whether the input was a scalar.
+    """
+    arr = np.asarray(alpha, dtype=float)
+    upper_ok = arr < 1 if inelastic else arr <= 1
+    bad = ~(np.isfinite(arr) & (arr > 0) & upper_ok)
+    if np.any(bad):
+        values = arr[bad].ravel()[:5].tolist()
+        if inelastic and np.all(arr[bad] == 1):
+            msg = (
+                f"alpha = 1 (elastic) has zero cooling rate: the homogeneous cooling state "
+                f"has no shear instability and no finite critical length; "
+                f"use 0 < alpha < 1, got {values}"
+            )
+        else:
+            interval = "(0, 1)" if inelastic else "(0, 1]"
+            msg = f"alpha must lie in {interval}, got {values}"
+        raise ValueError(msg)
+    return arr, arr.ndim == 0
+
+
+def check_dim(dim: int) -> int:
+    """Validate the dimension: 2 (hard disks) or 3 (hard spheres)."""
+    if isinstance(dim, bool) or not isinstance(dim, int | np.integer) or dim not in ALLOWED_DIMS:
+        msg = f"dim must be 2 (disks) or 3 (spheres), got {dim!r}"
+        raise ValueError(msg)
+    return int(dim)
+
+
+def check_positive(value: float, name: str) -> float:
+    """Validate a positive finite scalar."""
+    v = float(value)
+    if not (np.isfinite(v) and v > 0):
+        msg = f"{name} must be positive and finite, got {value!r}"
+        raise ValueError(msg)
+    return v
+
+
+def check_positive_array(value: ArrayLike, name: str) -> tuple[NDArray[np.float64], bool]:
+    """Validate that every element of ``value`` is finite and positive."""
+    arr = np.asarray(value, dtype=float)
+    bad = ~(np.isfinite(arr) & (arr > 0))
+    if np.any(bad):
+        msg = f"{name} must be positive and finite, got {arr[bad].ravel()[:5].tolist()}"
+        raise ValueError(msg)
+    return arr, arr.ndim == 0

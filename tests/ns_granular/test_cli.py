@@ -1,0 +1,41 @@
+"""The ``ns-granular`` command line: JSON keys, defaults and exit codes."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ns_granular.cli import main
+
+THEORY_KEYS = {"alpha", "dim", "L", "Lc", "L_over_Lc", "k_m", "A", "omega_tilde",
+               "cooling_ratio", "energy_ratio", "c_star", "zeta_star", "eta_star",
+               "kappa_star", "mu_star", "Lc_longitudinal"}
+
+
+def test_theory_default_scene(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["theory", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert THEORY_KEYS <= out.keys()
+    assert (out["alpha"], out["dim"], out["L"]) == (0.95, 2, 39.0)
+    assert round(out["L_over_Lc"], 3) == 1.205
+
+
+def test_theory_ratio_and_table(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["theory", "--alpha", "0.9", "--dim", "3", "--L-over-Lc", "1.1"]) == 0
+    text = capsys.readouterr().out
+    assert "omega_tilde" in text and "1.1" in text
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["theory", "--alpha", "1.0"], "no finite critical length"),
+        (["theory", "--alpha", "0"], "alpha must lie in"),
+        (["theory", "--dim", "4"], "dim must be 2"),
+        (["theory", "--L", "20"], "stable to shear"),
+    ],
+)
+def test_theory_errors(argv: list[str], match: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    assert match in capsys.readouterr().err
