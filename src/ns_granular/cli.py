@@ -48,8 +48,13 @@ def _add_scene_args(p: argparse.ArgumentParser, *, need_length: bool) -> None:
     if need_length:
         g = p.add_mutually_exclusive_group()
         g.add_argument("--L", type=float, default=None, help="box side in mean free paths")
-        g.add_argument("--L-over-Lc", type=float, default=None, dest="L_over_Lc",
-                       help="box side relative to the shear critical size")
+        g.add_argument(
+            "--L-over-Lc",
+            type=float,
+            default=None,
+            dest="L_over_Lc",
+            help="box side relative to the shear critical size",
+        )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -62,8 +67,11 @@ def cmd_theory(args: argparse.Namespace) -> int:
     else:
         state = free_shear_state(args.alpha, args.dim, DEFAULT_L if args.L is None else args.L)
     result = state.as_dict()
-    print_result(result, as_json=args.json,
-                 title=f"Free shear state theory (alpha={state.alpha}, d={state.dim})")
+    print_result(
+        result,
+        as_json=args.json,
+        title=f"Free shear state theory (alpha={state.alpha}, d={state.dim})",
+    )
     return 0
 
 

@@ -157,7 +157,9 @@ def transverse_growth_rate(k: ArrayLike, alpha: ArrayLike, dim: int) -> FloatOrA
     return _out(rate, scalar and karr.ndim == 0)
 
 
-def longitudinal_matrix(k: float, coefficients: TransportCoefficients) -> NDArray[np.complex128]:
+def longitudinal_matrix(
+    k: float, coefficients: TransportCoefficients
+) -> NDArray[np.complexfloating]:
     r"""Linear operator for :math:`(\delta n, \delta u_x, \delta T)` at wave number ``k`` (1/l).
 
     See the module docstring for the matrix.
@@ -171,13 +173,17 @@ def longitudinal_matrix(k: float, coefficients: TransportCoefficients) -> NDArra
         [
             [0.0, -ik, 0.0],
             [-ik, c.zeta_star - c.eta_star * (d - 1) / d * k2, -ik],
-            [-2 * c.zeta_star - h * c.mu_star * k2, -2 / d * ik, -c.zeta_star - h * c.kappa_star * k2],
+            [
+                -2 * c.zeta_star - h * c.mu_star * k2,
+                -2 / d * ik,
+                -c.zeta_star - h * c.kappa_star * k2,
+            ],
         ],
         dtype=complex,
     )
 
 
-def longitudinal_growth_rates(k: float, alpha: float, dim: int) -> NDArray[np.complex128]:
+def longitudinal_growth_rates(k: float, alpha: float, dim: int) -> NDArray[np.complexfloating]:
     """Eigenvalues (growth rates in s) of the longitudinal modes, largest real part first."""
     ev = np.linalg.eigvals(longitudinal_matrix(k, transport_coefficients(alpha, dim)))
     return ev[np.argsort(-ev.real)]
@@ -336,7 +342,8 @@ def free_shear_state(
     g = coeff.kappa_star - coeff.mu_star - (d - 1) * coeff.zeta_star / (2 * (d + 2) * k_m**2)
     if g <= 0:
         msg = (
-            f"gamma(k_m, alpha) = {g:.6g} <= 0 at L/L_c = {ratio:.6g}, alpha = {float(a)}, d = {d}: "
+            f"gamma(k_m, alpha) = {g:.6g} <= 0 at L/L_c = {ratio:.6g}, "
+            f"alpha = {float(a)}, d = {d}: "
             f"the density mode at 2 k_m is unstable and eq. (3.20) no longer applies; "
             f"use a smaller L/L_c"
         )
@@ -360,4 +367,3 @@ def free_shear_state(
         Lc_longitudinal=2 * math.pi / k_par / l_per_lambda(d),
         coefficients=coeff,
     )
-

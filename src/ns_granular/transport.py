@@ -99,8 +99,10 @@ def nu2_star(alpha: ArrayLike, dim: int) -> FloatOrArray:
     a, scalar = check_alpha(alpha)
     d = check_dim(dim)
     c = np.asarray(c_star(a, d))
-    v = (1 + a) / (d - 1) * (
-        (d - 1) / 2 + 3 * (d + 8) * (1 - a) / 16 + (4 + 5 * d - 3 * (4 - d) * a) / 1024 * c
+    v = (
+        (1 + a)
+        / (d - 1)
+        * ((d - 1) / 2 + 3 * (d + 8) * (1 - a) / 16 + (4 + 5 * d - 3 * (4 - d) * a) / 1024 * c)
     )
     return _out(v, scalar)
 
@@ -179,7 +181,6 @@ def kappa0(temperature: ArrayLike, dim: int, sigma: float = 1.0) -> FloatOrArray
     s = check_positive(sigma, "sigma")
     t, scalar = check_positive_array(temperature, "temperature")
     return _out(d * (d + 2) ** 2 / (16 * (d - 1)) * _elastic_prefactor(d, s) * np.sqrt(t), scalar)
-
 
 
 @dataclass(frozen=True)

@@ -37,9 +37,9 @@ from ns_granular.transport import FloatOrArray, _out, eta0
 
 __all__ = [
     "collision_cross_section",
-    "lambda_to_l",
     "l_per_lambda",
     "l_to_lambda",
+    "lambda_to_l",
     "mean_free_path",
     "reference_frequency",
     "s_from_tau",
@@ -48,7 +48,7 @@ __all__ = [
 
 
 def collision_cross_section(sigma: float, dim: int) -> float:
-    r"""Total cross section :math:`S_d`: :math:`2\sigma` for disks, :math:`\pi\sigma^2` for spheres."""
+    r"""Total cross section :math:`S_d`: :math:`2\sigma` (disks), :math:`\pi\sigma^2` (spheres)."""
     d = check_dim(dim)
     s = check_positive(sigma, "sigma")
     return math.pi ** ((d - 1) / 2) * s ** (d - 1) / math.gamma((d + 1) / 2)
@@ -99,7 +99,7 @@ def reference_frequency(theta: ArrayLike, n_H: float, dim: int, sigma: float = 1
 
 
 def tau_from_s(s: ArrayLike, dim: int) -> FloatOrArray:
-    r"""Approximate collisions per particle, :math:`\tau \approx (2+d)s/2` (exact only in the HCS)."""
+    r"""Approximate collisions per particle, :math:`\tau \approx (2+d)s/2` (exact in the HCS)."""
     d = check_dim(dim)
     arr = np.asarray(s, dtype=float)
     return _out((2 + d) * arr / 2, arr.ndim == 0)

@@ -8,15 +8,30 @@ import pytest
 
 from ns_granular.cli import main
 
-THEORY_KEYS = {"alpha", "dim", "L", "Lc", "L_over_Lc", "k_m", "A", "omega_tilde",
-               "cooling_ratio", "energy_ratio", "c_star", "zeta_star", "eta_star",
-               "kappa_star", "mu_star", "Lc_longitudinal"}
+THEORY_KEYS = {
+    "alpha",
+    "dim",
+    "L",
+    "Lc",
+    "L_over_Lc",
+    "k_m",
+    "A",
+    "omega_tilde",
+    "cooling_ratio",
+    "energy_ratio",
+    "c_star",
+    "zeta_star",
+    "eta_star",
+    "kappa_star",
+    "mu_star",
+    "Lc_longitudinal",
+}
 
 
 def test_theory_default_scene(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["theory", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert THEORY_KEYS <= out.keys()
+    assert out.keys() >= THEORY_KEYS
     assert (out["alpha"], out["dim"], out["L"]) == (0.95, 2, 39.0)
     assert round(out["L_over_Lc"], 3) == 1.205
 

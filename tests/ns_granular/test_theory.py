@@ -51,8 +51,7 @@ def test_trends_section_iv(dim: int) -> None:
 
 def test_elastic_coefficients_remove_alpha_dependence() -> None:
     """Section IV: with eta* = kappa* = 1, mu* = 0, A(L/L_c) is independent of alpha."""
-    A = [theory.free_shear_state(a, 2, L_over_Lc=1.3, model="elastic").A
-         for a in (0.99, 0.9, 0.7)]
+    A = [theory.free_shear_state(a, 2, L_over_Lc=1.3, model="elastic").A for a in (0.99, 0.9, 0.7)]
     np.testing.assert_allclose(A, A[0], rtol=1e-12)
     granular = [theory.free_shear_state(a, 2, L_over_Lc=1.3).A for a in (0.99, 0.7)]
     assert abs(granular[1] / granular[0] - 1) > 0.05  # the granular coefficients do matter
@@ -119,7 +118,8 @@ def test_residual_detects_wrong_sign() -> None:
 def test_transverse_rate_changes_sign_at_Lc(dim: int, alpha: float) -> None:
     Lc = theory.critical_length(alpha, dim)
     rate = lambda L: theory.transverse_growth_rate(  # noqa: E731
-        theory.fundamental_wavenumber(L, dim), alpha, dim)
+        theory.fundamental_wavenumber(L, dim), alpha, dim
+    )
     assert rate(Lc) == pytest.approx(0.0, abs=1e-14)
     assert rate(Lc * (1 - 1e-6)) < 0 < rate(Lc * (1 + 1e-6))
 
@@ -134,8 +134,8 @@ def test_longitudinal_spectrum(dim: int, alpha: float) -> None:
     # k -> 0: the modes are conserved density (0), velocity (zeta*), temperature (-zeta*)
     z = tr.zeta_star(alpha, dim)
     np.testing.assert_allclose(
-        np.sort(theory.longitudinal_growth_rates(1e-9, alpha, dim).real), [-z, 0, z],
-        atol=1e-8)
+        np.sort(theory.longitudinal_growth_rates(1e-9, alpha, dim).real), [-z, 0, z], atol=1e-8
+    )
     # the paper's premise: clustering needs a larger box than shear
     assert theory.longitudinal_critical_length(alpha, dim) > theory.critical_length(alpha, dim)
 
@@ -183,12 +183,16 @@ def test_bad_density() -> None:
 @given(a=st.lists(st.floats(0.5, 0.999), min_size=1, max_size=6), dim=st.sampled_from([2, 3]))
 def test_array_calls(a: list[float], dim: int) -> None:
     arr = np.array(a)
-    for func in (theory.critical_length, theory.critical_wavenumber,
-                 theory.longitudinal_critical_length):
+    for func in (
+        theory.critical_length,
+        theory.critical_wavenumber,
+        theory.longitudinal_critical_length,
+    ):
         vec = np.asarray(func(arr, dim))
         assert np.all(np.isfinite(vec)) and np.all(vec > 0)
         np.testing.assert_allclose(vec, [func(x, dim) for x in a], rtol=1e-14)
     km = np.asarray(theory.critical_wavenumber(arr, dim)) / 1.1
     g = np.asarray(theory.gamma(km, arr, dim))
-    np.testing.assert_allclose(g, [theory.gamma(k, x, dim) for k, x in zip(km, a, strict=True)],
-                               rtol=1e-13)
+    np.testing.assert_allclose(
+        g, [theory.gamma(k, x, dim) for k, x in zip(km, a, strict=True)], rtol=1e-13
+    )

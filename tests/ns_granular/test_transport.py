@@ -11,8 +11,7 @@ from hypothesis import strategies as st
 
 from ns_granular import transport as tr
 
-FUNCS = [tr.c_star, tr.zeta_star, tr.nu1_star, tr.nu2_star, tr.eta_star, tr.kappa_star,
-         tr.mu_star]
+FUNCS = [tr.c_star, tr.zeta_star, tr.nu1_star, tr.nu2_star, tr.eta_star, tr.kappa_star, tr.mu_star]
 #: Round-off tolerance for closed-form expressions evaluated at alpha = 1.
 EXACT = 1e-14
 
