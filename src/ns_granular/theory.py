@@ -55,6 +55,7 @@ from ns_granular.units import l_per_lambda
 __all__ = [
     "FreeShearTheory",
     "critical_length",
+    "critical_length_for",
     "critical_length_physical",
     "critical_wavenumber",
     "free_shear_state",
@@ -116,6 +117,18 @@ def critical_length_physical(alpha: ArrayLike, dim: int, n_H: float, sigma: floa
     pref = (2 + d) * math.gamma(d / 2) / (2 * math.pi ** ((d - 3) / 2) * n * s ** (d - 1))
     ratio = np.asarray(eta_star(a, d)) / (2 * np.asarray(zeta_star(a, d)))
     return _out(pref * np.sqrt(ratio), scalar)
+
+
+def critical_length_for(coefficients: TransportCoefficients) -> float:
+    """Shear critical size (in lambda) for a given coefficient set, e.g. the elastic one."""
+    c = coefficients
+    if c.zeta_star <= 0:
+        msg = (
+            f"zeta* = {c.zeta_star} at alpha = {c.alpha}: the HCS has no shear instability and "
+            f"no finite critical length; use 0 < alpha < 1"
+        )
+        raise ValueError(msg)
+    return 2 * math.pi / math.sqrt(2 * c.zeta_star / c.eta_star) / l_per_lambda(c.dim)
 
 
 def fundamental_wavenumber(L: ArrayLike, dim: int) -> FloatOrArray:
@@ -321,8 +334,7 @@ def free_shear_state(
     a, _ = check_alpha(alpha, inelastic=True)
     d = check_dim(dim)
     coeff = transport_coefficients(float(a), d, model=model)
-    kc = math.sqrt(2 * coeff.zeta_star / coeff.eta_star)
-    Lc = 2 * math.pi / kc / l_per_lambda(d)
+    Lc = critical_length_for(coeff)
     if (L is None) == (L_over_Lc is None):
         msg = f"give exactly one of L and L_over_Lc, got L={L!r}, L_over_Lc={L_over_Lc!r}"
         raise ValueError(msg)

@@ -1,0 +1,80 @@
+"""Output: atomic netCDF writes and the metadata every output carries."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import asdict, is_dataclass
+from pathlib import Path
+from typing import Any, Final
+
+import xarray as xr
+
+from ns_granular import __version__
+
+__all__ = ["atomic_write_bytes", "metadata", "read_dataset", "write_dataset"]
+
+NETCDF_ENGINE: Final = "h5netcdf"
+
+
+def metadata(config: Any, **extra: Any) -> dict[str, str | int | float]:
+    """Flat attrs for a dataset: the config (also as JSON), package version, extras.
+
+    netCDF attributes must be scalars or strings, so ``None`` becomes ``"none"`` and
+    booleans become integers.
+    """
+    params = asdict(config) if is_dataclass(config) and not isinstance(config, type) else {}
+    attrs: dict[str, str | int | float] = {
+        "ns_granular_version": __version__,
+        "config_json": json.dumps(params, sort_keys=True),
+        "config_type": type(config).__name__,
+    }
+    for key, value in {**params, **extra}.items():
+        if value is None:
+            attrs[key] = "none"
+        elif isinstance(value, bool):
+            attrs[key] = int(value)
+        elif isinstance(value, int | float | str):
+            attrs[key] = value
+        else:
+            attrs[key] = json.dumps(value)
+    return attrs
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
+    """Save ``ds`` to netCDF atomically: a crash never leaves a half-written file."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine=NETCDF_ENGINE)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def read_dataset(path: str | os.PathLike[str]) -> xr.Dataset:
+    """Load a dataset written by :func:`write_dataset` fully into memory."""
+    with xr.open_dataset(path, engine=NETCDF_ENGINE) as ds:
+        return ds.load()

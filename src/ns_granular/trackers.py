@@ -1,0 +1,150 @@
+"""py-pde trackers for the theta-rescaled runs: steady state, guard, conservation, budget.
+
+Each tracker is called at its own interrupts (in scaled time s).  Trackers that end a
+run raise :class:`pde.trackers.base.FinishedSimulation` and record why in
+:attr:`stop_reason`; the guard raises :class:`SimulationBlowUp` instead, with the field,
+the cell and the time.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from pde.fields.base import FieldBase
+from pde.trackers.base import FinishedSimulation, TrackerBase
+
+from ns_granular.pde import FIELD_NAMES
+
+__all__ = [
+    "BudgetTracker",
+    "ConservationTracker",
+    "GuardTracker",
+    "SimulationBlowUp",
+    "SteadyStateTracker",
+]
+
+logger = logging.getLogger(__name__)
+
+#: Relative drift of <n T> from one that the conservation monitor warns about.
+NT_DRIFT_WARN = 1e-6
+
+
+class SimulationBlowUp(RuntimeError):
+    """A run produced NaN, infinite, or non-positive density or temperature."""
+
+
+class SteadyStateTracker(TrackerBase):
+    """Stop when the largest evolution rate falls below ``tol``.
+
+    In the theta-rescaled frame the free shear state and the HCS are steady, so
+    :math:`\\max|\\partial_s f|` over all fields is a direct residual.
+
+    Parameters
+    ----------
+    rhs
+        Compiled right-hand side ``rhs(data, t)``.
+    tol
+        Residual (max norm, per unit s) at which the run stops.
+    interrupts
+        py-pde interrupt specification (an interval in s).
+    """
+
+    name = "steady_state"
+
+    def __init__(self, rhs: Callable[..., NDArray[np.float64]], tol: float, interrupts: Any = 1):
+        super().__init__(interrupts=interrupts)
+        self.rhs = rhs
+        self.tol = float(tol)
+        self.residual = float("inf")
+        self.reached_at: float | None = None
+
+    def handle(self, field: FieldBase, t: float) -> None:
+        self.residual = float(np.max(np.abs(self.rhs(field.data, t))))
+        if self.residual < self.tol:
+            self.reached_at = t
+            msg = f"steady state at s = {t:.6g} (residual {self.residual:.3g} < {self.tol:.3g})"
+            raise FinishedSimulation(msg)
+
+
+class GuardTracker(TrackerBase):
+    """Stop with :class:`SimulationBlowUp` on NaN/inf or non-positive n or T."""
+
+    name = "guard"
+
+    def __init__(self, grid_coords: NDArray[np.float64], interrupts: Any = 1):
+        super().__init__(interrupts=interrupts)
+        self.coords = grid_coords
+
+    def handle(self, field: FieldBase, t: float) -> None:
+        data = field.data
+        for k, name in enumerate(FIELD_NAMES):
+            f = data[k]
+            bad = ~np.isfinite(f)
+            if name in ("n", "T"):
+                bad |= ~(f > 0)
+            if np.any(bad):
+                idx = np.unravel_index(int(np.argmax(bad)), f.shape)
+                where = self.coords[idx]
+                msg = (
+                    f"field {name} became {f[idx]!r} at cell {tuple(int(i) for i in idx)} "
+                    f"(l = {np.round(where, 4).tolist()}) by s = {t:.6g}: the run blew up. "
+                    f"Use a smaller time step, a finer grid or a smaller L/L_c"
+                )
+                raise SimulationBlowUp(msg)
+
+
+class ConservationTracker(TrackerBase):
+    """Record mass, momentum and <n T> over time; warn when <n T> drifts from one."""
+
+    name = "conservation"
+
+    def __init__(self, interrupts: Any = 1):
+        super().__init__(interrupts=interrupts)
+        self.times: list[float] = []
+        self.mass: list[float] = []
+        self.momentum: list[tuple[float, float]] = []
+        self.mean_nT: list[float] = []
+        self._warned = False
+
+    def handle(self, field: FieldBase, t: float) -> None:
+        n, ux, uy, T = field.data
+        self.times.append(t)
+        self.mass.append(float(n.mean()))
+        self.momentum.append((float((n * ux).mean()), float((n * uy).mean())))
+        nT = float((n * T).mean())
+        self.mean_nT.append(nT)
+        if abs(nT - 1) > NT_DRIFT_WARN and not self._warned:
+            logger.warning("<n T> = %.10g drifted from 1 at s = %.6g", nT, t)
+            self._warned = True
+
+    def mass_drift(self) -> float:
+        """Largest relative change of the total mass over the recorded times."""
+        m = np.asarray(self.mass)
+        return float(np.max(np.abs(m / m[0] - 1))) if m.size else 0.0
+
+
+class BudgetTracker(TrackerBase):
+    """Stop a run once it has used ``wall_s`` seconds of wall time."""
+
+    name = "budget"
+
+    def __init__(self, wall_s: float, interrupts: Any = 1):
+        super().__init__(interrupts=interrupts)
+        self.wall_s = float(wall_s)
+        self.exhausted = False
+        self._t0 = time.perf_counter()
+
+    def initialize(self, field: FieldBase, info: dict | None = None) -> float:
+        self._t0 = time.perf_counter()
+        return super().initialize(field, info)
+
+    def handle(self, field: FieldBase, t: float) -> None:
+        if time.perf_counter() - self._t0 > self.wall_s:
+            self.exhausted = True
+            msg = f"wall-time budget of {self.wall_s:g} s exhausted at s = {t:.6g}"
+            raise FinishedSimulation(msg)

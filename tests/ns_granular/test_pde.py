@@ -1,0 +1,215 @@
+"""The rescaled Navier-Stokes PDE: numpy vs numba, exact HCS, linear rates, constraints."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ns_granular import theory
+from ns_granular.evolve import EvolveConfig, evolve
+from ns_granular.initial import _collection, hcs_state, hcs_with_mode, hcs_with_noise
+from ns_granular.pde import GranularNS1D, GranularNS2D, make_grid
+
+#: numpy and numba evaluate the same stencils in a different order: round-off only.
+RHS_AGREEMENT = 1e-12
+
+
+def _random_state(grid, rng):
+    data = hcs_state(grid).data.copy()
+    data[0] += 0.2 * rng.uniform(-1, 1, grid.shape)
+    data[3] += 0.2 * rng.uniform(-1, 1, grid.shape)
+    data[1:3] += 0.5 * rng.standard_normal((2, *grid.shape))
+    return _collection(grid, data)
+
+
+@pytest.mark.parametrize(
+    ("cls", "dim", "grid_dim"), [(GranularNS1D, 2, 1), (GranularNS1D, 3, 1), (GranularNS2D, 2, 2)]
+)
+def test_numpy_and_numba_rhs_agree(cls, dim, grid_dim, rng) -> None:
+    eq = cls(0.8, dim)
+    state = _random_state(make_grid(17.0, 24, grid_dim), rng)
+    rhs, beta = eq.make_compiled(state)
+    ref = eq.evolution_rate(state).data
+    np.testing.assert_allclose(rhs(state.data, 0.0), ref, rtol=0, atol=RHS_AGREEMENT)
+    assert beta(state.data) == pytest.approx(eq.beta(state), abs=RHS_AGREEMENT)
+    eq.check_rhs_consistency(rhs, state, tol=RHS_AGREEMENT)  # py-pde's own check
+
+
+@pytest.mark.parametrize(("cls", "dim", "grid_dim"), [(GranularNS1D, 3, 1), (GranularNS2D, 2, 2)])
+def test_hcs_is_exact_steady_state(cls, dim, grid_dim) -> None:
+    eq = cls(0.9, dim)
+    state = hcs_state(make_grid(30.0, 16, grid_dim))
+    assert np.max(np.abs(eq.evolution_rate(state).data)) < 1e-15
+    assert eq.beta(state) == pytest.approx(-2 * eq.coefficients.zeta_star, rel=1e-14)
+
+
+def test_semi_discrete_constraints(rng) -> None:
+    """Mass rate sums to zero; <n T> and <n u> relax at the chosen rate r exactly."""
+    eq = GranularNS2D(0.9, relaxation_rate=0.7)
+    state = _random_state(make_grid(20.0, 16, 2), rng)
+    rate = eq.evolution_rate(state).data
+    n, ux, uy, T = state.data
+    assert abs(rate[0].mean()) < 1e-15
+    d_nT = (T * rate[0] + n * rate[3]).mean()
+    assert d_nT == pytest.approx(-0.7 * ((n * T).mean() - 1), abs=1e-14)
+    for u, r_u in ((ux, rate[1]), (uy, rate[2])):
+        assert (u * rate[0] + n * r_u).mean() == pytest.approx(-0.7 * (n * u).mean(), abs=1e-14)
+
+
+def _mode_amplitude(ds, field: str, k_index: int = 1) -> np.ndarray:
+    """|Fourier coefficient| of one field at wave number index k over the snapshots."""
+    f = ds["snapshots"].sel(field=field).values
+    return np.abs(np.fft.rfft(f, axis=-1)[:, k_index])
+
+
+def _linear_run(R: float, field: str, s_max: float, grid: int = 64, initial=None):
+    cfg = EvolveConfig(
+        0.95,
+        2,
+        R,
+        grid=grid,
+        noise=0.0,
+        s_max=s_max,
+        steady_tol=1e-300,
+        sample_interval=s_max / 10,
+        snapshot_interval=s_max / 10,
+    )
+    g = make_grid(cfg.l_M, grid, 1)
+    state = hcs_with_mode(g, field, 1e-6) if initial is None else initial(g)
+    return cfg, evolve(cfg, initial_state=state)
+
+
+@pytest.mark.parametrize("R", [0.9, 1.1])
+def test_transverse_mode_linear_rate(R: float) -> None:
+    """A small u_y mode grows or decays at zeta* - eta* k^2 / 2 to 1% (design notes).
+
+    The second-order grid changes k^2 by (k h)^2/12 = 8e-4 at 64 cells, well inside 1%.
+    """
+    cfg, res = _linear_run(R, "uy", 100.0)
+    ds = res.dataset
+    amp = _mode_amplitude(ds, "uy")
+    s = ds["snapshot_s"].values
+    measured = np.polyfit(s, np.log(amp), 1)[0]
+    km = 2 * math.pi / cfg.l_M
+    expected = theory.transverse_growth_rate(km, 0.95, 2)
+    assert (expected > 0) == (R > 1)
+    assert measured == pytest.approx(expected, rel=0.01)
+
+
+def test_longitudinal_mode_linear_rate() -> None:
+    """An eigenvector of the longitudinal operator evolves at its eigenvalue (1%)."""
+    R = 1.1
+    alpha, dim = 0.95, 2
+    cfg = EvolveConfig(alpha, dim, R)
+    km = 2 * math.pi / cfg.l_M
+    coeff = theory.transport_coefficients(alpha, dim)
+    vals, vecs = np.linalg.eig(theory.longitudinal_matrix(km, coeff))
+    lead = int(np.argmax(vals.real))
+    v = vecs[:, lead] * 1e-6 / abs(vecs[0, lead])
+
+    def initial(g):
+        x = g.cell_coords[..., 0]
+        data = hcs_state(g).data.copy()
+        wave = np.exp(1j * km * x)
+        data[0] += (v[0] * wave).real
+        data[1] += (v[1] * wave).real
+        data[3] += (v[2] * wave).real
+        return _collection(g, data)
+
+    _, res = _linear_run(R, "n", 60.0, initial=initial)
+    ds = res.dataset
+    amp = _mode_amplitude(ds, "n")
+    measured = np.polyfit(ds["snapshot_s"].values, np.log(amp), 1)[0]
+    assert measured == pytest.approx(vals[lead].real, rel=0.01)
+
+
+def test_below_threshold_returns_to_hcs() -> None:
+    cfg = EvolveConfig(0.95, 2, 0.9, grid=32, noise=1e-2, seed=3, s_max=3000, steady_tol=1e-9)
+    res = evolve(cfg)
+    assert res.converged
+    assert res.observables.state == "hcs"
+    final = res.state.data
+    # residual 1e-9 over the slowest decay rate zeta*(1/R^2 - 1) = 0.011 bounds |u| by 1e-7
+    assert np.max(np.abs(final[1:3])) < 1e-6
+    assert res.beta == pytest.approx(
+        -2 * theory.transport_coefficients(0.95, 2).zeta_star, rel=1e-6
+    )
+
+
+@pytest.fixture(scope="module")
+def shear_run():
+    """The 1D model from HCS + noise at alpha = 0.95, L/L_c = 1.1."""
+    cfg = EvolveConfig(0.95, 2, 1.1, grid=64, noise=1e-3, seed=7, s_max=8000, steady_tol=1e-9)
+    return evolve(cfg)
+
+
+#: Allowed relative deviation from eqs. 3.20, 3.21, 3.24 at L/L_c = 1.1.  The paper's
+#: theory drops the u*phi terms of eq. (3.4), which change beta by a relative O(A); as
+#: 1 - zeta_S/zeta* and omega~^2 are themselves O(A), their relative error need not
+#: vanish at threshold.  Measured: 2.2% (A_n), 1.8% (omega~), 0.9% (cooling ratio).
+THEORY_TOL = 0.05
+
+
+def test_shear_state_from_noise(shear_run) -> None:
+    res = shear_run
+    assert res.converged and res.stop_reason == "steady"
+    o, th = res.observables, res.theory
+    assert o.state == "shear"
+    assert o.A_n == pytest.approx(th.A, rel=THEORY_TOL)
+    assert pytest.approx(th.A, rel=THEORY_TOL) == o.A_T
+    assert o.omega_tilde == pytest.approx(th.omega_tilde, rel=THEORY_TOL)
+    assert o.cooling_ratio == pytest.approx(th.cooling_ratio, rel=THEORY_TOL)
+    assert o.energy_ratio == pytest.approx(th.energy_ratio, rel=THEORY_TOL)
+    assert o.rho_2km_0 == pytest.approx(o.A_n / 2, rel=0.05)
+
+
+def test_conservation(shear_run) -> None:
+    ds = shear_run.dataset
+    mass = ds["mass"].values
+    assert np.max(np.abs(mass / mass[0] - 1)) < 1e-12
+    assert np.max(np.abs(ds["mean_nT"].values - 1)) < 1e-6
+    assert np.max(np.abs(ds[["momentum_x", "momentum_y"]].to_array().values)) < 1e-10
+
+
+def test_dataset_metadata(shear_run, tmp_path) -> None:
+    from ns_granular.io import read_dataset, write_dataset
+
+    ds = shear_run.dataset
+    path = write_dataset(ds, tmp_path / "run.nc")
+    back = read_dataset(path)
+    assert back.attrs["seed"] == 7
+    assert back.attrs["alpha"] == 0.95
+    assert "ns_granular_version" in back.attrs
+    np.testing.assert_allclose(back["A_n"].values, ds["A_n"].values)
+    assert list(back["state"].values[-3:]) == ["shear"] * 3
+    assert "approximate" in back["tau_approx"].attrs["long_name"]
+
+
+def test_same_seed_same_run() -> None:
+    g = make_grid(20.0, 32, 1)
+    a, b = hcs_with_noise(g, 1e-3, seed=5), hcs_with_noise(g, 1e-3, seed=5)
+    np.testing.assert_array_equal(a.data, b.data)
+    assert not np.array_equal(a.data, hcs_with_noise(g, 1e-3, seed=6).data)
+
+
+def test_bad_time_step() -> None:
+    cfg = EvolveConfig(0.95, 2, 1.1, grid=64, dt=1.0, s_max=10)
+    with pytest.raises(ValueError, match="exceeds the rk4 stability limit"):
+        evolve(cfg)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"model": "3d"}, r"unknown model '3d'; registered: \['1d', '2d'\]"),
+        ({"solver": "magic"}, "registered:"),
+        ({"model": "2d", "dim": 3}, "dim must be 2"),
+        ({"grid": 4}, "at least 8 cells"),
+    ],
+)
+def test_bad_config(kwargs, match) -> None:
+    base = {"alpha": 0.95, "dim": 2, "L_over_Lc": 1.1}
+    with pytest.raises(ValueError, match=match):
+        evolve(EvolveConfig(**{**base, **kwargs}))
