@@ -14,6 +14,8 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import numpy as np
+
 from ns_granular import __version__
 
 #: The paper's default scene (Fig. 1): alpha = 0.95, hard disks, L = 39 mean free paths.
@@ -75,7 +77,94 @@ def cmd_theory(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {"theory": cmd_theory}
+def _evolve_config(args: argparse.Namespace) -> Any:
+    from ns_granular.evolve import EvolveConfig
+
+    return EvolveConfig(
+        args.alpha,
+        args.dim,
+        args.L_over_Lc,
+        model=args.model,
+        grid=args.grid,
+        noise=args.noise,
+        seed=args.seed,
+        s_max=args.s_max,
+        solver=args.solver,
+        wall_budget_s=args.wall_budget,
+    )
+
+
+def cmd_evolve(args: argparse.Namespace) -> int:
+    """``ns-granular evolve``: integrate the rescaled Navier-Stokes equations."""
+    from ns_granular.evolve import evolve
+    from ns_granular.io import write_dataset
+
+    result = evolve(_evolve_config(args), progress=args.progress)
+    if args.out:
+        write_dataset(result.dataset, args.out)
+    print_result(result.summary(), as_json=args.json, title="Navier-Stokes time integration")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``ns-granular run``: the main job on the default scene (theory vs 1D Navier-Stokes)."""
+    from pathlib import Path
+
+    from ns_granular.evolve import EvolveConfig, evolve
+    from ns_granular.io import write_dataset
+    from ns_granular.plotting import plot_profiles, save_figure
+    from ns_granular.theory import free_shear_state
+
+    th = free_shear_state(args.alpha, args.dim, args.L)
+    cfg = EvolveConfig(args.alpha, args.dim, th.L_over_Lc, grid=args.grid, seed=args.seed)
+    res = evolve(cfg, progress=not args.json)
+    out = Path(args.out_dir)
+    nc = write_dataset(res.dataset, out / "run.nc")
+    x = np.asarray(res.state.grid.axes_coords[0])
+    n, ux, uy, T = res.state.data
+    fig = plot_profiles(
+        x,
+        {"n": n, "T": T, "uy": uy},
+        cfg.l_M,
+        th,
+        phase=res.observables.phase,
+        title=f"alpha = {cfg.alpha}, d = {cfg.dim}, L = {th.L:.4g} lambda, "
+        f"L/L_c = {th.L_over_Lc:.4g}",
+    )
+    png = save_figure(fig, out / "profiles.png")
+    o = res.observables
+    rows = [
+        ("A_n", o.A_n, th.A),
+        ("A_T", o.A_T, th.A),
+        ("omega_tilde", o.omega_tilde, th.omega_tilde),
+        ("cooling_ratio", o.cooling_ratio, th.cooling_ratio),
+        ("energy_ratio", o.energy_ratio, th.energy_ratio),
+    ]
+    if args.json:
+        payload = {**res.summary(), "theory": th.as_dict(), "netcdf": str(nc), "png": str(png)}
+        print(json.dumps({k: _jsonable(v) for k, v in payload.items()}, default=float))
+        return 0
+    print(
+        f"Free shear state: alpha = {cfg.alpha}, d = {cfg.dim}, L = {th.L:.4g} lambda "
+        f"(L/L_c = {th.L_over_Lc:.4f}), 1D Navier-Stokes on {cfg.grid} cells"
+    )
+    print(f"  {'quantity':<14} {'Navier-Stokes':>14} {'theory':>10} {'NS/theory':>10}")
+    for name, ns, theory_value in rows:
+        print(f"  {name:<14} {ns:>14.6g} {theory_value:>10.6g} {ns / theory_value:>10.4f}")
+    print(
+        f"  state {o.state!r}, steady: {res.converged} at s = {res.s_final:.6g} "
+        f"(residual {res.residual:.2g}), {res.steps} steps, {res.wall_s:.2f} s "
+        f"(+ {res.compile_s:.2f} s compilation)"
+    )
+    print(f"  wrote {nc} and {png}")
+    return 0
+
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "theory": cmd_theory,
+    "evolve": cmd_evolve,
+    "run": cmd_run,
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -86,6 +175,34 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("theory", help="analytic free-shear-state predictions")
     _add_scene_args(p, need_length=True)
+
+    from ns_granular.evolve import SOLVERS
+
+    p = sub.add_parser("evolve", help="integrate the rescaled Navier-Stokes equations")
+    _add_scene_args(p, need_length=False)
+    p.add_argument("--L-over-Lc", type=float, required=True, dest="L_over_Lc")
+    p.add_argument("--model", choices=["1d", "2d"], default="1d")
+    p.add_argument("--grid", type=int, default=64, help="cells per side")
+    p.add_argument("--noise", type=float, default=1e-3, help="rms of the initial noise")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--s-max", type=float, default=5000.0, dest="s_max")
+    p.add_argument("--solver", choices=sorted(SOLVERS), default="rk4")
+    p.add_argument(
+        "--wall-budget",
+        type=float,
+        default=600.0,
+        dest="wall_budget",
+        help="wall-time budget in seconds",
+    )
+    p.add_argument("--out", default=None, help="netCDF output file")
+    p.add_argument("--progress", action="store_true", help="show a progress bar")
+
+    p = sub.add_parser("run", help="main job: theory vs 1D Navier-Stokes on the default scene")
+    _add_scene_args(p, need_length=False)
+    p.add_argument("--L", type=float, default=DEFAULT_L, help="box side in mean free paths")
+    p.add_argument("--grid", type=int, default=64)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out-dir", default="ns-granular-run", dest="out_dir")
     return parser
 
 

@@ -106,6 +106,8 @@ SOLVERS: dict[str, SolverSpec] = {
 DT_SAFETY = 0.5
 #: Time step (s) for the implicit solver when none is given.
 IMPLICIT_DT = 0.05
+#: Number of progress-bar updates over s_max.
+PROGRESS_UPDATES = 200
 
 
 def _lookup(registry: dict[str, Any], name: str, kind: str) -> Any:
@@ -439,7 +441,7 @@ def evolve(
     recorder = ObservableRecorder(config, beta_fn, eq.coefficients.zeta_star, interval)
     trackers: list[TrackerBase] = [guard, recorder, conservation, steady, budget]
     if progress:
-        trackers.append(ProgressTracker(interrupts=interval))
+        trackers.append(ProgressTracker(interrupts=config.s_max / PROGRESS_UPDATES))
 
     solver = spec.factory(eq)
     controller = Controller(solver, t_range=config.s_max, tracker=trackers)

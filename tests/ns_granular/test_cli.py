@@ -54,3 +54,40 @@ def test_theory_ratio_and_table(capsys: pytest.CaptureFixture[str]) -> None:
 def test_theory_errors(argv: list[str], match: str, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(argv) == 2
     assert match in capsys.readouterr().err
+
+
+EVOLVE_KEYS = {
+    "A_n",
+    "A_T",
+    "omega_tilde",
+    "cooling_ratio",
+    "energy_ratio",
+    "state",
+    "s_final",
+    "steps",
+    "wall_s",
+}
+
+
+def test_evolve_json_and_output(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "e.nc"
+    argv = ["evolve", "--L-over-Lc", "1.2", "--grid", "32", "--json", "--out", str(out)]
+    assert main(argv) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert EVOLVE_KEYS <= res.keys()
+    assert res["state"] == "shear"
+    assert out.exists()
+
+
+def test_evolve_rejects_bad_alpha(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["evolve", "--L-over-Lc", "1.2", "--alpha", "1.5"]) == 2
+    assert "alpha must lie in (0, 1]" in capsys.readouterr().err
+
+
+def test_run_main_job(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The main job on the default scene writes netCDF + PNG and agrees with theory to 5%."""
+    assert main(["run", "--grid", "32", "--out-dir", str(tmp_path), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert (tmp_path / "run.nc").exists() and (tmp_path / "profiles.png").exists()
+    assert res["converged"] is True
+    assert res["A_n"] == pytest.approx(res["theory"]["A"], rel=0.05)
