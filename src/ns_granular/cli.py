@@ -121,7 +121,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out_dir)
     nc = write_dataset(res.dataset, out / "run.nc")
     x = np.asarray(res.state.grid.axes_coords[0])
-    n, ux, uy, T = res.state.data
+    n, _, uy, T = res.state.data
     fig = plot_profiles(
         x,
         {"n": n, "T": T, "uy": uy},

@@ -103,7 +103,7 @@ SOLVERS: dict[str, SolverSpec] = {
 }
 
 #: Fraction of the explicit stability limit used when no time step is given.
-DT_SAFETY = 0.5
+DT_SAFETY = 0.7
 #: Time step (s) for the implicit solver when none is given.
 IMPLICIT_DT = 0.05
 #: Number of progress-bar updates over s_max.
@@ -165,7 +165,7 @@ class EvolveConfig:
     solver: str = "rk4"
     dt: float | None = None
     steady_tol: float = 1e-9
-    sample_interval: float = 5.0
+    sample_interval: float = 10.0
     snapshot_interval: float = 250.0
     wall_budget_s: float = 600.0
     coefficients: str = "granular"

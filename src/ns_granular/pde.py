@@ -347,11 +347,11 @@ def _rhs_kernel(
     ihxx = 1.0 / (hx * hx)
     ihyy = 1.0 / (hy * hy)
     for i in range(nx):
-        ip = (i + 1) % nx
-        im = (i - 1) % nx
+        ip = i + 1 if i + 1 < nx else 0
+        im = i - 1 if i > 0 else nx - 1
         for j in range(ny):
-            jp = (j + 1) % ny
-            jm = (j - 1) % ny
+            jp = j + 1 if j + 1 < ny else 0
+            jm = j - 1 if j > 0 else ny - 1
             sq = math.sqrt(T[i, j])
             eh[i, j] = eh_c * sq
             kh[i, j] = kap * sq
@@ -365,11 +365,11 @@ def _rhs_kernel(
     s_n = 0.0
     s_b = 0.0
     for i in range(nx):
-        ip = (i + 1) % nx
-        im = (i - 1) % nx
+        ip = i + 1 if i + 1 < nx else 0
+        im = i - 1 if i > 0 else nx - 1
         for j in range(ny):
-            jp = (j + 1) % ny
-            jm = (j - 1) % ny
+            jp = j + 1 if j + 1 < ny else 0
+            jm = j - 1 if j > 0 else ny - 1
             ni = n[i, j]
             ti = T[i, j]
             rn = (

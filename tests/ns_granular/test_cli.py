@@ -74,7 +74,7 @@ def test_evolve_json_and_output(tmp_path, capsys: pytest.CaptureFixture[str]) ->
     argv = ["evolve", "--L-over-Lc", "1.2", "--grid", "32", "--json", "--out", str(out)]
     assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)
-    assert EVOLVE_KEYS <= res.keys()
+    assert res.keys() >= EVOLVE_KEYS
     assert res["state"] == "shear"
     assert out.exists()
 

@@ -1,0 +1,65 @@
+"""The 2D model on the paper's Fig. 1 case, and extreme parameters (slow)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ns_granular.evolve import EvolveConfig, evolve
+from ns_granular.theory import critical_length
+from ns_granular.trackers import SimulationBlowUp
+
+FIG1_RATIO = 39.0 / float(critical_length(0.95, 2))
+
+#: 1D and 2D share the x-discretisation; both stop at residual 1e-8 with slowest
+#: relaxation rate ~1e-2, so the steady fields agree to ~1e-6.  Allow 1e-4.
+MODEL_AGREEMENT = 1e-4
+
+
+@pytest.fixture(scope="module")
+def fig1_runs():
+    common = {"grid": 32, "noise": 1e-2, "seed": 1, "s_max": 5000.0, "steady_tol": 1e-8}
+    two = evolve(EvolveConfig(0.95, 2, FIG1_RATIO, model="2d", **common))
+    one = evolve(EvolveConfig(0.95, 2, FIG1_RATIO, model="1d", **common))
+    return one, two
+
+
+def test_fig1_two_band_shear_state(fig1_runs) -> None:
+    one, two = fig1_runs
+    assert two.converged
+    assert two.observables.state == "shear"
+    labels = list(two.dataset["state"].values)
+    assert labels[0] == "hcs" and labels[-1] == "shear"
+    assert "vortex" in labels  # this seed passes through the two-vortex state
+    # two bands: the density mode at 2 k_m along the gradient, none along the diagonal
+    o = two.observables
+    along = o.rho_2km_0 if o.direction == "y" else o.rho_0_2km
+    assert along == pytest.approx(o.A_n / 2, rel=0.05)
+    assert o.rho_km_km < 1e-3 * along
+    for key in ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio"):
+        a, b = getattr(one.observables, key), getattr(two.observables, key)
+        assert b == pytest.approx(a, rel=MODEL_AGREEMENT), key
+
+
+EXTREMES = [(a, r) for a in (0.99, 0.5) for r in (1.01, 1.6)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("alpha", "ratio"), EXTREMES)
+def test_extremes_end_cleanly(alpha: float, ratio: float) -> None:
+    """Each run reaches its state or stops with a clear reason; observables stay finite."""
+    budget = 60.0
+    cfg = EvolveConfig(alpha, 2, ratio, grid=64, noise=1e-2, s_max=20000.0, wall_budget_s=budget)
+    try:
+        res = evolve(cfg)
+    except SimulationBlowUp as err:
+        assert "blew up" in str(err)
+        return
+    assert res.stop_reason in ("steady", "s_max", "wall_budget")
+    assert res.wall_s < budget + 30  # one tracker interval past the budget at most
+    for key, value in res.summary().items():
+        if isinstance(value, float):
+            assert math.isfinite(value), key
+    assert np.all(np.isfinite(res.state.data))

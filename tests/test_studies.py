@@ -1,0 +1,24 @@
+"""Smoke test: every study runs its compute and plot steps on tiny parameters."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+STUDIES = Path(__file__).resolve().parents[1] / "studies"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, STUDIES / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_fig1_study(tmp_path: Path) -> None:
+    study = _load("fig1_velocity_field")
+    nc, png = tmp_path / "fig1.nc", tmp_path / "fig1.png"
+    study.main(["compute", "--grid", "16", "--s-max", "600", "--out", str(nc)])
+    study.main(["plot", str(nc), "--png", str(png)])
+    assert png.stat().st_size > 1000
