@@ -43,11 +43,17 @@ from ns_granular.pde import (
     GranularNS2D,
     make_grid,
 )
-from ns_granular.theory import FreeShearTheory, critical_length_for, free_shear_state
+from ns_granular.theory import (
+    FreeShearTheory,
+    critical_length_for,
+    free_shear_state,
+    longitudinal_critical_length_for,
+)
 from ns_granular.trackers import (
     BudgetTracker,
     ConservationTracker,
     GuardTracker,
+    SimulationBlowUp,
     SteadyStateTracker,
 )
 from ns_granular.transport import transport_coefficients
@@ -345,6 +351,13 @@ class EvolveResult:
         }
 
 
+def _clustering_ratio(config: EvolveConfig) -> float | None:
+    """L_c of the clustering instability over the shear L_c, or None if none exists."""
+    coeff = transport_coefficients(config.alpha, config.dim, model=config.coefficients)
+    long = longitudinal_critical_length_for(coeff)
+    return None if long is None else long / critical_length_for(coeff)
+
+
 def _theory_or_none(config: EvolveConfig) -> FreeShearTheory | None:
     try:
         return free_shear_state(
@@ -445,8 +458,26 @@ def evolve(
 
     solver = spec.factory(eq)
     controller = Controller(solver, t_range=config.s_max, tracker=trackers)
+    clustering = _clustering_ratio(config)
+    if clustering is not None and config.L_over_Lc > clustering:
+        logger.warning(
+            "L/L_c = %.4g exceeds the clustering threshold %.4g: the density mode is "
+            "linearly unstable and the free shear state is not expected",
+            config.L_over_Lc,
+            clustering,
+        )
     t1 = time.perf_counter()
-    final = controller.run(state, dt=dt)
+    try:
+        final = controller.run(state, dt=dt)
+    except SimulationBlowUp as err:
+        if clustering is not None and config.L_over_Lc > clustering:
+            msg = (
+                f"{err} Note: L/L_c = {config.L_over_Lc:.4g} exceeds the clustering "
+                f"threshold L_c,long/L_c = {clustering:.4g} (alpha = {config.alpha}), where "
+                f"the Navier-Stokes density field collapses; choose L/L_c < {clustering:.4g}"
+            )
+            raise SimulationBlowUp(msg) from err
+        raise
     wall_s = time.perf_counter() - t1
     assert final is not None
     info = controller.info

@@ -62,6 +62,7 @@ __all__ = [
     "fundamental_wavenumber",
     "gamma",
     "longitudinal_critical_length",
+    "longitudinal_critical_length_for",
     "longitudinal_critical_wavenumber",
     "longitudinal_growth_rates",
     "longitudinal_matrix",
@@ -129,6 +130,19 @@ def critical_length_for(coefficients: TransportCoefficients) -> float:
         )
         raise ValueError(msg)
     return 2 * math.pi / math.sqrt(2 * c.zeta_star / c.eta_star) / l_per_lambda(c.dim)
+
+
+def longitudinal_critical_length_for(coefficients: TransportCoefficients) -> float | None:
+    """Clustering critical size (in lambda) for a coefficient set; ``None`` if none exists.
+
+    There is none for elastic collisions (zeta* = 0) or where kappa* <= mu*, when the
+    longitudinal mode is unstable at every wave number.
+    """
+    c = coefficients
+    if c.zeta_star <= 0 or c.kappa_star <= c.mu_star:
+        return None
+    k_par = math.sqrt(c.zeta_star / (_heat_factor(c.dim) * (c.kappa_star - c.mu_star)))
+    return 2 * math.pi / k_par / l_per_lambda(c.dim)
 
 
 def fundamental_wavenumber(L: ArrayLike, dim: int) -> FloatOrArray:
@@ -362,7 +376,8 @@ def free_shear_state(
         raise ValueError(msg)
     A = (d - 1) * coeff.eta_star / (2 * (d + 2) * g) * (ratio**2 - 1)
     # gamma > 0 implies kappa* - mu* > 0, so the clustering length is finite here
-    k_par = math.sqrt(coeff.zeta_star / (_heat_factor(d) * (coeff.kappa_star - coeff.mu_star)))
+    Lc_long = longitudinal_critical_length_for(coeff)
+    assert Lc_long is not None
     return FreeShearTheory(
         alpha=float(a),
         dim=d,
@@ -376,6 +391,6 @@ def free_shear_state(
         omega_tilde=math.sqrt(d * (ratio**2 - 1)),
         cooling_ratio=1 / ratio**2,
         energy_ratio=ratio**2,
-        Lc_longitudinal=2 * math.pi / k_par / l_per_lambda(d),
+        Lc_longitudinal=Lc_long,
         coefficients=coeff,
     )

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from ns_granular import theory
 from ns_granular.evolve import EvolveConfig, evolve
 from ns_granular.theory import critical_length
 from ns_granular.trackers import SimulationBlowUp
@@ -49,14 +50,19 @@ EXTREMES = [(a, r) for a in (0.99, 0.5) for r in (1.01, 1.6)]
 @pytest.mark.slow
 @pytest.mark.parametrize(("alpha", "ratio"), EXTREMES)
 def test_extremes_end_cleanly(alpha: float, ratio: float) -> None:
-    """Each run reaches its state or stops with a clear reason; observables stay finite."""
+    """Each run reaches its state or stops with a clear reason; observables stay finite.
+
+    Above the clustering threshold (alpha = 0.5: L_c,long/L_c = 1.126 < 1.6) the
+    Navier-Stokes density collapses; that must be reported as such.
+    """
     budget = 60.0
     cfg = EvolveConfig(alpha, 2, ratio, grid=64, noise=1e-2, s_max=20000.0, wall_budget_s=budget)
-    try:
-        res = evolve(cfg)
-    except SimulationBlowUp as err:
-        assert "blew up" in str(err)
+    clustering = theory.longitudinal_critical_length(alpha, 2) / theory.critical_length(alpha, 2)
+    if ratio > clustering:
+        with pytest.raises(SimulationBlowUp, match="clustering threshold"):
+            evolve(cfg)
         return
+    res = evolve(cfg)
     assert res.stop_reason in ("steady", "s_max", "wall_budget")
     assert res.wall_s < budget + 30  # one tracker interval past the budget at most
     for key, value in res.summary().items():
