@@ -160,7 +160,46 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_dsmc(args: argparse.Namespace) -> int:
+    """``ns-granular dsmc hcs``: DSMC of the homogeneous cooling state against theory."""
+    from dsmc.core import DSMCConfig  # lazy: dsmc may import ns_granular, not the reverse
+    from dsmc.run import run_hcs
+    from ns_granular.io import write_dataset
+
+    L = args.L
+    if L is None:
+        from ns_granular.theory import critical_length
+
+        L = 0.8 * float(critical_length(args.alpha, args.dim)) if args.alpha < 1 else 20.0
+        cells = max(1, round(L / args.cell_size))
+        L = cells * args.cell_size
+    cfg = DSMCConfig(
+        args.alpha,
+        args.dim,
+        L,
+        args.particles,
+        cell_size=args.cell_size,
+        dt=args.dt,
+        seed=args.seed,
+    )
+    res = run_hcs(cfg, args.tau, checkpoint=args.checkpoint, progress=args.progress)
+    if args.out:
+        write_dataset(res.dataset, args.out)
+    print_result(
+        {
+            "L": cfg.L,
+            "particles": cfg.particles,
+            "particles_per_cell": cfg.particles_per_cell,
+            **res.summary(),
+        },
+        as_json=args.json,
+        title="DSMC homogeneous cooling state",
+    )
+    return 0
+
+
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "dsmc": cmd_dsmc,
     "theory": cmd_theory,
     "evolve": cmd_evolve,
     "run": cmd_run,
@@ -196,6 +235,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default=None, help="netCDF output file")
     p.add_argument("--progress", action="store_true", help="show a progress bar")
+
+    p = sub.add_parser("dsmc", help="particle simulations (DSMC)")
+    dsub = p.add_subparsers(dest="scene", required=True)
+    h = dsub.add_parser("hcs", help="homogeneous cooling state: cooling rate and a2")
+    _add_scene_args(h, need_length=False)
+    h.add_argument("--particles", type=int, required=True)
+    h.add_argument("--tau", type=float, required=True, help="collisions per particle")
+    h.add_argument(
+        "--L",
+        type=float,
+        default=None,
+        help="box side in lambda (default: 0.8 L_c, below the shear instability)",
+    )
+    h.add_argument("--cell-size", type=float, default=0.5, dest="cell_size")
+    h.add_argument("--dt", type=float, default=0.15, help="time step in mean free times")
+    h.add_argument("--seed", type=int, default=0)
+    h.add_argument("--out", default=None)
+    h.add_argument("--checkpoint", default=None)
+    h.add_argument("--progress", action="store_true")
 
     p = sub.add_parser("run", help="main job: theory vs 1D Navier-Stokes on the default scene")
     _add_scene_args(p, need_length=False)

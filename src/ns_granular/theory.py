@@ -44,6 +44,7 @@ from ns_granular.transport import (
     FloatOrArray,
     TransportCoefficients,
     _out,
+    c_star,
     eta_star,
     kappa_star,
     mu_star,
@@ -61,6 +62,7 @@ __all__ = [
     "free_shear_state",
     "fundamental_wavenumber",
     "gamma",
+    "hcs_cooling_per_collision",
     "longitudinal_critical_length",
     "longitudinal_critical_length_for",
     "longitudinal_critical_wavenumber",
@@ -170,6 +172,22 @@ def gamma(k_m: ArrayLike, alpha: ArrayLike, dim: int) -> FloatOrArray:
         - (d - 1) * np.asarray(zeta_star(a, d)) / (2 * (d + 2) * k**2)
     )
     return _out(g, kscalar and ascalar)
+
+
+def hcs_cooling_per_collision(alpha: ArrayLike, dim: int) -> FloatOrArray:
+    r"""HCS cooling per collision per particle, :math:`d\ln\theta/d\tau`.
+
+    The cooling rate :math:`\zeta^*\nu` (eqs. 2.10, 3.3) over the collision frequency
+    :math:`\nu_B(1 - a_2/16)`, :math:`\nu_B = (2+d)\nu/4`, with the first Sonine
+    coefficient :math:`a_2 = c^*/2`:
+
+    .. math:: \frac{d\ln\theta}{d\tau} = -\frac{4\zeta^*}{(d+2)(1 - c^*/32)}
+    """
+    a, scalar = check_alpha(alpha)
+    d = check_dim(dim)
+    z = np.asarray(zeta_star(a, d))
+    c = np.asarray(c_star(a, d))
+    return _out(-4 * z / ((d + 2) * (1 - c / 32)), scalar)
 
 
 def transverse_growth_rate(k: ArrayLike, alpha: ArrayLike, dim: int) -> FloatOrArray:

@@ -1,0 +1,292 @@
+r"""DSMC of inelastic hard disks (d = 2) and spheres (d = 3) in a periodic box.
+
+Units
+-----
+Length: the mean free path :math:`\lambda = 1/(\sqrt 2 n S_d)` of the simulated gas.
+Mass: one.  The simulation keeps its kinetic energy per particle fixed at
+:math:`d\,T_0/2` with :math:`T_0 = 1` by a uniform velocity rescaling after every step
+(the paper's logarithmic time scale).  Simulation time is in units of
+:math:`\lambda/\sqrt{T_0}`; the time step is set in mean free times
+:math:`t_{mf} = \lambda/\langle v\rangle`, :math:`\langle v\rangle` the Maxwellian mean
+speed at :math:`T_0`.  For hard particles, multiplying velocities by c and time by 1/c
+maps trajectories onto trajectories, so with :math:`\Lambda = \prod c` (its log is
+``log_scale``) the physical time advances by :math:`\Delta t/\Lambda` per step and the
+physical temperature is :math:`\theta = \theta_{sim}/\Lambda^2`.  ``tau`` counts
+collisions per particle, :math:`2 N_{coll}/N`, exactly.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dsmc.kernels import collide_cells, counting_sort, move_and_index, rescale
+from dsmc.rng import initial_generator, make_rng_state
+from ns_granular._validate import check_alpha, check_dim, check_positive
+
+__all__ = ["DSMCConfig", "DSMCSimulation", "DSMCState", "mean_speed"]
+
+logger = logging.getLogger(__name__)
+
+#: Fewest particles per collision cell that NTC handles without bias warnings.
+MIN_PARTICLES_PER_CELL = 10
+#: Largest time step, in mean free times, that the solver accepts without a warning.
+MAX_DT_MFT = 0.5
+#: Largest cell side, in mean free paths, accepted without a warning.
+MAX_CELL_LAMBDA = 1.0
+#: Simulation temperature (energy per particle d T0 / 2).
+T0 = 1.0
+
+
+def mean_speed(temperature: float, dim: int) -> float:
+    """Maxwellian mean speed: sqrt(pi T / 2) (d = 2), sqrt(8 T / pi) (d = 3)."""
+    if dim == 2:
+        return math.sqrt(math.pi * temperature / 2)
+    return math.sqrt(8 * temperature / math.pi)
+
+
+@dataclass(frozen=True)
+class DSMCConfig:
+    """A DSMC run.
+
+    Attributes
+    ----------
+    alpha, dim
+        Restitution coefficient in (0, 1] and dimension (2 or 3).
+    L
+        Box side in mean free paths.
+    particles
+        Number of simulated particles.
+    cell_size
+        Collision-cell side in mean free paths (rounded so the box holds whole cells).
+    dt
+        Time step in mean free times.
+    seed
+        Seed of the initial state and of the collision stream.
+    """
+
+    alpha: float
+    dim: int
+    L: float
+    particles: int
+    cell_size: float = 0.5
+    dt: float = 0.15
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check_alpha(self.alpha)
+        check_dim(self.dim)
+        check_positive(self.L, "L")
+        check_positive(self.cell_size, "cell_size")
+        check_positive(self.dt, "dt")
+        if int(self.particles) != self.particles or self.particles < 2:
+            msg = f"particles must be an integer >= 2, got {self.particles!r}"
+            raise ValueError(msg)
+        ppc = self.particles_per_cell
+        if ppc < MIN_PARTICLES_PER_CELL:
+            msg = (
+                f"{ppc:.3g} particles per cell is too few for NTC (need >= "
+                f"{MIN_PARTICLES_PER_CELL}): use more particles (>= "
+                f"{math.ceil(MIN_PARTICLES_PER_CELL * self.n_cells)}) or larger cells"
+            )
+            raise ValueError(msg)
+        if self.dt > MAX_DT_MFT:
+            warnings.warn(
+                f"dt = {self.dt} mean free times exceeds {MAX_DT_MFT}: the collision "
+                f"statistics will be biased; use dt <= 0.2",
+                stacklevel=3,
+            )
+        if self.cell_length > MAX_CELL_LAMBDA:
+            warnings.warn(
+                f"cells of {self.cell_length:.3g} lambda exceed {MAX_CELL_LAMBDA} lambda: "
+                f"transport coefficients will be off; use cell_size <= 0.5",
+                stacklevel=3,
+            )
+
+    @property
+    def cells_per_side(self) -> int:
+        """Number of collision cells along each axis."""
+        return max(1, round(self.L / self.cell_size))
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.cells_per_side**self.dim)
+
+    @property
+    def cell_length(self) -> float:
+        """Actual cell side in mean free paths."""
+        return self.L / self.cells_per_side
+
+    @property
+    def particles_per_cell(self) -> float:
+        return self.particles / self.n_cells
+
+    @property
+    def cross_section(self) -> float:
+        """Total cross section S_d that makes the mean free path one."""
+        return 1.0 / (math.sqrt(2.0) * self.particles / self.L**self.dim)
+
+    @property
+    def time_step(self) -> float:
+        """Time step in simulation time units."""
+        return self.dt / mean_speed(T0, self.dim)
+
+    def as_dict(self) -> dict[str, float | int]:
+        return dict(asdict(self))
+
+
+@dataclass
+class DSMCState:
+    """Everything needed to continue a run bit for bit."""
+
+    pos: NDArray[np.float64]
+    vel: NDArray[np.float64]
+    cell: NDArray[np.int64]
+    gmax: NDArray[np.float64]
+    remainder: NDArray[np.float64]
+    rng: NDArray[np.uint64]
+    step: int = 0
+    collisions: int = 0
+    time: float = 0.0
+    physical_time: float = 0.0
+    log_scale: float = 0.0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """All fields as numpy arrays (for checkpoints)."""
+        scalars: dict[str, np.ndarray] = {
+            "step": np.array(self.step, dtype=np.int64),
+            "collisions": np.array(self.collisions, dtype=np.int64),
+            "time": np.array(self.time),
+            "physical_time": np.array(self.physical_time),
+            "log_scale": np.array(self.log_scale),
+        }
+        return {
+            "pos": self.pos,
+            "vel": self.vel,
+            "cell": self.cell,
+            "gmax": self.gmax,
+            "remainder": self.remainder,
+            "rng": self.rng,
+            **scalars,
+        }
+
+    @classmethod
+    def from_arrays(cls, data: dict[str, np.ndarray]) -> DSMCState:
+        return cls(
+            pos=np.array(data["pos"]),
+            vel=np.array(data["vel"]),
+            cell=np.array(data["cell"]),
+            gmax=np.array(data["gmax"]),
+            remainder=np.array(data["remainder"]),
+            rng=np.array(data["rng"], dtype=np.uint64),
+            step=int(data["step"]),
+            collisions=int(data["collisions"]),
+            time=float(data["time"]),
+            physical_time=float(data["physical_time"]),
+            log_scale=float(data["log_scale"]),
+        )
+
+
+class DSMCSimulation:
+    """A DSMC run: state, buffers, and the time step.
+
+    Parameters
+    ----------
+    config
+        The run configuration.
+    state
+        State to continue from (a checkpoint); a fresh homogeneous state if omitted.
+    """
+
+    def __init__(self, config: DSMCConfig, state: DSMCState | None = None) -> None:
+        self.config = config
+        self.state = self.initial_state(config) if state is None else state
+        n, d = config.particles, config.dim
+        self._pos2 = np.empty((n, d))
+        self._vel2 = np.empty((n, d))
+        self._cell2 = np.empty(n, dtype=np.int64)
+        self._start = np.zeros(config.n_cells + 1, dtype=np.int64)
+        cv = config.cell_length**d
+        self._rate = config.cross_section * config.time_step / cv
+        self._energy = 0.5 * d * T0
+
+    @staticmethod
+    def initial_state(config: DSMCConfig) -> DSMCState:
+        """Uniform positions, Gaussian velocities at T0, total momentum exactly zero."""
+        rng = initial_generator(config.seed)
+        n, d = config.particles, config.dim
+        pos = rng.uniform(0.0, config.L, size=(n, d))
+        vel = rng.standard_normal((n, d)) * math.sqrt(T0)
+        vel -= vel.mean(axis=0)
+        vel *= math.sqrt(d * T0 * n / np.sum(vel * vel))
+        vel -= vel.mean(axis=0)
+        cell = np.empty(n, dtype=np.int64)
+        move_and_index(pos, vel, 0.0, config.L, config.cells_per_side, cell)
+        # initial gmax: twice the mean relative speed; it grows when exceeded
+        gmax = np.full(config.n_cells, 2.0 * math.sqrt(2.0) * mean_speed(T0, d))
+        state = DSMCState(
+            pos=pos,
+            vel=vel,
+            cell=cell,
+            gmax=gmax,
+            remainder=np.zeros(config.n_cells),
+            rng=make_rng_state(config.seed, stream=1),
+        )
+        DSMCSimulation._sort(
+            state,
+            config,
+            np.empty_like(pos),
+            np.empty_like(vel),
+            np.empty_like(cell),
+            np.zeros(config.n_cells + 1, np.int64),
+        )
+        return state
+
+    @staticmethod
+    def _sort(state: DSMCState, config: DSMCConfig, pos2, vel2, cell2, start) -> None:
+        counting_sort(state.cell, config.n_cells, state.pos, state.vel, pos2, vel2, cell2, start)
+        state.pos[...] = pos2
+        state.vel[...] = vel2
+        state.cell[...] = cell2
+
+    @property
+    def tau(self) -> float:
+        """Collisions per particle so far."""
+        return 2.0 * self.state.collisions / self.config.particles
+
+    @property
+    def theta(self) -> float:
+        """Physical mean temperature relative to T0 (sim temperature over Lambda^2)."""
+        return self.temperature_sim() * math.exp(-2.0 * self.state.log_scale)
+
+    def temperature_sim(self) -> float:
+        """Granular temperature in simulation units (mean square peculiar velocity / d)."""
+        v = self.state.vel
+        return float(np.mean(np.sum(v * v, axis=1))) / self.config.dim
+
+    def step(self) -> int:
+        """One DSMC step: move, sort by cell, collide, rescale.  Returns the collisions."""
+        c, s = self.config, self.state
+        dt = c.time_step
+        move_and_index(s.pos, s.vel, dt, c.L, c.cells_per_side, s.cell)
+        counting_sort(
+            s.cell, c.n_cells, s.pos, s.vel, self._pos2, self._vel2, self._cell2, self._start
+        )
+        s.pos, self._pos2 = self._pos2, s.pos
+        s.vel, self._vel2 = self._vel2, s.vel
+        s.cell, self._cell2 = self._cell2, s.cell
+        ncoll = collide_cells(s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng)
+        s.physical_time += dt * math.exp(-s.log_scale)
+        # gmax is a running maximum in simulation units, where the rescaled velocities
+        # keep their scale; scaling it by the factor would compound the per-step
+        # restoration of the collisional energy loss into exponential growth
+        s.log_scale += rescale(s.vel, self._energy)
+        s.collisions += ncoll
+        s.time += dt
+        s.step += 1
+        return ncoll

@@ -1,0 +1,229 @@
+r"""numba kernels of the DSMC step: move, cell index, counting sort, NTC collisions, rescale.
+
+Units: lengths in mean free paths :math:`\lambda`, mass one, velocities in the
+simulation's (rescaled) units.  The number density of simulated particles and the
+total cross section :math:`S_d` satisfy :math:`\sqrt 2 n S_d = 1`, so a pair in a cell
+of volume :math:`V_c` collides at rate :math:`S_d|g|/V_c`.
+
+Each kernel has a plain-python reference in :mod:`dsmc.reference` that the tests
+compare it against.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+from dsmc.rng import uniform
+
+__all__ = [
+    "collide_cells",
+    "collide_pair",
+    "counting_sort",
+    "move_and_index",
+    "rescale",
+    "sample_direction",
+]
+
+
+@nb.njit(cache=True)
+def move_and_index(
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    dt: float,
+    box: float,
+    cells_per_side: int,
+    cell: NDArray[np.int64],
+) -> None:
+    """Free flight over ``dt`` with periodic wrapping, then the cell index of each particle.
+
+    Cells are numbered row-major over the d axes (x slowest).
+    """
+    n, d = pos.shape
+    scale = cells_per_side / box
+    for i in range(n):
+        c = 0
+        for k in range(d):
+            x = pos[i, k] + vel[i, k] * dt
+            if x >= box or x < 0.0:
+                x -= box * math.floor(x / box)
+                if x >= box:  # round-off at the upper edge
+                    x = 0.0
+            pos[i, k] = x
+            ik = int(x * scale)
+            if ik >= cells_per_side:
+                ik = cells_per_side - 1
+            c = c * cells_per_side + ik
+        cell[i] = c
+
+
+@nb.njit(cache=True)
+def counting_sort(
+    cell: NDArray[np.int64],
+    n_cells: int,
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    pos_out: NDArray[np.float64],
+    vel_out: NDArray[np.float64],
+    cell_out: NDArray[np.int64],
+    start: NDArray[np.int64],
+) -> None:
+    """Stable counting sort of the particles by cell into the ``*_out`` arrays.
+
+    ``start`` (length ``n_cells + 1``) receives the first index of each cell.
+    """
+    n, d = pos.shape
+    start[:] = 0
+    for i in range(n):
+        start[cell[i] + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    for i in range(n):
+        c = cell[i]
+        j = fill[c]
+        fill[c] = j + 1
+        for k in range(d):
+            pos_out[j, k] = pos[i, k]
+            vel_out[j, k] = vel[i, k]
+        cell_out[j] = c
+
+
+@nb.njit(cache=True)
+def sample_direction(
+    g: NDArray[np.float64], gabs: float, rng: NDArray[np.uint64], out: NDArray[np.float64]
+) -> None:
+    r"""Unit vector :math:`\hat\sigma` with density :math:`\propto \Theta(\hat g\cdot\hat\sigma)
+    (\hat g\cdot\hat\sigma)` (hard disks: :math:`\sin\theta` uniform on [-1, 1];
+    hard spheres: :math:`\cos^2\theta` uniform on [0, 1], azimuth uniform)."""
+    d = g.shape[0]
+    if d == 2:
+        gx, gy = g[0] / gabs, g[1] / gabs
+        s = 2.0 * uniform(rng) - 1.0
+        c = math.sqrt(1.0 - s * s)
+        out[0] = c * gx - s * gy
+        out[1] = c * gy + s * gx
+        return
+    gx, gy, gz = g[0] / gabs, g[1] / gabs, g[2] / gabs
+    c = math.sqrt(uniform(rng))
+    s = math.sqrt(1.0 - c * c)
+    phi = 2.0 * math.pi * uniform(rng)
+    # orthonormal basis (e1, e2) perpendicular to g
+    if abs(gx) < 0.9:
+        ax, ay, az = 1.0, 0.0, 0.0
+    else:
+        ax, ay, az = 0.0, 1.0, 0.0
+    e1x = ay * gz - az * gy
+    e1y = az * gx - ax * gz
+    e1z = ax * gy - ay * gx
+    norm = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+    e1x, e1y, e1z = e1x / norm, e1y / norm, e1z / norm
+    e2x = gy * e1z - gz * e1y
+    e2y = gz * e1x - gx * e1z
+    e2z = gx * e1y - gy * e1x
+    cp, sp = math.cos(phi), math.sin(phi)
+    out[0] = c * gx + s * (cp * e1x + sp * e2x)
+    out[1] = c * gy + s * (cp * e1y + sp * e2y)
+    out[2] = c * gz + s * (cp * e1z + sp * e2z)
+
+
+@nb.njit(cache=True)
+def collide_pair(
+    vel: NDArray[np.float64], i: int, j: int, sigma: NDArray[np.float64], alpha: float
+) -> None:
+    r"""Inelastic collision rule, eqs. (4.1)-(4.2), with :math:`\hat\sigma` from j to i.
+
+    .. math::
+        v_i' = v_i - \tfrac{1+\alpha}{2}(\hat\sigma\cdot g)\hat\sigma, \qquad
+        v_j' = v_j + \tfrac{1+\alpha}{2}(\hat\sigma\cdot g)\hat\sigma, \qquad g = v_i - v_j .
+    """
+    d = vel.shape[1]
+    gs = 0.0
+    for k in range(d):
+        gs += (vel[i, k] - vel[j, k]) * sigma[k]
+    f = 0.5 * (1.0 + alpha) * gs
+    for k in range(d):
+        dv = f * sigma[k]
+        vel[i, k] -= dv
+        vel[j, k] += dv
+
+
+@nb.njit(cache=True)
+def collide_cells(
+    vel: NDArray[np.float64],
+    start: NDArray[np.int64],
+    gmax: NDArray[np.float64],
+    remainder: NDArray[np.float64],
+    rate: float,
+    alpha: float,
+    rng: NDArray[np.uint64],
+) -> int:
+    r"""Bird's no-time-counter collisions in every cell; returns the number of collisions.
+
+    A cell with :math:`N_c` particles draws :math:`\tfrac12 N_c(N_c-1)\,g_{max}\,
+    \text{rate}` candidate pairs (``rate`` = :math:`S_d\,\Delta t / V_c`), the fractional
+    part carried over in ``remainder``; a candidate collides with probability
+    :math:`|g|/g_{max}`.  ``gmax`` only grows when a larger relative speed is seen, so the
+    acceptance probability never exceeds one for the pair that raised it.
+    """
+    n_cells = start.shape[0] - 1
+    d = vel.shape[1]
+    g = np.empty(d)
+    sigma = np.empty(d)
+    collisions = 0
+    for c in range(n_cells):
+        first = start[c]
+        nc = start[c + 1] - first
+        if nc < 2:
+            continue
+        expected = 0.5 * nc * (nc - 1) * gmax[c] * rate + remainder[c]
+        m = int(expected)
+        remainder[c] = expected - m
+        for _ in range(m):
+            i = first + int(uniform(rng) * nc)
+            j = first + int(uniform(rng) * (nc - 1))
+            if j >= i:
+                j += 1
+            g2 = 0.0
+            for k in range(d):
+                g[k] = vel[i, k] - vel[j, k]
+                g2 += g[k] * g[k]
+            gabs = math.sqrt(g2)
+            if gabs > gmax[c]:
+                gmax[c] = gabs
+            if uniform(rng) * gmax[c] < gabs:
+                sample_direction(g, gabs, rng, sigma)
+                collide_pair(vel, i, j, sigma, alpha)
+                collisions += 1
+    return collisions
+
+
+@nb.njit(cache=True)
+def rescale(vel: NDArray[np.float64], energy_per_particle: float) -> float:
+    """Remove the mean velocity, then scale to the given kinetic energy per particle.
+
+    Returns the log of the scale factor.  Rescaling to the *measured* energy each step
+    (not from the last step's loss) keeps round-off from accumulating.
+    """
+    n, d = vel.shape
+    mean = np.zeros(d)
+    for i in range(n):
+        for k in range(d):
+            mean[k] += vel[i, k]
+    for k in range(d):
+        mean[k] /= n
+    e = 0.0
+    for i in range(n):
+        for k in range(d):
+            v = vel[i, k] - mean[k]
+            vel[i, k] = v
+            e += v * v
+    e *= 0.5 / n
+    f = math.sqrt(energy_per_particle / e)
+    for i in range(n):
+        for k in range(d):
+            vel[i, k] *= f
+    return math.log(f)

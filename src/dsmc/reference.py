@@ -1,0 +1,100 @@
+"""Slow, plain-python references of the numba kernels in :mod:`dsmc.kernels`.
+
+They follow the same random-number sequence, so the tests can compare them with the
+kernels result for result.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dsmc.rng import uniform
+
+__all__ = [
+    "collide_cells_reference",
+    "collide_pair_reference",
+    "counting_sort_reference",
+    "move_and_index_reference",
+    "rescale_reference",
+    "sample_direction_reference",
+]
+
+
+def move_and_index_reference(pos, vel, dt: float, box: float, cells_per_side: int):
+    """Vectorised numpy free flight and cell index; returns (pos, cell)."""
+    new = np.mod(pos + vel * dt, box)
+    new[new >= box] = 0.0
+    idx = np.minimum((new * (cells_per_side / box)).astype(np.int64), cells_per_side - 1)
+    cell = np.zeros(len(pos), dtype=np.int64)
+    for k in range(pos.shape[1]):
+        cell = cell * cells_per_side + idx[:, k]
+    return new, cell
+
+
+def counting_sort_reference(cell, n_cells: int, pos, vel):
+    """Stable argsort by cell; returns (pos, vel, cell, start)."""
+    order = np.argsort(cell, kind="stable")
+    start = np.zeros(n_cells + 1, dtype=np.int64)
+    start[1:] = np.cumsum(np.bincount(cell, minlength=n_cells))
+    return pos[order], vel[order], cell[order], start
+
+
+def sample_direction_reference(g: NDArray[np.float64], rng: NDArray[np.uint64]):
+    """Direction of the collision vector, same draws as the kernel."""
+    gabs = float(np.linalg.norm(g))
+    gh = g / gabs
+    if g.size == 2:
+        s = 2.0 * uniform(rng) - 1.0
+        c = math.sqrt(1 - s * s)
+        perp = np.array([-gh[1], gh[0]])
+        return c * gh + s * perp
+    c = math.sqrt(uniform(rng))
+    s = math.sqrt(1 - c * c)
+    phi = 2 * math.pi * uniform(rng)
+    a = np.array([1.0, 0, 0]) if abs(gh[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(a, gh)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(gh, e1)
+    return c * gh + s * (math.cos(phi) * e1 + math.sin(phi) * e2)
+
+
+def collide_pair_reference(vi, vj, sigma, alpha: float):
+    """Eqs. (4.1)-(4.2) on two velocity vectors; returns the new pair."""
+    gs = float(np.dot(vi - vj, sigma))
+    dv = 0.5 * (1 + alpha) * gs * sigma
+    return vi - dv, vj + dv
+
+
+def collide_cells_reference(vel, start, gmax, remainder, rate: float, alpha: float, rng):
+    """NTC collisions, one candidate at a time in python; modifies the arrays in place."""
+    collisions = 0
+    for c in range(len(start) - 1):
+        first, nc = int(start[c]), int(start[c + 1] - start[c])
+        if nc < 2:
+            continue
+        expected = 0.5 * nc * (nc - 1) * gmax[c] * rate + remainder[c]
+        m = int(expected)
+        remainder[c] = expected - m
+        for _ in range(m):
+            i = first + int(uniform(rng) * nc)
+            j = first + int(uniform(rng) * (nc - 1))
+            j += j >= i
+            g = vel[i] - vel[j]
+            gabs = float(np.linalg.norm(g))
+            gmax[c] = max(gmax[c], gabs)
+            if uniform(rng) * gmax[c] < gabs:
+                sigma = sample_direction_reference(g, rng)
+                vel[i], vel[j] = collide_pair_reference(vel[i], vel[j], sigma, alpha)
+                collisions += 1
+    return collisions
+
+
+def rescale_reference(vel, energy_per_particle: float):
+    """Zero mean velocity, fixed kinetic energy; returns (vel, log factor)."""
+    v = vel - vel.mean(axis=0)
+    e = 0.5 * float(np.sum(v * v)) / len(v)
+    f = math.sqrt(energy_per_particle / e)
+    return v * f, math.log(f)

@@ -1,0 +1,263 @@
+"""Run loop: sampling and checkpoint schedules in tau, signals, datasets, the HCS run.
+
+Checkpoints hold the particle state, the RNG state, the counters, the sampler records
+and the schedule, written atomically; a run continued from one repeats the original
+bit for bit.  SIGINT and SIGTERM finish the current step, write a checkpoint (when a
+path is set) and then stop the run.
+"""
+
+from __future__ import annotations
+
+import io
+import itertools
+import json
+import logging
+import math
+import signal
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from tqdm.auto import tqdm
+
+from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState
+from dsmc.samplers import HCSSampler, Sampler
+from ns_granular.io import atomic_write_bytes, metadata
+from ns_granular.theory import hcs_cooling_per_collision
+from ns_granular.transport import c_star
+
+__all__ = ["HCSResult", "Runner", "load_checkpoint", "run_hcs"]
+
+logger = logging.getLogger(__name__)
+
+#: Collisions per particle discarded before HCS statistics (the initial Gaussian relaxes).
+HCS_TRANSIENT_TAU = 10.0
+#: Number of batches for batch-mean error bars.
+BATCHES = 8
+
+
+class RunInterrupted(RuntimeError):
+    """The run was stopped by SIGINT / SIGTERM (after writing a checkpoint if set)."""
+
+
+@contextmanager
+def _stop_on_signals(flag: dict[str, int]) -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        flag["signal"] = signum
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+class Runner:
+    """Advance a simulation to ``tau_end``, sampling and checkpointing on tau schedules.
+
+    Parameters
+    ----------
+    sim
+        The simulation.
+    samplers
+        Samplers called every ``sample_every`` collisions per particle.
+    sample_every
+        Sampling interval in tau.
+    checkpoint
+        Checkpoint file (``.npz``); ``None`` writes none.
+    checkpoint_every
+        Checkpoint interval in tau.
+    """
+
+    def __init__(
+        self,
+        sim: DSMCSimulation,
+        samplers: Sequence[Sampler],
+        *,
+        sample_every: float = 1.0,
+        checkpoint: str | Path | None = None,
+        checkpoint_every: float = 50.0,
+    ) -> None:
+        self.sim = sim
+        self.samplers = list(samplers)
+        self.sample_every = float(sample_every)
+        self.checkpoint = None if checkpoint is None else Path(checkpoint)
+        self.checkpoint_every = float(checkpoint_every)
+        self.next_sample = 0.0
+        self.next_checkpoint = self.checkpoint_every
+        self.wall_s = 0.0
+
+    def run(self, tau_end: float, *, progress: bool = False) -> None:
+        """Step until tau >= ``tau_end``."""
+        flag: dict[str, int] = {}
+        bar = tqdm(
+            total=tau_end, initial=self.sim.tau, disable=not progress, unit="tau", leave=False
+        )
+        t0 = time.perf_counter()
+        with _stop_on_signals(flag):
+            while self.sim.tau < tau_end:
+                if self.sim.tau >= self.next_sample:
+                    for s in self.samplers:
+                        s.sample(self.sim)
+                    self.next_sample += self.sample_every
+                self.sim.step()
+                bar.update(self.sim.tau - bar.n)
+                if self.checkpoint is not None and self.sim.tau >= self.next_checkpoint:
+                    self.next_checkpoint += self.checkpoint_every
+                    self.save(self.checkpoint)
+                if flag:
+                    if self.checkpoint is not None:
+                        self.save(self.checkpoint)
+                    bar.close()
+                    msg = (
+                        f"stopped by signal {flag['signal']} at tau = {self.sim.tau:.4g}; "
+                        f"checkpoint: {self.checkpoint}"
+                    )
+                    raise RunInterrupted(msg)
+        self.wall_s += time.perf_counter() - t0
+        bar.close()
+
+    def save(self, path: str | Path) -> Path:
+        """Write a checkpoint atomically."""
+        data: dict[str, Any] = {f"state/{k}": v for k, v in self.sim.state.arrays().items()}
+        for s in self.samplers:
+            for k, v in s.arrays().items():
+                data[f"sampler/{s.name}/{k}"] = v
+        data["runner/next_sample"] = np.float64(self.next_sample)
+        data["runner/next_checkpoint"] = np.float64(self.next_checkpoint)
+        data["config"] = np.array(json.dumps(self.sim.config.as_dict()))
+        data["samplers"] = np.array(json.dumps([s.name for s in self.samplers]))
+        buf = io.BytesIO()
+        np.savez(buf, **data)
+        return atomic_write_bytes(path, buf.getvalue())
+
+    def dataset(self, **attrs: Any) -> xr.Dataset:
+        """Sampler records as a Dataset over tau, with the configuration in attrs."""
+        ds = xr.Dataset()
+        for s in self.samplers:
+            arrays = s.arrays()
+            if not arrays:
+                continue
+            tau = arrays.pop("tau")
+            part = xr.Dataset(
+                {k: ("tau", v) for k, v in arrays.items() if v.ndim == 1}, coords={"tau": tau}
+            )
+            ds = part if not ds.data_vars else ds.merge(part)
+        ds.attrs.update(metadata(self.sim.config, **attrs))
+        ds["tau"].attrs["long_name"] = "collisions per particle (counted)"
+        return ds
+
+
+def load_checkpoint(path: str | Path, samplers: Sequence[Sampler]) -> Runner:
+    """Rebuild a :class:`Runner` (simulation, samplers, schedule) from a checkpoint."""
+    with np.load(path, allow_pickle=False) as f:
+        data = {k: f[k] for k in f.files}
+    config = DSMCConfig(**json.loads(str(data["config"])))
+    state = DSMCState.from_arrays(
+        {k.split("/", 1)[1]: v for k, v in data.items() if k.startswith("state/")}
+    )
+    names = json.loads(str(data["samplers"]))
+    if names != [s.name for s in samplers]:
+        msg = f"checkpoint was written with samplers {names}, got {[s.name for s in samplers]}"
+        raise ValueError(msg)
+    for s in samplers:
+        prefix = f"sampler/{s.name}/"
+        s.load({k[len(prefix) :]: v for k, v in data.items() if k.startswith(prefix)})
+    runner = Runner(DSMCSimulation(config, state), samplers)
+    runner.next_sample = float(data["runner/next_sample"])
+    runner.next_checkpoint = float(data["runner/next_checkpoint"])
+    return runner
+
+
+def _batch_stats(x: np.ndarray, y: np.ndarray | None = None) -> tuple[float, float]:
+    """Mean (or fitted slope of y on x) and its batch-means standard error."""
+    n = len(x)
+    edges = np.linspace(0, n, BATCHES + 1).astype(int)
+    if y is None:
+        batches = [x[a:b].mean() for a, b in itertools.pairwise(edges)]
+        return float(np.mean(x)), float(np.std(batches, ddof=1) / math.sqrt(BATCHES))
+    slopes = [np.polyfit(x[a:b], y[a:b], 1)[0] for a, b in itertools.pairwise(edges)]
+    return float(np.polyfit(x, y, 1)[0]), float(np.std(slopes, ddof=1) / math.sqrt(BATCHES))
+
+
+@dataclass
+class HCSResult:
+    """HCS measurements against theory, and the run's diagnostics."""
+
+    config: DSMCConfig
+    dataset: xr.Dataset
+    dlnT_dtau: float
+    dlnT_dtau_stderr: float
+    dlnT_dtau_theory: float
+    a2: float
+    a2_stderr: float
+    a2_theory: float
+    collisions: int
+    steps: int
+    wall_s: float
+
+    @property
+    def particle_steps_per_s(self) -> float:
+        return self.steps * self.config.particles / self.wall_s
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "dlnT_dtau": self.dlnT_dtau,
+            "dlnT_dtau_stderr": self.dlnT_dtau_stderr,
+            "dlnT_dtau_theory": self.dlnT_dtau_theory,
+            "a2": self.a2,
+            "a2_stderr": self.a2_stderr,
+            "a2_theory": self.a2_theory,
+            "collisions": self.collisions,
+            "steps": self.steps,
+            "wall_s": self.wall_s,
+            "particle_steps_per_s": self.particle_steps_per_s,
+        }
+
+
+def run_hcs(
+    config: DSMCConfig,
+    tau_end: float,
+    *,
+    sample_every: float = 0.5,
+    checkpoint: str | Path | None = None,
+    progress: bool = False,
+) -> HCSResult:
+    """Run the homogeneous cooling state and measure d ln theta / d tau and a2."""
+    if tau_end <= 2 * HCS_TRANSIENT_TAU:
+        msg = f"tau_end must exceed {2 * HCS_TRANSIENT_TAU} for HCS statistics, got {tau_end}"
+        raise ValueError(msg)
+    sampler = HCSSampler()
+    runner = Runner(
+        DSMCSimulation(config), [sampler], sample_every=sample_every, checkpoint=checkpoint
+    )
+    runner.run(tau_end, progress=progress)
+    arr = sampler.arrays()
+    keep = arr["tau"] >= HCS_TRANSIENT_TAU
+    slope, slope_err = _batch_stats(arr["tau"][keep], arr["log_theta"][keep])
+    a2, a2_err = _batch_stats(arr["a2"][keep])
+    ds = runner.dataset(tau_end=tau_end)
+    return HCSResult(
+        config=config,
+        dataset=ds,
+        dlnT_dtau=slope,
+        dlnT_dtau_stderr=slope_err,
+        dlnT_dtau_theory=float(hcs_cooling_per_collision(config.alpha, config.dim)),
+        a2=a2,
+        a2_stderr=a2_err,
+        a2_theory=float(c_star(config.alpha, config.dim)) / 2,
+        collisions=runner.sim.state.collisions,
+        steps=runner.sim.state.step,
+        wall_s=runner.wall_s,
+    )
