@@ -10,8 +10,8 @@ Mass: one.  The simulation keeps its kinetic energy per particle fixed at
 :math:`t_{mf} = \lambda/\langle v\rangle`, :math:`\langle v\rangle` the Maxwellian mean
 speed at :math:`T_0`.  For hard particles, multiplying velocities by c and time by 1/c
 maps trajectories onto trajectories, so with :math:`\Lambda = \prod c` (its log is
-``log_scale``) the physical time advances by :math:`\Delta t/\Lambda` per step and the
-physical temperature is :math:`\theta = \theta_{sim}/\Lambda^2`.  ``tau`` counts
+``log_scale``) the physical time advances by :math:`\Lambda\,\Delta t` per step (the
+same path at 1/Lambda of the speed) and the physical temperature is :math:`\theta = \theta_{sim}/\Lambda^2`.  ``tau`` counts
 collisions per particle, :math:`2 N_{coll}/N`, exactly.
 """
 
@@ -281,7 +281,7 @@ class DSMCSimulation:
         s.vel, self._vel2 = self._vel2, s.vel
         s.cell, self._cell2 = self._cell2, s.cell
         ncoll = collide_cells(s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng)
-        s.physical_time += dt * math.exp(-s.log_scale)
+        s.physical_time += dt * math.exp(s.log_scale)
         # gmax is a running maximum in simulation units, where the rescaled velocities
         # keep their scale; scaling it by the factor would compound the per-step
         # restoration of the collisional energy loss into exponential growth

@@ -136,6 +136,8 @@ class Runner:
                 data[f"sampler/{s.name}/{k}"] = v
         data["runner/next_sample"] = np.float64(self.next_sample)
         data["runner/next_checkpoint"] = np.float64(self.next_checkpoint)
+        data["runner/sample_every"] = np.float64(self.sample_every)
+        data["runner/checkpoint_every"] = np.float64(self.checkpoint_every)
         data["config"] = np.array(json.dumps(self.sim.config.as_dict()))
         data["samplers"] = np.array(json.dumps([s.name for s in self.samplers]))
         buf = io.BytesIO()
@@ -160,7 +162,10 @@ class Runner:
 
 
 def load_checkpoint(path: str | Path, samplers: Sequence[Sampler]) -> Runner:
-    """Rebuild a :class:`Runner` (simulation, samplers, schedule) from a checkpoint."""
+    """Rebuild a :class:`Runner` (simulation, samplers, schedule) from a checkpoint.
+
+    The runner keeps writing checkpoints to ``path`` on the saved schedule.
+    """
     with np.load(path, allow_pickle=False) as f:
         data = {k: f[k] for k in f.files}
     config = DSMCConfig(**json.loads(str(data["config"])))
@@ -174,7 +179,13 @@ def load_checkpoint(path: str | Path, samplers: Sequence[Sampler]) -> Runner:
     for s in samplers:
         prefix = f"sampler/{s.name}/"
         s.load({k[len(prefix) :]: v for k, v in data.items() if k.startswith(prefix)})
-    runner = Runner(DSMCSimulation(config, state), samplers)
+    runner = Runner(
+        DSMCSimulation(config, state),
+        samplers,
+        sample_every=float(data["runner/sample_every"]),
+        checkpoint=path,
+        checkpoint_every=float(data["runner/checkpoint_every"]),
+    )
     runner.next_sample = float(data["runner/next_sample"])
     runner.next_checkpoint = float(data["runner/next_checkpoint"])
     return runner

@@ -1,0 +1,123 @@
+"""DSMC kernels: collision rule, direction sampling, and numba against the references."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from dsmc import kernels as K
+from dsmc import reference as R
+from dsmc.rng import make_rng_state, uniform
+
+#: Stated confidence of the statistical tests: reject at p < 1e-3 with fixed seeds.
+P_MIN = 1e-3
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("alpha", [1.0, 0.9, 0.3])
+def test_collision_conserves_momentum_and_loses_exact_energy(dim, alpha, rng) -> None:
+    state = make_rng_state(11)
+    for _ in range(200):
+        vel = rng.standard_normal((2, dim))
+        g = vel[0] - vel[1]
+        sigma = np.empty(dim)
+        K.sample_direction(g, float(np.linalg.norm(g)), state, sigma)
+        gs = float(g @ sigma)
+        assert gs >= 0
+        assert np.linalg.norm(sigma) == pytest.approx(1.0, abs=1e-14)
+        before = vel.copy()
+        K.collide_pair(vel, 0, 1, sigma, alpha)
+        np.testing.assert_allclose(vel.sum(axis=0), before.sum(axis=0), atol=1e-14)
+        loss = 0.5 * np.sum(before**2) - 0.5 * np.sum(vel**2)
+        assert loss == pytest.approx((1 - alpha**2) / 4 * gs**2, rel=1e-12, abs=1e-14)
+        # the normal relative velocity is reversed and multiplied by alpha
+        assert float((vel[0] - vel[1]) @ sigma) == pytest.approx(-alpha * gs, abs=1e-13)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_direction_follows_hard_particle_kernel(dim) -> None:
+    """Impact parameter: sin(theta) uniform (disks); cos^2(theta) uniform (spheres)."""
+    state = make_rng_state(5)
+    g = np.array([0.3, -1.2, 0.7][:dim])
+    gh = g / np.linalg.norm(g)
+    sigma = np.empty(dim)
+    cos = []
+    for _ in range(20000):
+        K.sample_direction(g, float(np.linalg.norm(g)), state, sigma)
+        cos.append(float(sigma @ gh))
+    cos = np.array(cos)
+    sample = np.sqrt(1 - cos**2) if dim == 2 else cos**2
+    if dim == 2:  # sin(theta) with its sign is uniform on [-1, 1]; compare |sin| on [0, 1]
+        sample = np.abs(sample)
+    assert stats.kstest(sample, "uniform").pvalue > P_MIN
+
+
+def _particles(n: int, dim: int, box: float, rng):
+    return rng.uniform(0, box, (n, dim)), rng.standard_normal((n, dim))
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_move_and_sort_match_reference(dim, rng) -> None:
+    box, m = 7.0, 5
+    pos, vel = _particles(500, dim, box, rng)
+    vel *= 3.0  # many particles cross the periodic boundary
+    cell = np.empty(len(pos), dtype=np.int64)
+    p_ref, c_ref = R.move_and_index_reference(pos, vel, 0.9, box, m)
+    K.move_and_index(pos, vel, 0.9, box, m, cell)
+    np.testing.assert_allclose(pos, p_ref, atol=1e-12)
+    np.testing.assert_array_equal(cell, c_ref)
+    out = (
+        np.empty_like(pos),
+        np.empty_like(vel),
+        np.empty_like(cell),
+        np.empty(m**dim + 1, np.int64),
+    )
+    K.counting_sort(cell, m**dim, pos, vel, *out)
+    ref = R.counting_sort_reference(cell, m**dim, pos, vel)
+    for a, b in zip(out, ref, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_collide_cells_matches_reference(dim, rng) -> None:
+    n_cells, per = 6, 25
+    vel = rng.standard_normal((n_cells * per, dim))
+    start = np.arange(0, n_cells * per + 1, per, dtype=np.int64)
+    gmax = np.full(n_cells, 2.0)
+    rem = rng.uniform(0, 1, n_cells)
+    args = (0.05, 0.8)
+    v1, g1, r1, s1 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3)
+    v2, g2, r2, s2 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3)
+    n1 = K.collide_cells(v1, start, g1, r1, *args, s1)
+    n2 = R.collide_cells_reference(v2, start, g2, r2, *args, s2)
+    assert n1 == n2 > 0
+    np.testing.assert_allclose(v1, v2, atol=1e-13)
+    np.testing.assert_allclose(g1, g2, rtol=1e-14)
+    np.testing.assert_array_equal(s1, s2)
+    # every cell conserves its momentum
+    for c in range(n_cells):
+        sl = slice(start[c], start[c + 1])
+        np.testing.assert_allclose(v1[sl].sum(0), vel[sl].sum(0), atol=1e-12)
+
+
+def test_rescale_matches_reference(rng) -> None:
+    vel = rng.standard_normal((300, 2)) + 0.1
+    ref, lf_ref = R.rescale_reference(vel, 1.0)
+    lf = K.rescale(vel, 1.0)
+    np.testing.assert_allclose(vel, ref, atol=1e-14)
+    assert lf == pytest.approx(lf_ref, rel=1e-14)
+    assert np.abs(vel.sum(0)).max() < 1e-12
+    assert 0.5 * np.mean(np.sum(vel**2, 1)) == pytest.approx(1.0, rel=1e-14)
+
+
+def test_rng_reproducible_and_uniform() -> None:
+    a, b = make_rng_state(9), make_rng_state(9)
+    xa = [uniform(a) for _ in range(5000)]
+    xb = [uniform(b) for _ in range(5000)]
+    assert xa == xb
+    assert xa != [uniform(make_rng_state(10)) for _ in range(5000)]
+    assert stats.kstest(xa, "uniform").pvalue > P_MIN
+    assert not math.isclose(xa[0], xa[1])

@@ -1,0 +1,189 @@
+"""DSMC runs: elastic gas, HCS cooling and a2, reproducibility and restarts, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState, mean_speed
+from dsmc.run import RunInterrupted, Runner, load_checkpoint, run_hcs
+from dsmc.samplers import HCSSampler, ModeSampler, make_sampler
+from ns_granular.cli import main
+from ns_granular.theory import critical_length
+
+P_MIN = 1e-3
+#: First Sonine approximation vs DSMC for a2: deviations of a few 1e-3 are known for
+#: 0.7 <= alpha < 1 (measured here: 3.3e-3 at alpha = 0.9, 3.6e-3 at 0.7, disks).
+SONINE_MARGIN = 5e-3
+#: Cooling per collision against theory (issue requirement).
+COOLING_TOL = 0.005
+
+
+def _hcs_config(alpha: float, dim: int, seed: int = 1) -> DSMCConfig:
+    """A box below the shear instability (0.8 L_c, at most 10 lambda in 3D)."""
+    cell = 0.5 if dim == 2 else 1.0
+    L = min(0.8 * float(critical_length(alpha, dim)), 10.0 if dim == 3 else 20.0)
+    m = round(L / cell)
+    return DSMCConfig(alpha, dim, m * cell, 30 * m**dim, cell_size=cell, seed=seed)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("alpha", [0.9, 0.7])
+def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
+    res = run_hcs(_hcs_config(alpha, dim), 150)
+    assert res.dlnT_dtau == pytest.approx(res.dlnT_dtau_theory, rel=COOLING_TOL)
+    assert abs(res.a2 - res.a2_theory) < 3 * res.a2_stderr + SONINE_MARGIN
+    ds = res.dataset
+    # Haff's law in physical time.  The initial Gaussian cools at another rate until a2
+    # has relaxed (a few collisions), which shifts the prefactor by up to 2% (alpha = 0.7)
+    assert np.all(np.abs(ds["theta_over_TH"].values - 1) < 0.03)
+    assert ds.attrs["seed"] == 1
+
+
+def _relax_from_uniform_speed(dim: int, seed: int) -> DSMCSimulation:
+    cfg = DSMCConfig(
+        1.0, dim, 10.0 if dim == 2 else 5.0, 30 * (20 if dim == 2 else 10) ** dim, seed=seed
+    )
+    sim = DSMCSimulation(cfg)
+    v = sim.state.vel
+    v /= np.linalg.norm(v, axis=1, keepdims=True)  # every speed equal: far from Maxwell
+    v *= math.sqrt(dim)
+    v -= v.mean(axis=0)
+    return sim
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_elastic_gas_relaxes_to_maxwellian_and_collides_at_boltzmann_rate(dim: int) -> None:
+    sim = _relax_from_uniform_speed(dim, seed=4)
+    before = sim.state.vel[:, 0] / math.sqrt(sim.temperature_sim())
+    assert stats.kstest(before, "norm").pvalue < P_MIN  # the test can fail
+    while sim.tau < 10:
+        sim.step()
+    t0, c0 = sim.state.time, sim.state.collisions
+    while sim.tau < 30:
+        sim.step()
+    v = sim.state.vel[:, 0] / math.sqrt(sim.temperature_sim())
+    assert stats.kstest(v, "norm").pvalue > P_MIN
+    n = sim.config.particles
+    freq = 2 * (sim.state.collisions - c0) / n / (sim.state.time - t0)
+    # Boltzmann frequency of a Maxwellian: sqrt(2) n S_d <v> = <v> / lambda
+    assert freq == pytest.approx(mean_speed(1.0, dim), rel=0.01)
+
+
+def test_same_seed_same_run() -> None:
+    cfg = _hcs_config(0.9, 2)
+    a, b = DSMCSimulation(cfg), DSMCSimulation(cfg)
+    for _ in range(20):
+        a.step()
+        b.step()
+    np.testing.assert_array_equal(a.state.vel, b.state.vel)
+    np.testing.assert_array_equal(a.state.pos, b.state.pos)
+    c = DSMCSimulation(DSMCConfig(**{**cfg.as_dict(), "seed": 2}))
+    c.step()
+    assert not np.array_equal(a.state.vel[:10], c.state.vel[:10])
+
+
+def test_restart_is_bit_for_bit(tmp_path) -> None:
+    cfg = _hcs_config(0.8, 2)
+    path = tmp_path / "ck.npz"
+    straight = Runner(DSMCSimulation(cfg), [HCSSampler(), ModeSampler()], sample_every=2.0)
+    straight.run(30)
+    first = Runner(
+        DSMCSimulation(cfg),
+        [HCSSampler(), ModeSampler()],
+        sample_every=2.0,
+        checkpoint=path,
+        checkpoint_every=1e9,
+    )
+    first.run(12)
+    first.save(path)
+    resumed = load_checkpoint(path, [HCSSampler(), ModeSampler()])
+    resumed.run(30)
+    for key in ("pos", "vel", "gmax", "remainder", "rng"):
+        np.testing.assert_array_equal(
+            getattr(resumed.sim.state, key), getattr(straight.sim.state, key)
+        )
+    assert resumed.sim.state.collisions == straight.sim.state.collisions
+    for s1, s2 in zip(resumed.samplers, straight.samplers, strict=True):
+        for k, v in s2.arrays().items():
+            np.testing.assert_array_equal(s1.arrays()[k], v)
+
+
+def test_signal_writes_checkpoint(tmp_path) -> None:
+    import os
+    import signal
+
+    cfg = _hcs_config(0.9, 2)
+    path = tmp_path / "sig.npz"
+    sampler = HCSSampler()
+    runner = Runner(DSMCSimulation(cfg), [sampler], checkpoint=path, checkpoint_every=1e9)
+    orig = sampler.measure
+
+    def measure_then_signal(sim):
+        if sim.tau > 3:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return orig(sim)
+
+    sampler.measure = measure_then_signal  # type: ignore[method-assign]
+    with pytest.raises(RunInterrupted, match="signal"):
+        runner.run(50)
+    back = load_checkpoint(path, [HCSSampler()])
+    assert back.sim.state.step == runner.sim.state.step
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"particles": 100}, "too few for NTC"),
+        ({"alpha": 1.5}, r"alpha must lie in \(0, 1\]"),
+        ({"dim": 4}, "dim must be 2"),
+        ({"L": -1.0}, "L must be positive"),
+    ],
+)
+def test_bad_config(kwargs, match) -> None:
+    base = {"alpha": 0.9, "dim": 2, "L": 10.0, "particles": 20000}
+    with pytest.raises(ValueError, match=match):
+        DSMCConfig(**{**base, **kwargs})
+
+
+def test_unsafe_settings_warn() -> None:
+    with pytest.warns(UserWarning, match="dt = 0.8 mean free times"):
+        DSMCConfig(0.9, 2, 10.0, 20000, dt=0.8)
+    with pytest.warns(UserWarning, match="cells of 2 lambda"):
+        DSMCConfig(0.9, 2, 10.0, 2000, cell_size=2.0)
+
+
+def test_sampler_registry() -> None:
+    assert isinstance(make_sampler("hcs"), HCSSampler)
+    with pytest.raises(ValueError, match=r"registered: \['fields', 'hcs', 'modes'\]"):
+        make_sampler("nope")
+
+
+def test_state_roundtrip() -> None:
+    sim = DSMCSimulation(_hcs_config(0.9, 2))
+    sim.step()
+    back = DSMCState.from_arrays(sim.state.arrays())
+    np.testing.assert_array_equal(back.vel, sim.state.vel)
+    assert back.collisions == sim.state.collisions
+
+
+def test_cli_dsmc_hcs(capsys: pytest.CaptureFixture[str]) -> None:
+    assert (
+        main(["dsmc", "hcs", "--alpha", "0.9", "--particles", "30000", "--tau", "40", "--json"])
+        == 0
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert out.keys() >= {
+        "dlnT_dtau",
+        "dlnT_dtau_theory",
+        "a2",
+        "a2_theory",
+        "a2_stderr",
+        "collisions",
+        "particle_steps_per_s",
+    }
+    assert main(["dsmc", "hcs", "--particles", "10", "--tau", "40"]) == 2
