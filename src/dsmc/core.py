@@ -11,8 +11,9 @@ Mass: one.  The simulation keeps its kinetic energy per particle fixed at
 speed at :math:`T_0`.  For hard particles, multiplying velocities by c and time by 1/c
 maps trajectories onto trajectories, so with :math:`\Lambda = \prod c` (its log is
 ``log_scale``) the physical time advances by :math:`\Lambda\,\Delta t` per step (the
-same path at 1/Lambda of the speed) and the physical temperature is :math:`\theta = \theta_{sim}/\Lambda^2`.  ``tau`` counts
-collisions per particle, :math:`2 N_{coll}/N`, exactly.
+same path at 1/Lambda of the speed) and the physical temperature is
+:math:`\theta = \theta_{sim}/\Lambda^2`.  ``tau`` counts collisions per particle,
+:math:`2 N_{coll}/N`, exactly.
 """
 
 from __future__ import annotations
