@@ -225,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", type=float, default=1e-3, help="rms of the initial noise")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--s-max", type=float, default=5000.0, dest="s_max")
-    p.add_argument("--solver", choices=sorted(SOLVERS), default="rk4")
+    p.add_argument("--solver", choices=sorted(SOLVERS), default="euler")
     p.add_argument(
         "--wall-budget",
         type=float,

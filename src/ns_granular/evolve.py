@@ -23,7 +23,7 @@ from pde import FieldCollection
 from pde.fields.base import FieldBase
 from pde.solvers import (
     Controller,
-    ExplicitSolver,
+    EulerSolver,
     ImplicitSolver,
     RungeKuttaSolver,
     ScipySolver,
@@ -86,7 +86,10 @@ class SolverSpec:
 
 
 #: Time integrators by name.  ``stability`` bounds ``dt * |lambda|`` on the negative
-#: real axis (2 for Euler, 2.785 for classical RK4).
+#: real axis (2 for Euler, 2.785 for classical RK4).  The steady state is a fixed point
+#: of the spatial discretisation, independent of the integrator, so the cheapest stable
+#: scheme (forward Euler, one evaluation per step) is the default; see
+#: ``benchmarks/pde_solvers.py``.  Use ``rk4`` for accurate transients.
 SOLVERS: dict[str, SolverSpec] = {
     "rk4": SolverSpec(lambda eq: RungeKuttaSolver(eq, backend="numba"), 2.785, False),
     "rk45-adaptive": SolverSpec(
@@ -94,9 +97,9 @@ SOLVERS: dict[str, SolverSpec] = {
         None,
         True,
     ),
-    "euler": SolverSpec(lambda eq: ExplicitSolver(eq, backend="numba"), 2.0, False),
+    "euler": SolverSpec(lambda eq: EulerSolver(eq, backend="numba"), 2.0, False),
     "euler-adaptive": SolverSpec(
-        lambda eq: ExplicitSolver(eq, backend="numba", adaptive=True, tolerance=1e-5),
+        lambda eq: EulerSolver(eq, backend="numba", adaptive=True, tolerance=1e-5),
         None,
         True,
     ),
@@ -168,7 +171,7 @@ class EvolveConfig:
     noise: float = 1e-3
     seed: int = 0
     s_max: float = 5000.0
-    solver: str = "rk4"
+    solver: str = "euler"
     dt: float | None = None
     steady_tol: float = 1e-9
     sample_interval: float = 10.0

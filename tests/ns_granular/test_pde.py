@@ -170,7 +170,11 @@ def test_conservation(shear_run) -> None:
     mass = ds["mass"].values
     assert np.max(np.abs(mass / mass[0] - 1)) < 1e-12
     assert np.max(np.abs(ds["mean_nT"].values - 1)) < 1e-6
-    assert np.max(np.abs(ds[["momentum_x", "momentum_y"]].to_array().values)) < 1e-10
+    # <n u> is quadratic in the fields, so each time step errs by O(dt^2 |rate|^2); the
+    # relaxation removes it at rate r = 1: bounded at 1e-9, and round-off at the end
+    mom = np.abs(ds[["momentum_x", "momentum_y"]].to_array().values)
+    assert np.max(mom) < 1e-9
+    assert np.max(mom[:, -1]) < 1e-15
 
 
 def test_dataset_metadata(shear_run, tmp_path) -> None:
@@ -196,7 +200,7 @@ def test_same_seed_same_run() -> None:
 
 def test_bad_time_step() -> None:
     cfg = EvolveConfig(0.95, 2, 1.1, grid=64, dt=1.0, s_max=10)
-    with pytest.raises(ValueError, match="exceeds the rk4 stability limit"):
+    with pytest.raises(ValueError, match="exceeds the euler stability limit"):
         evolve(cfg)
 
 
