@@ -22,6 +22,15 @@ is left without physical damping (a wide stencil leaves the Nyquist mode undampe
 every undamped velocity mode grows at :math:`-\beta/2 > 0` in this frame).  Mixed
 derivatives are central-central.
 
+Central differences on a collocated grid leave the odd-even ("checkerboard") pressure
+mode without any restoring force: the central gradient of a checkerboard is zero, so
+steady states would form a family with arbitrary checkerboard pressure.  As in
+Rhie-Chow interpolation, the continuity equation gets the term
+:math:`\tau_p\,[L_c p - L_w p]`, with :math:`L_c` the compact and :math:`L_w` the wide
+(2h) Laplacian along each axis and :math:`p = \tilde n\tilde T`: it is
+:math:`-\tau_p h^2\partial_x^4 p/4 + O(h^4)` for smooth fields (the scheme stays second order and conservative) and damps the checkerboard at rate
+:math:`4\tau_p/h^2`.
+
 Two constraints are kept from drifting at the level of the semi-discrete equations,
 with a relaxation rate ``r``: :math:`\beta` is chosen so that
 :math:`d\langle\tilde n\tilde T\rangle/ds = -r(\langle\tilde n\tilde T\rangle - 1)`
@@ -51,6 +60,9 @@ __all__ = [
     "GranularNavierStokes",
     "make_grid",
 ]
+
+#: Coefficient of the pressure-smoothing term in the continuity equation (scaled units).
+PRESSURE_SMOOTHING = 1.0
 
 #: Order of the fields in the state :class:`~pde.FieldCollection`.
 FIELD_NAMES = ("n", "ux", "uy", "T")
@@ -109,6 +121,8 @@ class GranularNavierStokes(PDEBase):
         Name of the transport-coefficient set (``"granular"`` or ``"elastic"``).
     relaxation_rate
         Rate ``r`` (per unit s) at which drifts of the constraints are relaxed.
+    pressure_smoothing
+        Coefficient :math:`\tau_p` of the pressure-smoothing term (module docstring).
     """
 
     grid_dim: ClassVar[int] = 1
@@ -122,6 +136,7 @@ class GranularNavierStokes(PDEBase):
         *,
         coefficients: str = "granular",
         relaxation_rate: float = 1.0,
+        pressure_smoothing: float = PRESSURE_SMOOTHING,
     ) -> None:
         super().__init__()
         a, scalar = check_alpha(alpha)
@@ -134,6 +149,10 @@ class GranularNavierStokes(PDEBase):
             self.alpha, self.dim, model=coefficients
         )
         self.relaxation_rate = check_positive(relaxation_rate, "relaxation_rate")
+        if not (np.isfinite(pressure_smoothing) and pressure_smoothing >= 0):
+            msg = f"pressure_smoothing must be >= 0, got {pressure_smoothing!r}"
+            raise ValueError(msg)
+        self.pressure_smoothing = float(pressure_smoothing)
 
     # ------------------------------------------------------------------ helpers
     def _params(self) -> tuple[float, ...]:
@@ -146,6 +165,7 @@ class GranularNavierStokes(PDEBase):
             c.mu_star,
             (self.dim + 2) / (2 * (self.dim - 1)),
             self.relaxation_rate,
+            self.pressure_smoothing,
         )
 
     def check_state(self, state: FieldCollection) -> None:
@@ -180,7 +200,7 @@ class GranularNavierStokes(PDEBase):
         self.check_state(state)
         hx, hy = self._spacing(state.grid)
         data = state.data
-        d, zeta, eh_c, kap, mu, heat, r = self._params()
+        d, zeta, eh_c, kap, mu, heat, r, tau_p = self._params()
         n, ux, uy, T = self._as_3d(data)
 
         def sx(f: NDArray[Any], k: int) -> NDArray[Any]:
@@ -206,9 +226,13 @@ class GranularNavierStokes(PDEBase):
         sq = np.sqrt(T)
         eh = eh_c * sq
         p = n * T
+        one = np.ones_like(p)
         dxux, dyux, dxuy, dyuy = dx(ux), dy(ux), dx(uy), dy(uy)
         div = dxux + dyuy
         rate_n = -dx(n * ux) - dy(n * uy)
+        # pressure smoothing (Rhie-Chow type): compact minus wide Laplacian of p, O(h^2)
+        rate_n += tau_p * (lxx(one, p) - (sx(p, 2) - 2 * p + sx(p, -2)) / (4 * hx**2))
+        rate_n += tau_p * (lyy(one, p) - (sy(p, 2) - 2 * p + sy(p, -2)) / (4 * hy**2))
         div_px = (
             dx(p)
             - (2 - 2 / d) * lxx(eh, ux)
@@ -305,11 +329,18 @@ class GranularNS2D(GranularNavierStokes):
         *,
         coefficients: str = "granular",
         relaxation_rate: float = 1.0,
+        pressure_smoothing: float = PRESSURE_SMOOTHING,
     ) -> None:
         if dim != 2:
             msg = f"the 2D model describes hard disks: dim must be 2, got {dim!r}"
             raise ValueError(msg)
-        super().__init__(alpha, dim, coefficients=coefficients, relaxation_rate=relaxation_rate)
+        super().__init__(
+            alpha,
+            dim,
+            coefficients=coefficients,
+            relaxation_rate=relaxation_rate,
+            pressure_smoothing=pressure_smoothing,
+        )
 
 
 @nb.njit(cache=True, fastmath=False)
@@ -321,7 +352,7 @@ def _rhs_kernel(
     params: NDArray[Any],
 ) -> float:
     """Compiled right-hand side on (4, Nx, Ny) data; writes ``out`` and returns beta."""
-    d, zeta, eh_c, kap, mu, heat, r = (
+    d, zeta, eh_c, kap, mu, heat, r, tau_p = (
         params[0],
         params[1],
         params[2],
@@ -329,6 +360,7 @@ def _rhs_kernel(
         params[4],
         params[5],
         params[6],
+        params[7],
     )
     nx, ny = data.shape[1], data.shape[2]
     n = data[0]
@@ -342,6 +374,7 @@ def _rhs_kernel(
     dyux = np.empty((nx, ny))
     dxuy = np.empty((nx, ny))
     dyuy = np.empty((nx, ny))
+    p = np.empty((nx, ny))
     ihx2 = 1.0 / (2.0 * hx)
     ihy2 = 1.0 / (2.0 * hy)
     ihxx = 1.0 / (hx * hx)
@@ -356,6 +389,7 @@ def _rhs_kernel(
             eh[i, j] = eh_c * sq
             kh[i, j] = kap * sq
             mh[i, j] = mu * T[i, j] * sq / n[i, j]
+            p[i, j] = n[i, j] * T[i, j]
             dxux[i, j] = (ux[ip, j] - ux[im, j]) * ihx2
             dyux[i, j] = (ux[i, jp] - ux[i, jm]) * ihy2
             dxuy[i, j] = (uy[ip, j] - uy[im, j]) * ihx2
@@ -376,6 +410,18 @@ def _rhs_kernel(
                 -(n[ip, j] * ux[ip, j] - n[im, j] * ux[im, j]) * ihx2
                 - (n[i, jp] * uy[i, jp] - n[i, jm] * uy[i, jm]) * ihy2
             )
+            # pressure smoothing: compact minus wide Laplacian of p along x and y
+            ip2 = ip + 1 if ip + 1 < nx else 0
+            im2 = im - 1 if im > 0 else nx - 1
+            jp2 = jp + 1 if jp + 1 < ny else 0
+            jm2 = jm - 1 if jm > 0 else ny - 1
+            pc = p[i, j]
+            rn += tau_p * (
+                (p[ip, j] - 2.0 * pc + p[im, j]) * ihxx
+                - (p[ip2, j] - 2.0 * pc + p[im2, j]) * 0.25 * ihxx
+                + (p[i, jp] - 2.0 * pc + p[i, jm]) * ihyy
+                - (p[i, jp2] - 2.0 * pc + p[i, jm2]) * 0.25 * ihyy
+            )
             # face-averaged coefficients
             exp_ = 0.5 * (eh[i, j] + eh[ip, j])
             exm = 0.5 * (eh[i, j] + eh[im, j])
@@ -385,8 +431,8 @@ def _rhs_kernel(
             lyy_ux = (eyp * (ux[i, jp] - ux[i, j]) - eym * (ux[i, j] - ux[i, jm])) * ihyy
             lxx_uy = (exp_ * (uy[ip, j] - uy[i, j]) - exm * (uy[i, j] - uy[im, j])) * ihxx
             lyy_uy = (eyp * (uy[i, jp] - uy[i, j]) - eym * (uy[i, j] - uy[i, jm])) * ihyy
-            dxp = (n[ip, j] * T[ip, j] - n[im, j] * T[im, j]) * ihx2
-            dyp = (n[i, jp] * T[i, jp] - n[i, jm] * T[i, jm]) * ihy2
+            dxp = (p[ip, j] - p[im, j]) * ihx2
+            dyp = (p[i, jp] - p[i, jm]) * ihy2
             div_px = (
                 dxp
                 - c_ii * lxx_ux
