@@ -28,7 +28,8 @@ steady states would form a family with arbitrary checkerboard pressure.  As in
 Rhie-Chow interpolation, the continuity equation gets the term
 :math:`\tau_p\,[L_c p - L_w p]`, with :math:`L_c` the compact and :math:`L_w` the wide
 (2h) Laplacian along each axis and :math:`p = \tilde n\tilde T`: it is
-:math:`-\tau_p h^2\partial_x^4 p/4 + O(h^4)` for smooth fields (the scheme stays second order and conservative) and damps the checkerboard at rate
+:math:`-\tau_p h^2\partial_x^4 p/4 + O(h^4)` for smooth fields (the scheme stays
+second order and conservative) and damps the checkerboard at rate
 :math:`4\tau_p/h^2`.
 
 Two constraints are kept from drifting at the level of the semi-discrete equations,

@@ -67,7 +67,7 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-Array = NDArray[np.float64]
+Array = NDArray[Any]
 
 #: Relative step of the finite-difference Jacobian (central differences).
 FD_STEP = 1e-6
