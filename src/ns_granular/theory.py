@@ -55,6 +55,7 @@ from ns_granular.units import l_per_lambda
 
 __all__ = [
     "FreeShearTheory",
+    "WeaklyNonlinearShear",
     "critical_length",
     "critical_length_for",
     "critical_length_physical",
@@ -69,6 +70,7 @@ __all__ = [
     "longitudinal_growth_rates",
     "longitudinal_matrix",
     "transverse_growth_rate",
+    "weakly_nonlinear_shear_state",
 ]
 
 
@@ -411,4 +413,74 @@ def free_shear_state(
         energy_ratio=ratio**2,
         Lc_longitudinal=Lc_long,
         coefficients=coeff,
+    )
+
+
+@dataclass(frozen=True)
+class WeaklyNonlinearShear:
+    r"""Consistent leading-order (weakly nonlinear) free shear state near :math:`L_c`.
+
+    The paper drops the :math:`u\varphi` terms of the velocity equation (3.4).  Keeping
+    them at the same order (amplitude expansion of the steady rescaled Navier-Stokes
+    equations, with :math:`\tilde n\tilde T = 1` exactly from the x-momentum balance)
+    changes the solvability condition of the :math:`\sin k_m x` mode to
+    :math:`\beta = -\eta^* k_m^2 (1 - A/4)`.  With :math:`B = (d-1)\eta^*/(2(d+2)\gamma)`
+    (so that the paper's eq. 3.20 reads :math:`A = B(R^2-1)`), the energy balance then
+    gives
+
+    .. math::
+        A = \frac{B (R^2 - 1)}{1 - B/4}, \qquad
+        \tilde\omega^2 = \frac{d (R^2 - 1)}{1 - B/4}, \qquad
+        \frac{\zeta^*_S}{\zeta^*} = \frac{1 - A/4}{R^2}, \qquad
+        \frac{\bar e}{d\theta/2} = 1 + \frac{\tilde\omega^2}{d},
+
+    each with a relative error :math:`O(R^2 - 1)`.  So the paper's A, :math:`\tilde\omega^2`
+    and :math:`1 - \zeta^*_S/\zeta^*` are low by the factor :math:`1 - B/4` even as
+    :math:`L \to L_c`; :math:`A_T = A_n` to :math:`O(A^3)` because the pressure is uniform.
+    """
+
+    alpha: float
+    dim: int
+    L_over_Lc: float
+    B: float
+    A: float
+    omega_tilde: float
+    cooling_ratio: float
+    energy_ratio: float
+
+    @property
+    def paper_factor(self) -> float:
+        """Limit L -> L_c of A_NS / A_paper (also of omega~^2 and 1 - zeta_S/zeta*)."""
+        return 1 / (1 - self.B / 4)
+
+
+def weakly_nonlinear_shear_state(
+    alpha: float,
+    dim: int,
+    L: float | None = None,
+    *,
+    L_over_Lc: float | None = None,
+    model: str = "granular",
+) -> WeaklyNonlinearShear:
+    """Consistent leading-order predictions (see :class:`WeaklyNonlinearShear`).
+
+    Parameters as in :func:`free_shear_state`.
+    """
+    paper = free_shear_state(alpha, dim, L, L_over_Lc=L_over_Lc, model=model)
+    d, R = paper.dim, paper.L_over_Lc
+    B = (d - 1) * paper.coefficients.eta_star / (2 * (d + 2) * paper.gamma)
+    if B >= 4:
+        msg = f"B = {B:.4g} >= 4 at alpha = {alpha}: the amplitude expansion breaks down"
+        raise ValueError(msg)
+    A = B * (R**2 - 1) / (1 - B / 4)
+    omega2 = d * (R**2 - 1) / (1 - B / 4)
+    return WeaklyNonlinearShear(
+        alpha=paper.alpha,
+        dim=d,
+        L_over_Lc=R,
+        B=B,
+        A=A,
+        omega_tilde=math.sqrt(omega2),
+        cooling_ratio=(1 - A / 4) / R**2,
+        energy_ratio=1 + omega2 / d,
     )
