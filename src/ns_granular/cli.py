@@ -198,7 +198,78 @@ def cmd_dsmc(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_steady(args: argparse.Namespace) -> int:
+    """``ns-granular steady``: Newton solve of the free shear state (1D model)."""
+    from ns_granular.steady import SteadyConfig, solve_steady
+
+    res = solve_steady(SteadyConfig(args.alpha, args.dim, args.L_over_Lc, grid=args.grid))
+    print_result(res.summary(), as_json=args.json, title="Steady free shear state (Newton)")
+    return 0
+
+
+def cmd_branch(args: argparse.Namespace) -> int:
+    """``ns-granular branch``: pseudo-arclength continuation of the shear branch."""
+    from ns_granular.io import write_dataset
+    from ns_granular.steady import BranchConfig, continue_branch
+
+    cfg = BranchConfig(
+        args.alpha, args.dim, R_from=args.R_from, R_to=args.R_to, grid=args.grid, ds_max=args.ds_max
+    )
+    ds = continue_branch(cfg, progress=not args.json)
+    if args.out:
+        write_dataset(ds, args.out)
+    keys = [
+        "L_over_Lc",
+        "A_n",
+        "A_T",
+        "omega_tilde",
+        "cooling_ratio",
+        "energy_ratio",
+        "beta",
+        "residual",
+        "stable",
+    ]
+    rows = [
+        {k: ds[k].values[i].item() for k in keys}
+        | {"leading_eigenvalue": float(ds["eig_real"].values[i, 0])}
+        for i in range(ds.sizes["point"])
+    ]
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(
+        f"Shear branch, alpha = {cfg.alpha}, d = {cfg.dim}, {cfg.grid} cells; "
+        f"bifurcation at L/L_c = {ds.attrs['critical_ratio']:.8f} (discrete)"
+    )
+    print(
+        "  "
+        + "".join(
+            f"{k:>14}"
+            for k in ["L/L_c", "A_n", "A_T", "omega~", "zeta_S/zeta*", "lead eig", "stable"]
+        )
+    )
+    for r in rows:
+        print(
+            "  "
+            + "".join(
+                f"{r[k]:>14.6g}"
+                for k in [
+                    "L_over_Lc",
+                    "A_n",
+                    "A_T",
+                    "omega_tilde",
+                    "cooling_ratio",
+                    "leading_eigenvalue",
+                ]
+            )
+            + f"{r['stable']!s:>14}"
+        )
+    return 0
+
+
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "steady": cmd_steady,
+    "branch": cmd_branch,
     "dsmc": cmd_dsmc,
     "theory": cmd_theory,
     "evolve": cmd_evolve,
@@ -235,6 +306,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default=None, help="netCDF output file")
     p.add_argument("--progress", action="store_true", help="show a progress bar")
+
+    p = sub.add_parser("steady", help="Newton solve of the steady free shear state (1D)")
+    _add_scene_args(p, need_length=False)
+    p.add_argument("--L-over-Lc", type=float, required=True, dest="L_over_Lc")
+    p.add_argument("--grid", type=int, default=64)
+
+    p = sub.add_parser("branch", help="continuation of the shear branch in L/L_c (1D)")
+    _add_scene_args(p, need_length=False)
+    p.add_argument("--from", type=float, default=1.0, dest="R_from")
+    p.add_argument("--to", type=float, default=2.0, dest="R_to")
+    p.add_argument("--grid", type=int, default=64)
+    p.add_argument(
+        "--ds-max",
+        type=float,
+        default=0.2,
+        dest="ds_max",
+        help="largest arclength step (rms field change)",
+    )
+    p.add_argument("--out", default=None)
 
     p = sub.add_parser("dsmc", help="particle simulations (DSMC)")
     dsub = p.add_subparsers(dest="scene", required=True)

@@ -41,7 +41,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg as sla
 import xarray as xr
 from numpy.typing import NDArray
 from scipy.optimize import brentq
@@ -259,7 +258,7 @@ def _newton(
     for _ in range(max_iter):
         if history[-1] < tol:
             return z, history
-        step = sla.solve(jac(z), -r)
+        step = np.linalg.solve(jac(z), -r)
         lam = 1.0
         while True:
             z_new = z + lam * step
@@ -469,15 +468,22 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
     points: list[dict[str, Any]] = []
     bar = tqdm(total=config.R_to - R_c, disable=not progress, unit="L/Lc", leave=False)
 
+    e_R = np.zeros(nf + 3)
+    e_R[-1] = 1.0
+    land = False  # last step: R = R_to instead of the arclength condition
+
     def ext_residual(Zc: Array, Zp: Array, t: Array) -> Array:
-        return np.concatenate([prob.residual(Zc[:-1], Zc[-1]), [(w * t) @ (Zc - Zp) - ds]])
+        last = Zc[-1] - config.R_to if land else (w * t) @ (Zc - Zp) - ds
+        return np.concatenate([prob.residual(Zc[:-1], Zc[-1]), [last]])
 
     def ext_jac(Zc: Array, t: Array) -> Array:
-        return np.vstack([prob.jacobian(Zc[:-1], Zc[-1], with_R=True), (w * t)[None, :]])
+        row = e_R if land else w * t
+        return np.vstack([prob.jacobian(Zc[:-1], Zc[-1], with_R=True), row[None, :]])
 
     while len(points) < config.max_points:
         Zp = Z.copy()
         pred = Z + ds * tangent
+        land = pred[-1] > config.R_to and len(points) > 0
         try:
             Znew, hist = _newton(
                 lambda Zc, Zp=Zp, t=tangent: ext_residual(Zc, Zp, t),
@@ -495,9 +501,7 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
             continue
         # new tangent: null vector of [G_z G_R], oriented along the old one
         Jz = prob.jacobian(Znew[:-1], Znew[-1], with_R=True)
-        e_last = np.zeros(nf + 3)
-        e_last[-1] = 1.0
-        t_new = sla.solve(np.vstack([Jz, (w * tangent)[None, :]]), e_last)
+        t_new = np.linalg.solve(np.vstack([Jz, (w * tangent)[None, :]]), e_R)
         t_new /= math.sqrt(t_new @ (w * t_new))
         Z, tangent = Znew, t_new
         R = float(Z[-1])
@@ -516,10 +520,10 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
                 "tangent_R": float(tangent[-1]),
             }
         )
-        bar.update(max(0.0, R - R_c - bar.n))
+        bar.update(max(0.0, min(R, config.R_to) - R_c - bar.n))
         if tangent[-1] < 0 and len(points) > 1:
             logger.info("fold at L/L_c ~ %.6g", R)
-        if R >= config.R_to:
+        if land or R >= config.R_to:
             break
         ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
     bar.close()
