@@ -26,7 +26,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dsmc.kernels import collide_cells, counting_sort, move_and_index, rescale
+from dsmc.kernels import (
+    collide_cells,
+    counting_sort,
+    move_and_index,
+    rescale,
+    velocity_sums,
+)
 from dsmc.rng import initial_generator, make_rng_state
 from ns_granular._validate import check_alpha, check_dim, check_positive
 
@@ -147,7 +153,6 @@ class DSMCState:
 
     pos: NDArray[np.float64]
     vel: NDArray[np.float64]
-    cell: NDArray[np.int64]
     gmax: NDArray[np.float64]
     remainder: NDArray[np.float64]
     rng: NDArray[np.uint64]
@@ -169,7 +174,6 @@ class DSMCState:
         return {
             "pos": self.pos,
             "vel": self.vel,
-            "cell": self.cell,
             "gmax": self.gmax,
             "remainder": self.remainder,
             "rng": self.rng,
@@ -181,7 +185,6 @@ class DSMCState:
         return cls(
             pos=np.array(data["pos"]),
             vel=np.array(data["vel"]),
-            cell=np.array(data["cell"]),
             gmax=np.array(data["gmax"]),
             remainder=np.array(data["remainder"]),
             rng=np.array(data["rng"], dtype=np.uint64),
@@ -206,54 +209,38 @@ class DSMCSimulation:
 
     def __init__(self, config: DSMCConfig, state: DSMCState | None = None) -> None:
         self.config = config
-        self.state = self.initial_state(config) if state is None else state
         n, d = config.particles, config.dim
         self._pos2 = np.empty((n, d))
         self._vel2 = np.empty((n, d))
-        self._cell2 = np.empty(n, dtype=np.int64)
+        self._cell = np.empty(n, dtype=np.int64)
         self._start = np.zeros(config.n_cells + 1, dtype=np.int64)
-        cv = config.cell_length**d
-        self._rate = config.cross_section * config.time_step / cv
+        self._sums = np.zeros(d + 1)
+        self._rate = config.cross_section * config.time_step / config.cell_length**d
         self._energy = 0.5 * d * T0
+        self.state = self.initial_state(config) if state is None else state
 
-    @staticmethod
-    def initial_state(config: DSMCConfig) -> DSMCState:
-        """Uniform positions, Gaussian velocities at T0, total momentum exactly zero."""
+    def initial_state(self, config: DSMCConfig) -> DSMCState:
+        """Uniform positions, Gaussian velocities at T0, total momentum exactly zero.
+
+        The particles are stored sorted by cell, as after every step.
+        """
         rng = initial_generator(config.seed)
         n, d = config.particles, config.dim
         pos = rng.uniform(0.0, config.L, size=(n, d))
         vel = rng.standard_normal((n, d)) * math.sqrt(T0)
-        vel -= vel.mean(axis=0)
-        vel *= math.sqrt(d * T0 * n / np.sum(vel * vel))
-        vel -= vel.mean(axis=0)
-        cell = np.empty(n, dtype=np.int64)
-        move_and_index(pos, vel, 0.0, config.L, config.cells_per_side, cell)
+        velocity_sums(vel, self._sums)
+        rescale(vel, self._energy, self._sums)
+        move_and_index(pos, vel, 0.0, config.L, config.cells_per_side, self._cell)
+        counting_sort(self._cell, config.n_cells, pos, vel, self._pos2, self._vel2, self._start)
         # initial gmax: twice the mean relative speed; it grows when exceeded
         gmax = np.full(config.n_cells, 2.0 * math.sqrt(2.0) * mean_speed(T0, d))
-        state = DSMCState(
-            pos=pos,
-            vel=vel,
-            cell=cell,
+        return DSMCState(
+            pos=self._pos2.copy(),
+            vel=self._vel2.copy(),
             gmax=gmax,
             remainder=np.zeros(config.n_cells),
             rng=make_rng_state(config.seed, stream=1),
         )
-        DSMCSimulation._sort(
-            state,
-            config,
-            np.empty_like(pos),
-            np.empty_like(vel),
-            np.empty_like(cell),
-            np.zeros(config.n_cells + 1, np.int64),
-        )
-        return state
-
-    @staticmethod
-    def _sort(state: DSMCState, config: DSMCConfig, pos2, vel2, cell2, start) -> None:
-        counting_sort(state.cell, config.n_cells, state.pos, state.vel, pos2, vel2, cell2, start)
-        state.pos[...] = pos2
-        state.vel[...] = vel2
-        state.cell[...] = cell2
 
     @property
     def tau(self) -> float:
@@ -274,19 +261,18 @@ class DSMCSimulation:
         """One DSMC step: move, sort by cell, collide, rescale.  Returns the collisions."""
         c, s = self.config, self.state
         dt = c.time_step
-        move_and_index(s.pos, s.vel, dt, c.L, c.cells_per_side, s.cell)
-        counting_sort(
-            s.cell, c.n_cells, s.pos, s.vel, self._pos2, self._vel2, self._cell2, self._start
-        )
+        move_and_index(s.pos, s.vel, dt, c.L, c.cells_per_side, self._cell)
+        counting_sort(self._cell, c.n_cells, s.pos, s.vel, self._pos2, self._vel2, self._start)
         s.pos, self._pos2 = self._pos2, s.pos
         s.vel, self._vel2 = self._vel2, s.vel
-        s.cell, self._cell2 = self._cell2, s.cell
-        ncoll = collide_cells(s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng)
+        ncoll = collide_cells(
+            s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng, self._sums
+        )
         s.physical_time += dt * math.exp(s.log_scale)
         # gmax is a running maximum in simulation units, where the rescaled velocities
         # keep their scale; scaling it by the factor would compound the per-step
         # restoration of the collisional energy loss into exponential growth
-        s.log_scale += rescale(s.vel, self._energy)
+        s.log_scale += rescale(s.vel, self._energy, self._sums)
         s.collisions += ncoll
         s.time += dt
         s.step += 1

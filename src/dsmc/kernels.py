@@ -26,6 +26,7 @@ __all__ = [
     "move_and_index",
     "rescale",
     "sample_direction",
+    "velocity_sums",
 ]
 
 
@@ -68,12 +69,12 @@ def counting_sort(
     vel: NDArray[np.float64],
     pos_out: NDArray[np.float64],
     vel_out: NDArray[np.float64],
-    cell_out: NDArray[np.int64],
     start: NDArray[np.int64],
 ) -> None:
     """Stable counting sort of the particles by cell into the ``*_out`` arrays.
 
-    ``start`` (length ``n_cells + 1``) receives the first index of each cell.
+    ``start`` (length ``n_cells + 1``) receives the first index of each cell; the
+    sorted cell indices are implied by it and not written.
     """
     n, d = pos.shape
     start[:] = 0
@@ -89,7 +90,6 @@ def counting_sort(
         for k in range(d):
             pos_out[j, k] = pos[i, k]
             vel_out[j, k] = vel[i, k]
-        cell_out[j] = c
 
 
 @nb.njit(cache=True)
@@ -160,6 +160,7 @@ def collide_cells(
     rate: float,
     alpha: float,
     rng: NDArray[np.uint64],
+    sums: NDArray[np.float64],
 ) -> int:
     r"""Bird's no-time-counter collisions in every cell; returns the number of collisions.
 
@@ -168,62 +169,103 @@ def collide_cells(
     part carried over in ``remainder``; a candidate collides with probability
     :math:`|g|/g_{max}`.  ``gmax`` only grows when a larger relative speed is seen, so the
     acceptance probability never exceeds one for the pair that raised it.
+
+    ``sums`` (length d + 1) receives the velocity sum and the sum of squared speeds
+    after the collisions, accumulated cell by cell while the cell is in cache, for
+    :func:`rescale`.
     """
     n_cells = start.shape[0] - 1
     d = vel.shape[1]
     g = np.empty(d)
     sigma = np.empty(d)
     collisions = 0
+    sums[:] = 0.0
     for c in range(n_cells):
         first = start[c]
         nc = start[c + 1] - first
-        if nc < 2:
-            continue
-        expected = 0.5 * nc * (nc - 1) * gmax[c] * rate + remainder[c]
-        m = int(expected)
-        remainder[c] = expected - m
-        for _ in range(m):
-            i = first + int(uniform(rng) * nc)
-            j = first + int(uniform(rng) * (nc - 1))
-            if j >= i:
-                j += 1
-            g2 = 0.0
+        if nc >= 2:
+            collisions += _collide_cell(
+                vel, first, nc, c, gmax, remainder, rate, alpha, rng, g, sigma
+            )
+        for i in range(first, first + nc):
+            v2 = 0.0
             for k in range(d):
-                g[k] = vel[i, k] - vel[j, k]
-                g2 += g[k] * g[k]
-            gabs = math.sqrt(g2)
-            if gabs > gmax[c]:
-                gmax[c] = gabs
-            if uniform(rng) * gmax[c] < gabs:
-                sample_direction(g, gabs, rng, sigma)
-                collide_pair(vel, i, j, sigma, alpha)
-                collisions += 1
+                sums[k] += vel[i, k]
+                v2 += vel[i, k] * vel[i, k]
+            sums[d] += v2
     return collisions
 
 
 @nb.njit(cache=True)
-def rescale(vel: NDArray[np.float64], energy_per_particle: float) -> float:
-    """Remove the mean velocity, then scale to the given kinetic energy per particle.
+def _collide_cell(
+    vel: NDArray[np.float64],
+    first: int,
+    nc: int,
+    c: int,
+    gmax: NDArray[np.float64],
+    remainder: NDArray[np.float64],
+    rate: float,
+    alpha: float,
+    rng: NDArray[np.uint64],
+    g: NDArray[np.float64],
+    sigma: NDArray[np.float64],
+) -> int:
+    """NTC collisions of one cell (see :func:`collide_cells`)."""
+    d = vel.shape[1]
+    collisions = 0
+    expected = 0.5 * nc * (nc - 1) * gmax[c] * rate + remainder[c]
+    m = int(expected)
+    remainder[c] = expected - m
+    for _ in range(m):
+        i = first + int(uniform(rng) * nc)
+        j = first + int(uniform(rng) * (nc - 1))
+        if j >= i:
+            j += 1
+        g2 = 0.0
+        for k in range(d):
+            g[k] = vel[i, k] - vel[j, k]
+            g2 += g[k] * g[k]
+        gabs = math.sqrt(g2)
+        if gabs > gmax[c]:
+            gmax[c] = gabs
+        if uniform(rng) * gmax[c] < gabs:
+            sample_direction(g, gabs, rng, sigma)
+            collide_pair(vel, i, j, sigma, alpha)
+            collisions += 1
+    return collisions
 
-    Returns the log of the scale factor.  Rescaling to the *measured* energy each step
-    (not from the last step's loss) keeps round-off from accumulating.
+
+@nb.njit(cache=True)
+def velocity_sums(vel: NDArray[np.float64], sums: NDArray[np.float64]) -> None:
+    """Velocity sum and sum of squared speeds into ``sums`` (length d + 1)."""
+    n, d = vel.shape
+    sums[:] = 0.0
+    for i in range(n):
+        for k in range(d):
+            sums[k] += vel[i, k]
+            sums[d] += vel[i, k] * vel[i, k]
+
+
+@nb.njit(cache=True)
+def rescale(
+    vel: NDArray[np.float64], energy_per_particle: float, sums: NDArray[np.float64]
+) -> float:
+    """Remove the mean velocity and scale to the given kinetic energy per particle.
+
+    ``sums`` holds the velocity sums of ``vel`` (from :func:`collide_cells` or
+    :func:`velocity_sums`), so this is a single pass.  Returns the log of the scale
+    factor.  Rescaling to the *measured* energy each step (not from the last step's
+    loss) keeps round-off from accumulating.
     """
     n, d = vel.shape
-    mean = np.zeros(d)
-    for i in range(n):
-        for k in range(d):
-            mean[k] += vel[i, k]
+    mean = np.empty(d)
+    m2 = 0.0
     for k in range(d):
-        mean[k] /= n
-    e = 0.0
-    for i in range(n):
-        for k in range(d):
-            v = vel[i, k] - mean[k]
-            vel[i, k] = v
-            e += v * v
-    e *= 0.5 / n
+        mean[k] = sums[k] / n
+        m2 += mean[k] * mean[k]
+    e = 0.5 * (sums[d] / n - m2)
     f = math.sqrt(energy_per_particle / e)
     for i in range(n):
         for k in range(d):
-            vel[i, k] *= f
+            vel[i, k] = (vel[i, k] - mean[k]) * f
     return math.log(f)

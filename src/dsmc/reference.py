@@ -35,11 +35,11 @@ def move_and_index_reference(pos, vel, dt: float, box: float, cells_per_side: in
 
 
 def counting_sort_reference(cell, n_cells: int, pos, vel):
-    """Stable argsort by cell; returns (pos, vel, cell, start)."""
+    """Stable argsort by cell; returns (pos, vel, start)."""
     order = np.argsort(cell, kind="stable")
     start = np.zeros(n_cells + 1, dtype=np.int64)
     start[1:] = np.cumsum(np.bincount(cell, minlength=n_cells))
-    return pos[order], vel[order], cell[order], start
+    return pos[order], vel[order], start
 
 
 def sample_direction_reference(g: NDArray[np.float64], rng: NDArray[np.uint64]):

@@ -69,12 +69,7 @@ def test_move_and_sort_match_reference(dim, rng) -> None:
     K.move_and_index(pos, vel, 0.9, box, m, cell)
     np.testing.assert_allclose(pos, p_ref, atol=1e-12)
     np.testing.assert_array_equal(cell, c_ref)
-    out = (
-        np.empty_like(pos),
-        np.empty_like(vel),
-        np.empty_like(cell),
-        np.empty(m**dim + 1, np.int64),
-    )
+    out = (np.empty_like(pos), np.empty_like(vel), np.empty(m**dim + 1, np.int64))
     K.counting_sort(cell, m**dim, pos, vel, *out)
     ref = R.counting_sort_reference(cell, m**dim, pos, vel)
     for a, b in zip(out, ref, strict=True):
@@ -91,12 +86,15 @@ def test_collide_cells_matches_reference(dim, rng) -> None:
     args = (0.05, 0.8)
     v1, g1, r1, s1 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3)
     v2, g2, r2, s2 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3)
-    n1 = K.collide_cells(v1, start, g1, r1, *args, s1)
+    sums = np.empty(dim + 1)
+    n1 = K.collide_cells(v1, start, g1, r1, *args, s1, sums)
     n2 = R.collide_cells_reference(v2, start, g2, r2, *args, s2)
     assert n1 == n2 > 0
     np.testing.assert_allclose(v1, v2, atol=1e-13)
     np.testing.assert_allclose(g1, g2, rtol=1e-14)
     np.testing.assert_array_equal(s1, s2)
+    np.testing.assert_allclose(sums[:dim], v1.sum(axis=0), atol=1e-12)
+    assert sums[dim] == pytest.approx(float(np.sum(v1 * v1)), rel=1e-13)
     # every cell conserves its momentum
     for c in range(n_cells):
         sl = slice(start[c], start[c + 1])
@@ -106,7 +104,9 @@ def test_collide_cells_matches_reference(dim, rng) -> None:
 def test_rescale_matches_reference(rng) -> None:
     vel = rng.standard_normal((300, 2)) + 0.1
     ref, lf_ref = R.rescale_reference(vel, 1.0)
-    lf = K.rescale(vel, 1.0)
+    sums = np.empty(3)
+    K.velocity_sums(vel, sums)
+    lf = K.rescale(vel, 1.0, sums)
     np.testing.assert_allclose(vel, ref, atol=1e-14)
     assert lf == pytest.approx(lf_ref, rel=1e-14)
     assert np.abs(vel.sum(0)).max() < 1e-12
