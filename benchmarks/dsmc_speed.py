@@ -135,18 +135,24 @@ def main() -> None:
     args = p.parse_args()
     bw = bandwidth()
     roof = bw / BYTES_PER_PARTICLE
-    print(f"memory-copy bandwidth {bw / 1e9:.1f} GB/s -> roofline {roof:.3g} particle-steps/s"
-          f" at {BYTES_PER_PARTICLE} B per particle-step")
-    print(f"\n{'N':>10}{'numba steps/s':>16}{'coll/s':>12}{'+ sampler':>12}{'numpy steps/s':>16}"
-          f"{'numba/numpy':>13}{'roofline':>10}")
+    print(
+        f"memory-copy bandwidth {bw / 1e9:.1f} GB/s -> roofline {roof:.3g} particle-steps/s"
+        f" at {BYTES_PER_PARTICLE} B per particle-step"
+    )
+    print(
+        f"\n{'N':>10}{'numba steps/s':>16}{'coll/s':>12}{'+ sampler':>12}{'numpy steps/s':>16}"
+        f"{'numba/numpy':>13}{'roofline':>10}"
+    )
     for n in (200_000, 1_000_000):
         steps = 40 if n <= 200_000 else 10
         nb_ = time_numba(n, steps)
         smp = time_numba(n, steps, sample=True)
         npy = time_numpy(n, max(3, steps // 4))
-        print(f"{n:>10.0e}{nb_['steps_per_s']:>16.3g}{nb_['coll_per_s']:>12.3g}"
-              f"{smp['steps_per_s']:>12.3g}{npy:>16.3g}{nb_['steps_per_s'] / npy:>13.1f}"
-              f"{nb_['steps_per_s'] / roof:>10.2f}")
+        print(
+            f"{n:>10.0e}{nb_['steps_per_s']:>16.3g}{nb_['coll_per_s']:>12.3g}"
+            f"{smp['steps_per_s']:>12.3g}{npy:>16.3g}{nb_['steps_per_s'] / npy:>13.1f}"
+            f"{nb_['steps_per_s'] / roof:>10.2f}"
+        )
     sizes = [10_000, 100_000, 1_000_000] + ([] if args.quick else [10_000_000])
     print(f"\n{'N':>10}{'ns per particle-step':>22}")
     for n in sizes:

@@ -55,15 +55,19 @@ def run(cfg: EvolveConfig, repeats: int) -> dict:
 
 def table(title: str, rows: list[tuple[str, int, dict]], reference: float) -> None:
     print(f"\n{title}  (A_n reference {reference:.8f})")
-    print(f"{'solver':<15}{'grid':>6}{'wall s':>9}{'stepper compile':>17}{'s_final':>9}"
-          f"{'steps':>9}{'A_n rel err':>13}  stop")
+    print(
+        f"{'solver':<15}{'grid':>6}{'wall s':>9}{'stepper compile':>17}{'s_final':>9}"
+        f"{'steps':>9}{'A_n rel err':>13}  stop"
+    )
     for solver, grid, r in rows:
         if "error" in r:
             print(f"{solver:<15}{grid:>6}  {r['error']}")
             continue
         err = abs(r["A_n"] / reference - 1)
-        print(f"{solver:<15}{grid:>6}{r['wall']:>9.2f}{r['first_minus_median']:>17.2f}"
-              f"{r['s']:>9.0f}{r['steps']:>9}{err:>13.2e}  {r['stop']}")
+        print(
+            f"{solver:<15}{grid:>6}{r['wall']:>9.2f}{r['first_minus_median']:>17.2f}"
+            f"{r['s']:>9.0f}{r['steps']:>9}{err:>13.2e}  {r['stop']}"
+        )
 
 
 def main() -> None:
@@ -72,8 +76,16 @@ def main() -> None:
     p.add_argument("--quick", action="store_true")
     args = p.parse_args()
 
-    base = {"alpha": 0.95, "dim": 2, "L_over_Lc": 1.2, "noise": 1e-3, "seed": 0,
-            "s_max": 8000.0, "steady_tol": 1e-9, "wall_budget_s": 120.0}
+    base = {
+        "alpha": 0.95,
+        "dim": 2,
+        "L_over_Lc": 1.2,
+        "noise": 1e-3,
+        "seed": 0,
+        "s_max": 8000.0,
+        "steady_tol": 1e-9,
+        "wall_budget_s": 120.0,
+    }
     ref = run(EvolveConfig(**base, grid=256), 1)
     rows = [("rk4", g, run(EvolveConfig(**base, grid=g), 3)) for g in (32, 64, 128)]
     rows += [(s, 64, run(EvolveConfig(**base, grid=64, solver=s), 3)) for s in SOLVERS_1D[1:]]
@@ -81,14 +93,28 @@ def main() -> None:
     if args.quick:
         return
     ratio = 39.0 / float(critical_length(0.95, 2))
-    base2 = {"alpha": 0.95, "dim": 2, "L_over_Lc": ratio, "model": "2d", "noise": 1e-2,
-             "seed": 1, "s_max": 8000.0, "steady_tol": 1e-8, "wall_budget_s": 300.0}
+    base2 = {
+        "alpha": 0.95,
+        "dim": 2,
+        "L_over_Lc": ratio,
+        "model": "2d",
+        "noise": 1e-2,
+        "seed": 1,
+        "s_max": 8000.0,
+        "steady_tol": 1e-8,
+        "wall_budget_s": 300.0,
+    }
     ref1d = run(EvolveConfig(**{**base2, "model": "1d"}, grid=256), 1)
     rows2 = [("rk4", g, run(EvolveConfig(**base2, grid=g), 1)) for g in (32, 64)]
-    rows2 += [(s, 32, run(EvolveConfig(**base2, grid=32, solver=s), 1))
-              for s in ("rk45-adaptive", "euler")]
-    table("2D model, Fig. 1 case (L = 39 lambda), HCS + noise; reference: 1D, 256 cells",
-          rows2, ref1d["A_n"])
+    rows2 += [
+        (s, 32, run(EvolveConfig(**base2, grid=32, solver=s), 1))
+        for s in ("rk45-adaptive", "euler")
+    ]
+    table(
+        "2D model, Fig. 1 case (L = 39 lambda), HCS + noise; reference: 1D, 256 cells",
+        rows2,
+        ref1d["A_n"],
+    )
 
 
 if __name__ == "__main__":

@@ -22,3 +22,27 @@ def test_fig1_study(tmp_path: Path) -> None:
     study.main(["compute", "--grid", "16", "--s-max", "600", "--out", str(nc)])
     study.main(["plot", str(nc), "--png", str(png)])
     assert png.stat().st_size > 1000
+
+
+def test_dsmc_viscosity_study(tmp_path: Path) -> None:
+    study = _load("dsmc_viscosity")
+    nc, png = tmp_path / "v.nc", tmp_path / "v.png"
+    study.main(
+        [
+            "compute",
+            "--cells",
+            "1.0",
+            "0.7",
+            "--dts",
+            "0.15",
+            "0.3",
+            "--seeds",
+            "2",
+            "--tau",
+            "12",
+            "--out",
+            str(nc),
+        ]
+    )
+    study.main(["plot", str(nc), "--png", str(png)])
+    assert png.stat().st_size > 1000
