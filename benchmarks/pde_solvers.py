@@ -86,9 +86,16 @@ def main() -> None:
         "steady_tol": 1e-9,
         "wall_budget_s": 120.0,
     }
-    ref = run(EvolveConfig(**base, grid=256), 1)
-    rows = [("rk4", g, run(EvolveConfig(**base, grid=g), 3)) for g in (32, 64, 128)]
-    rows += [(s, 64, run(EvolveConfig(**base, grid=64, solver=s), 3)) for s in SOLVERS_1D[1:]]
+    ref = run(EvolveConfig(**base, grid=256), 1)  # euler: the fixed point is the same
+    rows = [("rk4", g, run(EvolveConfig(**base, grid=g, solver="rk4"), 3)) for g in (32, 64, 128)]
+    rows += [
+        ("euler", g, run(EvolveConfig(**base, grid=g, solver="euler"), 3)) for g in (32, 64, 128)
+    ]
+    rows += [
+        (s, 64, run(EvolveConfig(**base, grid=64, solver=s), 3))
+        for s in SOLVERS_1D
+        if s not in ("rk4", "euler")
+    ]
     table("1D model, alpha = 0.95, L/L_c = 1.2, HCS + noise", rows, ref["A_n"])
     if args.quick:
         return
@@ -105,10 +112,10 @@ def main() -> None:
         "wall_budget_s": 300.0,
     }
     ref1d = run(EvolveConfig(**{**base2, "model": "1d"}, grid=256), 1)
-    rows2 = [("rk4", g, run(EvolveConfig(**base2, grid=g), 1)) for g in (32, 64)]
-    rows2 += [
-        (s, 32, run(EvolveConfig(**base2, grid=32, solver=s), 1))
-        for s in ("rk45-adaptive", "euler")
+    rows2 = [
+        (s, g, run(EvolveConfig(**base2, grid=g, solver=s), 1))
+        for s in ("euler", "rk4")
+        for g in (32, 64)
     ]
     table(
         "2D model, Fig. 1 case (L = 39 lambda), HCS + noise; reference: 1D, 256 cells",

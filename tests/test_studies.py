@@ -5,6 +5,8 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 
 
@@ -24,6 +26,7 @@ def test_fig1_study(tmp_path: Path) -> None:
     assert png.stat().st_size > 1000
 
 
+@pytest.mark.filterwarnings("ignore:cells of")  # coarse cells on purpose: a smoke test
 def test_dsmc_viscosity_study(tmp_path: Path) -> None:
     study = _load("dsmc_viscosity")
     nc, png = tmp_path / "v.nc", tmp_path / "v.png"

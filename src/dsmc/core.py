@@ -42,10 +42,16 @@ logger = logging.getLogger(__name__)
 
 #: Fewest particles per collision cell that NTC handles without bias warnings.
 MIN_PARTICLES_PER_CELL = 10
-#: Largest time step, in mean free times, that the solver accepts without a warning.
-MAX_DT_MFT = 0.5
-#: Largest cell side, in mean free paths, accepted without a warning.
-MAX_CELL_LAMBDA = 1.0
+#: Largest time step, in mean free times, accepted without a warning: at 0.3 the
+#: effective shear viscosity is about 4% high (studies/dsmc_viscosity.py).
+MAX_DT_MFT = 0.3
+#: Largest cell side, in mean free paths, accepted without a warning: at lambda/2 the
+#: effective shear viscosity is about 6% high.
+MAX_CELL_LAMBDA = 0.5
+#: Defaults from the viscosity study: eta_eff = eta_0 + 0.13 dx^2 + 0.33 dt^2 puts
+#: (0.15 lambda, 0.075 t_mf) at +0.5% of the converged viscosity.
+DEFAULT_CELL = 0.15
+DEFAULT_DT = 0.075
 #: Simulation temperature (energy per particle d T0 / 2).
 T0 = 1.0
 
@@ -71,8 +77,10 @@ class DSMCConfig:
         Number of simulated particles.
     cell_size
         Collision-cell side in mean free paths (rounded so the box holds whole cells).
+        The default keeps the effective viscosity within 0.5% of its converged value;
+        the HCS is blind to it, so HCS runs may use cells of lambda/2.
     dt
-        Time step in mean free times.
+        Time step in mean free times (default: see ``cell_size``).
     seed
         Seed of the initial state and of the collision stream.
     """
@@ -81,8 +89,8 @@ class DSMCConfig:
     dim: int
     L: float
     particles: int
-    cell_size: float = 0.5
-    dt: float = 0.15
+    cell_size: float = DEFAULT_CELL
+    dt: float = DEFAULT_DT
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -104,14 +112,15 @@ class DSMCConfig:
             raise ValueError(msg)
         if self.dt > MAX_DT_MFT:
             warnings.warn(
-                f"dt = {self.dt} mean free times exceeds {MAX_DT_MFT}: the collision "
-                f"statistics will be biased; use dt <= 0.2",
+                f"dt = {self.dt} mean free times exceeds {MAX_DT_MFT}: the shear viscosity "
+                f"comes out several percent high; use dt <= {DEFAULT_DT} for 0.5%",
                 stacklevel=3,
             )
         if self.cell_length > MAX_CELL_LAMBDA:
             warnings.warn(
                 f"cells of {self.cell_length:.3g} lambda exceed {MAX_CELL_LAMBDA} lambda: "
-                f"transport coefficients will be off; use cell_size <= 0.5",
+                f"the shear viscosity comes out > 6% high (fine for the HCS only); use "
+                f"cell_size <= {DEFAULT_CELL} for 0.5%",
                 stacklevel=3,
             )
 

@@ -28,7 +28,7 @@ def _hcs_config(alpha: float, dim: int, seed: int = 1) -> DSMCConfig:
     cell = 0.5 if dim == 2 else 1.0
     L = min(0.8 * float(critical_length(alpha, dim)), 10.0 if dim == 3 else 20.0)
     m = round(L / cell)
-    return DSMCConfig(alpha, dim, m * cell, 30 * m**dim, cell_size=cell, seed=seed)
+    return DSMCConfig(alpha, dim, m * cell, 30 * m**dim, cell_size=cell, dt=0.15, seed=seed)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -45,8 +45,15 @@ def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
 
 
 def _relax_from_uniform_speed(dim: int, seed: int) -> DSMCSimulation:
+    # cells of lambda/2: an equilibrium gas is blind to the cell size
     cfg = DSMCConfig(
-        1.0, dim, 10.0 if dim == 2 else 5.0, 30 * (20 if dim == 2 else 10) ** dim, seed=seed
+        1.0,
+        dim,
+        10.0 if dim == 2 else 5.0,
+        30 * (20 if dim == 2 else 10) ** dim,
+        cell_size=0.5,
+        dt=0.15,
+        seed=seed,
     )
     sim = DSMCSimulation(cfg)
     v = sim.state.vel
@@ -145,15 +152,15 @@ def test_signal_writes_checkpoint(tmp_path) -> None:
     ],
 )
 def test_bad_config(kwargs, match) -> None:
-    base = {"alpha": 0.9, "dim": 2, "L": 10.0, "particles": 20000}
+    base = {"alpha": 0.9, "dim": 2, "L": 10.0, "particles": 20000, "cell_size": 0.5}
     with pytest.raises(ValueError, match=match):
         DSMCConfig(**{**base, **kwargs})
 
 
 def test_unsafe_settings_warn() -> None:
     with pytest.warns(UserWarning, match="dt = 0.8 mean free times"):
-        DSMCConfig(0.9, 2, 10.0, 20000, dt=0.8)
-    with pytest.warns(UserWarning, match="cells of 2 lambda"):
+        DSMCConfig(0.9, 2, 10.0, 20000, cell_size=0.5, dt=0.8)
+    with pytest.warns(UserWarning, match="cells of 2 lambda exceed 0.5"):
         DSMCConfig(0.9, 2, 10.0, 2000, cell_size=2.0)
 
 
