@@ -16,6 +16,7 @@ the physical clock.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -109,7 +110,7 @@ def measure_viscosity(
     """
     rates, work = [], 0
     for i in range(seeds):
-        cfg = DSMCConfig(**{**config.as_dict(), "seed": config.seed + i})
+        cfg = dataclasses.replace(config, seed=config.seed + i)
         r, w = _run_one(cfg, amplitude, tau_end)
         rates.append(r)
         work += w

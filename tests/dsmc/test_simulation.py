@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -89,7 +90,7 @@ def test_same_seed_same_run() -> None:
         b.step()
     np.testing.assert_array_equal(a.state.vel, b.state.vel)
     np.testing.assert_array_equal(a.state.pos, b.state.pos)
-    c = DSMCSimulation(DSMCConfig(**{**cfg.as_dict(), "seed": 2}))
+    c = DSMCSimulation(dataclasses.replace(cfg, seed=2))
     c.step()
     assert not np.array_equal(a.state.vel[:10], c.state.vel[:10])
 
