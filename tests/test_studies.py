@@ -49,3 +49,13 @@ def test_dsmc_viscosity_study(tmp_path: Path) -> None:
     )
     study.main(["plot", str(nc), "--png", str(png)])
     assert png.stat().st_size > 1000
+
+
+def test_branch_study(tmp_path: Path) -> None:
+    study = _load("fig_branch")
+    nc, png = tmp_path / "b.nc", tmp_path / "b.png"
+    study.main(
+        ["compute", "--grid", "16", "--to", "1.3", "--alphas", "0.95", "0.9", "--out", str(nc)]
+    )
+    study.main(["plot", str(nc), "--png", str(png)])
+    assert png.stat().st_size > 1000

@@ -159,6 +159,9 @@ class EvolveConfig:
         Interval in s between field snapshots.
     wall_budget_s
         Wall-time budget in seconds after which the run stops.
+    max_steps
+        Step budget of fixed-step solvers: the run ends at ``min(s_max, max_steps dt)``
+        (adaptive solvers are bounded by the wall-time budget and py-pde's ``dt_min``).
     coefficients
         Transport-coefficient set, ``"granular"`` or ``"elastic"``.
     """
@@ -177,6 +180,7 @@ class EvolveConfig:
     sample_interval: float = 10.0
     snapshot_interval: float = 250.0
     wall_budget_s: float = 600.0
+    max_steps: int = 10_000_000
     coefficients: str = "granular"
 
     def __post_init__(self) -> None:
@@ -194,6 +198,7 @@ class EvolveConfig:
             "sample_interval",
             "snapshot_interval",
             "wall_budget_s",
+            "max_steps",
         ):
             check_positive(getattr(self, name), name)
         if self.dt is not None:
@@ -460,7 +465,10 @@ def evolve(
         trackers.append(ProgressTracker(interrupts=config.s_max / PROGRESS_UPDATES))
 
     solver = spec.factory(eq)
-    controller = Controller(solver, t_range=config.s_max, tracker=trackers)
+    s_end = config.s_max
+    if not spec.adaptive:
+        s_end = min(config.s_max, config.max_steps * dt)
+    controller = Controller(solver, t_range=s_end, tracker=trackers)
     clustering = _clustering_ratio(config)
     if clustering is not None and config.L_over_Lc > clustering:
         logger.warning(
@@ -490,6 +498,8 @@ def evolve(
         stop_reason = "steady"
     elif budget.exhausted:
         stop_reason = "wall_budget"
+    elif s_end < config.s_max:
+        stop_reason = "step_budget"
     else:
         stop_reason = "s_max"
     residual = float(np.max(np.abs(rhs(final.data, 0.0))))

@@ -198,6 +198,14 @@ def test_same_seed_same_run() -> None:
     assert not np.array_equal(a.data, hcs_with_noise(g, 1e-3, seed=6).data)
 
 
+def test_step_budget_ends_run() -> None:
+    cfg = EvolveConfig(0.95, 2, 1.1, grid=32, max_steps=500, s_max=1e4)
+    res = evolve(cfg)
+    assert res.stop_reason == "step_budget"
+    assert res.steps <= 501
+    assert not res.converged
+
+
 def test_bad_time_step() -> None:
     cfg = EvolveConfig(0.95, 2, 1.1, grid=64, dt=1.0, s_max=10)
     with pytest.raises(ValueError, match="exceeds the euler stability limit"):

@@ -25,10 +25,10 @@ from ns_granular.steady import (
 MATCH = 1e-6
 
 
-@pytest.mark.parametrize("R", [1.1, 1.2])
-def test_newton_equals_long_time_limit(R: float) -> None:
-    newton = solve_steady(SteadyConfig(0.95, 2, R, grid=64))
-    timed = evolve(EvolveConfig(0.95, 2, R, grid=64, steady_tol=1e-11, s_max=20000))
+@pytest.mark.parametrize(("R", "dim"), [(1.1, 2), (1.2, 2), (1.2, 3)])
+def test_newton_equals_long_time_limit(R: float, dim: int) -> None:
+    newton = solve_steady(SteadyConfig(0.95, dim, R, grid=64))
+    timed = evolve(EvolveConfig(0.95, dim, R, grid=64, steady_tol=1e-11, s_max=20000))
     assert timed.converged
     for key in ("A_n", "omega_tilde", "cooling_ratio"):
         a, b = getattr(newton.observables, key), getattr(timed.observables, key)
