@@ -32,6 +32,7 @@ def _hcs_config(alpha: float, dim: int, seed: int = 1) -> DSMCConfig:
     return DSMCConfig(alpha, dim, m * cell, 30 * m**dim, cell_size=cell, dt=0.15, seed=seed)
 
 
+@pytest.mark.filterwarnings("ignore:cells of 1 lambda")  # the HCS is blind to cell size
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("alpha", [0.9, 0.7])
 def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
