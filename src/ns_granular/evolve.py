@@ -230,7 +230,8 @@ def stable_time_step(eq: GranularNavierStokes, state: FieldCollection, solver: s
 
     The fastest modes are the grid-scale diffusive ones, with rate
     :math:`4 D \\sum_i h_i^{-2}` for the largest diffusivity D (heat conduction
-    :math:`c\\kappa^*\\sqrt T/n` or viscosity), and sound plus advection at the grid
+    :math:`c\\kappa^*\\sqrt T/n`, viscosity, or the pressure smoothing
+    :math:`\\tau_p T`), and sound plus advection at the grid
     scale, with rate :math:`(c_s + |u|)\\sum_i h_i^{-1}`.
     """
     spec = _lookup(SOLVERS, solver, "solver")
@@ -240,7 +241,10 @@ def stable_time_step(eq: GranularNavierStokes, state: FieldCollection, solver: s
     n, ux, uy, T = state.data
     h = np.asarray(state.grid.discretization, dtype=float)
     heat = (d + 2) / (2 * (d - 1))
-    diff = max(heat * c.kappa_star, c.eta_star) * float(np.max(np.sqrt(T) / n))
+    diff = max(
+        max(heat * c.kappa_star, c.eta_star) * float(np.max(np.sqrt(T) / n)),
+        eq.pressure_smoothing * float(np.max(T)),
+    )
     lam_diff = 4 * diff * float(np.sum(1 / h**2))
     speed = float(np.max(np.sqrt((d + 2) / d * T) + np.sqrt(ux**2 + uy**2)))
     lam_adv = speed * float(np.sum(1 / h))
@@ -434,19 +438,15 @@ def evolve(
         raise ValueError(msg)
     spec: SolverSpec = _lookup(SOLVERS, config.solver, "solver")
     dt_limit = stable_time_step(eq, state, config.solver)
-    if spec.stability is not None:
-        if config.dt is not None and config.dt > dt_limit:
-            msg = (
-                f"dt = {config.dt:g} exceeds the {config.solver} stability limit "
-                f"{dt_limit:.4g} (s units) for grid = {config.grid}; use dt <= "
-                f"{DT_SAFETY * dt_limit:.4g} or leave dt unset"
-            )
-            raise ValueError(msg)
-        dt = config.dt if config.dt is not None else DT_SAFETY * dt_limit
-    elif config.solver == "implicit":
-        dt = config.dt if config.dt is not None else IMPLICIT_DT
-    else:
-        dt = config.dt if config.dt is not None else DT_SAFETY * dt_limit
+    if spec.stability is not None and config.dt is not None and config.dt > dt_limit:
+        msg = (
+            f"dt = {config.dt:g} exceeds the {config.solver} stability limit "
+            f"{dt_limit:.4g} (s units) for grid = {config.grid}; use dt <= "
+            f"{DT_SAFETY * dt_limit:.4g} or leave dt unset"
+        )
+        raise ValueError(msg)
+    default_dt = IMPLICIT_DT if config.solver == "implicit" else DT_SAFETY * dt_limit
+    dt = config.dt if config.dt is not None else default_dt
 
     t0 = time.perf_counter()
     rhs, beta_fn = eq.make_compiled(state)
