@@ -152,9 +152,11 @@ class Runner:
             if not arrays:
                 continue
             tau = arrays.pop("tau")
-            part = xr.Dataset(
-                {k: ("tau", v) for k, v in arrays.items() if v.ndim == 1}, coords={"tau": tau}
+            data = {k: ("tau", v) for k, v in arrays.items() if v.ndim == 1}
+            data.update(
+                {k: (("tau", "bin_x", "bin_y"), v) for k, v in arrays.items() if v.ndim == 3}
             )
+            part = xr.Dataset(data, coords={"tau": tau})
             ds = part if not ds.data_vars else ds.merge(part)
         ds.attrs.update(metadata(self.sim.config, **attrs))
         ds["tau"].attrs["long_name"] = "collisions per particle (counted)"

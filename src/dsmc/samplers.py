@@ -76,7 +76,11 @@ class HCSSampler(Sampler):
 
 
 class FieldSampler(Sampler):
-    """Binned hydrodynamic fields n, u, T and the shear observables computed from them."""
+    """Binned hydrodynamic fields n, u, T and the shear observables computed from them.
+
+    Observables from the bins are named ``binned_*`` (the :class:`ModeSampler` measures
+    the density modes from the particles themselves).
+    """
 
     name = "fields"
 
@@ -107,11 +111,12 @@ class FieldSampler(Sampler):
         f = self.binned(sim)
         obs = shear_observables(f["n"], f["ux"], f["uy"], f["T"], sim.config.L, sim.config.dim)
         out: dict[str, Any] = {
-            k: v
+            f"binned_{k}": v
             for k, v in obs.as_dict().items()
             if k not in ("direction", "state", "cooling_ratio")
         }
         out["state"] = obs.state
+        out.update({f"field_{k}": v for k, v in f.items()})
         return out
 
 

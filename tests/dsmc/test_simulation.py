@@ -196,3 +196,27 @@ def test_cli_dsmc_hcs(capsys: pytest.CaptureFixture[str]) -> None:
         "particle_steps_per_s",
     }
     assert main(["dsmc", "hcs", "--particles", "10", "--tau", "40"]) == 2
+
+
+def test_field_sampler_dataset(tmp_path) -> None:
+    """Binned fields reach the Dataset; the binned density mode agrees with the particle
+    Fourier mode (the binning only smooths at the bin scale)."""
+    from dsmc.samplers import FieldSampler
+    from ns_granular.io import read_dataset, write_dataset
+
+    cfg = _hcs_config(0.9, 2)
+    sim = DSMCSimulation(cfg)
+    # imprint a density wave rho = 1 + 0.2 cos(2 k_m x) by thinning-free displacement
+    k = 2 * math.pi / cfg.L
+    x = sim.state.pos[:, 0]
+    sim.state.pos[:, 0] = np.mod(x - 0.1 / k * np.sin(2 * k * x), cfg.L)
+    runner = Runner(sim, [FieldSampler(bins=16), ModeSampler()], sample_every=1.0)
+    runner.run(0.5)
+    ds = runner.dataset()
+    assert ds["field_n"].dims == ("tau", "bin_x", "bin_y")
+    np.testing.assert_allclose(ds["field_n"].mean(("bin_x", "bin_y")).values, 1.0, rtol=1e-12)
+    assert float(ds["rho_2km_0"][0]) == pytest.approx(0.1, rel=0.1)
+    # averaging over 16 bins multiplies the mode at 2 k_m by sin(pi/8)/(pi/8) = 0.974
+    assert float(ds["binned_rho_2km_0"][0]) == pytest.approx(float(ds["rho_2km_0"][0]), rel=0.05)
+    back = read_dataset(write_dataset(ds, tmp_path / "f.nc"))
+    assert back["field_T"].shape == ds["field_T"].shape
