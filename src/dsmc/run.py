@@ -152,7 +152,9 @@ class Runner:
             if not arrays:
                 continue
             tau = arrays.pop("tau")
-            data = {k: ("tau", v) for k, v in arrays.items() if v.ndim == 1}
+            data: dict[str, tuple[Any, np.ndarray]] = {
+                k: ("tau", v) for k, v in arrays.items() if v.ndim == 1
+            }
             data.update(
                 {k: (("tau", "bin_x", "bin_y"), v) for k, v in arrays.items() if v.ndim == 3}
             )
