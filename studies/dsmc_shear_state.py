@@ -15,6 +15,9 @@ Commands::
 
     python studies/dsmc_shear_state.py compute --coarse --tau 1500 --out out/dsmc_shear.nc
     python studies/dsmc_shear_state.py plot out/dsmc_shear.nc --png out/dsmc_shear.png
+
+With the accurate defaults the shear state forms later (tau ~ 1200); average it with
+``plot ... --steady-from 1300``.
 """
 
 from __future__ import annotations
@@ -67,12 +70,17 @@ def compute(
     logging.info("wrote %s after %.0f s", out, runner.wall_s)
 
 
-def summary(ds) -> dict[str, float]:
+def summary(ds, steady_from: float | None = None) -> dict[str, float]:
     """Late-time averages of the binned shear observables (flow direction chosen per
-    sample by the observables module) and their spread."""
+    sample by the observables module) and their spread, over tau >= ``steady_from``
+    (default: the last STEADY_FRACTION of the run)."""
     tau = ds["tau"].values
-    late = tau >= tau[-1] * (1 - STEADY_FRACTION)
-    out = {}
+    start = tau[-1] * (1 - STEADY_FRACTION) if steady_from is None else steady_from
+    late = tau >= start
+    out = {"steady_from": float(start)}
+    rho = np.maximum(ds["rho_2km_0"].values, ds["rho_0_2km"].values)[late]
+    out["particle_A_n"] = float(2 * np.mean(rho))
+    out["particle_A_n_sd"] = float(2 * np.std(rho))
     for key in ("binned_A_n", "binned_A_T", "binned_omega_tilde"):
         v = ds[key].values[late]
         out[key] = float(np.mean(v))
@@ -81,13 +89,14 @@ def summary(ds) -> dict[str, float]:
     return out
 
 
-def plot(path: str, png: str) -> None:
+def plot(path: str, png: str, steady_from: float | None = None) -> None:
     ds = read_dataset(path)
     L = float(ds.attrs["L"])
-    s = summary(ds)
+    s = summary(ds, steady_from)
     print(
-        f"L = {L:.4g} lambda; late-time DSMC averages (shear labelled in "
-        f"{s['shear_fraction']:.0%} of samples):"
+        f"L = {L:.4g} lambda; DSMC averages over tau >= {s['steady_from']:.0f} (shear "
+        f"labelled in {s['shear_fraction']:.0%} of samples); A_n from the particle "
+        f"modes: {s['particle_A_n']:.4f} +-{s['particle_A_n_sd']:.3f}"
     )
     try:
         th = free_shear_state(ALPHA, 2, L)
@@ -137,11 +146,18 @@ def main(argv: list[str] | None = None) -> None:
     q = sub.add_parser("plot")
     q.add_argument("path")
     q.add_argument("--png", default="out/dsmc_shear.png")
+    q.add_argument(
+        "--steady-from",
+        type=float,
+        default=None,
+        dest="steady_from",
+        help="average over tau >= this (default: the last 40%% of the run)",
+    )
     args = p.parse_args(argv)
     if args.step == "compute":
         compute(args.tau, args.coarse, args.seed, args.bins, args.out, args.checkpoint, args.L)
     else:
-        plot(args.path, args.png)
+        plot(args.path, args.png, args.steady_from)
 
 
 if __name__ == "__main__":
