@@ -64,8 +64,7 @@ def test_branch_study(tmp_path: Path) -> None:
 def test_dsmc_shear_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     study = _load("dsmc_shear_state")
     nc, png = tmp_path / "s.nc", tmp_path / "s.png"
-    study.main(["compute", "--coarse", "--tau", "15", "--L", "8", "--bins", "8",
-                "--out", str(nc)])
+    study.main(["compute", "--coarse", "--tau", "15", "--L", "8", "--bins", "8", "--out", str(nc)])
     study.main(["plot", str(nc), "--png", str(png)])
     assert png.stat().st_size > 1000
     assert "omega_tilde" in capsys.readouterr().out

@@ -27,10 +27,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dsmc.kernels import (
+    apply_rescale,
     collide_cells,
     counting_sort,
     move_and_index,
     rescale,
+    rescale_factors,
     velocity_sums,
 )
 from dsmc.rng import initial_generator, make_rng_state
@@ -226,7 +228,22 @@ class DSMCSimulation:
         self._sums = np.zeros(d + 1)
         self._rate = config.cross_section * config.time_step / config.cell_length**d
         self._energy = 0.5 * d * T0
-        self.state = self.initial_state(config) if state is None else state
+        # the rescale of a step is applied in the next step's move pass (saving a pass
+        # over the velocities); ``state`` applies it first when someone looks
+        self._mean = np.zeros(d)
+        self._factor = 1.0
+        self._pending = False
+        self._state = self.initial_state(config) if state is None else state
+
+    @property
+    def state(self) -> DSMCState:
+        """The current state, with the last step's velocity rescale applied."""
+        if self._pending:
+            apply_rescale(self._state.vel, self._mean, self._factor)
+            self._mean[:] = 0.0
+            self._factor = 1.0
+            self._pending = False
+        return self._state
 
     def initial_state(self, config: DSMCConfig) -> DSMCState:
         """Uniform positions, Gaussian velocities at T0, total momentum exactly zero.
@@ -239,7 +256,7 @@ class DSMCSimulation:
         vel = rng.standard_normal((n, d)) * math.sqrt(T0)
         velocity_sums(vel, self._sums)
         rescale(vel, self._energy, self._sums)
-        move_and_index(pos, vel, 0.0, config.L, config.cells_per_side, self._cell)
+        move_and_index(pos, vel, 0.0, config.L, config.cells_per_side, self._cell, np.zeros(d), 1.0)
         counting_sort(self._cell, config.n_cells, pos, vel, self._pos2, self._vel2, self._start)
         # initial gmax: twice the mean relative speed; it grows when exceeded
         gmax = np.full(config.n_cells, 2.0 * math.sqrt(2.0) * mean_speed(T0, d))
@@ -254,7 +271,7 @@ class DSMCSimulation:
     @property
     def tau(self) -> float:
         """Collisions per particle so far."""
-        return 2.0 * self.state.collisions / self.config.particles
+        return 2.0 * self._state.collisions / self.config.particles
 
     @property
     def theta(self) -> float:
@@ -268,9 +285,11 @@ class DSMCSimulation:
 
     def step(self) -> int:
         """One DSMC step: move, sort by cell, collide, rescale.  Returns the collisions."""
-        c, s = self.config, self.state
+        c, s = self.config, self._state
         dt = c.time_step
-        move_and_index(s.pos, s.vel, dt, c.L, c.cells_per_side, self._cell)
+        move_and_index(
+            s.pos, s.vel, dt, c.L, c.cells_per_side, self._cell, self._mean, self._factor
+        )
         counting_sort(self._cell, c.n_cells, s.pos, s.vel, self._pos2, self._vel2, self._start)
         s.pos, self._pos2 = self._pos2, s.pos
         s.vel, self._vel2 = self._vel2, s.vel
@@ -281,7 +300,9 @@ class DSMCSimulation:
         # gmax is a running maximum in simulation units, where the rescaled velocities
         # keep their scale; scaling it by the factor would compound the per-step
         # restoration of the collisional energy loss into exponential growth
-        s.log_scale += rescale(s.vel, self._energy, self._sums)
+        self._factor = rescale_factors(self._sums, c.particles, self._energy, self._mean)
+        self._pending = True
+        s.log_scale += math.log(self._factor)
         s.collisions += ncoll
         s.time += dt
         s.step += 1

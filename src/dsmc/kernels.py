@@ -20,11 +20,13 @@ from numpy.typing import NDArray
 from dsmc.rng import uniform
 
 __all__ = [
+    "apply_rescale",
     "collide_cells",
     "collide_pair",
     "counting_sort",
     "move_and_index",
     "rescale",
+    "rescale_factors",
     "sample_direction",
     "velocity_sums",
 ]
@@ -38,9 +40,13 @@ def move_and_index(
     box: float,
     cells_per_side: int,
     cell: NDArray[np.int64],
+    mean: NDArray[np.float64],
+    factor: float,
 ) -> None:
-    """Free flight over ``dt`` with periodic wrapping, then the cell index of each particle.
+    """Apply a pending rescale, fly freely over ``dt`` (periodic), and index the cells.
 
+    The velocities first become ``(v - mean) * factor`` (the rescale of the previous
+    step, see :func:`rescale_factors`; pass zeros and one for none), in the same pass.
     Cells are numbered row-major over the d axes (x slowest).
     """
     n, d = pos.shape
@@ -48,7 +54,9 @@ def move_and_index(
     for i in range(n):
         c = 0
         for k in range(d):
-            x = pos[i, k] + vel[i, k] * dt
+            v = (vel[i, k] - mean[k]) * factor
+            vel[i, k] = v
+            x = pos[i, k] + v * dt
             if x >= box or x < 0.0:
                 x -= box * math.floor(x / box)
                 if x >= box:  # round-off at the upper edge
@@ -247,25 +255,42 @@ def velocity_sums(vel: NDArray[np.float64], sums: NDArray[np.float64]) -> None:
 
 
 @nb.njit(cache=True)
-def rescale(
-    vel: NDArray[np.float64], energy_per_particle: float, sums: NDArray[np.float64]
+def rescale_factors(
+    sums: NDArray[np.float64], n: int, energy_per_particle: float, mean: NDArray[np.float64]
 ) -> float:
-    """Remove the mean velocity and scale to the given kinetic energy per particle.
+    """Mean velocity (into ``mean``) and the factor that restores the kinetic energy.
 
-    ``sums`` holds the velocity sums of ``vel`` (from :func:`collide_cells` or
-    :func:`velocity_sums`), so this is a single pass.  Returns the log of the scale
-    factor.  Rescaling to the *measured* energy each step (not from the last step's
-    loss) keeps round-off from accumulating.
+    ``sums`` holds the velocity sums (from :func:`collide_cells` or
+    :func:`velocity_sums`).  Rescaling to the *measured* energy each step (not from the
+    last step's loss) keeps round-off from accumulating.
     """
-    n, d = vel.shape
-    mean = np.empty(d)
+    d = mean.shape[0]
     m2 = 0.0
     for k in range(d):
         mean[k] = sums[k] / n
         m2 += mean[k] * mean[k]
     e = 0.5 * (sums[d] / n - m2)
-    f = math.sqrt(energy_per_particle / e)
+    return math.sqrt(energy_per_particle / e)
+
+
+@nb.njit(cache=True)
+def apply_rescale(vel: NDArray[np.float64], mean: NDArray[np.float64], factor: float) -> None:
+    """``vel = (vel - mean) * factor`` in place (the same arithmetic as the fused move)."""
+    n, d = vel.shape
     for i in range(n):
         for k in range(d):
-            vel[i, k] = (vel[i, k] - mean[k]) * f
+            vel[i, k] = (vel[i, k] - mean[k]) * factor
+
+
+@nb.njit(cache=True)
+def rescale(
+    vel: NDArray[np.float64], energy_per_particle: float, sums: NDArray[np.float64]
+) -> float:
+    """Remove the mean velocity and scale to the given kinetic energy per particle.
+
+    Single pass given the sums; returns the log of the scale factor.
+    """
+    mean = np.empty(vel.shape[1])
+    f = rescale_factors(sums, vel.shape[0], energy_per_particle, mean)
+    apply_rescale(vel, mean, f)
     return math.log(f)

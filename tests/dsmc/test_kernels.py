@@ -66,7 +66,7 @@ def test_move_and_sort_match_reference(dim, rng) -> None:
     vel *= 3.0  # many particles cross the periodic boundary
     cell = np.empty(len(pos), dtype=np.int64)
     p_ref, c_ref = R.move_and_index_reference(pos, vel, 0.9, box, m)
-    K.move_and_index(pos, vel, 0.9, box, m, cell)
+    K.move_and_index(pos, vel, 0.9, box, m, cell, np.zeros(dim), 1.0)
     np.testing.assert_allclose(pos, p_ref, atol=1e-12)
     np.testing.assert_array_equal(cell, c_ref)
     out = (np.empty_like(pos), np.empty_like(vel), np.empty(m**dim + 1, np.int64))
@@ -99,6 +99,25 @@ def test_collide_cells_matches_reference(dim, rng) -> None:
     for c in range(n_cells):
         sl = slice(start[c], start[c + 1])
         np.testing.assert_allclose(v1[sl].sum(0), vel[sl].sum(0), atol=1e-12)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fused_rescale_in_move_matches_separate_passes(dim, rng) -> None:
+    """A pending rescale applied inside the move equals rescale, then move, bit for bit."""
+    box, m = 7.0, 5
+    pos, vel = _particles(400, dim, box, rng)
+    vel += 0.05
+    sums = np.empty(dim + 1)
+    K.velocity_sums(vel, sums)
+    mean = np.empty(dim)
+    f = K.rescale_factors(sums, len(vel), 0.5 * dim, mean)
+    p1, v1, c1 = pos.copy(), vel.copy(), np.empty(len(pos), np.int64)
+    K.move_and_index(p1, v1, 0.3, box, m, c1, mean, f)
+    v2, _ = R.rescale_reference(vel, 0.5 * dim)
+    p2, c2 = R.move_and_index_reference(pos, v2, 0.3, box, m)
+    np.testing.assert_allclose(v1, v2, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(p1, p2, atol=1e-12)
+    np.testing.assert_array_equal(c1, c2)
 
 
 def test_rescale_matches_reference(rng) -> None:
