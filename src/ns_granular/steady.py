@@ -471,6 +471,7 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
     e_R = np.zeros(nf + 3)
     e_R[-1] = 1.0
     land = False  # last step: R = R_to instead of the arclength condition
+    fold: float | None = None
 
     def ext_residual(Zc: Array, Zp: Array, t: Array) -> Array:
         last = Zc[-1] - config.R_to if land else (w * t) @ (Zc - Zp) - ds
@@ -521,8 +522,10 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
             }
         )
         bar.update(max(0.0, min(R, config.R_to) - R_c - bar.n))
-        if tangent[-1] < 0 and len(points) > 1:
-            logger.info("fold at L/L_c ~ %.6g", R)
+        if tangent[-1] < 0 and len(points) > 1:  # dR/ds changed sign: a fold
+            logger.warning("the branch folds at L/L_c ~ %.6g; continuation stops there", R)
+            fold = R
+            break
         if land or R >= config.R_to:
             break
         ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
@@ -530,7 +533,9 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
     if not points:
         msg = "continuation produced no branch point; reduce ds"
         raise NewtonError(msg)
-    return _branch_dataset(config, points, R_c, time.perf_counter() - t0)
+    ds_out = _branch_dataset(config, points, R_c, time.perf_counter() - t0)
+    ds_out.attrs["fold_at"] = "none" if fold is None else fold
+    return ds_out
 
 
 def _branch_dataset(

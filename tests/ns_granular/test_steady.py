@@ -79,6 +79,7 @@ def test_branch_from_bifurcation_to_two(branch) -> None:
     assert branch.attrs["critical_ratio"] < R[0] < 1.001
     assert R[-1] == pytest.approx(2.0, abs=1e-10)
     assert np.all(np.diff(R) > 0)  # no fold on this branch
+    assert branch.attrs["fold_at"] == "none"
     assert np.all(np.diff(branch["A_n"].values) > 0)
     assert bool(branch["stable"].all())  # stable within the 1D model, u_x included
     assert np.all(branch["residual"].values < 1e-10)
