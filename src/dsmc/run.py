@@ -247,16 +247,31 @@ def run_hcs(
     *,
     sample_every: float = 0.5,
     checkpoint: str | Path | None = None,
+    resume: str | Path | None = None,
     progress: bool = False,
 ) -> HCSResult:
-    """Run the homogeneous cooling state and measure d ln theta / d tau and a2."""
+    """Run the homogeneous cooling state and measure d ln theta / d tau and a2.
+
+    ``resume`` continues a run from its checkpoint (same configuration), bit for bit.
+    """
     if tau_end <= 2 * HCS_TRANSIENT_TAU:
         msg = f"tau_end must exceed {2 * HCS_TRANSIENT_TAU} for HCS statistics, got {tau_end}"
         raise ValueError(msg)
     sampler = HCSSampler()
-    runner = Runner(
-        DSMCSimulation(config), [sampler], sample_every=sample_every, checkpoint=checkpoint
-    )
+    if resume is not None:
+        runner = load_checkpoint(resume, [sampler])
+        if runner.sim.config != config:
+            msg = (
+                f"checkpoint {resume} holds {runner.sim.config}, not the requested "
+                f"{config}; resume with the same parameters"
+            )
+            raise ValueError(msg)
+        if checkpoint is not None:
+            runner.checkpoint = Path(checkpoint)
+    else:
+        runner = Runner(
+            DSMCSimulation(config), [sampler], sample_every=sample_every, checkpoint=checkpoint
+        )
     runner.run(tau_end, progress=progress)
     arr = sampler.arrays()
     keep = arr["tau"] >= HCS_TRANSIENT_TAU

@@ -24,6 +24,7 @@ DEFAULT_DIM = 2
 DEFAULT_L = 39.0
 
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
 
 
 def _jsonable(value: Any) -> Any:
@@ -163,7 +164,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_dsmc(args: argparse.Namespace) -> int:
     """``ns-granular dsmc hcs``: DSMC of the homogeneous cooling state against theory."""
     from dsmc.core import DSMCConfig  # lazy: dsmc may import ns_granular, not the reverse
-    from dsmc.run import run_hcs
+    from dsmc.run import RunInterrupted, run_hcs
     from ns_granular.io import write_dataset
 
     L = args.L
@@ -182,7 +183,13 @@ def cmd_dsmc(args: argparse.Namespace) -> int:
         dt=args.dt,
         seed=args.seed,
     )
-    res = run_hcs(cfg, args.tau, checkpoint=args.checkpoint, progress=args.progress)
+    try:
+        res = run_hcs(
+            cfg, args.tau, checkpoint=args.checkpoint, resume=args.resume, progress=args.progress
+        )
+    except RunInterrupted as err:
+        print(f"ns-granular dsmc: {err}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if args.out:
         write_dataset(res.dataset, args.out)
     print_result(
@@ -342,7 +349,8 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--dt", type=float, default=0.15, help="time step in mean free times")
     h.add_argument("--seed", type=int, default=0)
     h.add_argument("--out", default=None)
-    h.add_argument("--checkpoint", default=None)
+    h.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
+    h.add_argument("--resume", default=None, help="continue from this checkpoint")
     h.add_argument("--progress", action="store_true")
 
     p = sub.add_parser("run", help="main job: theory vs 1D Navier-Stokes on the default scene")

@@ -220,3 +220,20 @@ def test_field_sampler_dataset(tmp_path) -> None:
     assert float(ds["binned_rho_2km_0"][0]) == pytest.approx(float(ds["rho_2km_0"][0]), rel=0.05)
     back = read_dataset(write_dataset(ds, tmp_path / "f.nc"))
     assert back["field_T"].shape == ds["field_T"].shape
+
+
+def test_run_hcs_resume_equals_straight_run(tmp_path) -> None:
+    """An interrupted HCS run resumed from its checkpoint gives the same result."""
+    cfg = _hcs_config(0.9, 2)
+    straight = run_hcs(cfg, 30)
+    ck = tmp_path / "h.npz"
+    runner = Runner(DSMCSimulation(cfg), [HCSSampler()], sample_every=0.5)
+    runner.run(14)
+    runner.save(ck)
+    resumed = run_hcs(cfg, 30, resume=ck)
+    assert resumed.dlnT_dtau == straight.dlnT_dtau
+    assert resumed.a2 == straight.a2
+    assert resumed.collisions == straight.collisions
+    other = DSMCConfig(0.8, 2, cfg.L, cfg.particles, cell_size=cfg.cell_size, dt=cfg.dt)
+    with pytest.raises(ValueError, match="resume with the same parameters"):
+        run_hcs(other, 30, resume=ck)
