@@ -36,10 +36,10 @@ CELL = 0.5
 #: About one collision per particle at dt = 0.15 mean free times: the runs' schedule.
 SAMPLE_EVERY_STEPS = 7
 #: Bytes a step must move per particle (2D, 8-byte floats and indices): the move reads
-#: and writes pos and vel (64) and writes the cell index (8); the count reads the index
-#: (8); the scatter reads index, pos, vel (40) and writes pos, vel (32); the collision
-#: pass reads and writes vel (32).  The rescale rides in the move.
-BYTES_PER_PARTICLE = 64 + 8 + 8 + 40 + 32 + 32
+#: and writes pos and vel (64) and writes the cell index (8), counting cells on the way;
+#: the scatter reads index, pos, vel (40) and writes pos, vel (32); the collision pass
+#: reads and writes vel (32).  The rescale rides in the move.
+BYTES_PER_PARTICLE = 64 + 8 + 40 + 32 + 32
 
 
 def config(n: int) -> DSMCConfig:

@@ -29,10 +29,10 @@ from numpy.typing import NDArray
 from dsmc.kernels import (
     apply_rescale,
     collide_cells,
-    counting_sort,
     move_and_index,
     rescale,
     rescale_factors,
+    scatter_by_cell,
     velocity_sums,
 )
 from dsmc.rng import initial_generator, make_rng_state
@@ -256,8 +256,18 @@ class DSMCSimulation:
         vel = rng.standard_normal((n, d)) * math.sqrt(T0)
         velocity_sums(vel, self._sums)
         rescale(vel, self._energy, self._sums)
-        move_and_index(pos, vel, 0.0, config.L, config.cells_per_side, self._cell, np.zeros(d), 1.0)
-        counting_sort(self._cell, config.n_cells, pos, vel, self._pos2, self._vel2, self._start)
+        move_and_index(
+            pos,
+            vel,
+            0.0,
+            config.L,
+            config.cells_per_side,
+            self._cell,
+            np.zeros(d),
+            1.0,
+            self._start,
+        )
+        scatter_by_cell(self._cell, pos, vel, self._pos2, self._vel2, self._start)
         # initial gmax: twice the mean relative speed; it grows when exceeded
         gmax = np.full(config.n_cells, 2.0 * math.sqrt(2.0) * mean_speed(T0, d))
         return DSMCState(
@@ -288,9 +298,17 @@ class DSMCSimulation:
         c, s = self.config, self._state
         dt = c.time_step
         move_and_index(
-            s.pos, s.vel, dt, c.L, c.cells_per_side, self._cell, self._mean, self._factor
+            s.pos,
+            s.vel,
+            dt,
+            c.L,
+            c.cells_per_side,
+            self._cell,
+            self._mean,
+            self._factor,
+            self._start,
         )
-        counting_sort(self._cell, c.n_cells, s.pos, s.vel, self._pos2, self._vel2, self._start)
+        scatter_by_cell(self._cell, s.pos, s.vel, self._pos2, self._vel2, self._start)
         s.pos, self._pos2 = self._pos2, s.pos
         s.vel, self._vel2 = self._vel2, s.vel
         ncoll = collide_cells(

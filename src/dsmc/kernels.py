@@ -28,6 +28,7 @@ __all__ = [
     "rescale",
     "rescale_factors",
     "sample_direction",
+    "scatter_by_cell",
     "velocity_sums",
 ]
 
@@ -42,15 +43,18 @@ def move_and_index(
     cell: NDArray[np.int64],
     mean: NDArray[np.float64],
     factor: float,
+    counts: NDArray[np.int64],
 ) -> None:
-    """Apply a pending rescale, fly freely over ``dt`` (periodic), and index the cells.
+    """Apply a pending rescale, fly freely over ``dt`` (periodic), index and count cells.
 
     The velocities first become ``(v - mean) * factor`` (the rescale of the previous
     step, see :func:`rescale_factors`; pass zeros and one for none), in the same pass.
-    Cells are numbered row-major over the d axes (x slowest).
+    Cells are numbered row-major over the d axes (x slowest); ``counts[c + 1]``
+    receives the occupancy of cell c, ready for :func:`scatter_by_cell`.
     """
     n, d = pos.shape
     scale = cells_per_side / box
+    counts[:] = 0
     for i in range(n):
         c = 0
         for k in range(d):
@@ -67,6 +71,7 @@ def move_and_index(
                 ik = cells_per_side - 1
             c = c * cells_per_side + ik
         cell[i] = c
+        counts[c + 1] += 1
 
 
 @nb.njit(cache=True)
@@ -84,10 +89,25 @@ def counting_sort(
     ``start`` (length ``n_cells + 1``) receives the first index of each cell; the
     sorted cell indices are implied by it and not written.
     """
-    n, d = pos.shape
     start[:] = 0
-    for i in range(n):
+    for i in range(cell.shape[0]):
         start[cell[i] + 1] += 1
+    scatter_by_cell(cell, pos, vel, pos_out, vel_out, start)
+
+
+@nb.njit(cache=True)
+def scatter_by_cell(
+    cell: NDArray[np.int64],
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    pos_out: NDArray[np.float64],
+    vel_out: NDArray[np.float64],
+    start: NDArray[np.int64],
+) -> None:
+    """Second half of :func:`counting_sort`: ``start[c + 1]`` holds the count of cell c
+    on entry (from :func:`move_and_index`) and the first index of cell c + 1 on exit."""
+    n, d = pos.shape
+    n_cells = start.shape[0] - 1
     for c in range(n_cells):
         start[c + 1] += start[c]
     fill = start[:-1].copy()

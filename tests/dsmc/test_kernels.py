@@ -66,7 +66,8 @@ def test_move_and_sort_match_reference(dim, rng) -> None:
     vel *= 3.0  # many particles cross the periodic boundary
     cell = np.empty(len(pos), dtype=np.int64)
     p_ref, c_ref = R.move_and_index_reference(pos, vel, 0.9, box, m)
-    K.move_and_index(pos, vel, 0.9, box, m, cell, np.zeros(dim), 1.0)
+    counts = np.empty(m**dim + 1, np.int64)
+    K.move_and_index(pos, vel, 0.9, box, m, cell, np.zeros(dim), 1.0, counts)
     np.testing.assert_allclose(pos, p_ref, atol=1e-12)
     np.testing.assert_array_equal(cell, c_ref)
     out = (np.empty_like(pos), np.empty_like(vel), np.empty(m**dim + 1, np.int64))
@@ -74,6 +75,12 @@ def test_move_and_sort_match_reference(dim, rng) -> None:
     ref = R.counting_sort_reference(cell, m**dim, pos, vel)
     for a, b in zip(out, ref, strict=True):
         np.testing.assert_array_equal(a, b)
+    # the counts filled by the move feed the scatter directly
+    np.testing.assert_array_equal(counts[1:], np.bincount(cell, minlength=m**dim))
+    out2 = (np.empty_like(pos), np.empty_like(vel))
+    K.scatter_by_cell(cell, pos, vel, *out2, counts)
+    np.testing.assert_array_equal(out2[0], ref[0])
+    np.testing.assert_array_equal(counts, ref[2])
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -112,7 +119,7 @@ def test_fused_rescale_in_move_matches_separate_passes(dim, rng) -> None:
     mean = np.empty(dim)
     f = K.rescale_factors(sums, len(vel), 0.5 * dim, mean)
     p1, v1, c1 = pos.copy(), vel.copy(), np.empty(len(pos), np.int64)
-    K.move_and_index(p1, v1, 0.3, box, m, c1, mean, f)
+    K.move_and_index(p1, v1, 0.3, box, m, c1, mean, f, np.empty(m**dim + 1, np.int64))
     v2, _ = R.rescale_reference(vel, 0.5 * dim)
     p2, c2 = R.move_and_index_reference(pos, v2, 0.3, box, m)
     np.testing.assert_allclose(v1, v2, rtol=1e-14, atol=1e-15)
