@@ -287,8 +287,7 @@ class ObservableRecorder(TrackerBase):
         self.rows.append(
             {
                 "s": t,
-                **{k: v for k, v in obs.as_dict().items() if k not in ("direction",)},
-                "direction": obs.direction,
+                **obs.as_dict(),
                 "beta": beta,
                 "mass": float(n.mean()),
                 "momentum_x": float((n * ux).mean()),

@@ -181,30 +181,16 @@ class SteadyProblem:
 
     def jacobian(self, z: Array, R: float, *, with_R: bool = False) -> Array:
         """Dense finite-difference Jacobian of :meth:`residual` (and its R column)."""
-        cols = z.size + (1 if with_R else 0)
-        J = np.empty((z.size, cols))
-        for j in range(z.size):
-            dz = FD_STEP * max(1.0, abs(z[j]))
-            zp, zm = z.copy(), z.copy()
-            zp[j] += dz
-            zm[j] -= dz
-            J[:, j] = (self.residual(zp, R) - self.residual(zm, R)) / (2 * dz)
+        J = _fd_jacobian(lambda zz: self.residual(zz, R), z)
         if with_R:
             dR = FD_STEP * R
-            J[:, -1] = (self.residual(z, R + dR) - self.residual(z, R - dR)) / (2 * dR)
+            col = (self.residual(z, R + dR) - self.residual(z, R - dR)) / (2 * dR)
+            J = np.hstack([J, col[:, None]])
         return J
 
     def time_jacobian(self, fields: Array, R: float) -> Array:
         """Jacobian of the time-dependent right-hand side with respect to the fields."""
-        nf = self.size
-        J = np.empty((nf, nf))
-        for j in range(nf):
-            d = FD_STEP * max(1.0, abs(fields[j]))
-            fp, fm = fields.copy(), fields.copy()
-            fp[j] += d
-            fm[j] -= d
-            J[:, j] = (self.rhs(fp, R)[0] - self.rhs(fm, R)[0]) / (2 * d)
-        return J
+        return _fd_jacobian(lambda f: self.rhs(f, R)[0], fields)
 
     def leading_eigenvalues(self, fields: Array, R: float, count: int = 4) -> Array:
         """Largest-real-part eigenvalues of the time Jacobian, neutral modes removed."""
@@ -240,6 +226,18 @@ class SteadyProblem:
             n, ux, uy, T, self.l_M(R), self.dim, beta=beta, zeta_star=self.eq.coefficients.zeta_star
         )
         return obs, beta
+
+
+def _fd_jacobian(fun: Any, z: Array) -> Array:
+    """Dense central-difference Jacobian of ``fun`` at ``z``, one column per unknown."""
+    J = np.empty((fun(z).size, z.size))
+    for j in range(z.size):
+        dz = FD_STEP * max(1.0, abs(z[j]))
+        zp, zm = z.copy(), z.copy()
+        zp[j] += dz
+        zm[j] -= dz
+        J[:, j] = (fun(zp) - fun(zm)) / (2 * dz)
+    return J
 
 
 def _newton(
