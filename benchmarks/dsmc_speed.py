@@ -28,6 +28,7 @@ import time
 
 import numpy as np
 
+from ns_granular.scene import Scene
 from dsmc.core import DSMCConfig, DSMCSimulation
 from dsmc.samplers import HCSSampler
 
@@ -44,7 +45,7 @@ BYTES_PER_PARTICLE = 64 + 8 + 40 + 32 + 32
 
 def config(n: int) -> DSMCConfig:
     m = max(2, round(math.sqrt(n / PPC)))
-    return DSMCConfig(0.9, 2, m * CELL, n, cell_size=CELL, dt=0.15, seed=1)
+    return DSMCConfig(Scene(0.9, 2, L=m * CELL), n, cell_size=CELL, dt=0.15, seed=1)
 
 
 def time_numba(n: int, steps: int, repeats: int = 5, sample: bool = False) -> dict:

@@ -28,6 +28,7 @@ import logging
 import numpy as np
 from matplotlib.figure import Figure
 
+from ns_granular.scene import Scene
 from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DSMCConfig, DSMCSimulation
 from dsmc.run import Runner
 from dsmc.samplers import FieldSampler, HCSSampler, ModeSampler
@@ -54,7 +55,7 @@ def compute(
 ) -> None:
     cell, dt = (0.5, 0.15) if coarse else (DEFAULT_CELL, DEFAULT_DT)
     m = round(L / cell)
-    cfg = DSMCConfig(ALPHA, 2, m * cell, PPC * m * m, cell_size=cell, dt=dt, seed=seed)
+    cfg = DSMCConfig(Scene(ALPHA, 2, L=m * cell), PPC * m * m, cell_size=cell, dt=dt, seed=seed)
     logging.info(
         "%d particles, %d^2 cells of %.3f lambda, dt = %.3f", cfg.particles, m, cfg.cell_length, dt
     )

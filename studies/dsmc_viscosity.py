@@ -24,6 +24,7 @@ import time
 import numpy as np
 import xarray as xr
 
+from ns_granular.scene import Scene
 from dsmc.core import DSMCConfig
 from dsmc.viscosity import measure_viscosity
 from ns_granular.io import read_dataset, write_dataset
@@ -39,7 +40,7 @@ def compute(cells: list[float], dts: list[float], seeds: int, tau: float, out: s
     rows = []
     for cell, dt in itertools.product(cells, dts):
         m = round(L0 / cell)
-        cfg = DSMCConfig(ALPHA, 2, m * cell, PPC * m * m, cell_size=cell, dt=dt, seed=11)
+        cfg = DSMCConfig(Scene(ALPHA, 2, L=m * cell), PPC * m * m, cell_size=cell, dt=dt, seed=11)
         t0 = time.perf_counter()
         r = measure_viscosity(cfg, seeds=seeds, tau_end=tau)
         rows.append((cell, dt, r.eta_eff, r.eta_stderr, r.particle_steps, time.perf_counter() - t0))

@@ -21,7 +21,9 @@ from __future__ import annotations
 import logging
 import math
 import warnings
-from dataclasses import asdict, dataclass
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,7 +38,8 @@ from dsmc.kernels import (
     velocity_sums,
 )
 from dsmc.rng import initial_generator, make_rng_state
-from ns_granular._validate import check_alpha, check_dim, check_positive
+from ns_granular._validate import check_integer, check_positive
+from ns_granular.scene import Scene
 
 __all__ = ["DSMCConfig", "DSMCSimulation", "DSMCState", "mean_speed"]
 
@@ -71,10 +74,10 @@ class DSMCConfig:
 
     Attributes
     ----------
-    alpha, dim
-        Restitution coefficient in (0, 1] and dimension (2 or 3).
-    L
-        Box side in mean free paths.
+    scene
+        The gas and the box (:class:`ns_granular.scene.Scene`; ``L`` in mean free
+        paths).  The default boxes of the HCS runs come from
+        :meth:`~ns_granular.scene.Scene.hcs_box`.
     particles
         Number of simulated particles.
     cell_size
@@ -87,19 +90,23 @@ class DSMCConfig:
         Seed of the initial state and of the collision stream.
     """
 
-    alpha: float
-    dim: int
-    L: float
+    scene: Scene
     particles: int
+    _: dataclasses.KW_ONLY
     cell_size: float = DEFAULT_CELL
     dt: float = DEFAULT_DT
     seed: int = 0
 
     def __post_init__(self) -> None:
-        check_alpha(self.alpha)
-        check_dim(self.dim)
-        check_positive(self.L, "L")
-        check_positive(self.cell_size, "cell_size")
+        if not isinstance(self.scene, Scene):
+            msg = f"DSMCConfig needs a Scene, got {self.scene!r}"
+            raise ValueError(msg)
+        if not self.scene.has_box:
+            msg = "the DSMC scene needs a box: give L (mean free paths) or L_over_Lc"
+            raise ValueError(msg)
+        check_positive(self.cell_size, "--cell-size")
+        check_positive(self.dt, "--dt")
+        check_integer(self.seed, "--seed", minimum=0)
         check_positive(self.dt, "dt")
         if int(self.particles) != self.particles or self.particles < 2:
             msg = f"particles must be an integer >= 2, got {self.particles!r}"
@@ -125,6 +132,19 @@ class DSMCConfig:
                 f"cell_size <= {DEFAULT_CELL} for 0.5%",
                 stacklevel=3,
             )
+
+    @property
+    def alpha(self) -> float:
+        return self.scene.alpha
+
+    @property
+    def dim(self) -> int:
+        return self.scene.dim
+
+    @property
+    def L(self) -> float:
+        """Box side in mean free paths."""
+        return self.scene._box()
 
     @property
     def cells_per_side(self) -> int:
@@ -154,8 +174,19 @@ class DSMCConfig:
         """Time step in simulation time units."""
         return self.dt / mean_speed(T0, self.dim)
 
-    def as_dict(self) -> dict[str, float | int]:
-        return dict(asdict(self))
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-friendly description (the scene as :meth:`Scene.as_dict`)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["scene"] = self.scene.as_dict()
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> DSMCConfig:
+        """Inverse of :meth:`as_dict` (checkpoints)."""
+        params = dict(data)
+        scene = Scene.from_dict(params.pop("scene"))
+        particles = params.pop("particles")
+        return cls(scene, particles, **params)
 
 
 @dataclass

@@ -172,7 +172,7 @@ def load_checkpoint(path: str | Path, samplers: Sequence[Sampler]) -> Runner:
     """
     with np.load(path, allow_pickle=False) as f:
         data = {k: f[k] for k in f.files}
-    config = DSMCConfig(**json.loads(str(data["config"])))
+    config = DSMCConfig.from_dict(json.loads(str(data["config"])))
     state = DSMCState.from_arrays(
         {k.split("/", 1)[1]: v for k, v in data.items() if k.startswith("state/")}
     )

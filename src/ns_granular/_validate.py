@@ -67,3 +67,25 @@ def check_positive_array(value: ArrayLike, name: str) -> tuple[NDArray[np.float6
         msg = f"{name} must be positive and finite, got {arr[bad].ravel()[:5].tolist()}"
         raise ValueError(msg)
     return arr, arr.ndim == 0
+
+
+#: Largest seed (or other integer) that netCDF attributes can store (int64).
+INT64_MAX = 2**63 - 1
+
+
+def check_integer(
+    value: object, name: str, *, minimum: int | None = None, maximum: int = INT64_MAX
+) -> int:
+    """Validate an integer option (no bools, no fractional floats) within a range."""
+    ok = isinstance(value, int | np.integer) and not isinstance(value, bool)
+    if not ok and isinstance(value, float | np.floating) and float(value).is_integer():
+        ok = True
+    if not ok:
+        msg = f"{name} must be an integer, got {value!r}"
+        raise ValueError(msg)
+    v = int(value)  # type: ignore[call-overload]
+    if (minimum is not None and v < minimum) or v > maximum:
+        lo = "-inf" if minimum is None else str(minimum)
+        msg = f"{name} must lie in [{lo}, {maximum}], got {v}"
+        raise ValueError(msg)
+    return v

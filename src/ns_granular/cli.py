@@ -14,9 +14,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import numpy as np
-
-from ns_granular import __version__
+from ns_granular._names import GEOMETRY_NAMES, SCHEME_NAMES, SOLVER_NAMES
 
 #: The paper's default scene (Fig. 1): alpha = 0.95, hard disks, L = 39 mean free paths.
 DEFAULT_ALPHA = 0.95
@@ -24,25 +22,51 @@ DEFAULT_DIM = 2
 DEFAULT_L = 39.0
 
 EXIT_USAGE = 2
+#: A run that stopped before converging (s_max, step or wall-time budget, a fold).
+EXIT_NOT_CONVERGED = 3
 EXIT_INTERRUPTED = 130
 
 
 def _jsonable(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
+    if hasattr(value, "item") and callable(value.item):  # numpy scalars
+        return _jsonable(value.item())
     return value
 
 
 def print_result(result: dict[str, Any], *, as_json: bool, title: str) -> None:
     """Print a flat dictionary as JSON or as an aligned two-column table."""
     if as_json:
-        print(json.dumps({k: _jsonable(v) for k, v in result.items()}))
+        print(json.dumps({k: _jsonable(v) for k, v in result.items()}, default=str))
         return
     print(title)
     width = max(len(k) for k in result)
     for key, value in result.items():
         shown = f"{value:.6g}" if isinstance(value, float) else str(value)
         print(f"  {key:<{width}}  {shown}")
+
+
+def emit(result: Any, args: argparse.Namespace, *, title: str, out: str | None = None) -> int:
+    """The one way results leave the CLI: write ``--out``, print, return the exit status.
+
+    A result that did not converge (``success`` false) is printed in full and exits
+    with :data:`EXIT_NOT_CONVERGED`, saying why on stderr.
+    """
+    path = out if out is not None else getattr(args, "out", None)
+    summary = result.summary()
+    if path:
+        from ns_granular.io import write_dataset
+
+        write_dataset(result.dataset, path)
+        summary["netcdf"] = str(path)
+    print_result(summary, as_json=args.json, title=title)
+    if not getattr(result, "success", True):
+        print(
+            f"ns-granular {args.command}: not converged: {result.message}", file=sys.stderr
+        )
+        return EXIT_NOT_CONVERGED
+    return 0
 
 
 def _add_scene_args(p: argparse.ArgumentParser, *, need_length: bool) -> None:
@@ -61,6 +85,18 @@ def _add_scene_args(p: argparse.ArgumentParser, *, need_length: bool) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def _scene(args: argparse.Namespace, *, default_L: float | None = None) -> Any:
+    """The Scene of the command line's physical options (alpha, dim, L or L/L_c, noise)."""
+    from ns_granular.scene import HCSNoise, Scene
+
+    L = getattr(args, "L", None)
+    ratio = getattr(args, "L_over_Lc", None)
+    if L is None and ratio is None:
+        L = default_L
+    initial = HCSNoise(args.noise, args.seed) if hasattr(args, "noise") else HCSNoise()
+    return Scene(args.alpha, args.dim, L=L, L_over_Lc=ratio, initial=initial)
+
+
 def cmd_theory(args: argparse.Namespace) -> int:
     """``ns-granular theory``: the analytic predictions of section III."""
     from ns_granular.theory import free_shear_state
@@ -69,9 +105,8 @@ def cmd_theory(args: argparse.Namespace) -> int:
         state = free_shear_state(args.alpha, args.dim, L_over_Lc=args.L_over_Lc)
     else:
         state = free_shear_state(args.alpha, args.dim, DEFAULT_L if args.L is None else args.L)
-    result = state.as_dict()
     print_result(
-        result,
+        state.as_dict(),
         as_json=args.json,
         title=f"Free shear state theory (alpha={state.alpha}, d={state.dim})",
     )
@@ -82,13 +117,10 @@ def _evolve_config(args: argparse.Namespace) -> Any:
     from ns_granular.evolve import EvolveConfig
 
     return EvolveConfig(
-        args.alpha,
-        args.dim,
-        args.L_over_Lc,
-        model=args.model,
+        _scene(args),
+        geometry=args.geometry,
+        scheme=args.scheme,
         grid=args.grid,
-        noise=args.noise,
-        seed=args.seed,
         s_max=args.s_max,
         solver=args.solver,
         wall_budget_s=args.wall_budget,
@@ -98,27 +130,26 @@ def _evolve_config(args: argparse.Namespace) -> Any:
 def cmd_evolve(args: argparse.Namespace) -> int:
     """``ns-granular evolve``: integrate the rescaled Navier-Stokes equations."""
     from ns_granular.evolve import evolve
-    from ns_granular.io import write_dataset
 
     result = evolve(_evolve_config(args), progress=args.progress)
-    if args.out:
-        write_dataset(result.dataset, args.out)
-    print_result(result.summary(), as_json=args.json, title="Navier-Stokes time integration")
-    return 0
+    return emit(result, args, title="Navier-Stokes time integration")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``ns-granular run``: the main job on the default scene (theory vs 1D Navier-Stokes)."""
     from pathlib import Path
 
+    import numpy as np
+
     from ns_granular.evolve import EvolveConfig, evolve
     from ns_granular.io import write_dataset
     from ns_granular.plotting import plot_profiles, save_figure
-    from ns_granular.theory import free_shear_state
 
-    th = free_shear_state(args.alpha, args.dim, args.L)
-    cfg = EvolveConfig(args.alpha, args.dim, th.L_over_Lc, grid=args.grid, seed=args.seed)
+    scene = _scene(args, default_L=DEFAULT_L)
+    cfg = EvolveConfig(scene, scheme=args.scheme, grid=args.grid)
     res = evolve(cfg, progress=not args.json)
+    th = res.theory
+    assert th is not None
     out = Path(args.out_dir)
     nc = write_dataset(res.dataset, out / "run.nc")
     x = np.asarray(res.state.grid.axes_coords[0])
@@ -126,10 +157,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     fig = plot_profiles(
         x,
         {"n": n, "T": T, "uy": uy},
-        cfg.l_M,
+        scene.l_M,
         th,
         phase=res.observables.phase,
-        title=f"alpha = {cfg.alpha}, d = {cfg.dim}, L = {th.L:.4g} lambda, "
+        title=f"alpha = {scene.alpha}, d = {scene.dim}, L = {th.L:.4g} lambda, "
         f"L/L_c = {th.L_over_Lc:.4g}",
     )
     png = save_figure(fig, out / "profiles.png")
@@ -144,21 +175,26 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         payload = {**res.summary(), "theory": th.as_dict(), "netcdf": str(nc), "png": str(png)}
         print(json.dumps({k: _jsonable(v) for k, v in payload.items()}, default=float))
-        return 0
+        return 0 if res.success else EXIT_NOT_CONVERGED
     print(
-        f"Free shear state: alpha = {cfg.alpha}, d = {cfg.dim}, L = {th.L:.4g} lambda "
-        f"(L/L_c = {th.L_over_Lc:.4f}), 1D Navier-Stokes on {cfg.grid} cells"
+        f"Free shear state: {scene.describe()}, 1D Navier-Stokes, {cfg.scheme} scheme on "
+        f"{cfg.grid} points"
     )
-    print(f"  {'quantity':<14} {'Navier-Stokes':>14} {'theory':>10} {'NS/theory':>10}")
+    print(f"  {'quantity':<14} {'Navier-Stokes':>14} {'+-':>9} {'theory':>10} {'NS/theory':>10}")
     for name, ns, theory_value in rows:
-        print(f"  {name:<14} {ns:>14.6g} {theory_value:>10.6g} {ns / theory_value:>10.4f}")
+        err = res.error(name)
+        shown = f"{err:>9.1e}" if math.isfinite(err) else f"{'':>9}"
+        print(
+            f"  {name:<14} {ns:>14.8g} {shown} {theory_value:>10.6g} "
+            f"{ns / theory_value:>10.4f}"
+        )
     print(
         f"  state {o.state!r}, steady: {res.converged} at s = {res.s_final:.6g} "
         f"(residual {res.residual:.2g}), {res.steps} steps, {res.wall_s:.2f} s "
-        f"(+ {res.compile_s:.2f} s compilation)"
+        f"(+ {res.compile_s:.2f} s compilation); +- is the estimated numerical error"
     )
     print(f"  wrote {nc} and {png}")
-    return 0
+    return 0 if res.success else EXIT_NOT_CONVERGED
 
 
 def cmd_dsmc(args: argparse.Namespace) -> int:
@@ -166,23 +202,13 @@ def cmd_dsmc(args: argparse.Namespace) -> int:
     from dsmc.core import DSMCConfig  # lazy: dsmc may import ns_granular, not the reverse
     from dsmc.run import RunInterrupted, run_hcs
     from ns_granular.io import write_dataset
+    from ns_granular.scene import Scene
 
-    L = args.L
-    if L is None:
-        from ns_granular.theory import critical_length
-
-        L = 0.8 * float(critical_length(args.alpha, args.dim)) if args.alpha < 1 else 20.0
-        cells = max(1, round(L / args.cell_size))
-        L = cells * args.cell_size
-    cfg = DSMCConfig(
-        args.alpha,
-        args.dim,
-        L,
-        args.particles,
-        cell_size=args.cell_size,
-        dt=args.dt,
-        seed=args.seed,
-    )
+    if args.L is None:
+        scene = Scene.hcs_box(args.alpha, args.dim, args.cell_size)
+    else:
+        scene = Scene(args.alpha, args.dim, L=args.L)
+    cfg = DSMCConfig(scene, args.particles, cell_size=args.cell_size, dt=args.dt, seed=args.seed)
     try:
         res = run_hcs(
             cfg, args.tau, checkpoint=args.checkpoint, resume=args.resume, progress=args.progress
@@ -194,9 +220,13 @@ def cmd_dsmc(args: argparse.Namespace) -> int:
         write_dataset(res.dataset, args.out)
     print_result(
         {
+            "alpha": scene.alpha,
+            "dim": scene.dim,
             "L": cfg.L,
+            "L_over_Lc": scene.L_over_Lc,
             "particles": cfg.particles,
             "particles_per_cell": cfg.particles_per_cell,
+            "seed": cfg.seed,
             **res.summary(),
         },
         as_json=args.json,
@@ -209,68 +239,57 @@ def cmd_steady(args: argparse.Namespace) -> int:
     """``ns-granular steady``: Newton solve of the free shear state (1D model)."""
     from ns_granular.steady import SteadyConfig, solve_steady
 
-    res = solve_steady(SteadyConfig(args.alpha, args.dim, args.L_over_Lc, grid=args.grid))
-    print_result(res.summary(), as_json=args.json, title="Steady free shear state (Newton)")
-    return 0
+    cfg = SteadyConfig(_scene(args), scheme=args.scheme, grid=args.grid)
+    return emit(solve_steady(cfg), args, title="Steady free shear state (Newton)")
 
 
 def cmd_branch(args: argparse.Namespace) -> int:
     """``ns-granular branch``: pseudo-arclength continuation of the shear branch."""
-    from ns_granular.io import write_dataset
+    from ns_granular.scene import Scene
     from ns_granular.steady import BranchConfig, continue_branch
 
     cfg = BranchConfig(
-        args.alpha, args.dim, R_from=args.R_from, R_to=args.R_to, grid=args.grid, ds_max=args.ds_max
+        Scene(args.alpha, args.dim),
+        R_from=args.R_from,
+        R_to=args.R_to,
+        scheme=args.scheme,
+        grid=args.grid,
+        ds_max=args.ds_max,
     )
-    ds = continue_branch(cfg, progress=not args.json)
+    res = continue_branch(cfg, progress=not args.json)
     if args.out:
-        write_dataset(ds, args.out)
-    keys = [
-        "L_over_Lc",
-        "A_n",
-        "A_T",
-        "omega_tilde",
-        "cooling_ratio",
-        "energy_ratio",
-        "beta",
-        "residual",
-        "stable",
-    ]
-    rows = [
-        {k: ds[k].values[i].item() for k in keys}
-        | {"leading_eigenvalue": float(ds["eig_real"].values[i, 0])}
-        for i in range(ds.sizes["point"])
-    ]
+        from ns_granular.io import write_dataset
+
+        write_dataset(res.dataset, args.out)
+    rows = res.points()
     if args.json:
-        print(json.dumps(rows))
-        return 0
-    print(
-        f"Shear branch, alpha = {cfg.alpha}, d = {cfg.dim}, {cfg.grid} cells; "
-        f"bifurcation at L/L_c = {ds.attrs['critical_ratio']:.8f} (discrete)"
-    )
-    print(
-        "  "
-        + "".join(
-            f"{k:>14}"
-            for k in ["L/L_c", "A_n", "A_T", "omega~", "zeta_S/zeta*", "lead eig", "stable"]
-        )
-    )
-    for r in rows:
+        payload = {
+            "alpha": cfg.scene.alpha,
+            "dim": cfg.scene.dim,
+            "R_from": cfg.R_from,
+            "R_to": cfg.R_to,
+            "scheme": cfg.scheme,
+            "grid": cfg.grid,
+            "critical_ratio": res.critical_ratio,
+            "fold_at": res.fold_at,
+            "success": res.success,
+            "message": res.message,
+            "wall_s": res.wall_s,
+            "points": [{k: _jsonable(v) for k, v in r.items()} for r in rows],
+        }
+        print(json.dumps(payload))
+    else:
         print(
-            "  "
-            + "".join(
-                f"{r[k]:>14.6g}"
-                for k in [
-                    "L_over_Lc",
-                    "A_n",
-                    "A_T",
-                    "omega_tilde",
-                    "cooling_ratio",
-                    "leading_eigenvalue",
-                ]
-            )
-            + f"{r['stable']!s:>14}"
+            f"Shear branch, {cfg.scene.describe()}, {cfg.scheme} on {cfg.grid} points; "
+            f"bifurcation at L/L_c = {res.critical_ratio:.10f} (discrete)"
         )
+        keys = ["L_over_Lc", "A_n", "A_T", "omega_tilde", "cooling_ratio", "leading_eigenvalue"]
+        print("  " + "".join(f"{k:>19}" for k in [*keys, "stable"]))
+        for r in rows:
+            print("  " + "".join(f"{r[k]:>19.10g}" for k in keys) + f"{r['stable']!s:>19}")
+    if not res.success:
+        print(f"ns-granular branch: not converged: {res.message}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     return 0
 
 
@@ -284,26 +303,52 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, looked up only when asked (importlib.metadata is slow to import)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        from ns_granular import __version__
+
+        print(f"ns-granular {__version__}")
+        parser.exit()
+
+
+def _add_numerics(p: argparse.ArgumentParser, default_scheme: str) -> None:
+    p.add_argument(
+        "--scheme",
+        choices=SCHEME_NAMES,
+        default=default_scheme,
+        help=f"spatial discretisation (default {default_scheme})",
+    )
+    p.add_argument(
+        "--grid",
+        type=int,
+        default=None,
+        help="points per side (default: the scheme's, 33 spectral / 64 fd2)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``ns-granular``."""
+    """The argument parser of ``ns-granular`` (imports neither numba nor py-pde)."""
     parser = argparse.ArgumentParser(prog="ns-granular", description=__doc__)
-    parser.add_argument("--version", action="version", version=f"ns-granular {__version__}")
+    parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("theory", help="analytic free-shear-state predictions")
     _add_scene_args(p, need_length=True)
 
-    from ns_granular.evolve import SOLVERS
-
     p = sub.add_parser("evolve", help="integrate the rescaled Navier-Stokes equations")
     _add_scene_args(p, need_length=False)
     p.add_argument("--L-over-Lc", type=float, required=True, dest="L_over_Lc")
-    p.add_argument("--model", choices=["1d", "2d"], default="1d")
-    p.add_argument("--grid", type=int, default=64, help="cells per side")
+    p.add_argument("--geometry", choices=GEOMETRY_NAMES, default="1d")
+    _add_numerics(p, "spectral")
     p.add_argument("--noise", type=float, default=1e-3, help="rms of the initial noise")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--s-max", type=float, default=5000.0, dest="s_max")
-    p.add_argument("--solver", choices=sorted(SOLVERS), default="euler")
+    p.add_argument("--solver", choices=SOLVER_NAMES, default="euler")
     p.add_argument(
         "--wall-budget",
         type=float,
@@ -317,13 +362,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("steady", help="Newton solve of the steady free shear state (1D)")
     _add_scene_args(p, need_length=False)
     p.add_argument("--L-over-Lc", type=float, required=True, dest="L_over_Lc")
-    p.add_argument("--grid", type=int, default=64)
+    _add_numerics(p, "spectral")
+    p.add_argument("--out", default=None, help="netCDF output file")
 
     p = sub.add_parser("branch", help="continuation of the shear branch in L/L_c (1D)")
     _add_scene_args(p, need_length=False)
-    p.add_argument("--from", type=float, default=1.0, dest="R_from")
-    p.add_argument("--to", type=float, default=2.0, dest="R_to")
-    p.add_argument("--grid", type=int, default=64)
+    p.add_argument("--from", type=float, default=1.0, dest="R_from", help="first L/L_c recorded")
+    p.add_argument("--to", type=float, default=2.0, dest="R_to", help="last L/L_c")
+    _add_numerics(p, "spectral")
     p.add_argument(
         "--ds-max",
         type=float,
@@ -356,8 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="main job: theory vs 1D Navier-Stokes on the default scene")
     _add_scene_args(p, need_length=False)
     p.add_argument("--L", type=float, default=DEFAULT_L, help="box side in mean free paths")
-    p.add_argument("--grid", type=int, default=64)
+    _add_numerics(p, "spectral")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--noise", type=float, default=1e-3, help="rms of the initial noise")
     p.add_argument("--out-dir", default="ns-granular-run", dest="out_dir")
     return parser
 
@@ -374,6 +421,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return COMMANDS[args.command](args)
     except ValueError as exc:
         print(f"ns-granular {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except (RuntimeError, OSError) as exc:  # NewtonError, SimulationBlowUp, file errors
+        print(f"ns-granular {args.command}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
 

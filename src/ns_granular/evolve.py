@@ -1,19 +1,20 @@
 """Time integration of the rescaled granular Navier-Stokes equations to a steady state.
 
 Scaled units throughout (see :mod:`ns_granular.pde`): time ``s``, lengths ``l``.  The
-box is given as ``L/L_c`` and converted with the critical size of the chosen
-coefficient set.  :func:`evolve` runs one :class:`EvolveConfig` and returns an
+physical set-up is a :class:`~ns_granular.scene.Scene` (gas, box, initial condition);
+:func:`evolve` runs one :class:`EvolveConfig` and returns an
 :class:`EvolveResult` whose ``dataset`` holds the observables as time series over ``s``
 (with ``tau_approx = (2+d) s / 2``, exact only in the HCS) and field snapshots.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -29,38 +30,28 @@ from pde.solvers import (
     ScipySolver,
     SolverBase,
 )
-from pde.trackers import ProgressTracker
 from pde.trackers.base import TrackerBase
 
-from ns_granular._validate import check_alpha, check_dim, check_positive
-from ns_granular.initial import hcs_with_noise
+from ns_granular._registry import lookup
+from ns_granular._validate import check_integer, check_positive
 from ns_granular.io import metadata
 from ns_granular.observables import ShearObservables, shear_observables
-from ns_granular.pde import (
-    FIELD_NAMES,
-    GranularNavierStokes,
-    GranularNS1D,
-    GranularNS2D,
-    make_grid,
-)
-from ns_granular.theory import (
-    FreeShearTheory,
-    critical_length_for,
-    free_shear_state,
-    longitudinal_critical_length_for,
-)
+from ns_granular.pde import GEOMETRIES, GranularNavierStokes, make_grid
+from ns_granular.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.scene import Scene
+from ns_granular.schemes import get_scheme
+from ns_granular.theory import FreeShearTheory, free_shear_state
 from ns_granular.trackers import (
     BudgetTracker,
     ConservationTracker,
     GuardTracker,
+    ResidualTracker,
     SimulationBlowUp,
-    SteadyStateTracker,
 )
-from ns_granular.transport import transport_coefficients
-from ns_granular.units import l_per_lambda, tau_from_s
+from ns_granular.units import tau_from_s
 
 __all__ = [
-    "MODELS",
+    "DEFAULT_SCHEME",
     "SOLVERS",
     "EvolveConfig",
     "EvolveResult",
@@ -70,10 +61,6 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
-
-#: PDE models by name.
-MODELS: dict[str, type[GranularNavierStokes]] = {"1d": GranularNS1D, "2d": GranularNS2D}
-
 
 @dataclass(frozen=True)
 class SolverSpec:
@@ -119,30 +106,25 @@ IMPLICIT_DT = 0.05
 PROGRESS_UPDATES = 200
 
 
-def _lookup(registry: dict[str, Any], name: str, kind: str) -> Any:
-    try:
-        return registry[name]
-    except KeyError:
-        msg = f"unknown {kind} {name!r}; registered: {sorted(registry)}"
-        raise ValueError(msg) from None
+#: Default spatial scheme of the time integration (see benchmarks/pde_solvers.py).
+DEFAULT_SCHEME = "spectral"
 
 
 @dataclass(frozen=True)
 class EvolveConfig:
-    """One time integration.
+    """One time integration of a :class:`~ns_granular.scene.Scene`.
 
     Attributes
     ----------
-    alpha, dim, L_over_Lc
-        Physical parameters: restitution coefficient, dimension, box over critical size.
-    model
-        ``"1d"`` or ``"2d"`` (see :data:`MODELS`).
+    scene
+        Gas, box (``L_over_Lc``) and initial condition (HCS + seeded noise by default).
+    geometry
+        ``"1d"`` (profiles along x) or ``"2d"`` (square box, disks), see
+        :data:`ns_granular.pde.GEOMETRIES`.
+    scheme
+        Spatial discretisation, a name in :data:`ns_granular.schemes.SCHEMES`.
     grid
-        Cells per side.
-    noise
-        Rms amplitude of the seeded initial noise around the HCS.
-    seed
-        Seed of the initial noise.
+        Points per side; ``None`` takes the scheme's default.
     s_max
         Largest scaled time to integrate to.
     solver
@@ -153,8 +135,6 @@ class EvolveConfig:
         Max-norm of the evolution rate at which the run counts as steady.
     sample_interval
         Interval in s between recorded observables (and steady-state checks).
-    snapshots
-        Number of field snapshots to keep, spread over the run by ``snapshot_interval``.
     snapshot_interval
         Interval in s between field snapshots.
     wall_budget_s
@@ -162,17 +142,16 @@ class EvolveConfig:
     max_steps
         Step budget of fixed-step solvers: the run ends at ``min(s_max, max_steps dt)``
         (adaptive solvers are bounded by the wall-time budget and py-pde's ``dt_min``).
-    coefficients
-        Transport-coefficient set, ``"granular"`` or ``"elastic"``.
+    error_estimate
+        Estimate the discretisation error of a converged shear state (two Newton
+        solves of the 1D problem, milliseconds).
     """
 
-    alpha: float
-    dim: int
-    L_over_Lc: float
-    model: str = "1d"
-    grid: int = 64
-    noise: float = 1e-3
-    seed: int = 0
+    scene: Scene
+    _: dataclasses.KW_ONLY
+    geometry: str = "1d"
+    scheme: str = DEFAULT_SCHEME
+    grid: int | None = None
     s_max: float = 5000.0
     solver: str = "euler"
     dt: float | None = None
@@ -181,48 +160,71 @@ class EvolveConfig:
     snapshot_interval: float = 250.0
     wall_budget_s: float = 600.0
     max_steps: int = 10_000_000
-    coefficients: str = "granular"
+    error_estimate: bool = True
 
     def __post_init__(self) -> None:
-        check_alpha(self.alpha)
-        check_dim(self.dim)
-        check_positive(self.L_over_Lc, "L_over_Lc")
-        _lookup(MODELS, self.model, "model")
-        _lookup(SOLVERS, self.solver, "solver")
-        if self.model == "2d" and self.dim != 2:
-            msg = f"the 2d model is for hard disks: dim must be 2, got {self.dim}"
+        if not isinstance(self.scene, Scene):
+            msg = f"EvolveConfig needs a Scene, got {self.scene!r}"
             raise ValueError(msg)
+        self.scene.ratio()  # a box with a defined L/L_c
+        lookup(GEOMETRIES, self.geometry, "geometry")
+        lookup(SOLVERS, self.solver, "solver")
+        scheme = get_scheme(self.scheme)
+        if self.geometry == "2d" and self.scene.dim != 2:
+            msg = f"the 2d geometry is for hard disks: dim must be 2, got {self.scene.dim}"
+            raise ValueError(msg)
+        grid = scheme.default_grid if self.grid is None else self.grid
+        object.__setattr__(self, "grid", scheme.check_points(grid))
         for name in (
             "s_max",
             "steady_tol",
             "sample_interval",
             "snapshot_interval",
             "wall_budget_s",
-            "max_steps",
         ):
             check_positive(getattr(self, name), name)
+        check_integer(self.max_steps, "max_steps", minimum=1)
         if self.dt is not None:
             check_positive(self.dt, "dt")
-        if self.noise < 0:
-            msg = f"noise must be >= 0, got {self.noise}"
-            raise ValueError(msg)
+
+    @property
+    def alpha(self) -> float:
+        return self.scene.alpha
+
+    @property
+    def dim(self) -> int:
+        return self.scene.dim
+
+    @property
+    def L_over_Lc(self) -> float:
+        return self.scene.ratio()
 
     @property
     def L(self) -> float:
         """Box side in mean free paths."""
-        coeff = transport_coefficients(self.alpha, self.dim, model=self.coefficients)
-        return self.L_over_Lc * critical_length_for(coeff)
+        return self.scene._box()
 
     @property
     def l_M(self) -> float:
         """Box side in scaled units."""
-        return self.L * l_per_lambda(self.dim)
+        return self.scene.l_M
+
+    @property
+    def points(self) -> int:
+        """Points per side (the resolved ``grid``)."""
+        assert self.grid is not None
+        return self.grid
 
 
 def make_model(config: EvolveConfig) -> GranularNavierStokes:
     """The PDE object for a configuration."""
-    cls = _lookup(MODELS, config.model, "model")
-    return cls(config.alpha, config.dim, coefficients=config.coefficients)
+    cls = lookup(GEOMETRIES, config.geometry, "geometry")
+    return cls(
+        config.scene.alpha,
+        config.scene.dim,
+        coefficients=config.scene.coefficients,
+        scheme=config.scheme,
+    )
 
 
 def stable_time_step(eq: GranularNavierStokes, state: FieldCollection, solver: str) -> float:
@@ -234,7 +236,7 @@ def stable_time_step(eq: GranularNavierStokes, state: FieldCollection, solver: s
     :math:`\\tau_p T`), and sound plus advection at the grid
     scale, with rate :math:`(c_s + |u|)\\sum_i h_i^{-1}`.
     """
-    spec = _lookup(SOLVERS, solver, "solver")
+    spec = lookup(SOLVERS, solver, "solver")
     bound = spec.stability if spec.stability is not None else 2.785
     c = eq.coefficients
     d = eq.dim
@@ -245,9 +247,9 @@ def stable_time_step(eq: GranularNavierStokes, state: FieldCollection, solver: s
         max(heat * c.kappa_star, c.eta_star) * float(np.max(np.sqrt(T) / n)),
         eq.pressure_smoothing * float(np.max(T)),
     )
-    lam_diff = 4 * diff * float(np.sum(1 / h**2))
+    lam_diff = diff * sum(eq.scheme.diffusion_eigenvalue(float(hi)) for hi in h)
     speed = float(np.max(np.sqrt((d + 2) / d * T) + np.sqrt(ux**2 + uy**2)))
-    lam_adv = speed * float(np.sum(1 / h))
+    lam_adv = speed * sum(eq.scheme.advection_eigenvalue(float(hi)) for hi in h)
     return bound / math.hypot(lam_diff, lam_adv)
 
 
@@ -261,7 +263,7 @@ def _observe(
 class ObservableRecorder(TrackerBase):
     """Record the shear observables, conservation data and field snapshots."""
 
-    name = "observables"
+    name = "ns_granular_observables"
 
     def __init__(
         self,
@@ -301,78 +303,43 @@ class ObservableRecorder(TrackerBase):
             self._next_snap = t + self.config.snapshot_interval
 
 
-@dataclass
-class EvolveResult:
-    """Outcome of :func:`evolve`, with diagnostics (like scipy's ``OdeResult``).
+@dataclass(kw_only=True)
+class EvolveResult(RunResult):
+    """Outcome of :func:`evolve` (the common :class:`~ns_granular.results.RunResult`).
 
     Attributes
     ----------
-    config
-        The run configuration.
     state
         Final fields.
     observables
         Observables of the final state.
     theory
         Small-amplitude predictions, ``None`` below threshold.
-    dataset
-        Time series and snapshots, with attrs for every parameter.
     converged
-        Whether the steady-state criterion was met.
+        Whether the steady-state criterion was met (``status == 0``).
     stop_reason
-        Why the run ended.
-    s_final, steps, wall_s, residual
-        Final scaled time, solver steps, wall time of the integration (compilation of
-        the right-hand side excluded, see ``compile_s``), final max-norm residual.
+        Why the run ended: ``steady``, ``s_max``, ``step_budget`` or ``wall_budget``.
+    s_final, steps, compile_s, residual, beta
+        Final scaled time, solver steps, compilation time of the right-hand side (not
+        in ``wall_s``), final max-norm residual, :math:`d\\ln\\theta/ds`.
     """
 
-    config: EvolveConfig
     state: FieldCollection
     observables: ShearObservables
     theory: FreeShearTheory | None
-    dataset: xr.Dataset
     converged: bool
     stop_reason: str
     s_final: float
     steps: int
-    wall_s: float
     compile_s: float
     residual: float
     beta: float
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def summary(self) -> dict[str, Any]:
-        """Flat dictionary of the main numbers (the CLI's JSON)."""
-        o = self.observables
-        return {
-            "A_n": o.A_n,
-            "A_T": o.A_T,
-            "omega_tilde": o.omega_tilde,
-            "cooling_ratio": o.cooling_ratio,
-            "energy_ratio": o.energy_ratio,
-            "state": o.state,
-            "direction": o.direction,
-            "converged": self.converged,
-            "stop_reason": self.stop_reason,
-            "residual": self.residual,
-            "s_final": self.s_final,
-            "steps": self.steps,
-            "wall_s": self.wall_s,
-            "compile_s": self.compile_s,
-        }
 
 
-def _clustering_ratio(config: EvolveConfig) -> float | None:
-    """L_c of the clustering instability over the shear L_c, or None if none exists."""
-    coeff = transport_coefficients(config.alpha, config.dim, model=config.coefficients)
-    long = longitudinal_critical_length_for(coeff)
-    return None if long is None else long / critical_length_for(coeff)
-
-
-def _theory_or_none(config: EvolveConfig) -> FreeShearTheory | None:
+def _theory_or_none(scene: Scene) -> FreeShearTheory | None:
     try:
         return free_shear_state(
-            config.alpha, config.dim, L_over_Lc=config.L_over_Lc, model=config.coefficients
+            scene.alpha, scene.dim, L_over_Lc=scene.L_over_Lc, model=scene.coefficients
         )
     except ValueError:
         return None
@@ -395,7 +362,7 @@ def _build_dataset(
     axes = ["x"] if state.grid.dim == 1 else ["x", "y"]
     for ax, c in zip(axes, state.grid.axes_coords, strict=True):
         coords[ax] = c
-    coords["field"] = list(FIELD_NAMES)
+    coords["field"] = list(GranularNavierStokes.field_names)
     coords["snapshot_s"] = np.array(rec.snap_times)
     data_vars["snapshots"] = (("snapshot_s", "field", *axes), np.array(rec.snaps))
     data_vars["final"] = (("field", *axes), np.array(state.data))
@@ -409,13 +376,8 @@ def _build_dataset(
     return ds
 
 
-def evolve(
-    config: EvolveConfig,
-    *,
-    initial_state: FieldCollection | None = None,
-    progress: bool = False,
-) -> EvolveResult:
-    """Integrate from HCS + noise (or ``initial_state``) until steady or out of budget.
+def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
+    """Integrate the scene's initial condition until steady or out of budget.
 
     Raises
     ------
@@ -424,18 +386,15 @@ def evolve(
     ns_granular.trackers.SimulationBlowUp
         If the fields become NaN or non-positive.
     """
+    scene = config.scene
     eq = make_model(config)
-    grid = make_grid(config.l_M, config.grid, eq.grid_dim)
-    state = (
-        hcs_with_noise(grid, config.noise, config.seed)
-        if initial_state is None
-        else initial_state.copy()
-    )
+    grid = make_grid(scene.l_M, config.points, eq.grid_dim)
+    state = scene.initial.make(grid, scene)
     eq.check_state(state)
     if state.grid.shape != grid.shape or not np.allclose(state.grid.axes_bounds, grid.axes_bounds):
         msg = f"initial_state grid {state.grid!r} does not match the configuration's {grid!r}"
         raise ValueError(msg)
-    spec: SolverSpec = _lookup(SOLVERS, config.solver, "solver")
+    spec: SolverSpec = lookup(SOLVERS, config.solver, "solver")
     dt_limit = stable_time_step(eq, state, config.solver)
     if spec.stability is not None and config.dt is not None and config.dt > dt_limit:
         msg = (
@@ -453,37 +412,37 @@ def evolve(
     beta_fn(state.data)
     compile_s = time.perf_counter() - t0
 
+    zeta_star = eq.coefficients.zeta_star
     interval = config.sample_interval
-    steady = SteadyStateTracker(rhs, config.steady_tol, interrupts=interval)
-    guard = GuardTracker(grid.cell_coords, interrupts=interval)
+    steady = ResidualTracker(rhs, config.steady_tol, interrupts=interval, progress=progress)
+    guard = GuardTracker(grid.cell_coords, interrupts=interval, field_names=eq.field_names)
     conservation = ConservationTracker(interrupts=interval)
     budget = BudgetTracker(config.wall_budget_s, interrupts=interval)
-    recorder = ObservableRecorder(config, beta_fn, eq.coefficients.zeta_star, interval)
+    recorder = ObservableRecorder(config, beta_fn, zeta_star, interval)
     trackers: list[TrackerBase] = [guard, recorder, conservation, steady, budget]
-    if progress:
-        trackers.append(ProgressTracker(interrupts=config.s_max / PROGRESS_UPDATES))
 
     solver = spec.factory(eq)
     s_end = config.s_max
     if not spec.adaptive:
         s_end = min(config.s_max, config.max_steps * dt)
     controller = Controller(solver, t_range=s_end, tracker=trackers)
-    clustering = _clustering_ratio(config)
-    if clustering is not None and config.L_over_Lc > clustering:
+    clustering = scene.clustering_ratio
+    R = config.L_over_Lc
+    if clustering is not None and R > clustering:
         logger.warning(
             "L/L_c = %.4g exceeds the clustering threshold %.4g: the density mode is "
             "linearly unstable and the free shear state is not expected",
-            config.L_over_Lc,
+            R,
             clustering,
         )
     t1 = time.perf_counter()
     try:
         final = controller.run(state, dt=dt)
     except SimulationBlowUp as err:
-        if clustering is not None and config.L_over_Lc > clustering:
+        if clustering is not None and R > clustering:
             msg = (
-                f"{err} Note: L/L_c = {config.L_over_Lc:.4g} exceeds the clustering "
-                f"threshold L_c,long/L_c = {clustering:.4g} (alpha = {config.alpha}), where "
+                f"{err} Note: L/L_c = {R:.4g} exceeds the clustering "
+                f"threshold L_c,long/L_c = {clustering:.4g} (alpha = {scene.alpha}), where "
                 f"the Navier-Stokes density field collapses; choose L/L_c < {clustering:.4g}"
             )
             raise SimulationBlowUp(msg) from err
@@ -503,39 +462,64 @@ def evolve(
         stop_reason = "s_max"
     residual = float(np.max(np.abs(rhs(final.data, 0.0))))
     beta = float(beta_fn(final.data))
-    obs = _observe(final.data, config, beta, eq.coefficients.zeta_star)
-    theory = _theory_or_none(config)
-    attrs = metadata(
-        config,
-        L=config.L,
-        l_M=config.l_M,
-        dt=dt,
-        stop_reason=stop_reason,
-        converged=stop_reason == "steady",
-        steps=steps,
-        mass_drift=conservation.mass_drift(),
-    )
-    ds = _build_dataset(config, recorder, final, attrs)
-    if stop_reason != "steady":
+    obs = _observe(final.data, config, beta, zeta_star)
+    converged = stop_reason == "steady"
+    errors = {k: math.nan for k in ERROR_KEYS}
+    if converged and config.error_estimate and obs.state == "shear":
+        from ns_granular.steady import discretisation_error  # steady builds on pde, not evolve
+
+        errors = discretisation_error(
+            scene, config.scheme, config.points, final.data, obs, direction=obs.direction
+        )
+    message = str(info.get("stop_reason", stop_reason))
+    if not converged:
+        message = f"{stop_reason}: {message}; residual {residual:.3g} > {config.steady_tol:g}"
         logger.warning(
             "run stopped before the steady state (%s) at s = %.6g, residual %.3g",
             stop_reason,
             s_final,
             residual,
         )
+    attrs = metadata(
+        config,
+        L=config.L,
+        l_M=config.l_M,
+        dt=dt,
+        stop_reason=stop_reason,
+        converged=converged,
+        steps=steps,
+        mass_drift=conservation.mass_drift(),
+        **{f"{k}_error": v for k, v in errors.items()},
+    )
+    ds = _build_dataset(config, recorder, final, attrs)
     return EvolveResult(
+        scene=scene,
         config=config,
+        success=converged,
+        status=STATUS_SUCCESS if converged else STATUS_NOT_CONVERGED,
+        message=message,
+        values={
+            "A_n": obs.A_n,
+            "A_T": obs.A_T,
+            "omega_tilde": obs.omega_tilde,
+            "cooling_ratio": obs.cooling_ratio,
+            "energy_ratio": obs.energy_ratio,
+            "state": obs.state,
+            "direction": obs.direction,
+        },
+        errors=errors,
+        wall_s=wall_s,
+        cost={"steps": steps, "s_final": s_final, "compile_s": compile_s},
+        dataset=ds,
+        extra={"stop_reason": stop_reason, "residual": residual, "converged": converged},
         state=final,
         observables=obs,
-        theory=theory,
-        dataset=ds,
-        converged=stop_reason == "steady",
+        theory=_theory_or_none(scene),
+        converged=converged,
         stop_reason=stop_reason,
         s_final=s_final,
         steps=steps,
-        wall_s=wall_s,
         compile_s=compile_s,
         residual=residual,
         beta=beta,
-        extra={"dt": dt, "mass_drift": conservation.mass_drift()},
     )

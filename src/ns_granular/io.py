@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import tempfile
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, fields, is_dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Final
 
@@ -18,19 +20,42 @@ __all__ = ["atomic_write_bytes", "metadata", "read_dataset", "write_dataset"]
 NETCDF_ENGINE: Final = "h5netcdf"
 
 
-def metadata(config: Any, **extra: Any) -> dict[str, str | int | float]:
-    """Flat attrs for a dataset: the config (also as JSON), package version, extras.
+def _config_params(config: Any) -> dict[str, Any]:
+    """The configuration's fields, a Scene replaced by its JSON-friendly description."""
+    if not (is_dataclass(config) and not isinstance(config, type)):
+        return {}
+    params: dict[str, Any] = {}
+    for f in fields(config):
+        value = getattr(config, f.name)
+        as_dict = getattr(value, "as_dict", None)
+        if is_dataclass(value) and callable(as_dict):
+            params[f.name] = as_dict()
+        elif is_dataclass(value) and not isinstance(value, type):
+            params[f.name] = asdict(value)
+        else:
+            params[f.name] = value
+    return params
 
-    netCDF attributes must be scalars or strings, so ``None`` becomes ``"none"`` and
-    booleans become integers.
+
+def metadata(config: Any, **extra: Any) -> dict[str, str | int | float]:
+    """Flat attrs for a dataset: the config (also as JSON), the scene, version, extras.
+
+    netCDF attributes must be scalars or strings, so ``None`` becomes ``"none"``,
+    booleans become integers and nested values JSON strings.  A configuration's Scene
+    is also flattened (``alpha``, ``dim``, ``L``, ``L_over_Lc``, ...), and every output
+    records when and by which command line it was made.
     """
-    params = asdict(config) if is_dataclass(config) and not isinstance(config, type) else {}
+    params = _config_params(config)
+    scene = params.get("scene")
+    flat = dict(scene) if isinstance(scene, dict) else {}
     attrs: dict[str, str | int | float] = {
         "ns_granular_version": __version__,
-        "config_json": json.dumps(params, sort_keys=True),
+        "config_json": json.dumps(params, sort_keys=True, default=str),
         "config_type": type(config).__name__,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "command_line": " ".join(sys.argv),
     }
-    for key, value in {**params, **extra}.items():
+    for key, value in {**flat, **params, **extra}.items():
         if value is None:
             attrs[key] = "none"
         elif isinstance(value, bool):
@@ -38,7 +63,7 @@ def metadata(config: Any, **extra: Any) -> dict[str, str | int | float]:
         elif isinstance(value, int | float | str):
             attrs[key] = value
         else:
-            attrs[key] = json.dumps(value)
+            attrs[key] = json.dumps(value, default=str)
     return attrs
 
 

@@ -34,6 +34,7 @@ gets the leading eigenvalues of the time-dependent Jacobian :math:`\partial F/\p
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -46,15 +47,19 @@ from numpy.typing import NDArray
 from scipy.optimize import brentq
 from tqdm.auto import tqdm
 
-from ns_granular._validate import check_alpha, check_dim, check_positive
+from ns_granular._validate import check_alpha, check_integer, check_positive
 from ns_granular.io import metadata
 from ns_granular.observables import ShearObservables, shear_observables
-from ns_granular.pde import FIELD_NAMES, GranularNS1D, _rhs_kernel
+from ns_granular.pde import GranularNS1D
+from ns_granular.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.scene import Scene
+from ns_granular.schemes import get_scheme
 from ns_granular.theory import FreeShearTheory, critical_length_for, free_shear_state
 from ns_granular.units import l_per_lambda
 
 __all__ = [
     "BranchConfig",
+    "BranchResult",
     "NewtonError",
     "SteadyConfig",
     "SteadyProblem",
@@ -74,10 +79,24 @@ FD_STEP = 1e-6
 NEUTRAL_EIG = 1e-7
 #: Leading eigenvalue above which a point counts as unstable.
 STABILITY_TOL = 1e-9
+#: Step halvings per Newton step before the step is taken anyway (or, if the residual
+#: is not finite, the solve fails).
+MAX_BACKTRACK = 8
+#: Newton iteration budget of the polishing solves of the error estimate.
+MAX_NEWTON_ITER = 30
 
 
 class NewtonError(RuntimeError):
     """Newton's method did not converge within its budget."""
+
+
+#: Default spatial scheme of the steady solver: exponential convergence, 1e-9 at 17 points.
+DEFAULT_SCHEME = "spectral"
+#: Safety factor on a two-grid Richardson estimate of a finite-order scheme (Roache's
+#: grid convergence index uses 1.25 with an observed order; the order here is known).
+RICHARDSON_SAFETY = 1.25
+#: A spectral scheme's error is estimated by a grid of this fraction of the points.
+SPECTRAL_COARSE_FRACTION = 2 / 3
 
 
 @dataclass(frozen=True)
@@ -86,39 +105,68 @@ class SteadyConfig:
 
     Attributes
     ----------
-    alpha, dim, L_over_Lc
-        Restitution coefficient, dimension, box size over the shear critical size (> 1).
+    scene
+        Gas and box; ``L_over_Lc`` must exceed one.  Its initial condition is not used
+        (Newton starts from the analytic theory or a given state).
+    scheme
+        Spatial discretisation (:data:`ns_granular.schemes.SCHEMES`).
     grid
-        Number of cells.
-    coefficients
-        Transport-coefficient set.
+        Number of points; ``None`` takes the scheme's default.
     tol
         Max-norm of the residual at convergence.
     max_iter
         Newton iteration budget.
+    error_estimate
+        Also solve on a coarser grid and report the discretisation error.
     """
 
-    alpha: float
-    dim: int
-    L_over_Lc: float
-    grid: int = 64
-    coefficients: str = "granular"
+    scene: Scene
+    _: dataclasses.KW_ONLY
+    scheme: str = DEFAULT_SCHEME
+    grid: int | None = None
     tol: float = 1e-11
     max_iter: int = 30
+    error_estimate: bool = True
 
     def __post_init__(self) -> None:
-        check_alpha(self.alpha, inelastic=True)
-        check_dim(self.dim)
-        check_positive(self.L_over_Lc, "L_over_Lc")
-        if self.L_over_Lc <= 1:
-            msg = (
-                f"only the HCS exists at L/L_c = {self.L_over_Lc} <= 1 (the shear mode is "
-                f"stable); use L/L_c > 1 for a free shear state"
-            )
+        if not isinstance(self.scene, Scene):
+            msg = f"SteadyConfig needs a Scene, got {self.scene!r}"
             raise ValueError(msg)
-        if self.grid < 8:
-            msg = f"grid must have at least 8 cells, got {self.grid}"
-            raise ValueError(msg)
+        check_alpha(self.scene.alpha, inelastic=True)
+        self.scene.require_shear_box()
+        scheme = get_scheme(self.scheme)
+        grid = scheme.default_grid if self.grid is None else self.grid
+        object.__setattr__(self, "grid", scheme.check_points(grid))
+        check_positive(self.tol, "tol")
+        check_integer(self.max_iter, "max_iter", minimum=1)
+
+    @property
+    def L_over_Lc(self) -> float:
+        return self.scene.ratio()
+
+    @property
+    def points(self) -> int:
+        assert self.grid is not None
+        return self.grid
+
+
+def coarse_grid(scheme: str, points: int) -> int:
+    """The coarser grid of the error estimate: half (fd2) or about 2/3, odd (spectral)."""
+    sch = get_scheme(scheme)
+    if sch.odd_points:
+        coarse = int(points * SPECTRAL_COARSE_FRACTION)
+        coarse -= 1 - coarse % 2
+    else:
+        coarse = points // 2
+    return max(coarse, 9 if sch.odd_points else 8)
+
+
+def _error_from_pair(scheme: str, fine: float, coarse: float, ratio: float) -> float:
+    """Absolute error estimate of the fine-grid value from a fine/coarse pair."""
+    order = get_scheme(scheme).order
+    if math.isinf(order):
+        return abs(fine - coarse)  # the coarse grid's error bounds the fine one's
+    return RICHARDSON_SAFETY * abs(fine - coarse) / (ratio**order - 1)
 
 
 class SteadyProblem:
@@ -134,10 +182,20 @@ class SteadyProblem:
         Transport-coefficient set.
     """
 
-    def __init__(self, alpha: float, dim: int, grid: int, *, coefficients: str = "granular"):
-        self.eq = GranularNS1D(alpha, dim, coefficients=coefficients)
-        self.alpha, self.dim, self.grid = float(alpha), int(dim), int(grid)
-        self.params = np.array(self.eq._params())
+    def __init__(
+        self,
+        alpha: float,
+        dim: int,
+        grid: int,
+        *,
+        coefficients: str = "granular",
+        scheme: str = "fd2",
+    ):
+        self.eq = GranularNS1D(alpha, dim, coefficients=coefficients, scheme=scheme)
+        self.alpha, self.dim = float(alpha), int(dim)
+        self.grid = self.eq.scheme.check_points(grid)
+        self.params = self.eq.kernel_params()
+        self._kernel = self.eq.scheme.kernel
         self.Lc = critical_length_for(self.eq.coefficients)
         self._out = np.empty((4, grid, 1))
         i = np.arange(grid)
@@ -158,15 +216,12 @@ class SteadyProblem:
 
     def rhs(self, fields: Array, R: float) -> tuple[Array, float]:
         """Time-dependent right-hand side F and beta at (fields, R)."""
-        h = self.l_M(R) / self.grid
         data = np.ascontiguousarray(fields.reshape(4, self.grid, 1))
-        beta = _rhs_kernel(data, self._out, h, 1.0, self.params)
+        beta = self._kernel(data, self._out, self.l_M(R), 1.0, self.params)
         return self._out.reshape(-1).copy(), float(beta)
 
     def _ddx(self, fields: Array, R: float) -> Array:
-        h = self.l_M(R) / self.grid
-        f = fields.reshape(4, self.grid)
-        return ((np.roll(f, -1, axis=1) - np.roll(f, 1, axis=1)) / (2 * h)).reshape(-1)
+        return self.eq.x_derivative(fields.reshape(4, self.grid, 1), self.l_M(R)).reshape(-1)
 
     def residual(self, z: Array, R: float) -> Array:
         """Extended residual of ``z = (fields, m, c)``: 4N + 2 equations."""
@@ -216,7 +271,7 @@ class SteadyProblem:
         """Fields of the paper's small-amplitude state at L/L_c = R (initial guess)."""
         th = free_shear_state(self.alpha, self.dim, L_over_Lc=R, model=self.eq.coefficients.model)
         prof = th.profiles(self.x(R))
-        return np.concatenate([prof[k] for k in FIELD_NAMES])
+        return np.concatenate([prof[k] for k in self.eq.field_names])
 
     def observables(self, fields: Array, R: float) -> tuple[ShearObservables, float]:
         """Shear observables and beta of a steady state."""
@@ -249,22 +304,46 @@ def _newton(
     max_iter: int,
     what: str,
 ) -> tuple[Array, list[float]]:
-    """Damped Newton iteration (backtracking on the max-norm); raises NewtonError."""
+    """Damped Newton iteration (backtracking on the max-norm); raises NewtonError.
+
+    Every loop is bounded: at most ``max_iter`` Newton steps, each with at most
+    :data:`MAX_BACKTRACK` halvings of the step.  A non-finite residual (at the start,
+    or after every halving) or a singular Jacobian ends the solve with a
+    :class:`NewtonError` that says so.
+    """
     z = z0.copy()
     r = fun(z)
     history = [float(np.max(np.abs(r)))]
+    if not np.isfinite(history[-1]):
+        msg = (
+            f"Newton cannot start for {what}: the residual of the initial guess is not "
+            f"finite (negative density or temperature in the guess?); start from a "
+            f"neighbouring solution (continuation) or a smaller L/L_c"
+        )
+        raise NewtonError(msg)
     for _ in range(max_iter):
         if history[-1] < tol:
             return z, history
-        step = np.linalg.solve(jac(z), -r)
+        try:
+            step = np.linalg.solve(jac(z), -r)
+        except (np.linalg.LinAlgError, FloatingPointError) as err:
+            msg = f"Newton failed for {what}: singular Jacobian ({err})"
+            raise NewtonError(msg) from None
         lam = 1.0
-        while True:
+        for _ in range(MAX_BACKTRACK):
             z_new = z + lam * step
-            r_new = fun(z_new)
+            with np.errstate(all="ignore"):
+                r_new = fun(z_new)
             norm = float(np.max(np.abs(r_new)))
-            if np.isfinite(norm) and (norm < history[-1] or lam < 1 / 64):
+            if np.isfinite(norm) and norm < history[-1]:
                 break
             lam /= 2
+        if not np.isfinite(norm):
+            msg = (
+                f"Newton failed for {what}: the residual stays non-finite after "
+                f"{MAX_BACKTRACK} step halvings (the step leaves the physical region)"
+            )
+            raise NewtonError(msg)
         z, r = z_new, r_new
         history.append(norm)
     if history[-1] < tol:
@@ -278,9 +357,9 @@ def _newton(
     raise NewtonError(msg)
 
 
-@dataclass
-class SteadyResult:
-    """A converged steady state with its diagnostics.
+@dataclass(kw_only=True)
+class SteadyResult(RunResult):
+    """A converged steady state (the common :class:`~ns_granular.results.RunResult`).
 
     Attributes
     ----------
@@ -290,13 +369,14 @@ class SteadyResult:
         :math:`d\\ln\\theta/ds = -2\\zeta^*_S`.
     observables
         Shear observables of the state.
+    theory
+        The paper's small-amplitude predictions for the same scene.
     residual, iterations, residual_history
         Final max-norm residual, Newton iterations and the residual after each.
     converged
         Always true: a failed solve raises :class:`NewtonError` instead.
     """
 
-    config: SteadyConfig
     fields: Array
     beta: float
     observables: ShearObservables
@@ -305,23 +385,99 @@ class SteadyResult:
     iterations: int
     residual_history: list[float]
     converged: bool
-    wall_s: float
 
-    def summary(self) -> dict[str, Any]:
-        o = self.observables
-        return {
-            "L_over_Lc": self.config.L_over_Lc,
-            "A_n": o.A_n,
-            "A_T": o.A_T,
-            "omega_tilde": o.omega_tilde,
-            "cooling_ratio": o.cooling_ratio,
-            "energy_ratio": o.energy_ratio,
-            "beta": self.beta,
-            "residual": self.residual,
-            "iterations": self.iterations,
-            "converged": self.converged,
-            "wall_s": self.wall_s,
-        }
+
+def resample_profile(f: Array, points: int, length: float, *, shift: float = 0.0) -> Array:
+    """Trigonometric interpolation of cell-centred samples onto ``points`` cells.
+
+    Evaluates the interpolant of ``f`` (last axis: N samples at ``(i + 1/2) L/N``) at
+    ``(j + 1/2) L/points + shift``; modes beyond either grid's band (and a Nyquist
+    mode) are dropped.
+    """
+    f = np.asarray(f, float)
+    n = f.shape[-1]
+    band = (min(n, points) - 1) // 2
+    q = np.arange(-band, band + 1)
+    k = 2 * math.pi * q / length
+    x = (np.arange(n) + 0.5) * length / n
+    y = (np.arange(points) + 0.5) * length / points + shift
+    coef = np.exp(-1j * np.outer(x, k))  # (n, modes)
+    c = f @ coef / n
+    return (c @ np.exp(1j * np.outer(k, y))).real
+
+
+def _steady_values(obs: ShearObservables) -> dict[str, Any]:
+    return {
+        "A_n": obs.A_n,
+        "A_T": obs.A_T,
+        "omega_tilde": obs.omega_tilde,
+        "cooling_ratio": obs.cooling_ratio,
+        "energy_ratio": obs.energy_ratio,
+        "state": obs.state,
+    }
+
+
+def _newton_from(prob: SteadyProblem, guess: Array, R: float, tol: float) -> tuple[Array, list[float]]:
+    z, hist = _newton(
+        lambda z: prob.residual(z, R),
+        lambda z: prob.jacobian(z, R),
+        np.concatenate([guess, [0.0, 0.0]]),
+        tol=tol,
+        max_iter=MAX_NEWTON_ITER,
+        what=f"L/L_c = {R} on {prob.grid} points",
+    )
+    return z[: prob.size], hist
+
+
+def discretisation_error(
+    scene: Scene,
+    scheme: str,
+    points: int,
+    data: Array,
+    obs: ShearObservables,
+    *,
+    direction: str = "y",
+    tol: float = 1e-11,
+) -> dict[str, float]:
+    """Absolute error estimates of A_n, omega~ and the cooling ratio of a shear state.
+
+    The state (1D or 2D fields, flow along ``direction``) is averaged along the flow,
+    shifted to the solver's phase and polished by Newton on the same grid; the
+    difference between the given values and that fixed point is the unconverged part.
+    A second Newton solve on :func:`coarse_grid` points gives the discretisation part,
+    by Richardson extrapolation (fd2, with :data:`RICHARDSON_SAFETY`) or as the
+    coarse grid's difference (spectral).  Returns NaN for every key if a solve fails.
+    """
+    f = np.asarray(data, float).reshape(4, data.shape[1], -1)
+    if direction == "x":  # flow along x: gradients along y, u_x plays u_y's part
+        prof = np.stack([f[0].mean(0), f[2].mean(0), f[1].mean(0), f[3].mean(0)])
+    else:
+        prof = f.mean(axis=2)
+    R = scene.require_shear_box()
+    prob = SteadyProblem(
+        scene.alpha, scene.dim, points, coefficients=scene.coefficients, scheme=scheme
+    )
+    length = prob.l_M(R)
+    shift = obs.phase  # u_y ~ sin k_m (x - phase): shift to the solver's phase
+    try:
+        guess = resample_profile(prof, points, length, shift=shift).ravel()
+        fine, _ = _newton_from(prob, guess, R, tol)
+        fine_obs, _ = prob.observables(fine, R)
+        nc = coarse_grid(scheme, points)
+        cprob = SteadyProblem(
+            scene.alpha, scene.dim, nc, coefficients=scene.coefficients, scheme=scheme
+        )
+        cguess = resample_profile(fine.reshape(4, points), nc, length).ravel()
+        coarse, _ = _newton_from(cprob, cguess, R, tol)
+        coarse_obs, _ = cprob.observables(coarse, R)
+    except NewtonError as err:
+        logger.warning("no error estimate: %s", err)
+        return {k: math.nan for k in ERROR_KEYS}
+    out = {}
+    for key in ERROR_KEYS:
+        given, f_val, c_val = (getattr(o, key) for o in (obs, fine_obs, coarse_obs))
+        out[key] = abs(given - f_val) + _error_from_pair(scheme, f_val, c_val, points / nc)
+    return out
 
 
 def solve_steady(
@@ -340,11 +496,16 @@ def solve_steady(
         Initial fields (4N values, e.g. a neighbouring solution); the analytic theory by
         default.
     problem
-        A :class:`SteadyProblem` to reuse (same alpha, dim, grid).
+        A :class:`SteadyProblem` to reuse (same alpha, dim, grid, scheme).
     """
     t0 = time.perf_counter()
+    scene = config.scene
     prob = problem or SteadyProblem(
-        config.alpha, config.dim, config.grid, coefficients=config.coefficients
+        scene.alpha,
+        scene.dim,
+        config.points,
+        coefficients=scene.coefficients,
+        scheme=config.scheme,
     )
     R = config.L_over_Lc
     guess = prob.theory_guess(R) if initial is None else np.asarray(initial, float).ravel()
@@ -368,9 +529,25 @@ def solve_steady(
             f"L/L_c = {R}; start from a shear-state guess"
         )
         raise NewtonError(msg)
-    th = free_shear_state(config.alpha, config.dim, L_over_Lc=R, model=config.coefficients)
+    errors = {k: math.nan for k in ERROR_KEYS}
+    if config.error_estimate:
+        errors = discretisation_error(
+            scene, config.scheme, config.points, fields.reshape(4, -1), obs, tol=config.tol
+        )
+    th = free_shear_state(scene.alpha, scene.dim, L_over_Lc=R, model=scene.coefficients)
+    wall_s = time.perf_counter() - t0
     return SteadyResult(
+        scene=scene,
         config=config,
+        success=True,
+        status=STATUS_SUCCESS,
+        message=f"converged in {len(hist) - 1} Newton iterations",
+        values=_steady_values(obs),
+        errors=errors,
+        wall_s=wall_s,
+        cost={"iterations": len(hist) - 1},
+        dataset=_steady_dataset(config, prob, fields, obs, beta, errors, wall_s),
+        extra={"beta": beta, "residual": hist[-1], "converged": True},
         fields=fields.reshape(4, -1),
         beta=beta,
         observables=obs,
@@ -379,8 +556,36 @@ def solve_steady(
         iterations=len(hist) - 1,
         residual_history=hist,
         converged=True,
-        wall_s=time.perf_counter() - t0,
     )
+
+
+def _steady_dataset(
+    config: SteadyConfig,
+    prob: SteadyProblem,
+    fields: Array,
+    obs: ShearObservables,
+    beta: float,
+    errors: dict[str, float],
+    wall_s: float,
+) -> xr.Dataset:
+    R = config.L_over_Lc
+    names = list(prob.eq.field_names)
+    ds = xr.Dataset(
+        {"fields": (("field", "x"), fields.reshape(4, -1))},
+        coords={"field": names, "x": prob.x(R)},
+        attrs=metadata(
+            config,
+            beta=beta,
+            wall_s=wall_s,
+            **{k: v for k, v in obs.as_dict().items()},
+            **{f"{k}_error": v for k, v in errors.items()},
+        ),
+    )
+    ds["x"].attrs.update(units="1", long_name="position in the scaled length l (eq. 3.1)")
+    ds["fields"].attrs.update(
+        units="1", long_name="theta-rescaled fields n/n_H, u/sqrt(theta/m), T/theta"
+    )
+    return ds
 
 
 def critical_ratio(problem: SteadyProblem, *, bracket: tuple[float, float] = (0.9, 1.1)) -> float:
@@ -406,26 +611,30 @@ class BranchConfig:
 
     Attributes
     ----------
-    alpha, dim
-        Physical parameters.
+    scene
+        The gas (alpha, d, coefficients), without a box: the branch spans boxes.
     R_from, R_to
-        Range of L/L_c; the branch starts at the bifurcation (R_from must be <= it).
-    grid
-        Number of cells.
+        Range of L/L_c that is recorded.  The continuation always starts at the
+        discrete bifurcation (just below one); points below ``R_from`` are computed but
+        not recorded.
+    scheme, grid
+        Spatial discretisation and its number of points (``None``: the default).
     ds, ds_min, ds_max
-        Initial, smallest and largest arclength step.
+        Initial, smallest and largest arclength step (rms field change), positive.
     max_points
         Budget of branch points.
     eigenvalues
         Number of leading eigenvalues stored per point.
+    tol
+        Max-norm of the residual at convergence of each point.
     """
 
-    alpha: float
-    dim: int
+    scene: Scene
+    _: dataclasses.KW_ONLY
     R_from: float = 1.0
     R_to: float = 2.0
-    grid: int = 64
-    coefficients: str = "granular"
+    scheme: str = DEFAULT_SCHEME
+    grid: int | None = None
     ds: float = 0.05
     ds_min: float = 1e-4
     ds_max: float = 0.2
@@ -434,21 +643,94 @@ class BranchConfig:
     tol: float = 1e-11
 
     def __post_init__(self) -> None:
-        check_alpha(self.alpha, inelastic=True)
-        check_dim(self.dim)
-        if not self.R_to > self.R_from > 0:
-            msg = f"need 0 < R_from < R_to, got {self.R_from}, {self.R_to}"
+        if not isinstance(self.scene, Scene):
+            msg = f"BranchConfig needs a Scene, got {self.scene!r}"
             raise ValueError(msg)
+        if self.scene.has_box:
+            msg = (
+                f"a branch spans box sizes: give the scene without L or L_over_Lc and "
+                f"set the range with R_from/R_to (--from/--to), got {self.scene.describe()}"
+            )
+            raise ValueError(msg)
+        check_alpha(self.scene.alpha, inelastic=True)
+        check_positive(self.R_from, "--from")
+        check_positive(self.R_to, "--to")
+        if not self.R_to > self.R_from:
+            msg = f"--to must exceed --from, got --from {self.R_from}, --to {self.R_to}"
+            raise ValueError(msg)
+        if self.R_to <= 1:
+            msg = (
+                f"the shear branch exists only above L/L_c = 1 (the bifurcation); "
+                f"got --to {self.R_to}: use --to > 1"
+            )
+            raise ValueError(msg)
+        for name, option in (("ds", "--ds"), ("ds_min", "--ds-min"), ("ds_max", "--ds-max")):
+            check_positive(getattr(self, name), option)
+        if not self.ds_min <= self.ds <= self.ds_max:
+            msg = (
+                f"need ds_min <= ds <= ds_max, got {self.ds_min}, {self.ds}, {self.ds_max}; "
+                f"raise --ds-max"
+            )
+            raise ValueError(msg)
+        check_integer(self.max_points, "max_points", minimum=1)
+        check_integer(self.eigenvalues, "eigenvalues", minimum=1)
+        scheme = get_scheme(self.scheme)
+        grid = scheme.default_grid if self.grid is None else self.grid
+        object.__setattr__(self, "grid", scheme.check_points(grid))
+
+    @property
+    def points(self) -> int:
+        assert self.grid is not None
+        return self.grid
 
 
-def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Dataset:
+@dataclass(kw_only=True)
+class BranchResult(RunResult):
+    """The branch (the common :class:`~ns_granular.results.RunResult`).
+
+    ``dataset`` holds, over the point index, L_over_Lc, the observables, beta, the
+    leading eigenvalues and a stability flag; ``values`` holds the last point's
+    observables.
+
+    Attributes
+    ----------
+    critical_ratio
+        The discrete bifurcation point (L/L_c where the HCS shear mode is neutral).
+    fold_at
+        L/L_c of a fold where the continuation stopped, or ``None``.
+    """
+
+    critical_ratio: float
+    fold_at: float | None
+
+    def points(self) -> list[dict[str, Any]]:
+        """One dictionary per recorded point (the CLI's JSON rows)."""
+        ds = self.dataset
+        keys = [k for k in ds.data_vars if ds[k].dims == ("point",)]
+        rows = []
+        for i in range(ds.sizes["point"]):
+            row = {k: ds[k].values[i].item() for k in keys}
+            row["leading_eigenvalue"] = float(ds["eig_real"].values[i, 0])
+            rows.append(row)
+        return rows
+
+
+def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchResult:
     """Follow the free-shear branch from its bifurcation to ``R_to`` (or a fold or end).
 
-    Returns a Dataset over the point index with L_over_Lc, the observables, beta, the
-    leading eigenvalues and a stability flag, and the critical ratio in attrs.
+    Records the points from ``R_from`` on.  ``success`` is false (status
+    :data:`~ns_granular.results.STATUS_NOT_CONVERGED`) when the continuation ended
+    before ``R_to`` (a fold, the point budget or a step below ``ds_min``).
     """
     t0 = time.perf_counter()
-    prob = SteadyProblem(config.alpha, config.dim, config.grid, coefficients=config.coefficients)
+    scene = config.scene
+    prob = SteadyProblem(
+        scene.alpha,
+        scene.dim,
+        config.points,
+        coefficients=scene.coefficients,
+        scheme=config.scheme,
+    )
     nf = prob.size
     R_c = critical_ratio(prob)
     # arclength metric: fields weighted 1/N (rms changes), m, c and R weighted one
@@ -464,7 +746,9 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
     tangent = v
     ds = config.ds
     points: list[dict[str, Any]] = []
+    computed = 0
     bar = tqdm(total=config.R_to - R_c, disable=not progress, unit="L/Lc", leave=False)
+    stop = "reached R_to"
 
     e_R = np.zeros(nf + 3)
     e_R[-1] = 1.0
@@ -479,10 +763,10 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
         row = e_R if land else w * t
         return np.vstack([prob.jacobian(Zc[:-1], Zc[-1], with_R=True), row[None, :]])
 
-    while len(points) < config.max_points:
+    while computed < config.max_points:
         Zp = Z.copy()
         pred = Z + ds * tangent
-        land = pred[-1] > config.R_to and len(points) > 0
+        land = pred[-1] > config.R_to and computed > 0
         try:
             Znew, hist = _newton(
                 lambda Zc, Zp=Zp, t=tangent: ext_residual(Zc, Zp, t),
@@ -495,7 +779,8 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
         except NewtonError:
             ds /= 2
             if ds < config.ds_min:
-                logger.warning("continuation stopped: step below ds_min at L/L_c = %.6g", Z[-1])
+                stop = f"step below ds_min at L/L_c = {Z[-1]:.6g}"
+                logger.warning("continuation stopped: %s", stop)
                 break
             continue
         # new tangent: null vector of [G_z G_R], oriented along the old one
@@ -504,6 +789,12 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
         t_new /= math.sqrt(t_new @ (w * t_new))
         Z, tangent = Znew, t_new
         R = float(Z[-1])
+        computed += 1
+        bar.update(max(0.0, min(R, config.R_to) - R_c - bar.n))
+        folded = tangent[-1] < 0 and computed > 1  # dR/ds changed sign: a fold
+        if R < config.R_from and not folded:
+            ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
+            continue
         fields = Z[:nf]
         obs, beta = prob.observables(fields, R)
         ev = prob.leading_eigenvalues(fields, R, config.eigenvalues)
@@ -519,21 +810,43 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> xr.Datas
                 "tangent_R": float(tangent[-1]),
             }
         )
-        bar.update(max(0.0, min(R, config.R_to) - R_c - bar.n))
-        if tangent[-1] < 0 and len(points) > 1:  # dR/ds changed sign: a fold
+        if folded:
             logger.warning("the branch folds at L/L_c ~ %.6g; continuation stops there", R)
             fold = R
+            stop = f"fold at L/L_c ~ {R:.6g}"
             break
         if land or R >= config.R_to:
             break
         ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
+    else:
+        stop = f"point budget max_points = {config.max_points} used up"
     bar.close()
     if not points:
-        msg = "continuation produced no branch point; reduce ds"
+        msg = (
+            f"continuation recorded no branch point in [{config.R_from}, {config.R_to}] "
+            f"({stop}); reduce --ds-max or widen the range"
+        )
         raise NewtonError(msg)
-    ds_out = _branch_dataset(config, points, R_c, time.perf_counter() - t0)
+    wall_s = time.perf_counter() - t0
+    ds_out = _branch_dataset(config, points, R_c, wall_s)
     ds_out.attrs["fold_at"] = "none" if fold is None else fold
-    return ds_out
+    done = points[-1]["L_over_Lc"] >= config.R_to * (1 - 1e-12)
+    last = {k: points[-1][k] for k in ("L_over_Lc", "A_n", "A_T", "omega_tilde", "cooling_ratio")}
+    return BranchResult(
+        scene=scene,
+        config=config,
+        success=done,
+        status=STATUS_SUCCESS if done else STATUS_NOT_CONVERGED,
+        message=stop,
+        values=last,
+        errors={},
+        wall_s=wall_s,
+        cost={"points": len(points), "computed_points": computed},
+        dataset=ds_out,
+        extra={"critical_ratio": R_c, "fold_at": fold},
+        critical_ratio=R_c,
+        fold_at=fold,
+    )
 
 
 def _branch_dataset(

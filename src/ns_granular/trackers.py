@@ -9,6 +9,7 @@ the cell and the time.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -25,7 +26,7 @@ __all__ = [
     "ConservationTracker",
     "GuardTracker",
     "SimulationBlowUp",
-    "SteadyStateTracker",
+    "ResidualTracker",
 ]
 
 logger = logging.getLogger(__name__)
@@ -38,11 +39,13 @@ class SimulationBlowUp(RuntimeError):
     """A run produced NaN, infinite, or non-positive density or temperature."""
 
 
-class SteadyStateTracker(TrackerBase):
-    """Stop when the largest evolution rate falls below ``tol``.
+class ResidualTracker(TrackerBase):
+    r"""Stop when the largest evolution rate falls below ``tol``; optionally show progress.
 
     In the theta-rescaled frame the free shear state and the HCS are steady, so
-    :math:`\\max|\\partial_s f|` over all fields is a direct residual.
+    :math:`\max|\partial_s f|` over all fields is a direct residual.  The progress bar
+    (tqdm) shows the residual and the fraction of the way to ``tol`` on a log scale, so
+    it ends full when the steady state is reached, not at the fraction of ``s_max``.
 
     Parameters
     ----------
@@ -52,37 +55,75 @@ class SteadyStateTracker(TrackerBase):
         Residual (max norm, per unit s) at which the run stops.
     interrupts
         py-pde interrupt specification (an interval in s).
+    progress
+        Show a tqdm bar.
     """
 
-    name = "steady_state"
+    name = "ns_granular_residual"  # py-pde's own "steady_state" tracker keeps its name
 
-    def __init__(self, rhs: Callable[..., NDArray[np.float64]], tol: float, interrupts: Any = 1):
+    def __init__(
+        self,
+        rhs: Callable[..., NDArray[np.float64]],
+        tol: float,
+        interrupts: Any = 1,
+        *,
+        progress: bool = False,
+    ):
         super().__init__(interrupts=interrupts)
         self.rhs = rhs
         self.tol = float(tol)
         self.residual = float("inf")
         self.reached_at: float | None = None
+        self._progress = progress
+        self._bar: Any = None
+        self._start: float | None = None
 
     def handle(self, field: FieldBase, t: float) -> None:
         self.residual = float(np.max(np.abs(self.rhs(field.data, t))))
+        if self._progress:
+            self._show(t)
         if self.residual < self.tol:
             self.reached_at = t
             msg = f"steady state at s = {t:.6g} (residual {self.residual:.3g} < {self.tol:.3g})"
             raise FinishedSimulation(msg)
 
+    def _show(self, t: float) -> None:
+        from tqdm.auto import tqdm
+
+        res = max(self.residual, self.tol)
+        if self._bar is None:
+            self._start = max(res, self.tol * 10)
+            self._bar = tqdm(total=100, unit="%", desc="to steady", leave=False)
+        assert self._start is not None
+        frac = math.log(self._start / res) / math.log(self._start / self.tol)
+        self._bar.n = round(100 * min(max(frac, 0.0), 1.0))
+        self._bar.set_postfix_str(f"s={t:.4g} residual={self.residual:.2e}", refresh=True)
+
+    def finalize(self, info: dict | None = None) -> None:
+        super().finalize(info)
+        if self._bar is not None:
+            self._bar.close()
+
 
 class GuardTracker(TrackerBase):
     """Stop with :class:`SimulationBlowUp` on NaN/inf or non-positive n or T."""
 
-    name = "guard"
+    name = "ns_granular_guard"
 
-    def __init__(self, grid_coords: NDArray[np.float64], interrupts: Any = 1):
+    def __init__(
+        self,
+        grid_coords: NDArray[np.float64],
+        interrupts: Any = 1,
+        *,
+        field_names: tuple[str, ...] = FIELD_NAMES,
+    ):
         super().__init__(interrupts=interrupts)
         self.coords = grid_coords
+        self.field_names = field_names
 
     def handle(self, field: FieldBase, t: float) -> None:
         data = field.data
-        for k, name in enumerate(FIELD_NAMES):
+        for k, name in enumerate(self.field_names):
             f = data[k]
             bad = ~np.isfinite(f)
             if name in ("n", "T"):
@@ -101,7 +142,7 @@ class GuardTracker(TrackerBase):
 class ConservationTracker(TrackerBase):
     """Record mass, momentum and <n T> over time; warn when <n T> drifts from one."""
 
-    name = "conservation"
+    name = "ns_granular_conservation"
 
     def __init__(self, interrupts: Any = 1):
         super().__init__(interrupts=interrupts)
@@ -131,7 +172,7 @@ class ConservationTracker(TrackerBase):
 class BudgetTracker(TrackerBase):
     """Stop a run once it has used ``wall_s`` seconds of wall time."""
 
-    name = "budget"
+    name = "ns_granular_budget"
 
     def __init__(self, wall_s: float, interrupts: Any = 1):
         super().__init__(interrupts=interrupts)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from ns_granular.scene import Scene
 from dsmc.core import DSMCConfig, DSMCSimulation
 from dsmc.run import Runner
 from dsmc.samplers import ModeSampler
@@ -18,7 +19,7 @@ ALPHA = 0.9
 
 def _box(ratio: float, seed: int) -> DSMCConfig:
     m = round(ratio * float(critical_length(ALPHA, 2)) / 0.5)
-    return DSMCConfig(ALPHA, 2, 0.5 * m, 30 * m * m, cell_size=0.5, dt=0.15, seed=seed)
+    return DSMCConfig(Scene(ALPHA, 2, L=0.5 * m), 30 * m * m, cell_size=0.5, dt=0.15, seed=seed)
 
 
 def _modes(cfg: DSMCConfig, tau: float) -> dict[str, np.ndarray]:
@@ -65,7 +66,7 @@ def test_viscosity_measurement_near_eta_star() -> None:
     the statistical error of two seeds is about 2%.
     """
     m = round(0.8 * float(critical_length(0.95, 2)) / 0.5)
-    cfg = DSMCConfig(0.95, 2, 0.5 * m, 30 * m * m, cell_size=0.5, dt=0.15, seed=5)
+    cfg = DSMCConfig(Scene(0.95, 2, L=0.5 * m), 30 * m * m, cell_size=0.5, dt=0.15, seed=5)
     r = measure_viscosity(cfg, seeds=2, tau_end=40)
     assert r.eta_eff == pytest.approx(r.eta_star, rel=0.10)
     assert r.rate < 0  # the wave decays below L_c

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from ns_granular.scene import Scene
 from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState, mean_speed
 from dsmc.run import RunInterrupted, Runner, load_checkpoint, run_hcs
 from dsmc.samplers import HCSSampler, ModeSampler, make_sampler
@@ -29,7 +30,7 @@ def _hcs_config(alpha: float, dim: int, seed: int = 1) -> DSMCConfig:
     cell = 0.5 if dim == 2 else 1.0
     L = min(0.8 * float(critical_length(alpha, dim)), 10.0 if dim == 3 else 20.0)
     m = round(L / cell)
-    return DSMCConfig(alpha, dim, m * cell, 30 * m**dim, cell_size=cell, dt=0.15, seed=seed)
+    return DSMCConfig(Scene(alpha, dim, L=m * cell), 30 * m**dim, cell_size=cell, dt=0.15, seed=seed)
 
 
 @pytest.mark.filterwarnings("ignore:cells of 1 lambda")  # the HCS is blind to cell size
@@ -49,10 +50,7 @@ def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
 def _relax_from_uniform_speed(dim: int, seed: int) -> DSMCSimulation:
     # cells of lambda/2: an equilibrium gas is blind to the cell size
     cfg = DSMCConfig(
-        1.0,
-        dim,
-        10.0 if dim == 2 else 5.0,
-        30 * (20 if dim == 2 else 10) ** dim,
+        Scene(1.0, dim, L=10.0 if dim == 2 else 5.0), 30 * (20 if dim == 2 else 10) ** dim,
         cell_size=0.5,
         dt=0.15,
         seed=seed,
@@ -155,15 +153,18 @@ def test_signal_writes_checkpoint(tmp_path) -> None:
 )
 def test_bad_config(kwargs, match) -> None:
     base = {"alpha": 0.9, "dim": 2, "L": 10.0, "particles": 20000, "cell_size": 0.5}
+    p = {**base, **kwargs}
     with pytest.raises(ValueError, match=match):
-        DSMCConfig(**{**base, **kwargs})
+        DSMCConfig(
+            Scene(p["alpha"], p["dim"], L=p["L"]), p["particles"], cell_size=p["cell_size"]
+        )
 
 
 def test_unsafe_settings_warn() -> None:
     with pytest.warns(UserWarning, match="dt = 0.8 mean free times"):
-        DSMCConfig(0.9, 2, 10.0, 20000, cell_size=0.5, dt=0.8)
+        DSMCConfig(Scene(0.9, 2, L=10.0), 20000, cell_size=0.5, dt=0.8)
     with pytest.warns(UserWarning, match="cells of 2 lambda exceed 0.5"):
-        DSMCConfig(0.9, 2, 10.0, 2000, cell_size=2.0)
+        DSMCConfig(Scene(0.9, 2, L=10.0), 2000, cell_size=2.0)
 
 
 def test_sampler_registry() -> None:
@@ -234,6 +235,6 @@ def test_run_hcs_resume_equals_straight_run(tmp_path) -> None:
     assert resumed.dlnT_dtau == straight.dlnT_dtau
     assert resumed.a2 == straight.a2
     assert resumed.collisions == straight.collisions
-    other = DSMCConfig(0.8, 2, cfg.L, cfg.particles, cell_size=cfg.cell_size, dt=cfg.dt)
+    other = DSMCConfig(Scene(0.8, 2, L=cfg.L), cfg.particles, cell_size=cfg.cell_size, dt=cfg.dt)
     with pytest.raises(ValueError, match="resume with the same parameters"):
         run_hcs(other, 30, resume=ck)

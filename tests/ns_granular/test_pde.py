@@ -11,6 +11,8 @@ from ns_granular import theory
 from ns_granular.evolve import EvolveConfig, evolve
 from ns_granular.initial import _collection, hcs_state, hcs_with_mode, hcs_with_noise
 from ns_granular.pde import GranularNS1D, GranularNS2D, make_grid
+from ns_granular.scene import GivenState, HCSNoise, Scene
+from ns_granular.schemes import SCHEMES
 
 #: numpy and numba evaluate the same stencils in a different order: round-off only.
 RHS_AGREEMENT = 1e-12
@@ -24,12 +26,18 @@ def _random_state(grid, rng):
     return _collection(grid, data)
 
 
+def _cfg(R: float, *, alpha=0.95, dim=2, noise=1e-3, seed=0, initial=None, **kw):
+    ic = initial if initial is not None else HCSNoise(noise, seed)
+    return EvolveConfig(Scene(alpha, dim, L_over_Lc=R, initial=ic), **kw)
+
+
+@pytest.mark.parametrize("scheme", sorted(SCHEMES))
 @pytest.mark.parametrize(
     ("cls", "dim", "grid_dim"), [(GranularNS1D, 2, 1), (GranularNS1D, 3, 1), (GranularNS2D, 2, 2)]
 )
-def test_numpy_and_numba_rhs_agree(cls, dim, grid_dim, rng) -> None:
-    eq = cls(0.8, dim)
-    state = _random_state(make_grid(17.0, 24, grid_dim), rng)
+def test_numpy_and_numba_rhs_agree(cls, dim, grid_dim, scheme, rng) -> None:
+    eq = cls(0.8, dim, scheme=scheme)
+    state = _random_state(make_grid(17.0, 25, grid_dim), rng)
     rhs, beta = eq.make_compiled(state)
     ref = eq.evolution_rate(state).data
     np.testing.assert_allclose(rhs(state.data, 0.0), ref, rtol=0, atol=RHS_AGREEMENT)
@@ -37,18 +45,20 @@ def test_numpy_and_numba_rhs_agree(cls, dim, grid_dim, rng) -> None:
     eq.check_rhs_consistency(rhs, state, tol=RHS_AGREEMENT)  # py-pde's own check
 
 
+@pytest.mark.parametrize("scheme", sorted(SCHEMES))
 @pytest.mark.parametrize(("cls", "dim", "grid_dim"), [(GranularNS1D, 3, 1), (GranularNS2D, 2, 2)])
-def test_hcs_is_exact_steady_state(cls, dim, grid_dim) -> None:
-    eq = cls(0.9, dim)
-    state = hcs_state(make_grid(30.0, 16, grid_dim))
-    assert np.max(np.abs(eq.evolution_rate(state).data)) < 1e-15
+def test_hcs_is_exact_steady_state(cls, dim, grid_dim, scheme) -> None:
+    eq = cls(0.9, dim, scheme=scheme)
+    state = hcs_state(make_grid(30.0, 17, grid_dim))
+    assert np.max(np.abs(eq.evolution_rate(state).data)) < 1e-14
     assert eq.beta(state) == pytest.approx(-2 * eq.coefficients.zeta_star, rel=1e-14)
 
 
-def test_semi_discrete_constraints(rng) -> None:
+@pytest.mark.parametrize("scheme", sorted(SCHEMES))
+def test_semi_discrete_constraints(scheme, rng) -> None:
     """Mass rate sums to zero; <n T> and <n u> relax at the chosen rate r exactly."""
-    eq = GranularNS2D(0.9, relaxation_rate=0.7)
-    state = _random_state(make_grid(20.0, 16, 2), rng)
+    eq = GranularNS2D(0.9, relaxation_rate=0.7, scheme=scheme)
+    state = _random_state(make_grid(20.0, 17, 2), rng)
     rate = eq.evolution_rate(state).data
     n, ux, uy, T = state.data
     assert abs(rate[0].mean()) < 1e-15
@@ -64,30 +74,34 @@ def _mode_amplitude(ds, field: str, k_index: int = 1) -> np.ndarray:
     return np.abs(np.fft.rfft(f, axis=-1)[:, k_index])
 
 
-def _linear_run(R: float, field: str, s_max: float, grid: int = 64, initial=None):
-    cfg = EvolveConfig(
-        0.95,
-        2,
+#: Points of the linear-rate runs per scheme: the second-order grid changes k^2 by
+#: (k h)^2/12 = 8e-4 at 64 cells, well inside 1%; the spectral derivative is exact.
+LINEAR_GRID = {"fd2": 64, "spectral": 17}
+
+
+def _linear_run(R: float, field: str, s_max: float, scheme: str = "fd2", initial=None):
+    grid = LINEAR_GRID[scheme]
+    l_M = Scene(0.95, 2, L_over_Lc=R).l_M
+    g = make_grid(l_M, grid, 1)
+    state = hcs_with_mode(g, field, 1e-6) if initial is None else initial(g)
+    cfg = _cfg(
         R,
+        initial=GivenState(state),
+        scheme=scheme,
         grid=grid,
-        noise=0.0,
         s_max=s_max,
         steady_tol=1e-300,
         sample_interval=s_max / 10,
         snapshot_interval=s_max / 10,
     )
-    g = make_grid(cfg.l_M, grid, 1)
-    state = hcs_with_mode(g, field, 1e-6) if initial is None else initial(g)
-    return cfg, evolve(cfg, initial_state=state)
+    return cfg, evolve(cfg)
 
 
+@pytest.mark.parametrize("scheme", sorted(LINEAR_GRID))
 @pytest.mark.parametrize("R", [0.9, 1.1])
-def test_transverse_mode_linear_rate(R: float) -> None:
-    """A small u_y mode grows or decays at zeta* - eta* k^2 / 2 to 1% (design notes).
-
-    The second-order grid changes k^2 by (k h)^2/12 = 8e-4 at 64 cells, well inside 1%.
-    """
-    cfg, res = _linear_run(R, "uy", 100.0)
+def test_transverse_mode_linear_rate(R: float, scheme: str) -> None:
+    """A small u_y mode grows or decays at zeta* - eta* k^2 / 2 to 1% (design notes)."""
+    cfg, res = _linear_run(R, "uy", 100.0, scheme)
     ds = res.dataset
     amp = _mode_amplitude(ds, "uy")
     s = ds["snapshot_s"].values
@@ -98,12 +112,12 @@ def test_transverse_mode_linear_rate(R: float) -> None:
     assert measured == pytest.approx(expected, rel=0.01)
 
 
-def test_longitudinal_mode_linear_rate() -> None:
+@pytest.mark.parametrize("scheme", sorted(LINEAR_GRID))
+def test_longitudinal_mode_linear_rate(scheme: str) -> None:
     """An eigenvector of the longitudinal operator evolves at its eigenvalue (1%)."""
     R = 1.1
     alpha, dim = 0.95, 2
-    cfg = EvolveConfig(alpha, dim, R)
-    km = 2 * math.pi / cfg.l_M
+    km = Scene(alpha, dim, L_over_Lc=R).k_m
     coeff = theory.transport_coefficients(alpha, dim)
     vals, vecs = np.linalg.eig(theory.longitudinal_matrix(km, coeff))
     lead = int(np.argmax(vals.real))
@@ -118,7 +132,7 @@ def test_longitudinal_mode_linear_rate() -> None:
         data[3] += (v[2] * wave).real
         return _collection(g, data)
 
-    _, res = _linear_run(R, "n", 60.0, initial=initial)
+    _, res = _linear_run(R, "n", 60.0, scheme, initial=initial)
     ds = res.dataset
     amp = _mode_amplitude(ds, "n")
     measured = np.polyfit(ds["snapshot_s"].values, np.log(amp), 1)[0]
@@ -126,7 +140,7 @@ def test_longitudinal_mode_linear_rate() -> None:
 
 
 def test_below_threshold_returns_to_hcs() -> None:
-    cfg = EvolveConfig(0.95, 2, 0.9, grid=32, noise=1e-2, seed=3, s_max=3000, steady_tol=1e-9)
+    cfg = _cfg(0.9, noise=1e-2, seed=3, scheme="fd2", grid=32, s_max=3000, steady_tol=1e-9)
     res = evolve(cfg)
     assert res.converged
     assert res.observables.state == "hcs"
@@ -138,10 +152,10 @@ def test_below_threshold_returns_to_hcs() -> None:
     )
 
 
-@pytest.fixture(scope="module")
-def shear_run():
+@pytest.fixture(scope="module", params=["fd2", "spectral"])
+def shear_run(request):
     """The 1D model from HCS + noise at alpha = 0.95, L/L_c = 1.1."""
-    cfg = EvolveConfig(0.95, 2, 1.1, grid=64, noise=1e-3, seed=7, s_max=8000, steady_tol=1e-9)
+    cfg = _cfg(1.1, noise=1e-3, seed=7, scheme=request.param, s_max=8000, steady_tol=1e-9)
     return evolve(cfg)
 
 
@@ -163,6 +177,8 @@ def test_shear_state_from_noise(shear_run) -> None:
     assert o.cooling_ratio == pytest.approx(th.cooling_ratio, rel=THEORY_TOL)
     assert o.energy_ratio == pytest.approx(th.energy_ratio, rel=THEORY_TOL)
     assert o.rho_2km_0 == pytest.approx(o.A_n / 2, rel=0.05)
+    # the error estimate exists, and the 64-cell fd2 error is at the 1e-4..1e-2 level
+    assert 0 < res.error("A_n") < 1e-2 * o.A_n
 
 
 def test_conservation(shear_run) -> None:
@@ -199,15 +215,18 @@ def test_same_seed_same_run() -> None:
 
 
 def test_step_budget_ends_run() -> None:
-    cfg = EvolveConfig(0.95, 2, 1.1, grid=32, max_steps=500, s_max=1e4)
+    cfg = _cfg(1.1, scheme="fd2", grid=32, max_steps=500, s_max=1e4)
     res = evolve(cfg)
     assert res.stop_reason == "step_budget"
     assert res.steps <= 501
     assert not res.converged
+    assert not res.success and res.status == 1
+    assert "step_budget" in res.message
+    assert np.isnan(res.error("A_n"))  # no error estimate for an unconverged state
 
 
 def test_bad_time_step() -> None:
-    cfg = EvolveConfig(0.95, 2, 1.1, grid=64, dt=1.0, s_max=10)
+    cfg = _cfg(1.1, scheme="fd2", grid=64, dt=1.0, s_max=10)
     with pytest.raises(ValueError, match="exceeds the euler stability limit"):
         evolve(cfg)
 
@@ -215,13 +234,16 @@ def test_bad_time_step() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"model": "3d"}, r"unknown model '3d'; registered: \['1d', '2d'\]"),
+        ({"geometry": "3d"}, r"unknown geometry '3d'; registered: \['1d', '2d'\]"),
         ({"solver": "magic"}, "registered:"),
-        ({"model": "2d", "dim": 3}, "dim must be 2"),
-        ({"grid": 4}, "at least 8 cells"),
+        ({"scheme": "magic"}, r"unknown scheme 'magic'; registered: \['fd2', 'spectral'"),
+        ({"geometry": "2d", "dim": 3}, "dim must be 2"),
+        ({"grid": 4}, "at least 8"),
+        ({"grid": 32}, "is even, but the 'spectral' scheme needs an odd"),
+        ({"grid": 32.5, "scheme": "fd2"}, "must be an integer"),
     ],
 )
 def test_bad_config(kwargs, match) -> None:
-    base = {"alpha": 0.95, "dim": 2, "L_over_Lc": 1.1}
+    dim = kwargs.pop("dim", 2)
     with pytest.raises(ValueError, match=match):
-        evolve(EvolveConfig(**{**base, **kwargs}))
+        _cfg(1.1, dim=dim, **kwargs)

@@ -9,21 +9,22 @@ import pytest
 
 from ns_granular import theory
 from ns_granular.evolve import EvolveConfig, evolve
-from ns_granular.theory import critical_length
+from ns_granular.scene import HCSNoise, Scene
 from ns_granular.trackers import SimulationBlowUp
 
-FIG1_RATIO = 39.0 / float(critical_length(0.95, 2))
+FIG1 = Scene(0.95, 2, L=39.0, initial=HCSNoise(1e-2, 1))
 
 #: 1D and 2D share the x-discretisation; both stop at residual 1e-8 with slowest
 #: relaxation rate ~1e-2, so the steady fields agree to ~1e-6.  Allow 1e-4.
 MODEL_AGREEMENT = 1e-4
 
 
-@pytest.fixture(scope="module")
-def fig1_runs():
-    common = {"grid": 32, "noise": 1e-2, "seed": 1, "s_max": 5000.0, "steady_tol": 1e-8}
-    two = evolve(EvolveConfig(0.95, 2, FIG1_RATIO, model="2d", **common))
-    one = evolve(EvolveConfig(0.95, 2, FIG1_RATIO, model="1d", **common))
+@pytest.fixture(scope="module", params=[("fd2", 32), ("spectral", 21)])
+def fig1_runs(request):
+    scheme, grid = request.param
+    common = {"scheme": scheme, "grid": grid, "s_max": 5000.0, "steady_tol": 1e-8}
+    two = evolve(EvolveConfig(FIG1, geometry="2d", **common))
+    one = evolve(EvolveConfig(FIG1, geometry="1d", **common))
     return one, two
 
 
@@ -56,7 +57,8 @@ def test_extremes_end_cleanly(alpha: float, ratio: float) -> None:
     Navier-Stokes density collapses; that must be reported as such.
     """
     budget = 60.0
-    cfg = EvolveConfig(alpha, 2, ratio, grid=64, noise=1e-2, s_max=20000.0, wall_budget_s=budget)
+    scene = Scene(alpha, 2, L_over_Lc=ratio, initial=HCSNoise(1e-2, 0))
+    cfg = EvolveConfig(scene, s_max=20000.0, wall_budget_s=budget)
     clustering = theory.longitudinal_critical_length(alpha, 2) / theory.critical_length(alpha, 2)
     if ratio > clustering:
         with pytest.raises(SimulationBlowUp, match="clustering threshold"):
@@ -66,6 +68,6 @@ def test_extremes_end_cleanly(alpha: float, ratio: float) -> None:
     assert res.stop_reason in ("steady", "s_max", "wall_budget")
     assert res.wall_s < budget + 30  # one tracker interval past the budget at most
     for key, value in res.summary().items():
-        if isinstance(value, float):
+        if isinstance(value, float) and not key.endswith("_error"):  # NaN: no estimate
             assert math.isfinite(value), key
     assert np.all(np.isfinite(res.state.data))
