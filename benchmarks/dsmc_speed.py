@@ -28,9 +28,9 @@ import time
 
 import numpy as np
 
-from ns_granular.scene import Scene
 from dsmc.core import DSMCConfig, DSMCSimulation
 from dsmc.samplers import HCSSampler
+from ns_granular.scene import Scene
 
 PPC = 30
 CELL = 0.5

@@ -28,12 +28,12 @@ import logging
 import numpy as np
 from matplotlib.figure import Figure
 
-from ns_granular.scene import Scene
 from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DSMCConfig, DSMCSimulation
 from dsmc.run import Runner
 from dsmc.samplers import FieldSampler, HCSSampler, ModeSampler
 from ns_granular.io import read_dataset, write_dataset
 from ns_granular.plotting import save_figure
+from ns_granular.scene import Scene
 from ns_granular.steady import SteadyConfig, solve_steady
 from ns_granular.theory import free_shear_state
 
@@ -107,7 +107,7 @@ def plot(path: str, png: str, steady_from: float | None = None) -> None:
     ns = (
         None
         if th is None
-        else solve_steady(SteadyConfig(ALPHA, 2, th.L_over_Lc, grid=128)).observables
+        else solve_steady(SteadyConfig(Scene(ALPHA, 2, L_over_Lc=th.L_over_Lc))).observables
     )
     print(f"{'':>12}{'DSMC':>16}{'NS (Newton)':>14}{'paper':>10}")
     for key, theory_key in (("A_n", "A"), ("A_T", "A"), ("omega_tilde", "omega_tilde")):

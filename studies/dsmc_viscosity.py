@@ -24,11 +24,11 @@ import time
 import numpy as np
 import xarray as xr
 
-from ns_granular.scene import Scene
 from dsmc.core import DSMCConfig
 from dsmc.viscosity import measure_viscosity
 from ns_granular.io import read_dataset, write_dataset
 from ns_granular.plotting import save_figure
+from ns_granular.scene import Scene
 from ns_granular.theory import critical_length
 
 ALPHA = 0.95

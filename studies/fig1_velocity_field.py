@@ -6,11 +6,11 @@ the 2D granular Navier-Stokes model from HCS + seeded noise and draws the veloci
 at four times chosen from the recorded state labels (first vortex or shear, the middle
 of the transition, and the final shear state).
 
-Expected runtime: about 15 s at --grid 32, 1 min at --grid 64 (2 cores).
+Expected runtime: about 10 s at the default --grid 21 (spectral, 2 cores).
 
 Commands::
 
-    python studies/fig1_velocity_field.py compute --grid 32 --out out/fig1.nc
+    python studies/fig1_velocity_field.py compute --grid 21 --out out/fig1.nc
     python studies/fig1_velocity_field.py plot out/fig1.nc --png out/fig1.png
 """
 
@@ -24,7 +24,7 @@ import numpy as np
 from ns_granular.evolve import EvolveConfig, evolve
 from ns_granular.io import read_dataset, write_dataset
 from ns_granular.plotting import plot_velocity_fields, save_figure
-from ns_granular.theory import critical_length
+from ns_granular.scene import HCSNoise, Scene
 from ns_granular.units import tau_from_s
 
 PAPER_L = 39.0  # lambda
@@ -33,15 +33,11 @@ ALPHA = 0.95
 
 def compute(grid: int, noise: float, seed: int, s_max: float, out: str) -> None:
     """Run the 2D model and save observables and snapshots to ``out``."""
-    ratio = PAPER_L / float(critical_length(ALPHA, 2))
+    scene = Scene(ALPHA, 2, L=PAPER_L, initial=HCSNoise(noise, seed))
     cfg = EvolveConfig(
-        ALPHA,
-        2,
-        ratio,
-        model="2d",
+        scene,
+        geometry="2d",
         grid=grid,
-        noise=noise,
-        seed=seed,
         s_max=s_max,
         sample_interval=5.0,
         snapshot_interval=10.0,
@@ -88,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="step", required=True)
     c = sub.add_parser("compute")
-    c.add_argument("--grid", type=int, default=32)
+    c.add_argument("--grid", type=int, default=21)
     c.add_argument("--noise", type=float, default=1e-2)
     c.add_argument("--seed", type=int, default=1)
     c.add_argument("--s-max", type=float, default=5000.0, dest="s_max")

@@ -5,11 +5,11 @@ alpha = 0.97, 0.95, 0.9 (hard disks) and plots A_n, omega~ and zeta*_S/zeta* aga
 L/L_c with the paper's eqs. (3.20), (3.21), (3.24) and the consistent weakly nonlinear
 theory, plus the leading stability eigenvalue along each branch.
 
-Expected runtime: about 15 s at --grid 64 (2 cores).
+Expected runtime: about 10 s at the default --grid 21 (spectral, 2 cores).
 
 Commands::
 
-    python studies/fig_branch.py compute --grid 64 --out out/branch.nc
+    python studies/fig_branch.py compute --grid 21 --out out/branch.nc
     python studies/fig_branch.py plot out/branch.nc --png out/branch.png
 """
 
@@ -24,6 +24,7 @@ from matplotlib.figure import Figure
 
 from ns_granular.io import read_dataset, write_dataset
 from ns_granular.plotting import save_figure
+from ns_granular.scene import Scene
 from ns_granular.steady import BranchConfig, continue_branch
 from ns_granular.theory import free_shear_state, weakly_nonlinear_shear_state
 
@@ -34,7 +35,7 @@ KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "L_over_Lc", "stable")
 def compute(grid: int, R_to: float, alphas: list[float], out: str) -> None:
     parts = []
     for a in alphas:
-        ds = continue_branch(BranchConfig(a, 2, R_to=R_to, grid=grid))
+        ds = continue_branch(BranchConfig(Scene(a, 2), R_to=R_to, grid=grid)).dataset
         part = ds[list(KEYS)].assign(lead_eig=ds["eig_real"].isel(mode=0))
         parts.append(
             part.expand_dims(alpha=[a]).assign_coords(point=np.arange(part.sizes["point"]))
@@ -98,7 +99,7 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="step", required=True)
     c = sub.add_parser("compute")
-    c.add_argument("--grid", type=int, default=64)
+    c.add_argument("--grid", type=int, default=21)
     c.add_argument("--to", type=float, default=2.0, dest="R_to")
     c.add_argument("--alphas", type=float, nargs="+", default=list(ALPHAS))
     c.add_argument("--out", default="out/branch.nc")

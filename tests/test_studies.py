@@ -21,7 +21,7 @@ def _load(name: str):
 def test_fig1_study(tmp_path: Path) -> None:
     study = _load("fig1_velocity_field")
     nc, png = tmp_path / "fig1.nc", tmp_path / "fig1.png"
-    study.main(["compute", "--grid", "16", "--s-max", "600", "--out", str(nc)])
+    study.main(["compute", "--grid", "15", "--s-max", "600", "--out", str(nc)])
     study.main(["plot", str(nc), "--png", str(png)])
     assert png.stat().st_size > 1000
 
@@ -55,7 +55,7 @@ def test_branch_study(tmp_path: Path) -> None:
     study = _load("fig_branch")
     nc, png = tmp_path / "b.nc", tmp_path / "b.png"
     study.main(
-        ["compute", "--grid", "16", "--to", "1.3", "--alphas", "0.95", "0.9", "--out", str(nc)]
+        ["compute", "--grid", "15", "--to", "1.3", "--alphas", "0.95", "0.9", "--out", str(nc)]
     )
     study.main(["plot", str(nc), "--png", str(png)])
     assert png.stat().st_size > 1000

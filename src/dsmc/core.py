@@ -18,10 +18,10 @@ same path at 1/Lambda of the speed) and the physical temperature is
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import warnings
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 

@@ -62,9 +62,7 @@ def emit(result: Any, args: argparse.Namespace, *, title: str, out: str | None =
         summary["netcdf"] = str(path)
     print_result(summary, as_json=args.json, title=title)
     if not getattr(result, "success", True):
-        print(
-            f"ns-granular {args.command}: not converged: {result.message}", file=sys.stderr
-        )
+        print(f"ns-granular {args.command}: not converged: {result.message}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     return 0
 
@@ -184,10 +182,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     for name, ns, theory_value in rows:
         err = res.error(name)
         shown = f"{err:>9.1e}" if math.isfinite(err) else f"{'':>9}"
-        print(
-            f"  {name:<14} {ns:>14.8g} {shown} {theory_value:>10.6g} "
-            f"{ns / theory_value:>10.4f}"
-        )
+        print(f"  {name:<14} {ns:>14.8g} {shown} {theory_value:>10.6g} {ns / theory_value:>10.4f}")
     print(
         f"  state {o.state!r}, steady: {res.converged} at s = {res.s_final:.6g} "
         f"(residual {res.residual:.2g}), {res.steps} steps, {res.wall_s:.2f} s "

@@ -62,6 +62,7 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
+
 @dataclass(frozen=True)
 class SolverSpec:
     """A py-pde solver with its options; ``stability`` is the explicit scheme's real-axis

@@ -132,7 +132,7 @@ class GivenState(InitialCondition):
         if self.state is None:
             msg = "GivenState needs a state (a FieldCollection of n, ux, uy, T)"
             raise ValueError(msg)
-        return self.state.copy()  # type: ignore[no-any-return]
+        return self.state.copy()
 
     def as_dict(self) -> dict[str, Any]:
         return {"kind": self.kind}
@@ -312,7 +312,7 @@ class Scene:
         target = ELASTIC_BOX if gas.L_c is None else fraction * gas.L_c
         cells = max(1, round(target / cell_size))
         scene = gas.with_box(L=cells * cell_size)
-        if scene.L_over_Lc is not None and scene.L_over_Lc >= 1:
+        if gas.L_c is not None and scene.L_over_Lc is not None and scene.L_over_Lc >= 1:
             msg = (
                 f"cell_size = {cell_size} lambda is too coarse for a homogeneous-cooling "
                 f"box below L_c = {gas.L_c:.4g} lambda: {cells} cell(s) give "

@@ -56,6 +56,7 @@ __all__ = ["SCHEMES", "Scheme", "get_scheme"]
 
 Array = NDArray[Any]
 
+
 # ---------------------------------------------------------------------------- shared
 @nb.njit(cache=True)
 def _constraints(data: Array, out: Array, r: float) -> float:
@@ -450,23 +451,19 @@ def spectral_reference(data: Array, lx: float, ly: float, params: Array) -> tupl
         return [_spectral_derivative(f, lengths[a], a) for a in (0, 1)]
 
     def div(v: list[Array]) -> Array:
-        return sum(_spectral_derivative(v[a], lengths[a], a) for a in (0, 1))
+        return _spectral_derivative(v[0], lx, 0) + _spectral_derivative(v[1], ly, 1)
 
     u = [ux, uy]
     G = [grad(ux), grad(uy)]  # G[i][j] = d_j u_i
     divu = G[0][0] + G[1][1]
     eh = eh_c * np.sqrt(T)
     p = n * T
-    tau = [
-        [eh * (G[i][j] + G[j][i] - (2 / d) * divu * (i == j)) for j in (0, 1)] for i in (0, 1)
-    ]
+    tau = [[eh * (G[i][j] + G[j][i] - (2 / d) * divu * (i == j)) for j in (0, 1)] for i in (0, 1)]
     P = [[p * (i == j) - tau[i][j] for j in (0, 1)] for i in (0, 1)]
     gT, gn = grad(T), grad(n)
     q = [-kap * np.sqrt(T) * gT[a] - mu * T**1.5 * gn[a] / n for a in (0, 1)]
     rate_n = -div([n * ux, n * uy])
-    rate_u = [
-        -sum(u[j] * G[i][j] for j in (0, 1)) - div([P[0][i], P[1][i]]) / n for i in (0, 1)
-    ]
+    rate_u = [-sum(u[j] * G[i][j] for j in (0, 1)) - div([P[0][i], P[1][i]]) / n for i in (0, 1)]
     P_grad_u = sum(P[i][j] * G[i][j] for i in (0, 1) for j in (0, 1))
     rate_T = (
         -sum(u[a] * gT[a] for a in (0, 1))

@@ -95,8 +95,12 @@ DEFAULT_SCHEME = "spectral"
 #: Safety factor on a two-grid Richardson estimate of a finite-order scheme (Roache's
 #: grid convergence index uses 1.25 with an observed order; the order here is known).
 RICHARDSON_SAFETY = 1.25
-#: A spectral scheme's error is estimated by a grid of this fraction of the points.
+#: A spectral scheme's error is estimated by a grid of this fraction of the points ...
 SPECTRAL_COARSE_FRACTION = 2 / 3
+#: ... times this safety factor on the difference: spectral errors may change sign
+#: between grids (measured: at 11 vs 9 points the cooling-ratio difference was 0.9 of
+#: the 11-point error).
+SPECTRAL_SAFETY = 2.0
 
 
 @dataclass(frozen=True)
@@ -165,7 +169,7 @@ def _error_from_pair(scheme: str, fine: float, coarse: float, ratio: float) -> f
     """Absolute error estimate of the fine-grid value from a fine/coarse pair."""
     order = get_scheme(scheme).order
     if math.isinf(order):
-        return abs(fine - coarse)  # the coarse grid's error bounds the fine one's
+        return SPECTRAL_SAFETY * abs(fine - coarse)  # the coarse grid's error, bounded
     return RICHARDSON_SAFETY * abs(fine - coarse) / (ratio**order - 1)
 
 
@@ -417,7 +421,9 @@ def _steady_values(obs: ShearObservables) -> dict[str, Any]:
     }
 
 
-def _newton_from(prob: SteadyProblem, guess: Array, R: float, tol: float) -> tuple[Array, list[float]]:
+def _newton_from(
+    prob: SteadyProblem, guess: Array, R: float, tol: float
+) -> tuple[Array, list[float]]:
     z, hist = _newton(
         lambda z: prob.residual(z, R),
         lambda z: prob.jacobian(z, R),
@@ -706,7 +712,7 @@ class BranchResult(RunResult):
     def points(self) -> list[dict[str, Any]]:
         """One dictionary per recorded point (the CLI's JSON rows)."""
         ds = self.dataset
-        keys = [k for k in ds.data_vars if ds[k].dims == ("point",)]
+        keys = [str(k) for k in ds.data_vars if ds[k].dims == ("point",)]
         rows = []
         for i in range(ds.sizes["point"]):
             row = {k: ds[k].values[i].item() for k in keys}

@@ -25,8 +25,8 @@ __all__ = [
     "BudgetTracker",
     "ConservationTracker",
     "GuardTracker",
-    "SimulationBlowUp",
     "ResidualTracker",
+    "SimulationBlowUp",
 ]
 
 logger = logging.getLogger(__name__)

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from ns_granular.scene import Scene
 from dsmc.core import DSMCConfig, DSMCSimulation
 from dsmc.run import Runner
 from dsmc.samplers import ModeSampler
 from dsmc.viscosity import measure_viscosity
+from ns_granular.scene import Scene
 from ns_granular.theory import critical_length, fundamental_wavenumber, transverse_growth_rate
 
 ALPHA = 0.9

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ns_granular.scene import Scene
 from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState, mean_speed
 from dsmc.run import RunInterrupted, Runner, load_checkpoint, run_hcs
 from dsmc.samplers import HCSSampler, ModeSampler, make_sampler
 from ns_granular.cli import main
+from ns_granular.scene import Scene
 from ns_granular.theory import critical_length
 
 P_MIN = 1e-3
@@ -30,7 +30,9 @@ def _hcs_config(alpha: float, dim: int, seed: int = 1) -> DSMCConfig:
     cell = 0.5 if dim == 2 else 1.0
     L = min(0.8 * float(critical_length(alpha, dim)), 10.0 if dim == 3 else 20.0)
     m = round(L / cell)
-    return DSMCConfig(Scene(alpha, dim, L=m * cell), 30 * m**dim, cell_size=cell, dt=0.15, seed=seed)
+    return DSMCConfig(
+        Scene(alpha, dim, L=m * cell), 30 * m**dim, cell_size=cell, dt=0.15, seed=seed
+    )
 
 
 @pytest.mark.filterwarnings("ignore:cells of 1 lambda")  # the HCS is blind to cell size
@@ -50,7 +52,8 @@ def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
 def _relax_from_uniform_speed(dim: int, seed: int) -> DSMCSimulation:
     # cells of lambda/2: an equilibrium gas is blind to the cell size
     cfg = DSMCConfig(
-        Scene(1.0, dim, L=10.0 if dim == 2 else 5.0), 30 * (20 if dim == 2 else 10) ** dim,
+        Scene(1.0, dim, L=10.0 if dim == 2 else 5.0),
+        30 * (20 if dim == 2 else 10) ** dim,
         cell_size=0.5,
         dt=0.15,
         seed=seed,
@@ -155,9 +158,7 @@ def test_bad_config(kwargs, match) -> None:
     base = {"alpha": 0.9, "dim": 2, "L": 10.0, "particles": 20000, "cell_size": 0.5}
     p = {**base, **kwargs}
     with pytest.raises(ValueError, match=match):
-        DSMCConfig(
-            Scene(p["alpha"], p["dim"], L=p["L"]), p["particles"], cell_size=p["cell_size"]
-        )
+        DSMCConfig(Scene(p["alpha"], p["dim"], L=p["L"]), p["particles"], cell_size=p["cell_size"])
 
 
 def test_unsafe_settings_warn() -> None:

@@ -71,12 +71,65 @@ EVOLVE_KEYS = {
 
 def test_evolve_json_and_output(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "e.nc"
-    argv = ["evolve", "--L-over-Lc", "1.2", "--grid", "32", "--json", "--out", str(out)]
+    argv = ["evolve", "--L-over-Lc", "1.2", "--grid", "15", "--json", "--out", str(out)]
     assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res.keys() >= EVOLVE_KEYS
+    assert res.keys() >= EVOLVE_KEYS | {f"{k}_error" for k in ("A_n", "omega_tilde")}
     assert res["state"] == "shear"
+    assert res["L_over_Lc"] == pytest.approx(1.2)
+    assert 0 < res["A_n_error"] < 1e-4
     assert out.exists()
+
+
+def test_evolve_not_converged_exits_3(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["evolve", "--L-over-Lc", "1.2", "--grid", "15", "--s-max", "20", "--json"]
+    assert main(argv) == 3
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["success"] is False
+    assert "not converged: s_max" in captured.err
+
+
+def test_help_does_not_import_numba() -> None:
+    """``ns-granular --help`` and ``theory`` stay fast: no numba, no py-pde at start-up."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from ns_granular.cli import build_parser; build_parser(); "
+        "import ns_granular.theory; print('numba' in sys.modules, 'pde' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_every_module_imports_in_a_fresh_interpreter() -> None:
+    import pkgutil
+    import subprocess
+    import sys
+
+    import dsmc
+    import ns_granular
+
+    names = [
+        m.name
+        for pkg in (ns_granular, dsmc)
+        for m in pkgutil.walk_packages(pkg.__path__, prefix=pkg.__name__ + ".")
+    ]
+    code = "import importlib, sys; [importlib.import_module(n) for n in sys.argv[1:]]"
+    subprocess.run([sys.executable, "-c", code, *names], check=True)
+
+
+def test_cli_names_match_registries() -> None:
+    from ns_granular import _names
+    from ns_granular.evolve import SOLVERS
+    from ns_granular.pde import GEOMETRIES
+    from ns_granular.schemes import SCHEMES
+    from ns_granular.transport import COEFFICIENT_MODELS
+
+    assert set(_names.SCHEME_NAMES) == set(SCHEMES)
+    assert set(_names.SOLVER_NAMES) == set(SOLVERS)
+    assert set(_names.GEOMETRY_NAMES) == set(GEOMETRIES)
+    assert set(_names.COEFFICIENT_NAMES) == set(COEFFICIENT_MODELS)
 
 
 def test_evolve_rejects_bad_alpha(capsys: pytest.CaptureFixture[str]) -> None:
@@ -86,7 +139,7 @@ def test_evolve_rejects_bad_alpha(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_run_main_job(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     """The main job on the default scene writes netCDF + PNG and agrees with theory to 5%."""
-    assert main(["run", "--grid", "32", "--out-dir", str(tmp_path), "--json"]) == 0
+    assert main(["run", "--grid", "15", "--out-dir", str(tmp_path), "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert (tmp_path / "run.nc").exists() and (tmp_path / "profiles.png").exists()
     assert res["converged"] is True
