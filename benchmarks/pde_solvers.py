@@ -8,7 +8,7 @@ Cases (issue targets on a 2-core machine, compilation excluded):
 For each run it prints the median wall time of the integration (the right-hand side is
 compiled before the clock starts; py-pde's stepper compilation, about 1 s, is inside the
 first repeat and is printed as the difference first - median), the scaled time reached,
-the solver steps, and the error of A_n against the finest-grid rk4 result.
+the solver steps, and the error of A_n against the 33-point spectral fixed point.
 
 Command::
 
@@ -22,9 +22,10 @@ import argparse
 import logging
 import statistics
 import time
+from typing import Any
 
 from ns_granular.evolve import EvolveConfig, evolve
-from ns_granular.theory import critical_length
+from ns_granular.scene import HCSNoise, Scene
 
 SOLVERS_1D = ["rk4", "rk45-adaptive", "euler", "euler-adaptive", "implicit", "scipy-bdf"]
 
@@ -56,16 +57,16 @@ def run(cfg: EvolveConfig, repeats: int) -> dict:
 def table(title: str, rows: list[tuple[str, int, dict]], reference: float) -> None:
     print(f"\n{title}  (A_n reference {reference:.8f})")
     print(
-        f"{'solver':<15}{'grid':>6}{'wall s':>9}{'stepper compile':>17}{'s_final':>9}"
+        f"{'scheme, solver':<22}{'grid':>6}{'wall s':>9}{'stepper compile':>17}{'s_final':>9}"
         f"{'steps':>9}{'A_n rel err':>13}  stop"
     )
     for solver, grid, r in rows:
         if "error" in r:
-            print(f"{solver:<15}{grid:>6}  {r['error']}")
+            print(f"{solver:<22}{grid:>6}  {r['error']}")
             continue
         err = abs(r["A_n"] / reference - 1)
         print(
-            f"{solver:<15}{grid:>6}{r['wall']:>9.2f}{r['first_minus_median']:>17.2f}"
+            f"{solver:<22}{grid:>6}{r['wall']:>9.2f}{r['first_minus_median']:>17.2f}"
             f"{r['s']:>9.0f}{r['steps']:>9}{err:>13.2e}  {r['stop']}"
         )
 
@@ -76,49 +77,42 @@ def main() -> None:
     p.add_argument("--quick", action="store_true")
     args = p.parse_args()
 
-    base = {
-        "alpha": 0.95,
-        "dim": 2,
-        "L_over_Lc": 1.2,
-        "noise": 1e-3,
-        "seed": 0,
-        "s_max": 8000.0,
-        "steady_tol": 1e-9,
-        "wall_budget_s": 120.0,
-    }
-    ref = run(EvolveConfig(**base, grid=256), 1)  # euler: the fixed point is the same
-    rows = [("rk4", g, run(EvolveConfig(**base, grid=g, solver="rk4"), 3)) for g in (32, 64, 128)]
-    rows += [
-        ("euler", g, run(EvolveConfig(**base, grid=g, solver="euler"), 3)) for g in (32, 64, 128)
+    scene = Scene(0.95, 2, L_over_Lc=1.2, initial=HCSNoise(1e-3, 0))
+    base = {"s_max": 8000.0, "steady_tol": 1e-9, "wall_budget_s": 120.0}
+
+    def cfg(scheme: str, grid: int, solver: str = "euler", sc: Scene = scene, **kw: Any):
+        return EvolveConfig(sc, scheme=scheme, grid=grid, solver=solver, **{**base, **kw})
+
+    ref = run(cfg("spectral", 33), 1)  # the fixed point does not depend on the integrator
+    rows = [
+        (f"fd2 {s}", g, run(cfg("fd2", g, s), 3)) for s in ("euler", "rk4") for g in (32, 64, 128)
     ]
     rows += [
-        (s, 64, run(EvolveConfig(**base, grid=64, solver=s), 3))
-        for s in SOLVERS_1D
-        if s not in ("rk4", "euler")
+        (f"spectral {s}", g, run(cfg("spectral", g, s), 3))
+        for s in ("euler", "rk4")
+        for g in (13, 17, 21)
+    ]
+    rows += [
+        (f"fd2 {s}", 64, run(cfg("fd2", 64, s), 3)) for s in SOLVERS_1D if s not in ("rk4", "euler")
     ]
     table("1D model, alpha = 0.95, L/L_c = 1.2, HCS + noise", rows, ref["A_n"])
     if args.quick:
         return
-    ratio = 39.0 / float(critical_length(0.95, 2))
-    base2 = {
-        "alpha": 0.95,
-        "dim": 2,
-        "L_over_Lc": ratio,
-        "model": "2d",
-        "noise": 1e-2,
-        "seed": 1,
-        "s_max": 8000.0,
-        "steady_tol": 1e-8,
-        "wall_budget_s": 300.0,
-    }
-    ref1d = run(EvolveConfig(**{**base2, "model": "1d"}, grid=256), 1)
+    fig1 = Scene(0.95, 2, L=39.0, initial=HCSNoise(1e-2, 1))
+    two = {"geometry": "2d", "steady_tol": 1e-8, "wall_budget_s": 300.0}
+    ref1d = run(cfg("spectral", 33, sc=fig1, steady_tol=1e-10), 1)
     rows2 = [
-        (s, g, run(EvolveConfig(**base2, grid=g, solver=s), 1))
-        for s in ("euler", "rk4")
+        (f"fd2 {s}", g, run(cfg("fd2", g, s, sc=fig1, **two), 1))
+        for s in ("euler",)
         for g in (32, 64)
     ]
+    rows2 += [
+        (f"spectral {s}", g, run(cfg("spectral", g, s, sc=fig1, **two), 1))
+        for s in ("euler",)
+        for g in (15, 17, 21)
+    ]
     table(
-        "2D model, Fig. 1 case (L = 39 lambda), HCS + noise; reference: 1D, 256 cells",
+        "2D model, Fig. 1 case (L = 39 lambda), HCS + noise; reference: 1D spectral, 33 points",
         rows2,
         ref1d["A_n"],
     )
