@@ -101,6 +101,8 @@ SPECTRAL_COARSE_FRACTION = 2 / 3
 #: between grids (measured: at 11 vs 9 points the cooling-ratio difference was 0.9 of
 #: the 11-point error).
 SPECTRAL_SAFETY = 2.0
+#: Fewest points of any grid (as :meth:`ns_granular.schemes.Scheme.check_points`).
+MIN_POINTS = 8
 
 
 @dataclass(frozen=True)
@@ -154,15 +156,20 @@ class SteadyConfig:
         return self.grid
 
 
-def coarse_grid(scheme: str, points: int) -> int:
-    """The coarser grid of the error estimate: half (fd2) or about 2/3, odd (spectral)."""
+def coarse_grid(scheme: str, points: int) -> int | None:
+    """The coarser grid of the error estimate: half (fd2) or about 2/3, odd (spectral).
+
+    ``None`` when no valid coarser grid exists (fewer than 8 points, or an even one for
+    a spectral scheme): the error is then unknown, not zero.
+    """
     sch = get_scheme(scheme)
     if sch.odd_points:
         coarse = int(points * SPECTRAL_COARSE_FRACTION)
         coarse -= 1 - coarse % 2
     else:
         coarse = points // 2
-    return max(coarse, 9 if sch.odd_points else 8)
+    coarse = max(coarse, MIN_POINTS + 1 if sch.odd_points else MIN_POINTS)
+    return coarse if coarse < points else None
 
 
 def _error_from_pair(scheme: str, fine: float, coarse: float, ratio: float) -> float:
@@ -470,6 +477,9 @@ def discretisation_error(
         fine, _ = _newton_from(prob, guess, R, tol)
         fine_obs, _ = prob.observables(fine, R)
         nc = coarse_grid(scheme, points)
+        if nc is None:
+            logger.info("no error estimate: no grid coarser than %d points", points)
+            return {k: math.nan for k in ERROR_KEYS}
         cprob = SteadyProblem(
             scene.alpha, scene.dim, nc, coefficients=scene.coefficients, scheme=scheme
         )

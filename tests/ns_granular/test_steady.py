@@ -255,6 +255,12 @@ def test_error_estimate_bounds_true_error(scheme: str, grid: int) -> None:
     assert np.all(est < 1e3 * np.maximum(true, 1e-13))
 
 
+def test_no_coarser_grid_means_unknown_error() -> None:
+    """At 9 spectral points there is no coarser odd grid: the estimate is NaN, not zero."""
+    res = solve_steady(SteadyConfig(Scene(0.95, 2, L_over_Lc=1.2), grid=9))
+    assert np.isnan(res.error("A_n"))
+
+
 def test_newton_never_hangs_on_a_bad_guess() -> None:
     """At L/L_c = 2.8 the theory guess has A > 1 (negative density): a clear NewtonError."""
     with pytest.raises(NewtonError, match="not finite"):
