@@ -48,6 +48,9 @@ def metadata(config: Any, **extra: Any) -> dict[str, str | int | float]:
     params = _config_params(config)
     scene = params.get("scene")
     flat = dict(scene) if isinstance(scene, dict) else {}
+    initial = flat.get("initial")
+    if isinstance(initial, dict):  # e.g. the seed and amplitude of the initial noise
+        flat.update({f"initial_{k}" if k == "kind" else k: v for k, v in initial.items()})
     attrs: dict[str, str | int | float] = {
         "ns_granular_version": __version__,
         "config_json": json.dumps(params, sort_keys=True, default=str),

@@ -238,7 +238,7 @@ def test_bad_time_step() -> None:
         ({"solver": "magic"}, "registered:"),
         ({"scheme": "magic"}, r"unknown scheme 'magic'; registered: \['fd2', 'spectral'"),
         ({"geometry": "2d", "dim": 3}, "dim must be 2"),
-        ({"grid": 4}, "at least 8"),
+        ({"grid": 4}, ">= 8 points"),
         ({"grid": 32}, "is even, but the 'spectral' scheme needs an odd"),
         ({"grid": 32.5, "scheme": "fd2"}, "must be an integer"),
     ],
