@@ -72,7 +72,7 @@ def main() -> None:
     t_branch, br = median_time(lambda: continue_branch(bcfg), 1)
     points = br.dataset.sizes["point"]
     print(
-        f"branch (spectral 33), {points} points with stability: {t_branch:6.2f} s "
+        f"branch (spectral 21), {points} points with stability: {t_branch:6.2f} s "
         f"({t_branch / points:.3f} s per point)"
     )
     for scheme, grid in (("fd2", 64), ("spectral", 17)):

@@ -29,6 +29,7 @@ from tqdm.auto import tqdm
 from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState
 from dsmc.samplers import HCSSampler, Sampler
 from ns_granular.io import atomic_write_bytes, metadata
+from ns_granular.results import STATUS_SUCCESS, RunResult
 from ns_granular.theory import hcs_cooling_per_collision
 from ns_granular.transport import c_star
 
@@ -206,12 +207,14 @@ def _batch_stats(x: np.ndarray, y: np.ndarray | None = None) -> tuple[float, flo
     return float(np.polyfit(x, y, 1)[0]), float(np.std(slopes, ddof=1) / math.sqrt(BATCHES))
 
 
-@dataclass
-class HCSResult:
-    """HCS measurements against theory, and the run's diagnostics."""
+@dataclass(kw_only=True)
+class HCSResult(RunResult):
+    """HCS measurements against theory (the common :class:`~ns_granular.results.RunResult`).
 
-    config: DSMCConfig
-    dataset: xr.Dataset
+    ``values`` holds ``dlnT_dtau`` and ``a2``, ``errors`` their batch-means standard
+    errors; the attributes repeat them with the theory values and the run's cost.
+    """
+
     dlnT_dtau: float
     dlnT_dtau_stderr: float
     dlnT_dtau_theory: float
@@ -220,25 +223,21 @@ class HCSResult:
     a2_theory: float
     collisions: int
     steps: int
-    wall_s: float
 
     @property
     def particle_steps_per_s(self) -> float:
         return self.steps * self.config.particles / self.wall_s
 
     def summary(self) -> dict[str, Any]:
-        return {
-            "dlnT_dtau": self.dlnT_dtau,
-            "dlnT_dtau_stderr": self.dlnT_dtau_stderr,
-            "dlnT_dtau_theory": self.dlnT_dtau_theory,
-            "a2": self.a2,
-            "a2_stderr": self.a2_stderr,
-            "a2_theory": self.a2_theory,
-            "collisions": self.collisions,
-            "steps": self.steps,
-            "wall_s": self.wall_s,
-            "particle_steps_per_s": self.particle_steps_per_s,
-        }
+        out = super().summary()
+        out.update(
+            dlnT_dtau_stderr=self.dlnT_dtau_stderr,
+            dlnT_dtau_theory=self.dlnT_dtau_theory,
+            a2_stderr=self.a2_stderr,
+            a2_theory=self.a2_theory,
+            particle_steps_per_s=self.particle_steps_per_s,
+        )
+        return out
 
 
 def run_hcs(
@@ -277,17 +276,39 @@ def run_hcs(
     keep = arr["tau"] >= HCS_TRANSIENT_TAU
     slope, slope_err = _batch_stats(arr["tau"][keep], arr["log_theta"][keep])
     a2, a2_err = _batch_stats(arr["a2"][keep])
-    ds = runner.dataset(tau_end=tau_end)
+    slope_theory = float(hcs_cooling_per_collision(config.alpha, config.dim))
+    a2_theory = float(c_star(config.alpha, config.dim)) / 2
+    fits = {
+        "dlnT_dtau": slope,
+        "dlnT_dtau_stderr": slope_err,
+        "dlnT_dtau_theory": slope_theory,
+        "a2": a2,
+        "a2_stderr": a2_err,
+        "a2_theory": a2_theory,
+    }
+    ds = runner.dataset(tau_end=tau_end, **fits)
+    state = runner.sim.state
     return HCSResult(
+        scene=config.scene,
         config=config,
+        success=True,
+        status=STATUS_SUCCESS,
+        message=f"ran to tau = {runner.sim.tau:.6g}",
+        values={"dlnT_dtau": slope, "a2": a2},
+        errors={"dlnT_dtau": slope_err, "a2": a2_err},
+        wall_s=runner.wall_s,
+        cost={
+            "collisions": state.collisions,
+            "steps": state.step,
+            "particle_steps": state.step * config.particles,
+        },
         dataset=ds,
         dlnT_dtau=slope,
         dlnT_dtau_stderr=slope_err,
-        dlnT_dtau_theory=float(hcs_cooling_per_collision(config.alpha, config.dim)),
+        dlnT_dtau_theory=slope_theory,
         a2=a2,
         a2_stderr=a2_err,
-        a2_theory=float(c_star(config.alpha, config.dim)) / 2,
-        collisions=runner.sim.state.collisions,
-        steps=runner.sim.state.step,
-        wall_s=runner.wall_s,
+        a2_theory=a2_theory,
+        collisions=state.collisions,
+        steps=state.step,
     )

@@ -18,12 +18,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
+import xarray as xr
 
 from dsmc.core import DSMCConfig, DSMCSimulation, mean_speed
 from dsmc.kernels import rescale, velocity_sums
+from ns_granular.io import metadata
+from ns_granular.results import STATUS_SUCCESS, RunResult
 from ns_granular.transport import eta_star, zeta_star
 from ns_granular.units import l_per_lambda
 
@@ -33,9 +37,13 @@ __all__ = ["ViscosityMeasurement", "measure_viscosity"]
 SKIP_TAU = 3.0
 
 
-@dataclass(frozen=True)
-class ViscosityMeasurement:
+@dataclass(kw_only=True)
+class ViscosityMeasurement(RunResult):
     """Decay rate of the seeded shear wave and the effective viscosity, over seeds.
+
+    The common :class:`~ns_granular.results.RunResult`: ``values`` holds ``eta_eff``
+    and the decay ``rate``, ``errors`` their standard errors over seeds (NaN for one
+    seed); ``dataset`` the rate of every seed.
 
     Attributes
     ----------
@@ -50,7 +58,6 @@ class ViscosityMeasurement:
         Work done (particles x steps, all seeds).
     """
 
-    config: DSMCConfig
     seeds: int
     rate: float
     rate_stderr: float
@@ -108,6 +115,7 @@ def measure_viscosity(
     tau_end
         Collisions per particle per run.
     """
+    t0 = time.perf_counter()
     rates, work = [], 0
     for i in range(seeds):
         cfg = dataclasses.replace(config, seed=config.seed + i)
@@ -118,13 +126,37 @@ def measure_viscosity(
     err = float(np.std(rates, ddof=1) / math.sqrt(seeds)) if seeds > 1 else float("nan")
     k = 2 * math.pi / (config.L * l_per_lambda(config.dim))
     z = float(zeta_star(config.alpha, config.dim))
+    eta = 2 * (z - rate) / k**2
+    eta_err = 2 * err / k**2
+    eta_ns = float(eta_star(config.alpha, config.dim))
+    ds = xr.Dataset(
+        {"rate": ("seed", np.array(rates))},
+        coords={"seed": config.seed + np.arange(seeds)},
+        attrs=metadata(config, seeds=seeds, amplitude=amplitude, tau_end=tau_end, eta_eff=eta),
+    )
+    ds["rate"].attrs.update(
+        units="1", long_name="decay rate of the shear wave per unit scaled time s"
+    )
     return ViscosityMeasurement(
+        scene=config.scene,
         config=config,
+        success=True,
+        status=STATUS_SUCCESS,
+        message=f"{seeds} seed(s) to tau = {tau_end:g}",
+        values={
+            "eta_eff": eta,
+            "rate": rate,
+            "eta_star": float(eta_star(config.alpha, config.dim)),
+        },
+        errors={"eta_eff": eta_err, "rate": err},
+        wall_s=time.perf_counter() - t0,
+        cost={"particle_steps": work},
+        dataset=ds,
         seeds=seeds,
         rate=rate,
         rate_stderr=err,
-        eta_eff=2 * (z - rate) / k**2,
-        eta_stderr=2 * err / k**2,
-        eta_star=float(eta_star(config.alpha, config.dim)),
+        eta_eff=eta,
+        eta_stderr=eta_err,
+        eta_star=eta_ns,
         particle_steps=work,
     )

@@ -322,7 +322,7 @@ def _add_numerics(p: argparse.ArgumentParser, default_scheme: str) -> None:
         "--grid",
         type=int,
         default=None,
-        help="points per side (default: the scheme's, 33 spectral / 64 fd2)",
+        help="points per side (default: the scheme's, 21 spectral / 64 fd2)",
     )
 
 

@@ -556,7 +556,7 @@ SCHEMES: dict[str, Scheme] = {
         odd_points=True,
         pressure_smoothing=0.0,
         wavenumber_factor=math.pi,
-        default_grid=33,
+        default_grid=21,
         description="Fourier collocation (odd points, exponential convergence)",
     ),
 }
