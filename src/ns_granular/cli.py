@@ -35,6 +35,15 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _jsonable_tree(value: Any) -> Any:
+    """:func:`_jsonable` applied through dictionaries and lists."""
+    if isinstance(value, dict):
+        return {k: _jsonable_tree(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable_tree(v) for v in value]
+    return _jsonable(value)
+
+
 def print_result(result: dict[str, Any], *, as_json: bool, title: str) -> None:
     """Print a flat dictionary as JSON or as an aligned two-column table."""
     if as_json:
@@ -60,7 +69,12 @@ def emit(result: Any, args: argparse.Namespace, *, title: str, out: str | None =
 
         write_dataset(result.dataset, path)
         summary["netcdf"] = str(path)
-    print_result(summary, as_json=args.json, title=title)
+    if args.json:
+        print(json.dumps(_jsonable_tree(summary), default=str))
+    elif callable(getattr(result, "table", None)):
+        print("\n".join(result.table()))
+    else:
+        print_result(summary, as_json=False, title=title)
     if not getattr(result, "success", True):
         print(f"ns-granular {args.command}: not converged: {result.message}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
@@ -196,7 +210,6 @@ def cmd_dsmc(args: argparse.Namespace) -> int:
     """``ns-granular dsmc hcs``: DSMC of the homogeneous cooling state against theory."""
     from dsmc.core import DSMCConfig  # lazy: dsmc may import ns_granular, not the reverse
     from dsmc.run import RunInterrupted, run_hcs
-    from ns_granular.io import write_dataset
     from ns_granular.scene import Scene
 
     if args.L is None:
@@ -211,23 +224,10 @@ def cmd_dsmc(args: argparse.Namespace) -> int:
     except RunInterrupted as err:
         print(f"ns-granular dsmc: {err}", file=sys.stderr)
         return EXIT_INTERRUPTED
-    if args.out:
-        write_dataset(res.dataset, args.out)
-    print_result(
-        {
-            "alpha": scene.alpha,
-            "dim": scene.dim,
-            "L": cfg.L,
-            "L_over_Lc": scene.L_over_Lc,
-            "particles": cfg.particles,
-            "particles_per_cell": cfg.particles_per_cell,
-            "seed": cfg.seed,
-            **res.summary(),
-        },
-        as_json=args.json,
-        title="DSMC homogeneous cooling state",
+    res.extra.update(
+        particles=cfg.particles, particles_per_cell=cfg.particles_per_cell, seed=cfg.seed
     )
-    return 0
+    return emit(res, args, title="DSMC homogeneous cooling state")
 
 
 def cmd_steady(args: argparse.Namespace) -> int:
@@ -252,40 +252,7 @@ def cmd_branch(args: argparse.Namespace) -> int:
         ds_max=args.ds_max,
     )
     res = continue_branch(cfg, progress=not args.json)
-    if args.out:
-        from ns_granular.io import write_dataset
-
-        write_dataset(res.dataset, args.out)
-    rows = res.points()
-    if args.json:
-        payload = {
-            "alpha": cfg.scene.alpha,
-            "dim": cfg.scene.dim,
-            "R_from": cfg.R_from,
-            "R_to": cfg.R_to,
-            "scheme": cfg.scheme,
-            "grid": cfg.grid,
-            "critical_ratio": res.critical_ratio,
-            "fold_at": res.fold_at,
-            "success": res.success,
-            "message": res.message,
-            "wall_s": res.wall_s,
-            "points": [{k: _jsonable(v) for k, v in r.items()} for r in rows],
-        }
-        print(json.dumps(payload))
-    else:
-        print(
-            f"Shear branch, {cfg.scene.describe()}, {cfg.scheme} on {cfg.grid} points; "
-            f"bifurcation at L/L_c = {res.critical_ratio:.10f} (discrete)"
-        )
-        keys = ["L_over_Lc", "A_n", "A_T", "omega_tilde", "cooling_ratio", "leading_eigenvalue"]
-        print("  " + "".join(f"{k:>19}" for k in [*keys, "stable"]))
-        for r in rows:
-            print("  " + "".join(f"{r[k]:>19.10g}" for k in keys) + f"{r['stable']!s:>19}")
-    if not res.success:
-        print(f"ns-granular branch: not converged: {res.message}", file=sys.stderr)
-        return EXIT_NOT_CONVERGED
-    return 0
+    return emit(res, args, title="Shear branch")
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {

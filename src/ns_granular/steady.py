@@ -95,8 +95,9 @@ DEFAULT_SCHEME = "spectral"
 #: Safety factor on a two-grid Richardson estimate of a finite-order scheme (Roache's
 #: grid convergence index uses 1.25 with an observed order; the order here is known).
 RICHARDSON_SAFETY = 1.25
-#: A spectral scheme's error is estimated by a grid of this fraction of the points ...
-SPECTRAL_COARSE_FRACTION = 2 / 3
+#: A spectral scheme's error is estimated by a grid of this many fewer points (its
+#: error is about 100 times the fine grid's here: 4e-6, 1e-9 at 13, 17 points) ...
+SPECTRAL_COARSE_STEP = 4
 #: ... times this safety factor on the difference: spectral errors may change sign
 #: between grids (measured: at 11 vs 9 points the cooling-ratio difference was 0.9 of
 #: the 11-point error).
@@ -157,15 +158,14 @@ class SteadyConfig:
 
 
 def coarse_grid(scheme: str, points: int) -> int | None:
-    """The coarser grid of the error estimate: half (fd2) or about 2/3, odd (spectral).
+    """The coarser grid of the error estimate: half (fd2) or 4 points fewer (spectral).
 
     ``None`` when no valid coarser grid exists (fewer than 8 points, or an even one for
     a spectral scheme): the error is then unknown, not zero.
     """
     sch = get_scheme(scheme)
     if sch.odd_points:
-        coarse = int(points * SPECTRAL_COARSE_FRACTION)
-        coarse -= 1 - coarse % 2
+        coarse = points - SPECTRAL_COARSE_STEP
     else:
         coarse = points // 2
     coarse = max(coarse, MIN_POINTS + 1 if sch.odd_points else MIN_POINTS)
@@ -718,6 +718,42 @@ class BranchResult(RunResult):
 
     critical_ratio: float
     fold_at: float | None
+
+    #: Columns of :meth:`table`.
+    TABLE_KEYS = ("L_over_Lc", "A_n", "A_T", "omega_tilde", "cooling_ratio", "leading_eigenvalue")
+
+    def summary(self) -> dict[str, Any]:
+        """The configuration, the outcome and one row per point (``--json``)."""
+        cfg = self.config
+        return {
+            "alpha": self.scene.alpha,
+            "dim": self.scene.dim,
+            "R_from": cfg.R_from,
+            "R_to": cfg.R_to,
+            "scheme": cfg.scheme,
+            "grid": cfg.grid,
+            "critical_ratio": self.critical_ratio,
+            "fold_at": self.fold_at,
+            "success": self.success,
+            "status": self.status,
+            "message": self.message,
+            **self.cost,
+            "wall_s": self.wall_s,
+            "points": self.points(),
+        }
+
+    def table(self) -> list[str]:
+        """The branch as a text table (the CLI without ``--json``)."""
+        cfg = self.config
+        lines = [
+            f"Shear branch, {self.scene.describe()}, {cfg.scheme} on {cfg.grid} points; "
+            f"bifurcation at L/L_c = {self.critical_ratio:.10f} (discrete)",
+            "  " + "".join(f"{k:>19}" for k in [*self.TABLE_KEYS, "stable"]),
+        ]
+        for r in self.points():
+            cells = "".join(f"{r[k]:>19.10g}" for k in self.TABLE_KEYS)
+            lines.append(f"  {cells}{r['stable']!s:>19}")
+        return lines
 
     def points(self) -> list[dict[str, Any]]:
         """One dictionary per recorded point (the CLI's JSON rows)."""
