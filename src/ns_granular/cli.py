@@ -64,17 +64,24 @@ def emit(result: Any, args: argparse.Namespace, *, title: str, out: str | None =
     """
     path = out if out is not None else getattr(args, "out", None)
     summary = result.summary()
+    write_error = None
     if path:
         from ns_granular.io import write_dataset
 
-        write_dataset(result.dataset, path)
-        summary["netcdf"] = str(path)
+        try:
+            write_dataset(result.dataset, path)
+            summary["netcdf"] = str(path)
+        except OSError as err:  # a full disk: the result is printed all the same
+            write_error = f"could not write {path}: {err}"
     if args.json:
         print(json.dumps(_jsonable_tree(summary), default=str))
     elif callable(getattr(result, "table", None)):
         print("\n".join(result.table()))
     else:
         print_result(summary, as_json=False, title=title)
+    if write_error is not None:
+        print(f"ns-granular {args.command}: error: {write_error}", file=sys.stderr)
+        return EXIT_USAGE
     if not getattr(result, "success", True):
         print(f"ns-granular {args.command}: not converged: {result.message}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
@@ -298,6 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ns-granular", description=__doc__)
     parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
+    parser.add_argument(
+        "--traceback", action="store_true", help="show the full traceback of an error"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("theory", help="analytic free-shear-state predictions")
     _add_scene_args(p, need_length=True)
@@ -371,21 +381,67 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Environment variable that makes the CLI re-raise errors with their traceback.
+TRACEBACK_ENV = "NS_GRANULAR_TRACEBACK"
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Check every output path before any computation starts (a result is never lost)."""
+    from ns_granular.io import check_output_path
+
+    for option, attr, is_dir in (
+        ("--out", "out", False),
+        ("--checkpoint", "checkpoint", False),
+        ("--out-dir", "out_dir", True),
+    ):
+        path = getattr(args, attr, None)
+        if path:
+            check_output_path(path, option, directory=is_dir)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the console script."""
+    """Entry point of the console script.
+
+    Every failure is one line on stderr: exit status 2 for bad input and failed runs
+    (with the error's class for a failed computation), 3 for a run that stopped before
+    converging, 130 for Ctrl-C.  ``--traceback`` (or ``NS_GRANULAR_TRACEBACK=1``)
+    re-raises with the full traceback, for developers.
+    """
+    import os
+
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(levelname)s %(name)s: %(message)s",
     )
+    debug = args.traceback or os.environ.get(TRACEBACK_ENV, "") not in ("", "0")
+    name = f"ns-granular {args.command}"
     try:
+        _check_outputs(args)
         return COMMANDS[args.command](args)
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print(f"{name}: interrupted (Ctrl-C); nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except ValueError as exc:
-        print(f"ns-granular {args.command}: error: {exc}", file=sys.stderr)
+        if debug:
+            raise
+        print(f"{name}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except (RuntimeError, OSError) as exc:  # NewtonError, SimulationBlowUp, file errors
-        print(f"ns-granular {args.command}: {type(exc).__name__}: {exc}", file=sys.stderr)
+    except MemoryError:
+        if debug:
+            raise
+        print(
+            f"{name}: error: out of memory; use a smaller grid or fewer particles", file=sys.stderr
+        )
+        return EXIT_USAGE
+    except Exception as exc:  # NewtonError, SimulationBlowUp, file errors, solver errors
+        if debug:
+            raise
+        text = " ".join(str(exc).split()) or repr(exc)
+        print(f"{name}: {type(exc).__name__}: {text}", file=sys.stderr)
         return EXIT_USAGE
 
 

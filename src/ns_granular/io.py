@@ -15,7 +15,13 @@ import xarray as xr
 
 from ns_granular import __version__
 
-__all__ = ["atomic_write_bytes", "metadata", "read_dataset", "write_dataset"]
+__all__ = [
+    "atomic_write_bytes",
+    "check_output_path",
+    "metadata",
+    "read_dataset",
+    "write_dataset",
+]
 
 NETCDF_ENGINE: Final = "h5netcdf"
 
@@ -70,6 +76,42 @@ def metadata(config: Any, **extra: Any) -> dict[str, str | int | float]:
     return attrs
 
 
+def check_output_path(
+    path: str | os.PathLike[str], option: str, *, directory: bool = False
+) -> Path:
+    """Check before a run that ``path`` can be written; raise ValueError naming ``option``.
+
+    A file path must not be a folder and its parent folder must exist and be writable;
+    a folder path (``directory``) must be a writable folder or creatable in one.
+    """
+    target = Path(path)
+    if directory:
+        if target.exists() and not target.is_dir():
+            msg = f"{option} {path} exists and is not a folder; choose a folder"
+            raise ValueError(msg)
+        parent = target if target.exists() else target.parent
+    else:
+        if target.is_dir():
+            msg = f"{option} {path} is a folder; give a file name"
+            raise ValueError(msg)
+        parent = target.parent
+    parent = parent if str(parent) else Path(".")
+    if not parent.is_dir():
+        msg = f"{option} {path}: the folder {parent} does not exist; create it first"
+        raise ValueError(msg)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        msg = f"{option} {path}: the folder {parent} is not writable"
+        raise ValueError(msg)
+    return target
+
+
+def _umask_mode() -> int:
+    """File mode 0o666 less the process umask (what a plain ``open`` would give)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
     target = Path(path)
@@ -80,6 +122,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, _umask_mode())  # mkstemp makes 0600; collaborators get the umask
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -95,6 +138,7 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
     os.close(fd)
     try:
         ds.to_netcdf(tmp, engine=NETCDF_ENGINE)
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

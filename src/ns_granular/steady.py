@@ -164,10 +164,7 @@ def coarse_grid(scheme: str, points: int) -> int | None:
     a spectral scheme): the error is then unknown, not zero.
     """
     sch = get_scheme(scheme)
-    if sch.odd_points:
-        coarse = points - SPECTRAL_COARSE_STEP
-    else:
-        coarse = points // 2
+    coarse = points - SPECTRAL_COARSE_STEP if sch.odd_points else points // 2
     coarse = max(coarse, MIN_POINTS + 1 if sch.odd_points else MIN_POINTS)
     return coarse if coarse < points else None
 
