@@ -38,7 +38,7 @@ from dsmc.kernels import (
     velocity_sums,
 )
 from dsmc.rng import initial_generator, make_rng_state
-from ns_granular._validate import check_integer, check_positive
+from ns_granular._validate import check_integer, check_memory, check_positive
 from ns_granular.scene import Scene
 
 __all__ = ["DSMCConfig", "DSMCSimulation", "DSMCState", "mean_speed"]
@@ -50,6 +50,12 @@ MIN_PARTICLES_PER_CELL = 10
 #: Largest time step, in mean free times, accepted without a warning: at 0.3 the
 #: effective shear viscosity is about 4% high (studies/dsmc_viscosity.py).
 MAX_DT_MFT = 0.3
+#: Time step, in mean free times, above which a run is refused (collisions are missed).
+MAX_DT_REFUSE = 1.0
+#: Bytes per particle besides positions and velocities (cell index, sort buffers) and
+#: per cell (counts, offsets, g_max): the up-front memory estimate.
+PARTICLE_WORK_BYTES = 48
+CELL_WORK_BYTES = 32
 #: Largest cell side, in mean free paths, accepted without a warning: at lambda/2 the
 #: effective shear viscosity is about 6% high.
 MAX_CELL_LAMBDA = 0.5
@@ -107,10 +113,19 @@ class DSMCConfig:
         check_positive(self.cell_size, "--cell-size")
         check_positive(self.dt, "--dt")
         check_integer(self.seed, "--seed", minimum=0)
-        check_positive(self.dt, "dt")
-        if int(self.particles) != self.particles or self.particles < 2:
-            msg = f"particles must be an integer >= 2, got {self.particles!r}"
+        if self.dt > MAX_DT_REFUSE:
+            msg = (
+                f"--dt {self.dt} mean free times is above {MAX_DT_REFUSE}: particles cross "
+                f"more than a mean free path per step and collisions are missed; use "
+                f"--dt <= {MAX_DT_MFT} (0.5% viscosity: {DEFAULT_DT})"
+            )
             raise ValueError(msg)
+        check_integer(self.particles, "--particles", minimum=2)
+        check_memory(
+            self.particles * (16 * self.dim + PARTICLE_WORK_BYTES) + self.n_cells * CELL_WORK_BYTES,
+            f"{self.particles} particles in {self.n_cells} cells",
+            "--particles or raise --cell-size",
+        )
         ppc = self.particles_per_cell
         if ppc < MIN_PARTICLES_PER_CELL:
             msg = (

@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 
 from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState
 from dsmc.samplers import HCSSampler, Sampler
+from ns_granular._validate import check_positive
 from ns_granular.io import atomic_write_bytes, metadata
 from ns_granular.results import STATUS_SUCCESS, RunResult
 from ns_granular.theory import hcs_cooling_per_collision
@@ -253,6 +254,7 @@ def run_hcs(
 
     ``resume`` continues a run from its checkpoint (same configuration), bit for bit.
     """
+    check_positive(tau_end, "--tau")
     if tau_end <= 2 * HCS_TRANSIENT_TAU:
         msg = f"tau_end must exceed {2 * HCS_TRANSIENT_TAU} for HCS statistics, got {tau_end}"
         raise ValueError(msg)

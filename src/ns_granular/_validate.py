@@ -89,3 +89,28 @@ def check_integer(
         msg = f"{name} must lie in [{lo}, {maximum}], got {v}"
         raise ValueError(msg)
     return v
+
+
+#: Fraction of the machine's physical memory a single run may plan to use.
+MEMORY_FRACTION = 0.5
+
+
+def physical_memory() -> int:
+    """Physical memory of the machine in bytes (a large number where unknown)."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return 2**62
+
+
+def check_memory(nbytes: float, what: str, option: str) -> None:
+    """Refuse up front a run whose estimated memory exceeds half the machine's."""
+    limit = MEMORY_FRACTION * physical_memory()
+    if nbytes > limit:
+        msg = (
+            f"{what} needs about {nbytes / 2**30:.3g} GiB, more than {MEMORY_FRACTION:.0%} of "
+            f"this machine's {physical_memory() / 2**30:.3g} GiB; reduce {option}"
+        )
+        raise ValueError(msg)

@@ -163,12 +163,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ns_granular.evolve import EvolveConfig, evolve
     from ns_granular.io import write_dataset
     from ns_granular.plotting import plot_profiles, save_figure
+    from ns_granular.theory import free_shear_state
 
     scene = _scene(args, default_L=DEFAULT_L)
+    th = free_shear_state(scene.alpha, scene.dim, L_over_Lc=scene.require_shear_box())
     cfg = EvolveConfig(scene, scheme=args.scheme, grid=args.grid)
     res = evolve(cfg, progress=not args.json)
-    th = res.theory
-    assert th is not None
     out = Path(args.out_dir)
     nc = write_dataset(res.dataset, out / "run.nc")
     x = np.asarray(res.state.grid.axes_coords[0])

@@ -33,7 +33,7 @@ from pde.solvers import (
 from pde.trackers.base import TrackerBase
 
 from ns_granular._registry import lookup
-from ns_granular._validate import check_integer, check_positive
+from ns_granular._validate import check_integer, check_memory, check_positive
 from ns_granular.io import metadata
 from ns_granular.observables import ShearObservables, shear_observables
 from ns_granular.pde import GEOMETRIES, GranularNavierStokes, make_grid
@@ -103,8 +103,10 @@ SOLVERS: dict[str, SolverSpec] = {
 DT_SAFETY = 0.7
 #: Time step (s) for the implicit solver when none is given.
 IMPLICIT_DT = 0.05
-#: Number of progress-bar updates over s_max.
-PROGRESS_UPDATES = 200
+#: Bytes of the four fields at one grid point, and the number of such arrays a run
+#: holds at once (state, stepper and kernel temporaries, snapshots): a memory estimate.
+FIELD_BYTES = 4 * 8
+WORK_ARRAYS = 64
 
 
 #: Default spatial scheme of the time integration (see benchmarks/pde_solvers.py).
@@ -185,6 +187,10 @@ class EvolveConfig:
         ):
             check_positive(getattr(self, name), name)
         check_integer(self.max_steps, "max_steps", minimum=1)
+        cells = self.points ** (2 if self.geometry == "2d" else 1)
+        check_memory(
+            cells * FIELD_BYTES * WORK_ARRAYS, f"a grid of {self.points} per side", "--grid"
+        )
         if self.dt is not None:
             check_positive(self.dt, "dt")
 

@@ -79,6 +79,13 @@ def hcs_with_noise(
         spec = np.fft.fftn(rng.standard_normal(shape)) * keep
         noise = np.fft.ifftn(spec).real
         data[k] += amp * noise / noise.std()
+    low = min(float(data[0].min()), float(data[3].min()))
+    if low <= 0:
+        msg = (
+            f"--noise {amplitude} makes the initial density or temperature negative "
+            f"(min {low:.3g}); use a noise amplitude below about {amp / (1 - low):.2g}"
+        )
+        raise ValueError(msg)
     return _collection(grid, _enforce_constraints(data))
 
 

@@ -80,8 +80,8 @@ class HCSNoise(InitialCondition):
     seed: int = 0
 
     def __post_init__(self) -> None:
-        check_positive(self.amplitude, "noise")
-        check_integer(self.seed, "seed", minimum=0)
+        check_positive(self.amplitude, "--noise")
+        check_integer(self.seed, "--seed", minimum=0)
 
     def make(self, grid: CartesianGrid, scene: Scene) -> FieldCollection:
         from ns_granular.initial import hcs_with_noise
@@ -307,7 +307,7 @@ class Scene:
         whole number of cells of ``cell_size`` (lambda); an elastic gas (no L_c) gets
         :data:`ELASTIC_BOX`.  Raises if the rounding would reach L_c.
         """
-        check_positive(cell_size, "cell_size")
+        check_positive(cell_size, "--cell-size")
         gas = cls(alpha, dim, coefficients=coefficients)
         target = ELASTIC_BOX if gas.L_c is None else fraction * gas.L_c
         cells = max(1, round(target / cell_size))

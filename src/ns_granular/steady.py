@@ -47,7 +47,7 @@ from numpy.typing import NDArray
 from scipy.optimize import brentq
 from tqdm.auto import tqdm
 
-from ns_granular._validate import check_alpha, check_integer, check_positive
+from ns_granular._validate import check_alpha, check_integer, check_memory, check_positive
 from ns_granular.io import metadata
 from ns_granular.observables import ShearObservables, shear_observables
 from ns_granular.pde import GranularNS1D
@@ -82,6 +82,8 @@ STABILITY_TOL = 1e-9
 #: Step halvings per Newton step before the step is taken anyway (or, if the residual
 #: is not finite, the solve fails).
 MAX_BACKTRACK = 8
+#: Dense Jacobians (and their LU or eigen-decomposition) held at once: memory estimate.
+JACOBIAN_COPIES = 4
 #: Newton iteration budget of the polishing solves of the error estimate.
 MAX_NEWTON_ITER = 30
 
@@ -202,6 +204,8 @@ class SteadyProblem:
         self.eq = GranularNS1D(alpha, dim, coefficients=coefficients, scheme=scheme)
         self.alpha, self.dim = float(alpha), int(dim)
         self.grid = self.eq.scheme.check_points(grid)
+        unknowns = 4 * self.grid + 3
+        check_memory(JACOBIAN_COPIES * 8 * unknowns**2, f"Newton on {grid} points", "--grid")
         self.params = self.eq.kernel_params()
         self._kernel = self.eq.scheme.kernel
         self.Lc = critical_length_for(self.eq.coefficients)

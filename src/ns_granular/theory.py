@@ -33,6 +33,7 @@ at :math:`2k_m` is stable (:math:`2k_m > k_\parallel`).
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import asdict, dataclass
 
@@ -52,6 +53,11 @@ from ns_granular.transport import (
     zeta_star,
 )
 from ns_granular.units import l_per_lambda
+
+logger = logging.getLogger(__name__)
+
+#: Amplitude above which the small-amplitude theory warns that its errors are of order A.
+LARGE_AMPLITUDE = 0.3
 
 __all__ = [
     "FreeShearTheory",
@@ -317,10 +323,16 @@ class FreeShearTheory:
         }
 
     def as_dict(self) -> dict[str, float | int | str]:
-        """Flat dictionary of the predictions and coefficients (JSON friendly)."""
+        """Flat dictionary of the predictions and coefficients (JSON friendly).
+
+        The keys are those of every other command: ``A_n`` and ``A_T`` (both the
+        theory's A), ``L_c`` and ``L_c_longitudinal``.
+        """
+        renamed = {"A": "A_n", "Lc": "L_c", "Lc_longitudinal": "L_c_longitudinal"}
         out: dict[str, float | int | str] = {
-            k: v for k, v in asdict(self).items() if k != "coefficients"
+            renamed.get(k, k): v for k, v in asdict(self).items() if k != "coefficients"
         }
+        out["A_T"] = self.A
         c = self.coefficients
         out.update(
             c_star=c.c_star,
@@ -328,7 +340,7 @@ class FreeShearTheory:
             eta_star=c.eta_star,
             kappa_star=c.kappa_star,
             mu_star=c.mu_star,
-            coefficient_model=c.model,
+            coefficients=c.model,
             beta=self.beta,
         )
         return out
@@ -395,6 +407,21 @@ def free_shear_state(
         )
         raise ValueError(msg)
     A = (d - 1) * coeff.eta_star / (2 * (d + 2) * g) * (ratio**2 - 1)
+    if A >= 1:
+        msg = (
+            f"the small-amplitude formulas give A = {A:.3g} >= 1 at L/L_c = {ratio:.6g} "
+            f"(alpha = {float(a)}, d = {d}): negative densities, far outside their validity; "
+            f"for the full Navier-Stokes state follow the branch from threshold "
+            f"(ns-granular branch --to {ratio:.4g})"
+        )
+        raise ValueError(msg)
+    if A > LARGE_AMPLITUDE:
+        logger.warning(
+            "small-amplitude theory at A = %.3g > %g (L/L_c = %.4g): expect errors of order A",
+            A,
+            LARGE_AMPLITUDE,
+            ratio,
+        )
     # gamma > 0 implies kappa* - mu* > 0, so the clustering length is finite here
     Lc_long = longitudinal_critical_length_for(coeff)
     assert Lc_long is not None

@@ -12,10 +12,11 @@ THEORY_KEYS = {
     "alpha",
     "dim",
     "L",
-    "Lc",
+    "L_c",
     "L_over_Lc",
     "k_m",
-    "A",
+    "A_n",
+    "A_T",
     "omega_tilde",
     "cooling_ratio",
     "energy_ratio",
@@ -24,7 +25,7 @@ THEORY_KEYS = {
     "eta_star",
     "kappa_star",
     "mu_star",
-    "Lc_longitudinal",
+    "L_c_longitudinal",
 }
 
 
@@ -143,4 +144,4 @@ def test_run_main_job(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     res = json.loads(capsys.readouterr().out)
     assert (tmp_path / "run.nc").exists() and (tmp_path / "profiles.png").exists()
     assert res["converged"] is True
-    assert res["A_n"] == pytest.approx(res["theory"]["A"], rel=0.05)
+    assert res["A_n"] == pytest.approx(res["theory"]["A_n"], rel=0.05)
