@@ -34,7 +34,7 @@ from ns_granular.results import STATUS_SUCCESS, RunResult
 from ns_granular.theory import hcs_cooling_per_collision
 from ns_granular.transport import c_star
 
-__all__ = ["HCSResult", "Runner", "load_checkpoint", "run_hcs"]
+__all__ = ["CheckpointError", "HCSResult", "Runner", "load_checkpoint", "run_hcs"]
 
 logger = logging.getLogger(__name__)
 
@@ -42,6 +42,19 @@ logger = logging.getLogger(__name__)
 HCS_TRANSIENT_TAU = 10.0
 #: Number of batches for batch-mean error bars.
 BATCHES = 8
+
+
+#: Format tag of the checkpoint files; bumped when their layout changes.
+CHECKPOINT_FORMAT = "ns-granular-dsmc-checkpoint/1"
+#: Schedule entries of a checkpoint.
+RUNNER_KEYS = (
+    "next_sample",
+    "next_checkpoint",
+    "sample_every",
+    "checkpoint_every",
+    "wall_s",
+    "tau_previous",
+)
 
 
 class RunInterrupted(RuntimeError):
@@ -96,9 +109,14 @@ class Runner:
         self.sample_every = float(sample_every)
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.checkpoint_every = float(checkpoint_every)
+        check_positive(self.sample_every, "sample_every")
+        check_positive(self.checkpoint_every, "--checkpoint-every")
         self.next_sample = 0.0
         self.next_checkpoint = self.checkpoint_every
         self.wall_s = 0.0
+        self._running_since: float | None = None
+        #: tau before the last step (a run to tau_end ends at its first step past it)
+        self.tau_previous = 0.0
 
     def run(self, tau_end: float, *, progress: bool = False) -> None:
         """Step until tau >= ``tau_end``."""
@@ -107,12 +125,14 @@ class Runner:
             total=tau_end, initial=self.sim.tau, disable=not progress, unit="tau", leave=False
         )
         t0 = time.perf_counter()
+        self._running_since = t0
         with _stop_on_signals(flag):
             while self.sim.tau < tau_end:
                 if self.sim.tau >= self.next_sample:
                     for s in self.samplers:
                         s.sample(self.sim)
                     self.next_sample += self.sample_every
+                self.tau_previous = self.sim.tau
                 self.sim.step()
                 bar.update(self.sim.tau - bar.n)
                 if self.checkpoint is not None and self.sim.tau >= self.next_checkpoint:
@@ -121,6 +141,8 @@ class Runner:
                 if flag:
                     if self.checkpoint is not None:
                         self.save(self.checkpoint)
+                    self._running_since = None
+                    self.wall_s += time.perf_counter() - t0
                     bar.close()
                     msg = (
                         f"stopped by signal {flag['signal']} at tau = {self.sim.tau:.4g}; "
@@ -128,7 +150,10 @@ class Runner:
                     )
                     raise RunInterrupted(msg)
         self.wall_s += time.perf_counter() - t0
+        self._running_since = None
         bar.close()
+        if self.checkpoint is not None:  # always a final checkpoint
+            self.save(self.checkpoint)
 
     def save(self, path: str | Path) -> Path:
         """Write a checkpoint atomically."""
@@ -140,11 +165,18 @@ class Runner:
         data["runner/next_checkpoint"] = np.float64(self.next_checkpoint)
         data["runner/sample_every"] = np.float64(self.sample_every)
         data["runner/checkpoint_every"] = np.float64(self.checkpoint_every)
+        running = 0.0 if self._running_since is None else time.perf_counter() - self._running_since
+        data["runner/wall_s"] = np.float64(self.wall_s + running)
+        data["runner/tau_previous"] = np.float64(self.tau_previous)
+        data["format"] = np.array(CHECKPOINT_FORMAT)
         data["config"] = np.array(json.dumps(self.sim.config.as_dict()))
         data["samplers"] = np.array(json.dumps([s.name for s in self.samplers]))
         buf = io.BytesIO()
         np.savez(buf, **data)
-        return atomic_write_bytes(path, buf.getvalue())
+        target = Path(path)
+        for stale in target.parent.glob(f".{target.name}.*.tmp"):  # from a killed write
+            stale.unlink(missing_ok=True)
+        return atomic_write_bytes(target, buf.getvalue())
 
     def dataset(self, **attrs: Any) -> xr.Dataset:
         """Sampler records as a Dataset over tau, with the configuration in attrs."""
@@ -167,33 +199,84 @@ class Runner:
         return ds
 
 
+class CheckpointError(ValueError):
+    """A checkpoint file is missing, damaged, foreign or inconsistent."""
+
+
+def _read_checkpoint(path: str | Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            data = {k: f[k] for k in f.files}
+    except FileNotFoundError:
+        msg = f"checkpoint {path} does not exist"
+        raise CheckpointError(msg) from None
+    except (OSError, ValueError, EOFError) as err:  # not a zip, pickled, truncated, ...
+        msg = f"checkpoint {path} is not a readable ns-granular checkpoint ({err})"
+        raise CheckpointError(msg) from None
+    fmt = str(data.get("format", ""))
+    if fmt != CHECKPOINT_FORMAT:
+        msg = (
+            f"checkpoint {path} has format {fmt or 'none'!r}, expected {CHECKPOINT_FORMAT!r}: "
+            f"it was not written by this version of ns-granular's DSMC"
+        )
+        raise CheckpointError(msg)
+    return data
+
+
+def _validate_state(path: str | Path, config: DSMCConfig, state: DSMCState) -> None:
+    """Shapes, dtypes and finiteness of a checkpoint's state against its configuration."""
+    n, d = config.particles, config.dim
+    checks = [
+        (state.pos.shape == (n, d) and state.pos.dtype == np.float64, "positions"),
+        (state.vel.shape == (n, d) and state.vel.dtype == np.float64, "velocities"),
+        (state.gmax.shape == (config.n_cells,), "per-cell g_max"),
+        (state.remainder.shape == (config.n_cells,), "per-cell remainders"),
+        (bool(np.all(np.isfinite(state.pos)) and np.all(np.isfinite(state.vel))), "finite"),
+        (bool(np.all((state.pos >= 0) & (state.pos <= config.L))), "positions in the box"),
+        (state.step >= 0 and state.collisions >= 0, "counters"),
+    ]
+    bad = [what for ok, what in checks if not ok]
+    if bad:
+        msg = f"checkpoint {path} is damaged or inconsistent with its configuration: {bad}"
+        raise CheckpointError(msg)
+
+
 def load_checkpoint(path: str | Path, samplers: Sequence[Sampler]) -> Runner:
     """Rebuild a :class:`Runner` (simulation, samplers, schedule) from a checkpoint.
 
-    The runner keeps writing checkpoints to ``path`` on the saved schedule.
+    The file is validated (format version, keys, shapes, dtypes, configuration);
+    anything wrong raises :class:`CheckpointError` naming the file.  The runner keeps
+    writing checkpoints to ``path`` on the saved schedule.
     """
-    with np.load(path, allow_pickle=False) as f:
-        data = {k: f[k] for k in f.files}
-    config = DSMCConfig.from_dict(json.loads(str(data["config"])))
-    state = DSMCState.from_arrays(
-        {k.split("/", 1)[1]: v for k, v in data.items() if k.startswith("state/")}
-    )
-    names = json.loads(str(data["samplers"]))
+    data = _read_checkpoint(path)
+    try:
+        config = DSMCConfig.from_dict(json.loads(str(data["config"])))
+        state = DSMCState.from_arrays(
+            {k.split("/", 1)[1]: v for k, v in data.items() if k.startswith("state/")}
+        )
+        names = json.loads(str(data["samplers"]))
+        schedule = {k: float(data[f"runner/{k}"]) for k in RUNNER_KEYS}
+    except (KeyError, TypeError, ValueError, json.JSONDecodeError) as err:
+        msg = f"checkpoint {path} lacks or garbles an entry ({type(err).__name__}: {err})"
+        raise CheckpointError(msg) from None
+    _validate_state(path, config, state)
     if names != [s.name for s in samplers]:
         msg = f"checkpoint was written with samplers {names}, got {[s.name for s in samplers]}"
-        raise ValueError(msg)
+        raise CheckpointError(msg)
     for s in samplers:
         prefix = f"sampler/{s.name}/"
         s.load({k[len(prefix) :]: v for k, v in data.items() if k.startswith(prefix)})
     runner = Runner(
         DSMCSimulation(config, state),
         samplers,
-        sample_every=float(data["runner/sample_every"]),
+        sample_every=schedule["sample_every"],
         checkpoint=path,
-        checkpoint_every=float(data["runner/checkpoint_every"]),
+        checkpoint_every=schedule["checkpoint_every"],
     )
-    runner.next_sample = float(data["runner/next_sample"])
-    runner.next_checkpoint = float(data["runner/next_checkpoint"])
+    runner.next_sample = schedule["next_sample"]
+    runner.next_checkpoint = schedule["next_checkpoint"]
+    runner.wall_s = schedule["wall_s"]
+    runner.tau_previous = schedule["tau_previous"]
     return runner
 
 
@@ -247,6 +330,7 @@ def run_hcs(
     *,
     sample_every: float = 0.5,
     checkpoint: str | Path | None = None,
+    checkpoint_every: float = 50.0,
     resume: str | Path | None = None,
     progress: bool = False,
 ) -> HCSResult:
@@ -267,11 +351,22 @@ def run_hcs(
                 f"{config}; resume with the same parameters"
             )
             raise ValueError(msg)
+        if runner.tau_previous >= tau_end:  # a run to tau_end would have stopped earlier
+            msg = (
+                f"checkpoint {resume} is at tau = {runner.sim.tau:.6g}, past --tau {tau_end:g}: "
+                f"its statistics would not be those of a run to {tau_end:g}; use --tau >= "
+                f"{runner.sim.tau:.6g}"
+            )
+            raise ValueError(msg)
         if checkpoint is not None:
             runner.checkpoint = Path(checkpoint)
     else:
         runner = Runner(
-            DSMCSimulation(config), [sampler], sample_every=sample_every, checkpoint=checkpoint
+            DSMCSimulation(config),
+            [sampler],
+            sample_every=sample_every,
+            checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every,
         )
     runner.run(tau_end, progress=progress)
     arr = sampler.arrays()

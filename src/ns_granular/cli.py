@@ -12,7 +12,7 @@ import logging
 import math
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from ns_granular._names import GEOMETRY_NAMES, SCHEME_NAMES, SOLVER_NAMES
 
@@ -226,7 +226,12 @@ def cmd_dsmc(args: argparse.Namespace) -> int:
     cfg = DSMCConfig(scene, args.particles, cell_size=args.cell_size, dt=args.dt, seed=args.seed)
     try:
         res = run_hcs(
-            cfg, args.tau, checkpoint=args.checkpoint, resume=args.resume, progress=args.progress
+            cfg,
+            args.tau,
+            checkpoint=args.checkpoint,
+            checkpoint_every=args.checkpoint_every,
+            resume=args.resume,
+            progress=args.progress or sys.stderr.isatty(),
         )
     except RunInterrupted as err:
         print(f"ns-granular dsmc: {err}", file=sys.stderr)
@@ -272,6 +277,13 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``ns-granular <command>: error: <message>``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}; see {self.prog} --help\n")
+
+
 class _VersionAction(argparse.Action):
     """``--version``, looked up only when asked (importlib.metadata is slow to import)."""
 
@@ -302,13 +314,13 @@ def _add_numerics(p: argparse.ArgumentParser, default_scheme: str) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ns-granular`` (imports neither numba nor py-pde)."""
-    parser = argparse.ArgumentParser(prog="ns-granular", description=__doc__)
+    parser = _Parser(prog="ns-granular", description=__doc__)
     parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
     parser.add_argument(
         "--traceback", action="store_true", help="show the full traceback of an error"
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("theory", help="analytic free-shear-state predictions")
     _add_scene_args(p, need_length=True)
 
@@ -352,7 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None)
 
     p = sub.add_parser("dsmc", help="particle simulations (DSMC)")
-    dsub = p.add_subparsers(dest="scene", required=True)
+    dsub = p.add_subparsers(dest="scene", required=True, parser_class=_Parser)
     h = dsub.add_parser("hcs", help="homogeneous cooling state: cooling rate and a2")
     _add_scene_args(h, need_length=False)
     h.add_argument("--particles", type=int, required=True)
@@ -368,6 +380,13 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--seed", type=int, default=0)
     h.add_argument("--out", default=None)
     h.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
+    h.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=50.0,
+        dest="checkpoint_every",
+        help="checkpoint interval in tau (a final checkpoint is always written)",
+    )
     h.add_argument("--resume", default=None, help="continue from this checkpoint")
     h.add_argument("--progress", action="store_true")
 

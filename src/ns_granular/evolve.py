@@ -34,7 +34,7 @@ from pde.trackers.base import TrackerBase
 
 from ns_granular._registry import lookup
 from ns_granular._validate import check_integer, check_memory, check_positive
-from ns_granular.io import metadata
+from ns_granular.io import annotate, metadata
 from ns_granular.observables import ShearObservables, shear_observables
 from ns_granular.pde import GEOMETRIES, GranularNavierStokes, make_grid
 from ns_granular.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
@@ -374,12 +374,7 @@ def _build_dataset(
     data_vars["snapshots"] = (("snapshot_s", "field", *axes), np.array(rec.snaps))
     data_vars["final"] = (("field", *axes), np.array(state.data))
     ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
-    ds["s"].attrs.update(long_name="scaled time s (eq. 3.2)")
-    ds["tau_approx"].attrs.update(
-        long_name="collisions per particle, approximate: (2+d) s / 2, exact only in the HCS"
-    )
-    for ax in axes:
-        ds[ax].attrs.update(units="scaled length l (eq. 3.1)")
+    annotate(ds)  # CF units and long_name of every variable
     return ds
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 import sys
 import tempfile
@@ -15,7 +16,11 @@ import xarray as xr
 
 from ns_granular import __version__
 
+logger = logging.getLogger(__name__)
+
 __all__ = [
+    "VARIABLE_ATTRS",
+    "annotate",
     "atomic_write_bytes",
     "check_output_path",
     "metadata",
@@ -24,6 +29,83 @@ __all__ = [
 ]
 
 NETCDF_ENGINE: Final = "h5netcdf"
+
+_SCALED = "scaled length l of eq. (3.1)"
+#: CF ``units`` and ``long_name`` of every variable and coordinate the package writes
+#: ("1" is dimensionless).  :func:`write_dataset` fills them in; names are matched after
+#: removing the ``binned_`` / ``field_`` prefixes of the DSMC samplers.
+VARIABLE_ATTRS: dict[str, tuple[str, str]] = {
+    "s": ("1", "scaled time s of eq. (3.2)"),
+    "tau": ("1", "collisions per particle (counted)"),
+    "tau_approx": ("1", "collisions per particle, approximate: (2+d) s / 2, exact in the HCS"),
+    "x": ("1", f"position along x in the {_SCALED}"),
+    "y": ("1", f"position along y in the {_SCALED}"),
+    "field": ("1", "field name: n/n_H, u_x/sqrt(theta/m), u_y/sqrt(theta/m), T/theta"),
+    "snapshot_s": ("1", "scaled time s of the field snapshot"),
+    "snapshots": ("1", "theta-rescaled fields at the snapshot times"),
+    "final": ("1", "theta-rescaled fields at the end of the run"),
+    "fields": ("1", "theta-rescaled fields n/n_H, u/sqrt(theta/m), T/theta"),
+    "point": ("1", "index of the branch point"),
+    "mode": ("1", "index of the eigenvalue, largest real part first"),
+    "seed": ("1", "seed of the run"),
+    "bin_x": ("1", "index of the sampling bin along x"),
+    "bin_y": ("1", "index of the sampling bin along y"),
+    "A_n": ("1", "density amplitude A_n = -2 <(n - 1) cos 2 k_m x'>"),
+    "A_T": ("1", "temperature amplitude A_T = 2 <(T - 1) cos 2 k_m x'>"),
+    "omega_tilde": ("1", "velocity amplitude over sqrt(2 theta / m)"),
+    "cooling_ratio": ("1", "cooling-rate ratio zeta*_S / zeta*"),
+    "energy_ratio": ("1", "energy per particle over d theta / 2"),
+    "direction": ("1", "direction of the shear flow before rotation (x or y)"),
+    "phase": ("1", f"shift x0 of u_y ~ sin k_m (x - x0), in the {_SCALED}"),
+    "state": ("1", "state label: hcs, shear, vortex or other"),
+    "rho_2km_0": ("1", "|rho_k| of the density at k = (2 k_m, 0)"),
+    "rho_0_2km": ("1", "|rho_k| of the density at k = (0, 2 k_m)"),
+    "rho_km_km": ("1", "|rho_k| of the density at k = (k_m, k_m)"),
+    "beta": ("1", "beta = d ln theta / ds"),
+    "mass": ("1", "mean of n/n_H over the box"),
+    "momentum_x": ("1", "mean of n u_x over the box, thermal units"),
+    "momentum_y": ("1", "mean of n u_y over the box, thermal units"),
+    "mean_nT": ("1", "mean of n T over the box (one by construction)"),
+    "L_over_Lc": ("1", "box side over the shear critical size L_c"),
+    "residual": ("1", "max-norm residual of the steady equations, per unit s"),
+    "eig_real": ("1", "real part of a leading eigenvalue of the Jacobian, per unit s"),
+    "eig_imag": ("1", "imaginary part of a leading eigenvalue, per unit s"),
+    "stable": ("1", "1 if the leading eigenvalue is negative"),
+    "tangent_R": ("1", "dR/ds of the continuation tangent"),
+    "theta": ("1", "granular temperature theta over the initial temperature T0"),
+    "log_theta": ("1", "ln(theta / T0)"),
+    "theta_over_TH": ("1", "theta over Haff's law T_H (eq. 2.11)"),
+    "energy_per_particle": ("1", "kinetic energy per particle in simulation units m T0"),
+    "v4_moment": ("1", "<v^4> in simulation units T0^2 / m^2"),
+    "a2": ("1", "fourth cumulant a2 = <v^4> / (d (d+2) T^2) - 1"),
+    "physical_time": ("1", "physical time in mean free times of the initial state"),
+    "log_scale": ("1", "ln of the cumulated velocity rescaling factor"),
+    "rate": ("1", "decay rate of the shear wave per unit scaled time s"),
+    "n": ("1", "density over the mean density"),
+    "ux": ("1", "flow velocity u_x over sqrt(T0 / m)"),
+    "uy": ("1", "flow velocity u_y over sqrt(T0 / m)"),
+    "T": ("1", "temperature over T0"),
+}
+
+
+def annotate(ds: xr.Dataset) -> list[str]:
+    """Fill in ``units`` and ``long_name`` from :data:`VARIABLE_ATTRS`; return unknown names.
+
+    Attributes already set are kept.  A name not in the table gets ``units = "1"`` and
+    ``long_name`` = its name, and is returned so that tests can flag it.
+    """
+    unknown = []
+    for name in [*ds.data_vars, *ds.coords]:
+        key = str(name)
+        for prefix in ("binned_", "field_"):
+            key = key.removeprefix(prefix)
+        units, long_name = VARIABLE_ATTRS.get(key, ("1", str(name)))
+        if key not in VARIABLE_ATTRS:
+            unknown.append(str(name))
+        attrs = ds[name].attrs
+        attrs.setdefault("units", units)
+        attrs.setdefault("long_name", long_name)
+    return unknown
 
 
 def _config_params(config: Any) -> dict[str, Any]:
@@ -136,6 +218,9 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     os.close(fd)
+    unknown = annotate(ds)
+    if unknown:
+        logger.debug("no CF attributes registered for %s", unknown)
     try:
         ds.to_netcdf(tmp, engine=NETCDF_ENGINE)
         os.chmod(tmp, _umask_mode())

@@ -498,6 +498,9 @@ class Scheme:
         (eigenvalues :math:`4/h^2` and :math:`1/h`), :math:`\\pi` for spectral ones.
     default_grid
         Points per side when none is given (1D).
+    max_points
+        Most points per side the scheme accepts (the spectral kernel's dense
+        differentiation matrices cost :math:`N^2` memory and work per line).
     description
         One line for help texts.
     """
@@ -510,6 +513,7 @@ class Scheme:
     pressure_smoothing: float
     wavenumber_factor: float
     default_grid: int
+    max_points: int
     description: str
 
     def check_points(self, points: int, option: str = "grid") -> int:
@@ -522,6 +526,17 @@ class Scheme:
                 f"{option} = {points} is even, but the {self.name!r} scheme needs an odd "
                 f"number of points (an even grid has an undamped Nyquist mode); "
                 f"use {int(points) + 1}"
+            )
+            raise ValueError(msg)
+        if points > self.max_points:
+            msg = (
+                f"{option} = {points} exceeds the {self.name!r} scheme's {self.max_points} "
+                f"points per side"
+                + (
+                    " (it converges to round-off by about 25; use --scheme fd2 for huge grids)"
+                    if self.odd_points
+                    else ""
+                )
             )
             raise ValueError(msg)
         return int(points)
@@ -546,6 +561,7 @@ SCHEMES: dict[str, Scheme] = {
         pressure_smoothing=1.0,
         wavenumber_factor=2.0,
         default_grid=64,
+        max_points=2**20,
         description="second-order finite differences with pressure smoothing",
     ),
     "spectral": Scheme(
@@ -557,6 +573,7 @@ SCHEMES: dict[str, Scheme] = {
         pressure_smoothing=0.0,
         wavenumber_factor=math.pi,
         default_grid=21,
+        max_points=1025,
         description="Fourier collocation (odd points, exponential convergence)",
     ),
 }

@@ -48,7 +48,7 @@ from scipy.optimize import brentq
 from tqdm.auto import tqdm
 
 from ns_granular._validate import check_alpha, check_integer, check_memory, check_positive
-from ns_granular.io import metadata
+from ns_granular.io import annotate, metadata
 from ns_granular.observables import ShearObservables, shear_observables
 from ns_granular.pde import GranularNS1D
 from ns_granular.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
@@ -598,10 +598,7 @@ def _steady_dataset(
             **{f"{k}_error": v for k, v in errors.items()},
         ),
     )
-    ds["x"].attrs.update(units="1", long_name="position in the scaled length l (eq. 3.1)")
-    ds["fields"].attrs.update(
-        units="1", long_name="theta-rescaled fields n/n_H, u/sqrt(theta/m), T/theta"
-    )
+    annotate(ds)
     return ds
 
 
@@ -917,4 +914,5 @@ def _branch_dataset(
         data[k] = (("point", "mode"), np.array([p[k] for p in points]))
     ds = xr.Dataset(data, coords={"point": idx})
     ds.attrs.update(metadata(config, critical_ratio=R_c, wall_s=wall_s, points=len(points)))
+    annotate(ds)
     return ds

@@ -239,3 +239,66 @@ def test_run_hcs_resume_equals_straight_run(tmp_path) -> None:
     other = DSMCConfig(Scene(0.8, 2, L=cfg.L), cfg.particles, cell_size=cfg.cell_size, dt=cfg.dt)
     with pytest.raises(ValueError, match="resume with the same parameters"):
         run_hcs(other, 30, resume=ck)
+
+
+def test_resume_checks_and_keeps_statistics(tmp_path) -> None:
+    """A resumed run reports the total wall time, refuses a shorter --tau, and a damaged
+    or foreign checkpoint is a clear CheckpointError."""
+    from dsmc.run import CheckpointError
+
+    cfg = _hcs_config(0.9, 2)
+    ck = tmp_path / "h.npz"
+    first = run_hcs(cfg, 25, checkpoint=ck)  # the final checkpoint is always written
+    resumed = run_hcs(cfg, 25, resume=ck)  # nothing left to do: same numbers, same cost
+    assert resumed.dlnT_dtau == first.dlnT_dtau
+    assert resumed.wall_s >= first.wall_s
+    assert resumed.particle_steps_per_s == pytest.approx(first.particle_steps_per_s, rel=0.5)
+    with pytest.raises(ValueError, match="past --tau"):
+        run_hcs(cfg, 21, resume=ck)
+    data = dict(np.load(ck))
+    data["state/pos"] = data["state/pos"][:-1]
+    np.savez(tmp_path / "cut.npz", **data)
+    with pytest.raises(CheckpointError, match="damaged or inconsistent"):
+        run_hcs(cfg, 30, resume=tmp_path / "cut.npz")
+    data = dict(np.load(ck))
+    data.pop("format")
+    np.savez(tmp_path / "foreign.npz", **data)
+    with pytest.raises(CheckpointError, match="format"):
+        run_hcs(cfg, 30, resume=tmp_path / "foreign.npz")
+
+
+@pytest.mark.parametrize("kill_after", [0.4, 1.2])
+def test_sigkill_then_resume_equals_straight_run(tmp_path, kill_after: float) -> None:
+    """SIGKILL at a random point of `dsmc hcs` (checkpoint writes included), then resume:
+    the same numbers as an uninterrupted run, and no orphan temporary files."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    args = ["dsmc", "hcs", "--alpha", "0.9", "--particles", "40000", "--tau", "60", "--json"]
+    straight = subprocess.run(
+        [sys.executable, "-m", "ns_granular.cli", *args], capture_output=True, text=True, check=True
+    )
+    ck = tmp_path / "k.npz"
+    cmd = [sys.executable, "-m", "ns_granular.cli", *args, "--checkpoint", str(ck)]
+    proc = subprocess.Popen([*cmd, "--checkpoint-every", "2"], stdout=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while not ck.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(kill_after)
+    if proc.poll() is None:
+        os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    resumed = subprocess.run(
+        [*cmd, "--resume", str(ck)], capture_output=True, text=True, check=True
+    )
+    a, b = json.loads(straight.stdout), json.loads(resumed.stdout)
+    for key in ("dlnT_dtau", "a2", "collisions", "steps", "dlnT_dtau_stderr"):
+        assert a[key] == b[key], key
+    resumed_again = subprocess.run(
+        [*cmd, "--resume", str(ck)], capture_output=True, text=True, check=True
+    )
+    assert json.loads(resumed_again.stdout)["a2"] == a["a2"]
+    assert not list(tmp_path.glob(".*.tmp"))

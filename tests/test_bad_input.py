@@ -1,0 +1,245 @@
+"""Bad input, table-driven over the CLI and the Python API, plus property tests.
+
+Every case must end in a clean error: exit status 2 and one line on stderr that names
+the offending option (warnings from the logging system aside), never a traceback, a
+hang or a silently changed run.  Validators are checked with hypothesis.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ns_granular._validate import check_alpha, check_dim, check_integer, check_positive
+from ns_granular.cli import main
+from ns_granular.scene import HCSNoise, Scene
+
+E = ["evolve", "--L-over-Lc", "1.2"]
+S = ["steady", "--L-over-Lc", "1.2"]
+B = ["branch"]
+D = ["dsmc", "hcs", "--particles", "30000", "--tau", "30"]
+
+#: (argv, a word the one-line error must contain)
+CLI_CASES: list[tuple[list[str], str]] = [
+    # theory
+    (["theory", "--alpha", "nan"], "alpha"),
+    (["theory", "--alpha", "inf"], "alpha"),
+    (["theory", "--alpha", "-1"], "alpha"),
+    (["theory", "--alpha", "0"], "alpha"),
+    (["theory", "--alpha", "1.5"], "alpha"),
+    (["theory", "--alpha", "1.0"], "alpha"),
+    (["theory", "--alpha", "x"], "--alpha"),
+    (["theory", "--dim", "1"], "dim"),
+    (["theory", "--dim", "4"], "dim"),
+    (["theory", "--dim", "2.5"], "--dim"),
+    (["theory", "--L", "-1"], "L"),
+    (["theory", "--L", "0"], "L"),
+    (["theory", "--L", "nan"], "L"),
+    (["theory", "--L", "20"], "L/L_c"),
+    (["theory", "--L-over-Lc", "0.5"], "L/L_c"),
+    (["theory", "--L-over-Lc", "3.0"], "A ="),
+    (["theory", "--L", "39", "--L-over-Lc", "1.2"], "--L-over-Lc"),
+    # evolve
+    (["evolve", "--L-over-Lc", "nan"], "L_over_Lc"),
+    (["evolve", "--L-over-Lc", "-1"], "L_over_Lc"),
+    (["evolve"], "--L-over-Lc"),
+    ([*E, "--grid", "4"], "grid"),
+    ([*E, "--grid", "0"], "grid"),
+    ([*E, "--grid", "-5"], "grid"),
+    ([*E, "--grid", "32"], "grid"),
+    ([*E, "--grid", "3.5"], "--grid"),
+    ([*E, "--grid", "1000001"], "grid"),
+    ([*E, "--scheme", "fd2", "--grid", "100000000"], "grid"),
+    ([*E, "--noise", "-1"], "--noise"),
+    ([*E, "--noise", "0"], "--noise"),
+    ([*E, "--noise", "nan"], "--noise"),
+    ([*E, "--noise", "0.8"], "--noise"),
+    ([*E, "--seed", "-1"], "--seed"),
+    ([*E, "--seed", str(2**70)], "--seed"),
+    ([*E, "--s-max", "0"], "s_max"),
+    ([*E, "--s-max", "inf"], "s_max"),
+    ([*E, "--s-max", "nan"], "s_max"),
+    ([*E, "--wall-budget", "-1"], "wall_budget"),
+    ([*E, "--solver", "magic"], "--solver"),
+    ([*E, "--scheme", "magic"], "--scheme"),
+    ([*E, "--geometry", "3d"], "--geometry"),
+    ([*E, "--geometry", "2d", "--dim", "3"], "dim"),
+    ([*E, "--out", "/nonexistent-folder/x.nc"], "--out"),
+    ([*E, "--out", "/tmp"], "--out"),
+    # steady
+    (["steady", "--L-over-Lc", "1.0"], "L/L_c"),
+    (["steady", "--L-over-Lc", "0.9"], "L/L_c"),
+    (["steady", "--L-over-Lc", "inf"], "L_over_Lc"),
+    (["steady", "--L-over-Lc", "2.9"], "branch"),
+    ([*S, "--alpha", "1"], "alpha"),
+    ([*S, "--grid", "10"], "grid"),
+    ([*S, "--grid", "7"], "grid"),
+    ([*S, "--scheme", "fd2", "--grid", "7"], "grid"),
+    ([*S, "--out", "/nonexistent-folder/x.nc"], "--out"),
+    # branch
+    ([*B, "--from", "1.5", "--to", "1.2"], "--to"),
+    ([*B, "--from", "0.5", "--to", "0.9"], "--to"),
+    ([*B, "--from", "-1"], "--from"),
+    ([*B, "--to", "nan"], "--to"),
+    ([*B, "--ds-max", "0"], "--ds-max"),
+    ([*B, "--ds-max", "-1"], "--ds-max"),
+    ([*B, "--ds-max", "nan"], "--ds-max"),
+    ([*B, "--grid", "8"], "grid"),
+    ([*B, "--alpha", "1.0"], "alpha"),
+    # dsmc hcs
+    (["dsmc", "hcs", "--particles", "0", "--tau", "30"], "--particles"),
+    (["dsmc", "hcs", "--particles", "-5", "--tau", "30"], "--particles"),
+    (["dsmc", "hcs", "--particles", "1e11", "--tau", "30"], "--particles"),
+    (["dsmc", "hcs", "--particles", "100000000000", "--tau", "30"], "--particles"),
+    (["dsmc", "hcs", "--particles", "100", "--tau", "30"], "particles"),
+    (["dsmc", "hcs", "--particles", "30000", "--tau", "nan"], "--tau"),
+    (["dsmc", "hcs", "--particles", "30000", "--tau", "inf"], "--tau"),
+    (["dsmc", "hcs", "--particles", "30000", "--tau", "0"], "--tau"),
+    (["dsmc", "hcs", "--particles", "30000", "--tau", "5"], "tau"),
+    (["dsmc", "hcs", "--particles", "30000"], "--tau"),
+    ([*D, "--dt", "0"], "--dt"),
+    ([*D, "--dt", "2"], "--dt"),
+    ([*D, "--dt", "nan"], "--dt"),
+    ([*D, "--cell-size", "0"], "--cell-size"),
+    ([*D, "--cell-size", "-1"], "--cell-size"),
+    ([*D, "--cell-size", "100"], "cell_size"),
+    ([*D, "--seed", "-3"], "--seed"),
+    ([*D, "--seed", str(2**64)], "--seed"),
+    ([*D, "--L", "-4"], "L"),
+    ([*D, "--dim", "5"], "dim"),
+    ([*D, "--checkpoint", "/nonexistent-folder/c.npz"], "--checkpoint"),
+    ([*D, "--resume", "/nonexistent-file.npz"], "nonexistent-file"),
+    # run
+    (["run", "--L", "10"], "L/L_c"),
+    (["run", "--grid", "10"], "grid"),
+    # no command, unknown command
+    ([], "command"),
+    (["bogus"], "bogus"),
+]
+
+
+def _one_line(err: str) -> list[str]:
+    return [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("WARNING")]
+
+
+@pytest.mark.parametrize(("argv", "word"), CLI_CASES, ids=[" ".join(c[0]) for c in CLI_CASES])
+def test_cli_bad_input_is_one_clean_line(argv, word, capsys: pytest.CaptureFixture[str]) -> None:
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse
+        rc = exc.code
+    err = capsys.readouterr().err
+    lines = _one_line(err)
+    assert rc == 2, err
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    assert word in lines[0], lines[0]
+
+
+def test_damaged_checkpoint_is_a_clean_error(tmp_path, capsys) -> None:
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"this is not a checkpoint")
+    assert main([*D, "--resume", str(bad)]) == 2
+    lines = _one_line(capsys.readouterr().err)
+    assert len(lines) == 1 and "bad.npz" in lines[0]
+
+
+def test_out_dir_that_is_a_file(tmp_path, capsys) -> None:
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["run", "--out-dir", str(f)]) == 2
+    assert "--out-dir" in capsys.readouterr().err
+
+
+def test_files_follow_the_umask(tmp_path) -> None:
+    from ns_granular.io import atomic_write_bytes
+
+    old = os.umask(0o022)
+    try:
+        path = atomic_write_bytes(tmp_path / "x.bin", b"1")
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == 0o644
+    assert not list(tmp_path.glob(".*.tmp"))  # no orphan temporary files
+
+
+def test_every_output_variable_has_cf_attributes(tmp_path) -> None:
+    from ns_granular.evolve import EvolveConfig, evolve
+    from ns_granular.io import annotate, read_dataset, write_dataset
+    from ns_granular.steady import BranchConfig, SteadyConfig, continue_branch, solve_steady
+
+    scene = Scene(0.95, 2, L_over_Lc=1.2)
+    datasets = [
+        evolve(EvolveConfig(scene, grid=11, s_max=20)).dataset,
+        solve_steady(SteadyConfig(scene, grid=11)).dataset,
+        continue_branch(BranchConfig(Scene(0.95, 2), R_to=1.02, grid=11)).dataset,
+    ]
+    for i, ds in enumerate(datasets):
+        assert annotate(ds) == []  # every name is in the table
+        back = read_dataset(write_dataset(ds, tmp_path / f"{i}.nc"))
+        for name in [*back.data_vars, *back.coords]:
+            assert back[name].attrs.get("units") == "1", name
+            assert back[name].attrs.get("long_name"), name
+        assert back.attrs["created"] and "command_line" in back.attrs
+
+
+# ------------------------------------------------------------------ property tests
+@given(st.floats(allow_nan=True, allow_infinity=True))
+def test_check_alpha_accepts_exactly_the_unit_interval(a: float) -> None:
+    if math.isfinite(a) and 0 < a <= 1:
+        assert float(check_alpha(a)[0]) == a
+    else:
+        with pytest.raises(ValueError, match="alpha"):
+            check_alpha(a)
+
+
+@given(st.one_of(st.integers(-10, 10), st.floats(), st.booleans(), st.text(max_size=3)))
+def test_check_dim(d: object) -> None:
+    if type(d) is int and d in (2, 3):
+        assert check_dim(d) == d
+    else:
+        with pytest.raises(ValueError, match="dim must be 2"):
+            check_dim(d)  # type: ignore[arg-type]
+
+
+@given(st.one_of(st.integers(), st.floats(), st.booleans()))
+def test_check_integer(v: object) -> None:
+    good = (
+        (type(v) is int or (isinstance(v, float) and math.isfinite(v) and v.is_integer()))
+        and 0 <= int(v) <= 2** 63 - 1  # type: ignore[call-overload]
+    )
+    if good:
+        assert check_integer(v, "--seed", minimum=0) == int(v)  # type: ignore[call-overload]
+    else:
+        with pytest.raises(ValueError, match="--seed"):
+            check_integer(v, "--seed", minimum=0)
+
+
+@given(st.floats(allow_nan=True, allow_infinity=True))
+def test_check_positive(v: float) -> None:
+    if math.isfinite(v) and v > 0:
+        assert check_positive(v, "--x") == v
+    else:
+        with pytest.raises(ValueError, match="--x"):
+            check_positive(v, "--x")
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.floats(0.05, 0.999),
+    st.sampled_from([2, 3]),
+    st.floats(0.1, 5.0),
+    st.integers(0, 2**62),
+)
+def test_scene_round_trip_and_box_consistency(alpha, dim, ratio, seed) -> None:
+    s = Scene(alpha, dim, L_over_Lc=ratio, initial=HCSNoise(1e-3, seed))
+    assert s.L == pytest.approx(ratio * s.L_c, rel=1e-12)
+    back = Scene.from_dict(s.as_dict())
+    assert back == s
+    assert Scene(alpha, dim, L=s.L).L_over_Lc == pytest.approx(ratio, rel=1e-12)
+    assert np.isfinite(s.l_M) and s.k_m > 0
