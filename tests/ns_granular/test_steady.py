@@ -262,9 +262,15 @@ def test_no_coarser_grid_means_unknown_error() -> None:
 
 
 def test_newton_never_hangs_on_a_bad_guess() -> None:
-    """At L/L_c = 2.8 the theory guess has A > 1 (negative density): a clear NewtonError."""
-    with pytest.raises(NewtonError, match="not finite"):
+    """At L/L_c = 2.8 the theory has A > 1 (negative density): refused, pointing to the
+    branch; a guess with negative temperature is a clear NewtonError, not an endless loop."""
+    with pytest.raises(ValueError, match="branch --to"):
         solve_steady(SteadyConfig(Scene(0.95, 2, L_over_Lc=2.8), grid=15))
+    cfg = SteadyConfig(Scene(0.95, 2, L_over_Lc=1.2), grid=15)
+    bad = SteadyProblem(0.95, 2, 15).theory_guess(1.2)
+    bad[3 * 15] = -0.5  # a negative temperature: sqrt(T) is NaN
+    with pytest.raises(NewtonError, match="not finite"):
+        solve_steady(cfg, initial=bad)
 
 
 def test_branch_config_rejects_nonsense() -> None:
