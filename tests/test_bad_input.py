@@ -7,6 +7,7 @@ hang or a silently changed run.  Validators are checked with hypothesis.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 
@@ -243,3 +244,54 @@ def test_scene_round_trip_and_box_consistency(alpha, dim, ratio, seed) -> None:
     assert back == s
     assert Scene(alpha, dim, L=s.L).L_over_Lc == pytest.approx(ratio, rel=1e-12)
     assert np.isfinite(s.l_M) and s.k_m > 0
+
+
+# ------------------------------------------------------------------ Ctrl-C keeps work
+def _interrupt_after(n: int):
+    calls = {"n": 0}
+
+    def hook(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] > n:
+            raise KeyboardInterrupt
+
+    return hook
+
+
+def test_ctrl_c_in_branch_keeps_the_points(tmp_path, monkeypatch, capsys) -> None:
+    from ns_granular import steady
+
+    original = steady.SteadyProblem.leading_eigenvalues
+    hook = _interrupt_after(2)
+
+    def eig(self, *args, **kwargs):
+        hook()
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(steady.SteadyProblem, "leading_eigenvalues", eig)
+    out = tmp_path / "b.nc"
+    assert main(["branch", "--grid", "11", "--to", "1.5", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and str(out) in err
+    from ns_granular.io import read_dataset
+
+    assert read_dataset(out).sizes["point"] == 2
+
+
+def test_ctrl_c_in_evolve_keeps_the_state(tmp_path, monkeypatch, capsys) -> None:
+    from ns_granular import evolve as evolve_module
+
+    hook = _interrupt_after(3)
+    original = evolve_module.ObservableRecorder.handle
+
+    def handle(self, field, t):
+        hook()
+        return original(self, field, t)
+
+    monkeypatch.setattr(evolve_module.ObservableRecorder, "handle", handle)
+    out = tmp_path / "e.nc"
+    assert main([*E, "--grid", "11", "--out", str(out), "--json"]) == 130
+    captured = capsys.readouterr()
+    assert "interrupted" in captured.err
+    assert json.loads(captured.out)["stop_reason"] == "interrupted"
+    assert out.exists()

@@ -82,6 +82,10 @@ def emit(result: Any, args: argparse.Namespace, *, title: str, out: str | None =
     if write_error is not None:
         print(f"ns-granular {args.command}: error: {write_error}", file=sys.stderr)
         return EXIT_USAGE
+    if getattr(result, "stop_reason", None) == "interrupted":
+        kept = f"; kept the state reached so far in {path}" if path and not write_error else ""
+        print(f"ns-granular {args.command}: interrupted (Ctrl-C){kept}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if not getattr(result, "success", True):
         print(f"ns-granular {args.command}: not converged: {result.message}", file=sys.stderr)
         return EXIT_NOT_CONVERGED

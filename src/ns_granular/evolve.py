@@ -325,7 +325,8 @@ class EvolveResult(RunResult):
     converged
         Whether the steady-state criterion was met (``status == 0``).
     stop_reason
-        Why the run ended: ``steady``, ``s_max``, ``step_budget`` or ``wall_budget``.
+        Why the run ended: ``steady``, ``s_max``, ``step_budget``, ``wall_budget`` or
+        ``interrupted`` (Ctrl-C: the state reached so far is kept).
     s_final, steps, compile_s, residual, beta
         Final scaled time, solver steps, compilation time of the right-hand side (not
         in ``wall_s``), final max-norm residual, :math:`d\\ln\\theta/ds`.
@@ -456,6 +457,8 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
     steps = int(solver.info.get("steps", 0))
     if steady.reached_at is not None:
         stop_reason = "steady"
+    elif "interrupted" in str(info.get("stop_reason", "")).lower():  # py-pde caught Ctrl-C
+        stop_reason = "interrupted"
     elif budget.exhausted:
         stop_reason = "wall_budget"
     elif s_end < config.s_max:

@@ -712,10 +712,14 @@ class BranchResult(RunResult):
         The discrete bifurcation point (L/L_c where the HCS shear mode is neutral).
     fold_at
         L/L_c of a fold where the continuation stopped, or ``None``.
+    stop_reason
+        ``reached`` (R_to), ``interrupted`` (Ctrl-C: the points so far are kept), or
+        why the continuation ended early.
     """
 
     critical_ratio: float
     fold_at: float | None
+    stop_reason: str = "reached"
 
     #: Columns of :meth:`table`.
     TABLE_KEYS = ("L_over_Lc", "A_n", "A_T", "omega_tilde", "cooling_ratio", "leading_eigenvalue")
@@ -813,64 +817,71 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
         row = e_R if land else w * t
         return np.vstack([prob.jacobian(Zc[:-1], Zc[-1], with_R=True), row[None, :]])
 
-    while computed < config.max_points:
-        Zp = Z.copy()
-        pred = Z + ds * tangent
-        land = pred[-1] > config.R_to and computed > 0
-        try:
-            Znew, hist = _newton(
-                lambda Zc, Zp=Zp, t=tangent: ext_residual(Zc, Zp, t),
-                lambda Zc, t=tangent: ext_jac(Zc, t),
-                pred,
-                tol=config.tol,
-                max_iter=12,
-                what=f"continuation step at L/L_c ~ {pred[-1]:.5g}",
+    interrupted = False
+    try:
+        while computed < config.max_points:
+            Zp = Z.copy()
+            pred = Z + ds * tangent
+            land = pred[-1] > config.R_to and computed > 0
+            try:
+                Znew, hist = _newton(
+                    lambda Zc, Zp=Zp, t=tangent: ext_residual(Zc, Zp, t),
+                    lambda Zc, t=tangent: ext_jac(Zc, t),
+                    pred,
+                    tol=config.tol,
+                    max_iter=12,
+                    what=f"continuation step at L/L_c ~ {pred[-1]:.5g}",
+                )
+            except NewtonError:
+                ds /= 2
+                if ds < config.ds_min:
+                    stop = f"step below ds_min at L/L_c = {Z[-1]:.6g}"
+                    logger.warning("continuation stopped: %s", stop)
+                    break
+                continue
+            # new tangent: null vector of [G_z G_R], oriented along the old one
+            Jz = prob.jacobian(Znew[:-1], Znew[-1], with_R=True)
+            t_new = np.linalg.solve(np.vstack([Jz, (w * tangent)[None, :]]), e_R)
+            t_new /= math.sqrt(t_new @ (w * t_new))
+            Z, tangent = Znew, t_new
+            R = float(Z[-1])
+            computed += 1
+            bar.update(max(0.0, min(R, config.R_to) - R_c - bar.n))
+            folded = tangent[-1] < 0 and computed > 1  # dR/ds changed sign: a fold
+            if R < config.R_from and not folded:
+                ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
+                continue
+            fields = Z[:nf]
+            obs, beta = prob.observables(fields, R)
+            ev = prob.leading_eigenvalues(fields, R, config.eigenvalues)
+            points.append(
+                {
+                    "L_over_Lc": R,
+                    **obs.as_dict(),
+                    "beta": beta,
+                    "residual": hist[-1],
+                    "eig_real": ev.real,
+                    "eig_imag": ev.imag,
+                    "stable": bool(ev[0].real < STABILITY_TOL),
+                    "tangent_R": float(tangent[-1]),
+                }
             )
-        except NewtonError:
-            ds /= 2
-            if ds < config.ds_min:
-                stop = f"step below ds_min at L/L_c = {Z[-1]:.6g}"
-                logger.warning("continuation stopped: %s", stop)
+            if folded:
+                logger.warning("the branch folds at L/L_c ~ %.6g; continuation stops there", R)
+                fold = R
+                stop = f"fold at L/L_c ~ {R:.6g}"
                 break
-            continue
-        # new tangent: null vector of [G_z G_R], oriented along the old one
-        Jz = prob.jacobian(Znew[:-1], Znew[-1], with_R=True)
-        t_new = np.linalg.solve(np.vstack([Jz, (w * tangent)[None, :]]), e_R)
-        t_new /= math.sqrt(t_new @ (w * t_new))
-        Z, tangent = Znew, t_new
-        R = float(Z[-1])
-        computed += 1
-        bar.update(max(0.0, min(R, config.R_to) - R_c - bar.n))
-        folded = tangent[-1] < 0 and computed > 1  # dR/ds changed sign: a fold
-        if R < config.R_from and not folded:
+            if land or R >= config.R_to:
+                break
             ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
-            continue
-        fields = Z[:nf]
-        obs, beta = prob.observables(fields, R)
-        ev = prob.leading_eigenvalues(fields, R, config.eigenvalues)
-        points.append(
-            {
-                "L_over_Lc": R,
-                **obs.as_dict(),
-                "beta": beta,
-                "residual": hist[-1],
-                "eig_real": ev.real,
-                "eig_imag": ev.imag,
-                "stable": bool(ev[0].real < STABILITY_TOL),
-                "tangent_R": float(tangent[-1]),
-            }
-        )
-        if folded:
-            logger.warning("the branch folds at L/L_c ~ %.6g; continuation stops there", R)
-            fold = R
-            stop = f"fold at L/L_c ~ {R:.6g}"
-            break
-        if land or R >= config.R_to:
-            break
-        ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
-    else:
-        stop = f"point budget max_points = {config.max_points} used up"
+        else:
+            stop = f"point budget max_points = {config.max_points} used up"
+    except KeyboardInterrupt:  # keep the points computed so far
+        interrupted = True
+        stop = f"interrupted (Ctrl-C) after {len(points)} points"
     bar.close()
+    if interrupted and not points:
+        raise KeyboardInterrupt
     if not points:
         msg = (
             f"continuation recorded no branch point in [{config.R_from}, {config.R_to}] "
@@ -896,6 +907,7 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
         extra={"critical_ratio": R_c, "fold_at": fold},
         critical_ratio=R_c,
         fold_at=fold,
+        stop_reason="interrupted" if interrupted else ("reached" if done else stop),
     )
 
 
