@@ -29,6 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dsmc.kernels import (
+    PARTNER_CELL,
+    PARTNER_NEAREST,
     apply_rescale,
     collide_cells,
     move_and_index,
@@ -38,10 +40,19 @@ from dsmc.kernels import (
     velocity_sums,
 )
 from dsmc.rng import initial_generator, make_rng_state
+from ns_granular._registry import lookup
 from ns_granular._validate import check_integer, check_memory, check_positive
 from ns_granular.scene import Scene
 
-__all__ = ["DSMCConfig", "DSMCSimulation", "DSMCState", "mean_speed"]
+__all__ = [
+    "COLLISION_SCHEMES",
+    "CollisionScheme",
+    "DSMCConfig",
+    "DSMCSimulation",
+    "DSMCState",
+    "get_collision_scheme",
+    "mean_speed",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -65,6 +76,46 @@ DEFAULT_CELL = 0.15
 DEFAULT_DT = 0.075
 #: Simulation temperature (energy per particle d T0 / 2).
 T0 = 1.0
+
+
+@dataclass(frozen=True)
+class CollisionScheme:
+    """A collision-partner selection of the NTC step.
+
+    Attributes
+    ----------
+    name
+        Registry name.
+    partner
+        Kernel code (:data:`dsmc.kernels.PARTNER_CELL` or ``PARTNER_NEAREST``).
+    tagged
+        Whether particles carry (id, last partner) tags through the sort.
+    description
+        One line for help texts.
+    """
+
+    name: str
+    partner: int
+    tagged: bool
+    description: str
+
+
+#: Collision-partner selections by name.  ``nearest`` is Bird's nearest-neighbour
+#: selection with no immediate repeat (DSMC07; the "sophisticated DSMC" of Gallis,
+#: Torczynski and Rader): the first particle is drawn at random in the cell, its partner
+#: is the nearest other particle, so the mean collision separation falls well below the
+#: cell size, and with it the transport error of large cells.
+COLLISION_SCHEMES: dict[str, CollisionScheme] = {
+    "cell": CollisionScheme("cell", PARTNER_CELL, False, "uniformly random partner in the cell"),
+    "nearest": CollisionScheme(
+        "nearest", PARTNER_NEAREST, True, "nearest neighbour in the cell, no immediate repeat"
+    ),
+}
+
+
+def get_collision_scheme(name: str) -> CollisionScheme:
+    """The scheme registered as ``name``; an unknown name lists the registered ones."""
+    return lookup(COLLISION_SCHEMES, name, "collision scheme")
 
 
 def mean_speed(temperature: float, dim: int) -> float:
@@ -94,6 +145,8 @@ class DSMCConfig:
         Time step in mean free times (default: see ``cell_size``).
     seed
         Seed of the initial state and of the collision stream.
+    collisions
+        Collision-partner selection, a name in :data:`COLLISION_SCHEMES`.
     """
 
     scene: Scene
@@ -102,8 +155,10 @@ class DSMCConfig:
     cell_size: float = DEFAULT_CELL
     dt: float = DEFAULT_DT
     seed: int = 0
+    collisions: str = "cell"
 
     def __post_init__(self) -> None:
+        get_collision_scheme(self.collisions)
         if not isinstance(self.scene, Scene):
             msg = f"DSMCConfig needs a Scene, got {self.scene!r}"
             raise ValueError(msg)
@@ -218,6 +273,18 @@ class DSMCState:
     time: float = 0.0
     physical_time: float = 0.0
     log_scale: float = 0.0
+    #: (particle id, last collision partner id), sorted with the particles; (0, 2) when
+    #: the collision scheme needs none
+    tags: NDArray[np.int64] = dataclasses.field(
+        default_factory=lambda: np.zeros((0, 2), dtype=np.int64)
+    )
+    #: summed distance of colliding pairs (lambda) and their number: the MCS
+    separation: NDArray[np.float64] = dataclasses.field(default_factory=lambda: np.zeros(2))
+
+    @property
+    def mcs_over_lambda(self) -> float:
+        """Mean collision separation over the mean free path (NaN before a collision)."""
+        return float(self.separation[0] / self.separation[1]) if self.separation[1] else math.nan
 
     def arrays(self) -> dict[str, np.ndarray]:
         """All fields as numpy arrays (for checkpoints)."""
@@ -234,6 +301,8 @@ class DSMCState:
             "gmax": self.gmax,
             "remainder": self.remainder,
             "rng": self.rng,
+            "tags": self.tags,
+            "separation": self.separation,
             **scalars,
         }
 
@@ -250,6 +319,8 @@ class DSMCState:
             time=float(data["time"]),
             physical_time=float(data["physical_time"]),
             log_scale=float(data["log_scale"]),
+            tags=np.array(data["tags"], dtype=np.int64).reshape(-1, 2),
+            separation=np.array(data["separation"], dtype=np.float64),
         )
 
 
@@ -272,6 +343,8 @@ class DSMCSimulation:
         self._cell = np.empty(n, dtype=np.int64)
         self._start = np.zeros(config.n_cells + 1, dtype=np.int64)
         self._sums = np.zeros(d + 1)
+        self._scheme = get_collision_scheme(config.collisions)
+        self._tags2 = np.empty((n if self._scheme.tagged else 0, 2), dtype=np.int64)
         self._rate = config.cross_section * config.time_step / config.cell_length**d
         self._energy = 0.5 * d * T0
         # the rescale of a step is applied in the next step's move pass (saving a pass
@@ -313,7 +386,12 @@ class DSMCSimulation:
             1.0,
             self._start,
         )
-        scatter_by_cell(self._cell, pos, vel, self._pos2, self._vel2, self._start)
+        tags = np.zeros((n if self._scheme.tagged else 0, 2), dtype=np.int64)
+        tags[:, 0] = np.arange(tags.shape[0])
+        tags[:, 1] = -1
+        scatter_by_cell(
+            self._cell, pos, vel, self._pos2, self._vel2, self._start, tags, self._tags2
+        )
         # initial gmax: twice the mean relative speed; it grows when exceeded
         gmax = np.full(config.n_cells, 2.0 * math.sqrt(2.0) * mean_speed(T0, d))
         return DSMCState(
@@ -322,6 +400,7 @@ class DSMCSimulation:
             gmax=gmax,
             remainder=np.zeros(config.n_cells),
             rng=make_rng_state(config.seed, stream=1),
+            tags=self._tags2.copy(),
         )
 
     @property
@@ -354,11 +433,25 @@ class DSMCSimulation:
             self._factor,
             self._start,
         )
-        scatter_by_cell(self._cell, s.pos, s.vel, self._pos2, self._vel2, self._start)
+        scatter_by_cell(
+            self._cell, s.pos, s.vel, self._pos2, self._vel2, self._start, s.tags, self._tags2
+        )
         s.pos, self._pos2 = self._pos2, s.pos
         s.vel, self._vel2 = self._vel2, s.vel
+        s.tags, self._tags2 = self._tags2, s.tags
         ncoll = collide_cells(
-            s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng, self._sums
+            s.pos,
+            s.vel,
+            self._start,
+            s.gmax,
+            s.remainder,
+            self._rate,
+            c.alpha,
+            s.rng,
+            self._sums,
+            self._scheme.partner,
+            s.tags,
+            s.separation,
         )
         s.physical_time += dt * math.exp(s.log_scale)
         # gmax is a running maximum in simulation units, where the rescaled velocities

@@ -20,11 +20,14 @@ from numpy.typing import NDArray
 from dsmc.rng import uniform
 
 __all__ = [
+    "PARTNER_CELL",
+    "PARTNER_NEAREST",
     "apply_rescale",
     "collide_cells",
     "collide_pair",
     "counting_sort",
     "move_and_index",
+    "nearest_partner",
     "rescale",
     "rescale_factors",
     "sample_direction",
@@ -83,16 +86,19 @@ def counting_sort(
     pos_out: NDArray[np.float64],
     vel_out: NDArray[np.float64],
     start: NDArray[np.int64],
+    tags: NDArray[np.int64],
+    tags_out: NDArray[np.int64],
 ) -> None:
     """Stable counting sort of the particles by cell into the ``*_out`` arrays.
 
     ``start`` (length ``n_cells + 1``) receives the first index of each cell; the
-    sorted cell indices are implied by it and not written.
+    sorted cell indices are implied by it and not written.  ``tags`` (N, 2): particle
+    id and last collision partner, moved along; pass (0, 2) arrays when unused.
     """
     start[:] = 0
     for i in range(cell.shape[0]):
         start[cell[i] + 1] += 1
-    scatter_by_cell(cell, pos, vel, pos_out, vel_out, start)
+    scatter_by_cell(cell, pos, vel, pos_out, vel_out, start, tags, tags_out)
 
 
 @nb.njit(cache=True)
@@ -103,10 +109,15 @@ def scatter_by_cell(
     pos_out: NDArray[np.float64],
     vel_out: NDArray[np.float64],
     start: NDArray[np.int64],
+    tags: NDArray[np.int64],
+    tags_out: NDArray[np.int64],
 ) -> None:
     """Second half of :func:`counting_sort`: ``start[c + 1]`` holds the count of cell c
-    on entry (from :func:`move_and_index`) and the first index of cell c + 1 on exit."""
+    on entry (from :func:`move_and_index`) and the first index of cell c + 1 on exit.
+
+    ``tags`` (particle id, last partner id) move with the particles when not empty."""
     n, d = pos.shape
+    with_tags = tags.shape[0] > 0
     n_cells = start.shape[0] - 1
     for c in range(n_cells):
         start[c + 1] += start[c]
@@ -118,6 +129,9 @@ def scatter_by_cell(
         for k in range(d):
             pos_out[j, k] = pos[i, k]
             vel_out[j, k] = vel[i, k]
+        if with_tags:
+            tags_out[j, 0] = tags[i, 0]
+            tags_out[j, 1] = tags[i, 1]
 
 
 @nb.njit(cache=True)
@@ -179,8 +193,15 @@ def collide_pair(
         vel[j, k] += dv
 
 
+#: Partner selection of :func:`collide_cells`: uniformly random in the cell (Bird's NTC).
+PARTNER_CELL = 0
+#: Partner selection: the nearest particle in the cell, no immediate repeat (Bird 2007).
+PARTNER_NEAREST = 1
+
+
 @nb.njit(cache=True)
 def collide_cells(
+    pos: NDArray[np.float64],
     vel: NDArray[np.float64],
     start: NDArray[np.int64],
     gmax: NDArray[np.float64],
@@ -189,6 +210,9 @@ def collide_cells(
     alpha: float,
     rng: NDArray[np.uint64],
     sums: NDArray[np.float64],
+    partner: int,
+    tags: NDArray[np.int64],
+    separation: NDArray[np.float64],
 ) -> int:
     r"""Bird's no-time-counter collisions in every cell; returns the number of collisions.
 
@@ -201,6 +225,12 @@ def collide_cells(
     ``sums`` (length d + 1) receives the velocity sum and the sum of squared speeds
     after the collisions, accumulated cell by cell while the cell is in cache, for
     :func:`rescale`.
+
+    ``partner`` chooses the second particle of a candidate pair: :data:`PARTNER_CELL`
+    (uniform in the cell) or :data:`PARTNER_NEAREST` (the nearest other particle of the
+    cell, except the first one's last collision partner; ``tags`` holds (id, last
+    partner id) per particle and is updated).  ``separation`` accumulates the sum of
+    the distances of colliding pairs and their number (the mean collision separation).
     """
     n_cells = start.shape[0] - 1
     d = vel.shape[1]
@@ -213,7 +243,21 @@ def collide_cells(
         nc = start[c + 1] - first
         if nc >= 2:
             collisions += _collide_cell(
-                vel, first, nc, c, gmax, remainder, rate, alpha, rng, g, sigma
+                pos,
+                vel,
+                first,
+                nc,
+                c,
+                gmax,
+                remainder,
+                rate,
+                alpha,
+                rng,
+                g,
+                sigma,
+                partner,
+                tags,
+                separation,
             )
         for i in range(first, first + nc):
             v2 = 0.0
@@ -225,7 +269,35 @@ def collide_cells(
 
 
 @nb.njit(cache=True)
+def nearest_partner(
+    pos: NDArray[np.float64], tags: NDArray[np.int64], i: int, first: int, nc: int
+) -> int:
+    """Index of the particle of cell [first, first + nc) nearest to ``i``, excluding ``i``
+    and its last collision partner (``tags[:, 1]``); -1 if there is none.
+
+    Cells tile the periodic box, so distances inside a cell need no wrapping.  Ties go
+    to the lower index.
+    """
+    d = pos.shape[1]
+    best = -1
+    best_r2 = math.inf
+    last = tags[i, 1]
+    for j in range(first, first + nc):
+        if j == i or tags[j, 0] == last:
+            continue
+        r2 = 0.0
+        for k in range(d):
+            dx = pos[j, k] - pos[i, k]
+            r2 += dx * dx
+        if r2 < best_r2:
+            best_r2 = r2
+            best = j
+    return best
+
+
+@nb.njit(cache=True)
 def _collide_cell(
+    pos: NDArray[np.float64],
     vel: NDArray[np.float64],
     first: int,
     nc: int,
@@ -237,6 +309,9 @@ def _collide_cell(
     rng: NDArray[np.uint64],
     g: NDArray[np.float64],
     sigma: NDArray[np.float64],
+    partner: int,
+    tags: NDArray[np.int64],
+    separation: NDArray[np.float64],
 ) -> int:
     """NTC collisions of one cell (see :func:`collide_cells`)."""
     d = vel.shape[1]
@@ -246,9 +321,14 @@ def _collide_cell(
     remainder[c] = expected - m
     for _ in range(m):
         i = first + int(uniform(rng) * nc)
-        j = first + int(uniform(rng) * (nc - 1))
-        if j >= i:
-            j += 1
+        if partner == PARTNER_NEAREST:
+            j = nearest_partner(pos, tags, i, first, nc)
+            if j < 0:
+                continue
+        else:
+            j = first + int(uniform(rng) * (nc - 1))
+            if j >= i:
+                j += 1
         g2 = 0.0
         for k in range(d):
             g[k] = vel[i, k] - vel[j, k]
@@ -260,6 +340,15 @@ def _collide_cell(
             sample_direction(g, gabs, rng, sigma)
             collide_pair(vel, i, j, sigma, alpha)
             collisions += 1
+            r2 = 0.0
+            for k in range(d):
+                dx = pos[j, k] - pos[i, k]
+                r2 += dx * dx
+            separation[0] += math.sqrt(r2)
+            separation[1] += 1.0
+            if partner == PARTNER_NEAREST:
+                tags[i, 1] = tags[j, 0]
+                tags[j, 1] = tags[i, 0]
     return collisions
 
 

@@ -18,6 +18,7 @@ __all__ = [
     "collide_pair_reference",
     "counting_sort_reference",
     "move_and_index_reference",
+    "nearest_partner_reference",
     "rescale_reference",
     "sample_direction_reference",
 ]
@@ -34,12 +35,23 @@ def move_and_index_reference(pos, vel, dt: float, box: float, cells_per_side: in
     return new, cell
 
 
-def counting_sort_reference(cell, n_cells: int, pos, vel):
-    """Stable argsort by cell; returns (pos, vel, start)."""
+def counting_sort_reference(cell, n_cells: int, pos, vel, tags=None):
+    """Stable argsort by cell; returns (pos, vel, start) or (pos, vel, start, tags)."""
     order = np.argsort(cell, kind="stable")
     start = np.zeros(n_cells + 1, dtype=np.int64)
     start[1:] = np.cumsum(np.bincount(cell, minlength=n_cells))
-    return pos[order], vel[order], start
+    if tags is None:
+        return pos[order], vel[order], start
+    return pos[order], vel[order], start, tags[order]
+
+
+def nearest_partner_reference(pos, tags, i: int, first: int, nc: int) -> int:
+    """Brute-force nearest other particle of the cell, not i's last partner (or -1)."""
+    others = [j for j in range(first, first + nc) if j != i and tags[j, 0] != tags[i, 1]]
+    if not others:
+        return -1
+    r2 = [float(np.sum((pos[j] - pos[i]) ** 2)) for j in others]
+    return others[int(np.argmin(r2))]  # argmin: the first of equal distances
 
 
 def sample_direction_reference(g: NDArray[np.float64], rng: NDArray[np.uint64]):
@@ -68,9 +80,27 @@ def collide_pair_reference(vi, vj, sigma, alpha: float):
     return vi - dv, vj + dv
 
 
-def collide_cells_reference(vel, start, gmax, remainder, rate: float, alpha: float, rng):
-    """NTC collisions, one candidate at a time in python; modifies the arrays in place."""
+def collide_cells_reference(
+    pos,
+    vel,
+    start,
+    gmax,
+    remainder,
+    rate: float,
+    alpha: float,
+    rng,
+    partner: int = 0,
+    tags=None,
+    separation=None,
+):
+    """NTC collisions, one candidate at a time in python; modifies the arrays in place.
+
+    ``partner`` 0 draws the second particle uniformly in the cell, 1 takes the nearest
+    one that is not the first's last partner (``tags``: id, last partner id).
+    ``separation`` accumulates the summed distance of colliding pairs and their count.
+    """
     collisions = 0
+    sep = np.zeros(2) if separation is None else separation
     for c in range(len(start) - 1):
         first, nc = int(start[c]), int(start[c + 1] - start[c])
         if nc < 2:
@@ -80,8 +110,13 @@ def collide_cells_reference(vel, start, gmax, remainder, rate: float, alpha: flo
         remainder[c] = expected - m
         for _ in range(m):
             i = first + int(uniform(rng) * nc)
-            j = first + int(uniform(rng) * (nc - 1))
-            j += j >= i
+            if partner == 1:
+                j = nearest_partner_reference(pos, tags, i, first, nc)
+                if j < 0:
+                    continue
+            else:
+                j = first + int(uniform(rng) * (nc - 1))
+                j += j >= i
             g = vel[i] - vel[j]
             gabs = float(np.linalg.norm(g))
             gmax[c] = max(gmax[c], gabs)
@@ -89,6 +124,10 @@ def collide_cells_reference(vel, start, gmax, remainder, rate: float, alpha: flo
                 sigma = sample_direction_reference(g, rng)
                 vel[i], vel[j] = collide_pair_reference(vel[i], vel[j], sigma, alpha)
                 collisions += 1
+                sep[0] += float(np.linalg.norm(pos[j] - pos[i]))
+                sep[1] += 1
+                if partner == 1:
+                    tags[i, 1], tags[j, 1] = tags[j, 0], tags[i, 0]
     return collisions
 
 

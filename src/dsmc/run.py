@@ -26,7 +26,7 @@ import numpy as np
 import xarray as xr
 from tqdm.auto import tqdm
 
-from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState
+from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState, get_collision_scheme
 from dsmc.samplers import HCSSampler, Sampler
 from ns_granular._validate import check_positive
 from ns_granular.io import atomic_write_bytes, metadata
@@ -226,11 +226,14 @@ def _read_checkpoint(path: str | Path) -> dict[str, np.ndarray]:
 def _validate_state(path: str | Path, config: DSMCConfig, state: DSMCState) -> None:
     """Shapes, dtypes and finiteness of a checkpoint's state against its configuration."""
     n, d = config.particles, config.dim
+    tagged = get_collision_scheme(config.collisions).tagged
     checks = [
         (state.pos.shape == (n, d) and state.pos.dtype == np.float64, "positions"),
         (state.vel.shape == (n, d) and state.vel.dtype == np.float64, "velocities"),
         (state.gmax.shape == (config.n_cells,), "per-cell g_max"),
         (state.remainder.shape == (config.n_cells,), "per-cell remainders"),
+        (state.tags.shape == ((n, 2) if tagged else (0, 2)), "particle tags"),
+        (state.separation.shape == (2,), "collision separation sums"),
         (bool(np.all(np.isfinite(state.pos)) and np.all(np.isfinite(state.vel))), "finite"),
         (bool(np.all((state.pos >= 0) & (state.pos <= config.L))), "positions in the box"),
         (state.step >= 0 and state.collisions >= 0, "counters"),
@@ -383,8 +386,9 @@ def run_hcs(
         "a2_stderr": a2_err,
         "a2_theory": a2_theory,
     }
-    ds = runner.dataset(tau_end=tau_end, **fits)
     state = runner.sim.state
+    mcs = state.mcs_over_lambda
+    ds = runner.dataset(tau_end=tau_end, mcs_over_lambda=mcs, **fits)
     return HCSResult(
         scene=config.scene,
         config=config,
@@ -400,6 +404,7 @@ def run_hcs(
             "particle_steps": state.step * config.particles,
         },
         dataset=ds,
+        extra={"mcs_over_lambda": mcs, "collisions_scheme": config.collisions},
         dlnT_dtau=slope,
         dlnT_dtau_stderr=slope_err,
         dlnT_dtau_theory=slope_theory,

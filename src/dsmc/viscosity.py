@@ -20,6 +20,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -66,8 +67,18 @@ class ViscosityMeasurement(RunResult):
     eta_star: float
     particle_steps: int
 
+    def summary(self) -> dict[str, Any]:
+        out = super().summary()
+        out.update(
+            eta_eff_stderr=self.eta_stderr,
+            seeds=self.seeds,
+            particle_steps_per_s=self.particle_steps / self.wall_s if self.wall_s else None,
+        )
+        return out
 
-def _run_one(config: DSMCConfig, amplitude: float, tau_end: float) -> tuple[float, int]:
+
+def _run_one(config: DSMCConfig, amplitude: float, tau_end: float) -> tuple[float, int, float]:
+    """Decay rate, particle-steps and mean collision separation of one seed."""
     sim = DSMCSimulation(config)
     d = config.dim
     k_lam = 2 * math.pi / config.L
@@ -92,7 +103,7 @@ def _run_one(config: DSMCConfig, amplitude: float, tau_end: float) -> tuple[floa
             s_scaled.append(s)
             amp.append(a / math.sqrt(T_pec))
     rate = float(np.polyfit(np.array(s_scaled), np.log(np.abs(amp)), 1)[0])
-    return rate, sim.state.step * config.particles
+    return rate, sim.state.step * config.particles, sim.state.mcs_over_lambda
 
 
 def measure_viscosity(
@@ -116,12 +127,13 @@ def measure_viscosity(
         Collisions per particle per run.
     """
     t0 = time.perf_counter()
-    rates, work = [], 0
+    rates, work, mcs = [], 0, []
     for i in range(seeds):
         cfg = dataclasses.replace(config, seed=config.seed + i)
-        r, w = _run_one(cfg, amplitude, tau_end)
+        r, w, m = _run_one(cfg, amplitude, tau_end)
         rates.append(r)
         work += w
+        mcs.append(m)
     rate = float(np.mean(rates))
     err = float(np.std(rates, ddof=1) / math.sqrt(seeds)) if seeds > 1 else float("nan")
     k = 2 * math.pi / (config.L * l_per_lambda(config.dim))
@@ -132,7 +144,14 @@ def measure_viscosity(
     ds = xr.Dataset(
         {"rate": ("seed", np.array(rates))},
         coords={"seed": config.seed + np.arange(seeds)},
-        attrs=metadata(config, seeds=seeds, amplitude=amplitude, tau_end=tau_end, eta_eff=eta),
+        attrs=metadata(
+            config,
+            seeds=seeds,
+            amplitude=amplitude,
+            tau_end=tau_end,
+            eta_eff=eta,
+            mcs_over_lambda=float(np.mean(mcs)),
+        ),
     )
     ds["rate"].attrs.update(
         units="1", long_name="decay rate of the shear wave per unit scaled time s"
@@ -151,6 +170,7 @@ def measure_viscosity(
         errors={"eta_eff": eta_err, "rate": err},
         wall_s=time.perf_counter() - t0,
         cost={"particle_steps": work},
+        extra={"mcs_over_lambda": float(np.mean(mcs)), "collisions_scheme": config.collisions},
         dataset=ds,
         seeds=seeds,
         rate=rate,

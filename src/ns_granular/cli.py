@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
-from ns_granular._names import GEOMETRY_NAMES, SCHEME_NAMES, SOLVER_NAMES
+from ns_granular._names import COLLISION_NAMES, GEOMETRY_NAMES, SCHEME_NAMES, SOLVER_NAMES
 
 #: The paper's default scene (Fig. 1): alpha = 0.95, hard disks, L = 39 mean free paths.
 DEFAULT_ALPHA = 0.95
@@ -218,6 +218,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_dsmc(args: argparse.Namespace) -> int:
+    """``ns-granular dsmc hcs|viscosity``: the DSMC measurements."""
+    if args.scene == "viscosity":
+        return cmd_dsmc_viscosity(args)
+    return cmd_dsmc_hcs(args)
+
+
+def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
     """``ns-granular dsmc hcs``: DSMC of the homogeneous cooling state against theory."""
     from dsmc.core import DSMCConfig  # lazy: dsmc may import ns_granular, not the reverse
     from dsmc.run import RunInterrupted, run_hcs
@@ -227,7 +234,14 @@ def cmd_dsmc(args: argparse.Namespace) -> int:
         scene = Scene.hcs_box(args.alpha, args.dim, args.cell_size)
     else:
         scene = Scene(args.alpha, args.dim, L=args.L)
-    cfg = DSMCConfig(scene, args.particles, cell_size=args.cell_size, dt=args.dt, seed=args.seed)
+    cfg = DSMCConfig(
+        scene,
+        args.particles,
+        cell_size=args.cell_size,
+        dt=args.dt,
+        seed=args.seed,
+        collisions=args.collisions,
+    )
     try:
         res = run_hcs(
             cfg,
@@ -244,6 +258,34 @@ def cmd_dsmc(args: argparse.Namespace) -> int:
         particles=cfg.particles, particles_per_cell=cfg.particles_per_cell, seed=cfg.seed
     )
     return emit(res, args, title="DSMC homogeneous cooling state")
+
+
+def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
+    """``ns-granular dsmc viscosity``: effective shear viscosity from shear-wave decay."""
+    from dsmc.core import DSMCConfig
+    from dsmc.viscosity import measure_viscosity
+    from ns_granular._validate import check_integer, check_positive
+    from ns_granular.scene import Scene
+
+    check_positive(args.particles_per_cell, "--particles-per-cell")
+    check_integer(args.seeds, "--seeds", minimum=1)
+    check_positive(args.tau, "--tau")
+    if args.L is None:
+        scene = Scene.hcs_box(args.alpha, args.dim, args.cell_size)
+    else:
+        scene = Scene(args.alpha, args.dim, L=args.L)
+    cells = max(1, round(scene._box() / args.cell_size)) ** args.dim
+    cfg = DSMCConfig(
+        scene,
+        max(2, round(args.particles_per_cell * cells)),
+        cell_size=args.cell_size,
+        dt=args.dt,
+        seed=args.seed,
+        collisions=args.collisions,
+    )
+    res = measure_viscosity(cfg, seeds=args.seeds, tau_end=args.tau)
+    res.extra.update(particles=cfg.particles, cell_size=cfg.cell_length, dt=cfg.dt)
+    return emit(res, args, title="DSMC effective shear viscosity")
 
 
 def cmd_steady(args: argparse.Namespace) -> int:
@@ -393,6 +435,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     h.add_argument("--resume", default=None, help="continue from this checkpoint")
     h.add_argument("--progress", action="store_true")
+    h.add_argument(
+        "--collisions",
+        choices=COLLISION_NAMES,
+        default="cell",
+        help="collision-partner selection (nearest: nearest neighbour, no repeat)",
+    )
+
+    v = dsub.add_parser("viscosity", help="effective shear viscosity from shear-wave decay")
+    _add_scene_args(v, need_length=False)
+    v.add_argument("--L", type=float, default=None, help="box side (default: 0.8 L_c)")
+    v.add_argument("--cell-size", type=float, default=0.15, dest="cell_size")
+    v.add_argument("--dt", type=float, default=0.075, help="time step in mean free times")
+    v.add_argument("--collisions", choices=COLLISION_NAMES, default="cell")
+    v.add_argument("--particles-per-cell", type=float, default=30.0, dest="particles_per_cell")
+    v.add_argument("--seeds", type=int, default=4)
+    v.add_argument("--seed", type=int, default=11, help="first seed")
+    v.add_argument("--tau", type=float, default=40.0, help="collisions per particle per seed")
+    v.add_argument("--out", default=None)
 
     p = sub.add_parser("run", help="main job: theory vs 1D Navier-Stokes on the default scene")
     _add_scene_args(p, need_length=False)

@@ -93,7 +93,9 @@ class RunResult:
             "L_over_Lc": self.scene.L_over_Lc,
         }
         initial = self.scene.initial.as_dict()
-        if initial.get("kind") == "hcs_noise":  # echo the inputs of the initial noise
+        if hasattr(self.config, "seed"):  # a particle run: its own random stream
+            out["seed"] = self.config.seed
+        elif initial.get("kind") == "hcs_noise":  # echo the inputs of the initial noise
             out.update(noise=initial["amplitude"], seed=initial["seed"])
         for key, value in self.values.items():
             out[key] = value

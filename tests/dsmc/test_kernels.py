@@ -70,36 +70,52 @@ def test_move_and_sort_match_reference(dim, rng) -> None:
     K.move_and_index(pos, vel, 0.9, box, m, cell, np.zeros(dim), 1.0, counts)
     np.testing.assert_allclose(pos, p_ref, atol=1e-12)
     np.testing.assert_array_equal(cell, c_ref)
+    tags = np.stack([np.arange(len(pos)), rng.integers(-1, len(pos), len(pos))], axis=1)
     out = (np.empty_like(pos), np.empty_like(vel), np.empty(m**dim + 1, np.int64))
-    K.counting_sort(cell, m**dim, pos, vel, *out)
-    ref = R.counting_sort_reference(cell, m**dim, pos, vel)
-    for a, b in zip(out, ref, strict=True):
+    tags_out = np.empty_like(tags)
+    K.counting_sort(cell, m**dim, pos, vel, *out, tags, tags_out)
+    ref = R.counting_sort_reference(cell, m**dim, pos, vel, tags)
+    for a, b in zip((*out, tags_out), ref, strict=True):
         np.testing.assert_array_equal(a, b)
-    # the counts filled by the move feed the scatter directly
+    # the counts filled by the move feed the scatter directly; no tags: (0, 2) arrays
     np.testing.assert_array_equal(counts[1:], np.bincount(cell, minlength=m**dim))
     out2 = (np.empty_like(pos), np.empty_like(vel))
-    K.scatter_by_cell(cell, pos, vel, *out2, counts)
+    none = np.zeros((0, 2), np.int64)
+    K.scatter_by_cell(cell, pos, vel, *out2, counts, none, none.copy())
     np.testing.assert_array_equal(out2[0], ref[0])
     np.testing.assert_array_equal(counts, ref[2])
 
 
+@pytest.mark.parametrize("partner", [K.PARTNER_CELL, K.PARTNER_NEAREST])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_collide_cells_matches_reference(dim, rng) -> None:
+def test_collide_cells_matches_reference(dim, partner, rng) -> None:
     n_cells, per = 6, 25
     vel = rng.standard_normal((n_cells * per, dim))
+    pos = rng.uniform(0, 1, (n_cells * per, dim))  # a unit cell each (no wrapping)
     start = np.arange(0, n_cells * per + 1, per, dtype=np.int64)
+    tags = np.stack([np.arange(n_cells * per), np.full(n_cells * per, -1)], axis=1)
     gmax = np.full(n_cells, 2.0)
     rem = rng.uniform(0, 1, n_cells)
     args = (0.05, 0.8)
-    v1, g1, r1, s1 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3)
-    v2, g2, r2, s2 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3)
-    sums = np.empty(dim + 1)
-    n1 = K.collide_cells(v1, start, g1, r1, *args, s1, sums)
-    n2 = R.collide_cells_reference(v2, start, g2, r2, *args, s2)
+    v1, g1, r1, s1, t1 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3), tags.copy()
+    v2, g2, r2, s2, t2 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3), tags.copy()
+    sums, sep1, sep2 = np.empty(dim + 1), np.zeros(2), np.zeros(2)
+    n1 = K.collide_cells(pos, v1, start, g1, r1, *args, s1, sums, partner, t1, sep1)
+    n2 = R.collide_cells_reference(pos, v2, start, g2, r2, *args, s2, partner, t2, sep2)
     assert n1 == n2 > 0
     np.testing.assert_allclose(v1, v2, atol=1e-13)
     np.testing.assert_allclose(g1, g2, rtol=1e-14)
     np.testing.assert_array_equal(s1, s2)
+    np.testing.assert_array_equal(t1, t2)
+    np.testing.assert_allclose(sep1, sep2, rtol=1e-13)
+    assert sep1[1] == n1
+    mcs = sep1[0] / sep1[1]
+    # random pairs in a unit cell are ~0.52 (2D) apart; nearest neighbours of 25 far less
+    if partner == K.PARTNER_NEAREST:
+        assert mcs < 0.3
+        assert np.all(t1[:, 1][t1[:, 1] >= 0] != t1[:, 0][t1[:, 1] >= 0])
+    else:
+        assert mcs > 0.4
     np.testing.assert_allclose(sums[:dim], v1.sum(axis=0), atol=1e-12)
     assert sums[dim] == pytest.approx(float(np.sum(v1 * v1)), rel=1e-13)
     # every cell conserves its momentum
@@ -125,6 +141,18 @@ def test_fused_rescale_in_move_matches_separate_passes(dim, rng) -> None:
     np.testing.assert_allclose(v1, v2, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(p1, p2, atol=1e-12)
     np.testing.assert_array_equal(c1, c2)
+
+
+def test_nearest_partner_matches_brute_force(rng) -> None:
+    pos = rng.uniform(0, 1, (40, 2))
+    tags = np.stack([np.arange(40), rng.integers(-1, 40, 40)], axis=1)
+    for i in range(10, 30):
+        assert K.nearest_partner(pos, tags, i, 10, 20) == R.nearest_partner_reference(
+            pos, tags, i, 10, 20
+        )
+    # a pair that just collided has no other partner in a two-particle cell
+    pair = np.array([[0, 1], [1, 0]])
+    assert K.nearest_partner(pos, pair, 0, 0, 2) == -1
 
 
 def test_rescale_matches_reference(rng) -> None:
