@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState, mean_speed
+from dsmc.core import COLLISION_SCHEMES, DSMCConfig, DSMCSimulation, DSMCState, mean_speed
 from dsmc.run import RunInterrupted, Runner, load_checkpoint, run_hcs
 from dsmc.samplers import HCSSampler, ModeSampler, make_sampler
 from ns_granular.cli import main
@@ -49,7 +49,7 @@ def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
     assert ds.attrs["seed"] == 1
 
 
-def _relax_from_uniform_speed(dim: int, seed: int) -> DSMCSimulation:
+def _relax_from_uniform_speed(dim: int, seed: int, collisions: str = "cell") -> DSMCSimulation:
     # cells of lambda/2: an equilibrium gas is blind to the cell size
     cfg = DSMCConfig(
         Scene(1.0, dim, L=10.0 if dim == 2 else 5.0),
@@ -57,6 +57,7 @@ def _relax_from_uniform_speed(dim: int, seed: int) -> DSMCSimulation:
         cell_size=0.5,
         dt=0.15,
         seed=seed,
+        collisions=collisions,
     )
     sim = DSMCSimulation(cfg)
     v = sim.state.vel
@@ -66,9 +67,12 @@ def _relax_from_uniform_speed(dim: int, seed: int) -> DSMCSimulation:
     return sim
 
 
+@pytest.mark.parametrize("collisions", sorted(COLLISION_SCHEMES))
 @pytest.mark.parametrize("dim", [2, 3])
-def test_elastic_gas_relaxes_to_maxwellian_and_collides_at_boltzmann_rate(dim: int) -> None:
-    sim = _relax_from_uniform_speed(dim, seed=4)
+def test_elastic_gas_relaxes_to_maxwellian_and_collides_at_boltzmann_rate(
+    dim: int, collisions: str
+) -> None:
+    sim = _relax_from_uniform_speed(dim, seed=4, collisions=collisions)
     before = sim.state.vel[:, 0] / math.sqrt(sim.temperature_sim())
     assert stats.kstest(before, "norm").pvalue < P_MIN  # the test can fail
     while sim.tau < 10:
@@ -97,8 +101,9 @@ def test_same_seed_same_run() -> None:
     assert not np.array_equal(a.state.vel[:10], c.state.vel[:10])
 
 
-def test_restart_is_bit_for_bit(tmp_path) -> None:
-    cfg = _hcs_config(0.8, 2)
+@pytest.mark.parametrize("collisions", sorted(COLLISION_SCHEMES))
+def test_restart_is_bit_for_bit(tmp_path, collisions: str) -> None:
+    cfg = dataclasses.replace(_hcs_config(0.8, 2), collisions=collisions)
     path = tmp_path / "ck.npz"
     straight = Runner(DSMCSimulation(cfg), [HCSSampler(), ModeSampler()], sample_every=2.0)
     straight.run(30)
@@ -113,7 +118,7 @@ def test_restart_is_bit_for_bit(tmp_path) -> None:
     first.save(path)
     resumed = load_checkpoint(path, [HCSSampler(), ModeSampler()])
     resumed.run(30)
-    for key in ("pos", "vel", "gmax", "remainder", "rng"):
+    for key in ("pos", "vel", "gmax", "remainder", "rng", "tags", "separation"):
         np.testing.assert_array_equal(
             getattr(resumed.sim.state, key), getattr(straight.sim.state, key)
         )
