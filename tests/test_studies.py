@@ -26,7 +26,9 @@ def test_fig1_study(tmp_path: Path) -> None:
     assert png.stat().st_size > 1000
 
 
-@pytest.mark.filterwarnings("ignore:cells of")  # coarse cells on purpose: a smoke test
+@pytest.mark.filterwarnings(
+    "ignore:the expected mean collision"
+)  # coarse cells on purpose: a smoke test
 def test_dsmc_viscosity_study(tmp_path: Path) -> None:
     study = _load("dsmc_viscosity")
     nc, png = tmp_path / "v.nc", tmp_path / "v.png"

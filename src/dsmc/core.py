@@ -67,9 +67,16 @@ MAX_DT_REFUSE = 1.0
 #: per cell (counts, offsets, g_max): the up-front memory estimate.
 PARTICLE_WORK_BYTES = 48
 CELL_WORK_BYTES = 32
-#: Largest cell side, in mean free paths, accepted without a warning: at lambda/2 the
-#: effective shear viscosity is about 6% high.
-MAX_CELL_LAMBDA = 0.5
+#: Largest expected mean collision separation (MCS), in mean free paths, accepted
+#: without a warning: just above that of random partners in cells of lambda/2 (0.261,
+#: 2D), where the effective shear viscosity is about 6% high.
+MAX_MCS_LAMBDA = 0.27
+#: Mean distance between two uniform random points of a unit square and a unit cube:
+#: the MCS of the ``cell`` scheme over the cell side.
+RANDOM_PAIR_DISTANCE = {2: 0.5214, 3: 0.6617}
+#: Measured nearest-partner MCS over the ideal-gas nearest-neighbour distance (the
+#: cell walls cut off neighbours): 0.050 / 0.046 in 2D, 30 per cell of lambda/2.
+NEAREST_WALL_FACTOR = 1.1
 #: Defaults from the viscosity study: eta_eff = eta_0 + 0.13 dx^2 + 0.33 dt^2 puts
 #: (0.15 lambda, 0.075 t_mf) at +0.5% of the converged viscosity.
 DEFAULT_CELL = 0.15
@@ -195,13 +202,31 @@ class DSMCConfig:
                 f"comes out several percent high; use dt <= {DEFAULT_DT} for 0.5%",
                 stacklevel=3,
             )
-        if self.cell_length > MAX_CELL_LAMBDA:
+        mcs = self.expected_mcs_over_lambda
+        if mcs > MAX_MCS_LAMBDA:
             warnings.warn(
-                f"cells of {self.cell_length:.3g} lambda exceed {MAX_CELL_LAMBDA} lambda: "
-                f"the shear viscosity comes out > 6% high (fine for the HCS only); use "
-                f"cell_size <= {DEFAULT_CELL} for 0.5%",
+                f"the expected mean collision separation {mcs:.3g} lambda (cells of "
+                f"{self.cell_length:.3g} lambda, {self.collisions!r} partners) exceeds "
+                f"{MAX_MCS_LAMBDA} lambda: the shear viscosity comes out > 6% high (fine "
+                f"for the HCS only); use cell_size <= {DEFAULT_CELL} for 0.5%",
                 stacklevel=3,
             )
+
+    @property
+    def expected_mcs_over_lambda(self) -> float:
+        r"""Mean collision separation expected before the run, in mean free paths.
+
+        ``cell``: the mean distance of two random points of a cell.  ``nearest``: the
+        mean nearest-neighbour distance of an ideal gas at the particles-per-cell
+        density, :math:`\Gamma(1 + 1/d) / (n\,\omega_d)^{1/d}`, which the cell walls
+        raise by about 10% (measured).  Every run records the measured value.
+        """
+        d = self.dim
+        if self.collisions == "nearest":
+            omega = math.pi if d == 2 else 4 * math.pi / 3
+            density = self.particles_per_cell / self.cell_length**d
+            return NEAREST_WALL_FACTOR * math.gamma(1 + 1 / d) / (density * omega) ** (1 / d)
+        return RANDOM_PAIR_DISTANCE[d] * self.cell_length
 
     @property
     def alpha(self) -> float:

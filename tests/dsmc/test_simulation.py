@@ -35,7 +35,7 @@ def _hcs_config(alpha: float, dim: int, seed: int = 1) -> DSMCConfig:
     )
 
 
-@pytest.mark.filterwarnings("ignore:cells of 1 lambda")  # the HCS is blind to cell size
+@pytest.mark.filterwarnings("ignore:the expected mean collision")  # HCS: blind to cells
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("alpha", [0.9, 0.7])
 def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
@@ -169,7 +169,7 @@ def test_bad_config(kwargs, match) -> None:
 def test_unsafe_settings_warn() -> None:
     with pytest.warns(UserWarning, match="dt = 0.8 mean free times"):
         DSMCConfig(Scene(0.9, 2, L=10.0), 20000, cell_size=0.5, dt=0.8)
-    with pytest.warns(UserWarning, match="cells of 2 lambda exceed 0.5"):
+    with pytest.warns(UserWarning, match="mean collision separation 1.04 lambda"):
         DSMCConfig(Scene(0.9, 2, L=10.0), 2000, cell_size=2.0)
 
 
