@@ -67,6 +67,7 @@ def _relax_from_uniform_speed(dim: int, seed: int, collisions: str = "cell") -> 
     return sim
 
 
+@pytest.mark.filterwarnings("ignore:the expected mean collision")  # equilibrium: blind to it
 @pytest.mark.parametrize("collisions", sorted(COLLISION_SCHEMES))
 @pytest.mark.parametrize("dim", [2, 3])
 def test_elastic_gas_relaxes_to_maxwellian_and_collides_at_boltzmann_rate(
