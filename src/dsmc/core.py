@@ -42,7 +42,7 @@ from dsmc.kernels import (
 from dsmc.rng import initial_generator, make_rng_state
 from ns_granular._registry import lookup
 from ns_granular._validate import check_integer, check_memory, check_positive
-from ns_granular.scene import Scene
+from ns_granular.scene import Scene, SceneBacked
 
 __all__ = [
     "COLLISION_SCHEMES",
@@ -133,7 +133,7 @@ def mean_speed(temperature: float, dim: int) -> float:
 
 
 @dataclass(frozen=True)
-class DSMCConfig:
+class DSMCConfig(SceneBacked):
     """A DSMC run.
 
     Attributes
@@ -227,19 +227,6 @@ class DSMCConfig:
             density = self.particles_per_cell / self.cell_length**d
             return NEAREST_WALL_FACTOR * math.gamma(1 + 1 / d) / (density * omega) ** (1 / d)
         return RANDOM_PAIR_DISTANCE[d] * self.cell_length
-
-    @property
-    def alpha(self) -> float:
-        return self.scene.alpha
-
-    @property
-    def dim(self) -> int:
-        return self.scene.dim
-
-    @property
-    def L(self) -> float:
-        """Box side in mean free paths."""
-        return self.scene._box()
 
     @property
     def cells_per_side(self) -> int:

@@ -38,7 +38,7 @@ from ns_granular.io import annotate, metadata
 from ns_granular.observables import ShearObservables, shear_observables
 from ns_granular.pde import GEOMETRIES, GranularNavierStokes, make_grid
 from ns_granular.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
-from ns_granular.scene import Scene
+from ns_granular.scene import Scene, SceneBacked
 from ns_granular.schemes import get_scheme
 from ns_granular.theory import FreeShearTheory, free_shear_state
 from ns_granular.trackers import (
@@ -114,7 +114,7 @@ DEFAULT_SCHEME = "spectral"
 
 
 @dataclass(frozen=True)
-class EvolveConfig:
+class EvolveConfig(SceneBacked):
     """One time integration of a :class:`~ns_granular.scene.Scene`.
 
     Attributes
@@ -195,21 +195,8 @@ class EvolveConfig:
             check_positive(self.dt, "dt")
 
     @property
-    def alpha(self) -> float:
-        return self.scene.alpha
-
-    @property
-    def dim(self) -> int:
-        return self.scene.dim
-
-    @property
     def L_over_Lc(self) -> float:
         return self.scene.ratio()
-
-    @property
-    def L(self) -> float:
-        """Box side in mean free paths."""
-        return self.scene._box()
 
     @property
     def l_M(self) -> float:
@@ -503,15 +490,7 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
         success=converged,
         status=STATUS_SUCCESS if converged else STATUS_NOT_CONVERGED,
         message=message,
-        values={
-            "A_n": obs.A_n,
-            "A_T": obs.A_T,
-            "omega_tilde": obs.omega_tilde,
-            "cooling_ratio": obs.cooling_ratio,
-            "energy_ratio": obs.energy_ratio,
-            "state": obs.state,
-            "direction": obs.direction,
-        },
+        values=obs.values(),
         errors=errors,
         wall_s=wall_s,
         cost={"steps": steps, "s_final": s_final, "compile_s": compile_s},

@@ -176,6 +176,11 @@ class ShearObservables:
         """Plain dictionary of the attributes."""
         return dict(asdict(self))
 
+    def values(self) -> dict[str, float | str]:
+        """The observables every run reports (the ``values`` of a result)."""
+        keys = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio", "state")
+        return {k: getattr(self, k) for k in (*keys, "direction")}
+
 
 def shear_observables(
     n: ArrayLike,

@@ -38,6 +38,7 @@ __all__ = [
     "HCSNoise",
     "InitialCondition",
     "Scene",
+    "SceneBacked",
 ]
 
 #: Relative mismatch tolerated between a given L and L_over_Lc (round trips of output).
@@ -362,3 +363,22 @@ class Scene:
         if self.L_over_Lc is not None:
             box += f" (L/L_c = {self.L_over_Lc:.4g})"
         return f"alpha = {self.alpha:g}, d = {self.dim}, {box}"
+
+
+class SceneBacked:
+    """Mixin of the run configurations that hold a ``scene``: its gas and box, read-only."""
+
+    scene: Scene
+
+    @property
+    def alpha(self) -> float:
+        return self.scene.alpha
+
+    @property
+    def dim(self) -> int:
+        return self.scene.dim
+
+    @property
+    def L(self) -> float:
+        """Box side in mean free paths (ValueError for a scene without a box)."""
+        return self.scene._box()

@@ -322,21 +322,33 @@ def _dmatrix(n: int, length: float) -> Array:
     return D
 
 
+@nb.njit(cache=True, inline="always")
+def _along_x(D: Array, f: Array, i: int, j: int) -> float:
+    """The x-derivative of ``f`` at point (i, j): row i of D applied to column j."""
+    s = 0.0
+    for k in range(f.shape[0]):
+        s += D[i, k] * f[k, j]
+    return s
+
+
+@nb.njit(cache=True, inline="always")
+def _along_y(D: Array, f: Array, i: int, j: int) -> float:
+    """The y-derivative of ``f`` at point (i, j) (zero on a 1D grid)."""
+    s = 0.0
+    if f.shape[1] > 1:
+        for k in range(f.shape[1]):
+            s += D[j, k] * f[i, k]
+    return s
+
+
 @nb.njit(cache=True)
 def _deriv(f: Array, Dx: Array, Dy: Array, gx: Array, gy: Array) -> None:
     """Spectral x and y derivatives of a real (Nx, Ny) field into ``gx``, ``gy``."""
     nx, ny = f.shape
     for i in range(nx):
         for j in range(ny):
-            sx = 0.0
-            for k in range(nx):
-                sx += Dx[i, k] * f[k, j]
-            gx[i, j] = sx
-            sy = 0.0
-            if ny > 1:
-                for k in range(ny):
-                    sy += Dy[j, k] * f[i, k]
-            gy[i, j] = sy
+            gx[i, j] = _along_x(Dx, f, i, j)
+            gy[i, j] = _along_y(Dy, f, i, j)
 
 
 @nb.njit(cache=True)
@@ -345,13 +357,7 @@ def _divergence(fx: Array, fy: Array, Dx: Array, Dy: Array, out: Array) -> None:
     nx, ny = fx.shape
     for i in range(nx):
         for j in range(ny):
-            s = 0.0
-            for k in range(nx):
-                s += Dx[i, k] * fx[k, j]
-            if ny > 1:
-                for k in range(ny):
-                    s += Dy[j, k] * fy[i, k]
-            out[i, j] = s
+            out[i, j] = _along_x(Dx, fx, i, j) + _along_y(Dy, fy, i, j)
 
 
 @nb.njit(cache=True)

@@ -418,17 +418,6 @@ def resample_profile(f: Array, points: int, length: float, *, shift: float = 0.0
     return (c @ np.exp(1j * np.outer(k, y))).real
 
 
-def _steady_values(obs: ShearObservables) -> dict[str, Any]:
-    return {
-        "A_n": obs.A_n,
-        "A_T": obs.A_T,
-        "omega_tilde": obs.omega_tilde,
-        "cooling_ratio": obs.cooling_ratio,
-        "energy_ratio": obs.energy_ratio,
-        "state": obs.state,
-    }
-
-
 def _newton_from(
     prob: SteadyProblem, guess: Array, R: float, tol: float
 ) -> tuple[Array, list[float]]:
@@ -559,7 +548,7 @@ def solve_steady(
         success=True,
         status=STATUS_SUCCESS,
         message=f"converged in {len(hist) - 1} Newton iterations",
-        values=_steady_values(obs),
+        values=obs.values(),
         errors=errors,
         wall_s=wall_s,
         cost={"iterations": len(hist) - 1},
