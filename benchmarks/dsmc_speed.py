@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from dsmc.core import DSMCConfig, DSMCSimulation
+from dsmc.core import COLLISION_SCHEMES, DSMCConfig, DSMCSimulation
 from dsmc.samplers import HCSSampler
 from ns_granular.scene import Scene
 
@@ -43,13 +43,17 @@ SAMPLE_EVERY_STEPS = 7
 BYTES_PER_PARTICLE = 64 + 8 + 40 + 32 + 32
 
 
-def config(n: int) -> DSMCConfig:
+def config(n: int, collisions: str = "cell") -> DSMCConfig:
     m = max(2, round(math.sqrt(n / PPC)))
-    return DSMCConfig(Scene(0.9, 2, L=m * CELL), n, cell_size=CELL, dt=0.15, seed=1)
+    return DSMCConfig(
+        Scene(0.9, 2, L=m * CELL), n, cell_size=CELL, dt=0.15, seed=1, collisions=collisions
+    )
 
 
-def time_numba(n: int, steps: int, repeats: int = 5, sample: bool = False) -> dict:
-    sim = DSMCSimulation(config(n))
+def time_numba(
+    n: int, steps: int, repeats: int = 5, sample: bool = False, collisions: str = "cell"
+) -> dict:
+    sim = DSMCSimulation(config(n, collisions))
     sampler = HCSSampler()
     sim.step()  # compile / load cache
     rates, coll = [], []
@@ -155,6 +159,16 @@ def main() -> None:
             f"{smp['steps_per_s']:>12.3g}{npy:>16.3g}{nb_['steps_per_s'] / npy:>13.1f}"
             f"{nb_['steps_per_s'] / roof:>10.2f}"
         )
+    print(f"\n{'N':>10}{'scheme':>10}{'numba steps/s':>16}{'coll/s':>12}{'cost vs cell':>14}")
+    for n in (200_000, 1_000_000):
+        steps = 40 if n <= 200_000 else 10
+        base = time_numba(n, steps)["steps_per_s"]
+        for scheme in sorted(COLLISION_SCHEMES):
+            r = time_numba(n, steps, collisions=scheme)
+            print(
+                f"{n:>10.0e}{scheme:>10}{r['steps_per_s']:>16.3g}{r['coll_per_s']:>12.3g}"
+                f"{base / r['steps_per_s']:>14.2f}"
+            )
     sizes = [10_000, 100_000, 1_000_000] + ([] if args.quick else [10_000_000])
     print(f"\n{'N':>10}{'ns per particle-step':>22}")
     for n in sizes:
