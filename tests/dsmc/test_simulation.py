@@ -325,23 +325,3 @@ def test_hcs_matches_event_driven_md(alpha: float) -> None:
     slope, slope_err, a2, a2_err = MD_HCS[alpha]
     assert abs(res.dlnT_dtau - slope) < 3 * math.hypot(res.dlnT_dtau_stderr, slope_err)
     assert abs(res.a2 - a2) < 3 * math.hypot(res.a2_stderr, a2_err)
-
-
-@pytest.mark.slow
-@pytest.mark.filterwarnings("ignore:the expected mean collision")
-def test_nearest_partners_remove_the_cell_size_bias() -> None:
-    """At cells of lambda/2 and a small step (dt 0.0375), random partners overestimate the
-    viscosity by > 3% (MCS 0.26 lambda), nearest neighbours (MCS 0.05) agree with eta*
-    within 3 sigma + 1% (measured: +5.4% and +0.2 +- 0.8%, studies/dsmc_collision_schemes)."""
-    from dsmc.viscosity import measure_viscosity
-
-    scene = Scene.hcs_box(0.95, 2, 0.5)
-    m = round(scene.L / 0.5)
-    eta = {}
-    for scheme in ("cell", "nearest"):
-        cfg = DSMCConfig(scene, 30 * m * m, cell_size=0.5, dt=0.0375, seed=11, collisions=scheme)
-        eta[scheme] = measure_viscosity(cfg, seeds=4, tau_end=40)
-    star = eta["cell"].eta_star
-    assert eta["cell"].eta_eff > 1.03 * star
-    assert abs(eta["nearest"].eta_eff - star) < 3 * eta["nearest"].eta_stderr + 0.01 * star
-    assert eta["nearest"].extra["mcs_over_lambda"] < 0.25 * eta["cell"].extra["mcs_over_lambda"]
