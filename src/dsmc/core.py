@@ -81,6 +81,9 @@ NEAREST_WALL_FACTOR = 1.1
 #: (0.15 lambda, 0.075 t_mf) at +0.5% of the converged viscosity.
 DEFAULT_CELL = 0.15
 DEFAULT_DT = 0.075
+#: The mean collision separation is measured every this many steps (a statistical
+#: figure; measuring it every step costs about 20% of a step out of cache).
+MCS_SAMPLE_EVERY = 8
 #: Simulation temperature (energy per particle d T0 / 2).
 T0 = 1.0
 
@@ -464,6 +467,7 @@ class DSMCSimulation:
             self._scheme.partner,
             s.tags,
             s.separation,
+            s.step % MCS_SAMPLE_EVERY == 0,
         )
         s.physical_time += dt * math.exp(s.log_scale)
         # gmax is a running maximum in simulation units, where the rescaled velocities

@@ -213,6 +213,7 @@ def collide_cells(
     partner: int,
     tags: NDArray[np.int64],
     separation: NDArray[np.float64],
+    measure: bool = True,
 ) -> int:
     r"""Bird's no-time-counter collisions in every cell; returns the number of collisions.
 
@@ -230,7 +231,9 @@ def collide_cells(
     (uniform in the cell) or :data:`PARTNER_NEAREST` (the nearest other particle of the
     cell, except the first one's last collision partner; ``tags`` holds (id, last
     partner id) per particle and is updated).  ``separation`` accumulates the sum of
-    the distances of colliding pairs and their number (the mean collision separation).
+    the distances of colliding pairs and their number (the mean collision separation)
+    when ``measure`` is true (the caller samples it every few steps: reading the
+    positions costs about 20% of a step out of cache).
     """
     n_cells = start.shape[0] - 1
     d = vel.shape[1]
@@ -258,6 +261,7 @@ def collide_cells(
                 partner,
                 tags,
                 separation,
+                measure,
             )
         for i in range(first, first + nc):
             v2 = 0.0
@@ -312,6 +316,7 @@ def _collide_cell(
     partner: int,
     tags: NDArray[np.int64],
     separation: NDArray[np.float64],
+    measure: bool,
 ) -> int:
     """NTC collisions of one cell (see :func:`collide_cells`)."""
     d = vel.shape[1]
@@ -340,12 +345,13 @@ def _collide_cell(
             sample_direction(g, gabs, rng, sigma)
             collide_pair(vel, i, j, sigma, alpha)
             collisions += 1
-            r2 = 0.0
-            for k in range(d):
-                dx = pos[j, k] - pos[i, k]
-                r2 += dx * dx
-            separation[0] += math.sqrt(r2)
-            separation[1] += 1.0
+            if measure:
+                r2 = 0.0
+                for k in range(d):
+                    dx = pos[j, k] - pos[i, k]
+                    r2 += dx * dx
+                separation[0] += math.sqrt(r2)
+                separation[1] += 1.0
             if partner == PARTNER_NEAREST:
                 tags[i, 1] = tags[j, 0]
                 tags[j, 1] = tags[i, 0]
