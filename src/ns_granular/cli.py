@@ -464,6 +464,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: API names of options as the command line spells them, for error messages.
+CLI_OPTION_NAMES = {
+    "L_over_Lc": "--L-over-Lc",
+    "L": "--L",
+    "alpha": "--alpha",
+    "dim": "--dim",
+    "grid": "--grid",
+    "s_max": "--s-max",
+    "wall_budget_s": "--wall-budget",
+    "seed": "--seed",
+    "particles": "--particles",
+}
+
+
+def _as_typed(message: str) -> str:
+    """Rename API option names to their command-line spelling where a message names one
+    (``grid = 32 is even`` -> ``--grid 32 is even``, ``s_max must`` -> ``--s-max must``)."""
+    import re
+
+    def repl(m: re.Match[str]) -> str:
+        flag = CLI_OPTION_NAMES[m.group(1)]
+        return f"{flag} {m.group(2)}" if m.group(2) != "must" else f"{flag} must"
+
+    names = "|".join(sorted(CLI_OPTION_NAMES, key=len, reverse=True))
+    pattern = rf"(?<![\w-])({names}) (?:= )?(must|-?[\d.]+(?:e[+-]?\d+)?|nan|inf)(?=[\s,;:)]|$)"
+    return re.sub(pattern, repl, message, count=1)
+
+
 #: Environment variable that makes the CLI re-raise errors with their traceback.
 TRACEBACK_ENV = "NS_GRANULAR_TRACEBACK"
 
@@ -511,7 +539,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         if debug:
             raise
-        print(f"{name}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {_as_typed(str(exc))}", file=sys.stderr)
         return EXIT_USAGE
     except MemoryError:
         if debug:
