@@ -32,6 +32,7 @@ __all__ = [
     "rescale_factors",
     "sample_direction",
     "scatter_by_cell",
+    "speed_moments",
     "velocity_sums",
 ]
 
@@ -356,6 +357,21 @@ def _collide_cell(
                 tags[i, 1] = tags[j, 0]
                 tags[j, 1] = tags[i, 0]
     return collisions
+
+
+@nb.njit(cache=True)
+def speed_moments(vel: NDArray[np.float64]) -> tuple[float, float]:
+    """Mean of |v|^2 and of |v|^4 over the particles, in one pass (the HCS sampler)."""
+    n, d = vel.shape
+    m2 = 0.0
+    m4 = 0.0
+    for i in range(n):
+        c2 = 0.0
+        for k in range(d):
+            c2 += vel[i, k] * vel[i, k]
+        m2 += c2
+        m4 += c2 * c2
+    return m2 / n, m4 / n
 
 
 @nb.njit(cache=True)

@@ -13,6 +13,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dsmc.core import T0, DSMCSimulation, mean_speed
+from dsmc.kernels import speed_moments
 from ns_granular.observables import shear_observables
 from ns_granular.transport import zeta_star
 
@@ -54,10 +55,8 @@ class HCSSampler(Sampler):
     def measure(self, sim: DSMCSimulation) -> dict[str, Any]:
         c, s = sim.config, sim.state
         d = c.dim
-        v = s.vel
-        c2 = np.sum(v * v, axis=1)
-        t_sim = float(c2.mean()) / d
-        m4 = float(np.mean(c2 * c2))
+        mean_c2, m4 = speed_moments(s.vel)  # one compiled pass, no temporaries
+        t_sim = mean_c2 / d
         a2 = m4 / (d * (d + 2) * t_sim**2) - 1
         theta = t_sim * math.exp(-2 * s.log_scale)
         nu0 = 4 * mean_speed(T0, d) / (2 + d)  # eq. 3.3 at T0, lambda = 1
@@ -67,7 +66,7 @@ class HCSSampler(Sampler):
             "theta": theta,
             "log_theta": math.log(t_sim) - 2 * s.log_scale,
             "theta_over_TH": theta / t_haff,
-            "energy_per_particle": 0.5 * float(c2.mean()),
+            "energy_per_particle": 0.5 * mean_c2,
             "v4_moment": m4,
             "a2": a2,
             "physical_time": s.physical_time,

@@ -155,6 +155,15 @@ def test_nearest_partner_matches_brute_force(rng) -> None:
     assert K.nearest_partner(pos, pair, 0, 0, 2) == -1
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_speed_moments_match_numpy(dim, rng) -> None:
+    vel = rng.standard_normal((1000, dim))
+    c2 = np.sum(vel * vel, axis=1)
+    m2, m4 = K.speed_moments(vel)
+    assert m2 == pytest.approx(float(c2.mean()), rel=1e-13)
+    assert m4 == pytest.approx(float(np.mean(c2 * c2)), rel=1e-13)
+
+
 def test_rescale_matches_reference(rng) -> None:
     vel = rng.standard_normal((300, 2)) + 0.1
     ref, lf_ref = R.rescale_reference(vel, 1.0)
