@@ -70,3 +70,18 @@ def test_dsmc_shear_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     study.main(["plot", str(nc), "--png", str(png)])
     assert png.stat().st_size > 1000
     assert "omega_tilde" in capsys.readouterr().out
+
+
+@pytest.mark.filterwarnings("ignore:the expected mean collision")  # coarse on purpose
+def test_dsmc_collision_schemes_study_resumes(tmp_path: Path, capsys) -> None:
+    """The quick study writes one row per scheme; a second call skips finished rows."""
+    study = _load("dsmc_collision_schemes")
+    nc = tmp_path / "cs.nc"
+    study.main(["compute", "--quick", "--out", str(nc)])
+    from ns_granular.io import read_dataset
+
+    first = read_dataset(nc)
+    assert sorted(first["scheme"].values) == ["cell", "nearest"]
+    study.main(["compute", "--quick", "--out", str(nc)])
+    assert read_dataset(nc).sizes["run"] == first.sizes["run"]
+    assert "nearest" in capsys.readouterr().out
