@@ -85,3 +85,13 @@ def test_dsmc_collision_schemes_study_resumes(tmp_path: Path, capsys) -> None:
     study.main(["compute", "--quick", "--out", str(nc)])
     assert read_dataset(nc).sizes["run"] == first.sizes["run"]
     assert "nearest" in capsys.readouterr().out
+
+
+def test_model_error_study(tmp_path: Path) -> None:
+    study = _load("model_error")
+    nc = tmp_path / "me.nc"
+    study.main(["compute", "--quick", "--out", str(nc)])
+    from ns_granular.io import read_dataset
+
+    ds = read_dataset(nc)
+    assert ds["relative_error"].sel(theory="paper", observable="A_n").notnull().all()

@@ -288,6 +288,22 @@ def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
     return emit(res, args, title="DSMC effective shear viscosity")
 
 
+def cmd_solve(args: argparse.Namespace) -> int:
+    """``ns-granular solve``: the cheapest model whose error meets ``--rtol``."""
+    from ns_granular.solve import solve
+
+    res = solve(
+        _scene(args, default_L=DEFAULT_L),
+        ask=args.ask,
+        rtol=args.rtol,
+        model=args.model,
+        fidelity=args.fidelity,
+        budget_s=args.budget,
+        observables=tuple(args.observables),
+    )
+    return emit(res, args, title=f"Free shear state by {res.model}")
+
+
 def cmd_steady(args: argparse.Namespace) -> int:
     """``ns-granular steady``: Newton solve of the free shear state (1D model)."""
     from ns_granular.steady import SteadyConfig, solve_steady
@@ -314,6 +330,7 @@ def cmd_branch(args: argparse.Namespace) -> int:
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "solve": cmd_solve,
     "steady": cmd_steady,
     "branch": cmd_branch,
     "dsmc": cmd_dsmc,
@@ -388,6 +405,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default=None, help="netCDF output file")
     p.add_argument("--progress", action="store_true", help="show a progress bar")
+
+    p = sub.add_parser("solve", help="the cheapest model whose error meets --rtol")
+    _add_scene_args(p, need_length=True)
+    p.add_argument("--ask", choices=("final", "transient", "field"), default="final")
+    p.add_argument("--rtol", type=float, default=None, help="relative total error wanted")
+    p.add_argument(
+        "--model",
+        choices=("auto", "paper", "wnl", "newton", "evolve-1d", "evolve-2d"),
+        default="auto",
+    )
+    p.add_argument("--fidelity", choices=("fast", "default", "accurate"), default=None)
+    p.add_argument("--budget", type=float, default=None, help="wall-time budget in seconds")
+    p.add_argument(
+        "--observables",
+        nargs="+",
+        default=["A_n", "omega_tilde", "cooling_ratio"],
+        choices=("A_n", "A_T", "omega_tilde", "cooling_ratio"),
+    )
+    p.add_argument("--out", default=None, help="netCDF output file (the model's data)")
 
     p = sub.add_parser("steady", help="Newton solve of the steady free shear state (1D)")
     _add_scene_args(p, need_length=False)
@@ -479,7 +515,7 @@ CLI_OPTION_NAMES = {
 
 
 def _as_typed(message: str) -> str:
-    """Rename API option names to their command-line spelling where a message names one
+    """Rename an API option name that opens a message to its command-line spelling
     (``grid = 32 is even`` -> ``--grid 32 is even``, ``s_max must`` -> ``--s-max must``)."""
     import re
 
@@ -488,7 +524,7 @@ def _as_typed(message: str) -> str:
         return f"{flag} {m.group(2)}" if m.group(2) != "must" else f"{flag} must"
 
     names = "|".join(sorted(CLI_OPTION_NAMES, key=len, reverse=True))
-    pattern = rf"(?<![\w-])({names}) (?:= )?(must|-?[\d.]+(?:e[+-]?\d+)?|nan|inf)(?=[\s,;:)]|$)"
+    pattern = rf"^({names}) (?:= )?(must|-?[\d.]+(?:e[+-]?\d+)?|nan|inf)(?=[\s,;:)]|$)"
     return re.sub(pattern, repl, message, count=1)
 
 

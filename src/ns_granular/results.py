@@ -42,7 +42,7 @@ STATUS_MESSAGES = {
 }
 
 #: Observables that carry an error estimate, as ``<name>_error`` in summaries.
-ERROR_KEYS = ("A_n", "omega_tilde", "cooling_ratio")
+ERROR_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
 
 
 @dataclass

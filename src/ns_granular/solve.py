@@ -1,0 +1,330 @@
+"""Model only what a scene requires: the cheapest description whose error meets ``rtol``.
+
+:func:`solve` answers a question about a :class:`~ns_granular.scene.Scene` with one of
+the project's descriptions of the free shear state, cheapest first:
+
+=============  ==========================================  =======================
+model          what                                        cost (this machine)
+=============  ==========================================  =======================
+``paper``      the paper's small-amplitude theory          microseconds
+``wnl``        the consistent weakly nonlinear theory      microseconds
+``newton``     full 1D Navier-Stokes, Newton (spectral)    0.03-0.06 s
+``evolve-1d``  1D time integration from HCS + noise        about 4 s
+``evolve-2d``  2D time integration                         about 10 s
+=============  ==========================================  =======================
+
+Each answer carries two errors per observable, kept apart (absolute, in the
+observable's units):
+
+* the **numerical error**, how far the result is from the exact solution of the
+  model's own equations (zero for the closed-form theories, the grid estimate of
+  :mod:`ns_granular.steady` for Navier-Stokes);
+* the **model error**, how far the model's exact solution is from the next more
+  complete description: for the theories, full Navier-Stokes, from the table
+  ``data/model_error.nc`` (``studies/model_error.py``), the largest value of the
+  surrounding grid cell; for Navier-Stokes, the DSMC, from ``data/ns_vs_dsmc.json``,
+  known only where the DSMC measured it.  Where it was not measured it is NaN
+  ("unknown") and no claim is made: a model with an unknown error is never chosen for
+  an ``rtol`` request.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from functools import cache
+from importlib import resources
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from ns_granular._registry import lookup
+from ns_granular.results import STATUS_SUCCESS, RunResult
+from ns_granular.scene import Scene
+
+__all__ = ["ASKS", "FIDELITIES", "MODELS", "SolveRefused", "SolveResult", "solve"]
+
+#: What can be asked: the steady observables, their time series, 2D fields.
+ASKS = ("final", "transient", "field")
+#: Observables checked against ``rtol`` unless others are named.
+DEFAULT_OBSERVABLES = ("A_n", "omega_tilde", "cooling_ratio")
+#: Points of the spectral Newton solve by fidelity (measured errors at alpha 0.95,
+#: L/L_c 1.2: 3e-7, 7e-10, 1e-14; benchmarks/steady_speed.py).
+FIDELITIES = {"fast": 13, "default": 17, "accurate": 25}
+
+
+class SolveRefused(ValueError):
+    """No model can answer the question within the request; the reasons say why."""
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A description of the free shear state that :func:`solve` can choose."""
+
+    name: str
+    cost_s: float
+    asks: tuple[str, ...]
+    one_dimensional: bool
+
+
+#: The descriptions, cheapest first (``cost_s``: the measured typical wall time).
+MODELS: dict[str, ModelSpec] = {
+    m.name: m
+    for m in (
+        ModelSpec("paper", 1e-5, ("final",), True),
+        ModelSpec("wnl", 1e-5, ("final",), True),
+        ModelSpec("newton", 0.05, ("final",), True),
+        ModelSpec("evolve-1d", 4.0, ("final", "transient"), True),
+        ModelSpec("evolve-2d", 10.0, ("final", "transient", "field"), False),
+    )
+}
+
+
+@dataclass(kw_only=True)
+class SolveResult(RunResult):
+    """The answer of :func:`solve` (the common :class:`~ns_granular.results.RunResult`).
+
+    Attributes
+    ----------
+    model
+        The model used.
+    why
+        Why each cheaper model was rejected, and why this one was chosen.
+    numerical_errors, model_errors
+        Absolute errors by observable (NaN: unknown); ``errors`` holds their sum.
+    inner
+        The chosen model's own result (``None`` for the closed-form theories).
+    """
+
+    model: str
+    why: list[str]
+    numerical_errors: dict[str, float]
+    model_errors: dict[str, float]
+    inner: RunResult | None = field(default=None)
+
+    def summary(self) -> dict[str, Any]:
+        out = super().summary()
+        for key in self.numerical_errors:
+            out[f"{key}_numerical_error"] = self.numerical_errors[key]
+            out[f"{key}_model_error"] = self.model_errors[key]
+        out.update(model=self.model, why=self.why)
+        return out
+
+
+# ------------------------------------------------------------------ model-error data
+@cache
+def _theory_table() -> xr.Dataset:
+    path = resources.files("ns_granular") / "data" / "model_error.nc"
+    with resources.as_file(path) as p, xr.open_dataset(p, engine="h5netcdf") as ds:
+        return ds.load()
+
+
+@cache
+def _dsmc_points() -> list[dict[str, Any]]:
+    path = resources.files("ns_granular") / "data" / "ns_vs_dsmc.json"
+    return list(json.loads(path.read_text())["points"])
+
+
+def _bracket(grid: np.ndarray, x: float) -> list[int] | None:
+    """Indices of the grid values around ``x`` (one if it is on the grid), or None."""
+    if x < grid[0] - 1e-12 or x > grid[-1] + 1e-12:
+        return None
+    hit = np.flatnonzero(np.isclose(grid, x, rtol=0, atol=1e-12))
+    if hit.size:
+        return [int(hit[0])]
+    i = int(np.searchsorted(grid, x))
+    return [i - 1, i]
+
+
+def theory_model_error(theory: str, scene: Scene, observable: str) -> float:
+    """Relative model error of a theory against full Navier-Stokes (NaN: not measured).
+
+    The largest tabulated value of the grid cell around (alpha, L/L_c) at the scene's
+    dimension: conservative between grid points, unknown outside the grid.
+    """
+    table = _theory_table()
+    if scene.dim not in table["dim"].values or observable not in table["observable"].values:
+        return math.nan
+    ia = _bracket(np.asarray(table["alpha"].values[::-1]), scene.alpha)  # ascending
+    ir = _bracket(np.asarray(table["L_over_Lc"].values), scene.ratio())
+    if ia is None or ir is None:
+        return math.nan
+    n_alpha = table.sizes["alpha"]
+    block = table["relative_error"].sel(theory=theory, observable=observable, dim=scene.dim)
+    values = block.values[np.ix_([n_alpha - 1 - i for i in ia], ir)]
+    return float(np.max(values)) if np.all(np.isfinite(values)) else math.nan
+
+
+def ns_model_error(scene: Scene, observable: str) -> float:
+    """Relative model error of Navier-Stokes against the DSMC (NaN: not measured here)."""
+    for p in _dsmc_points():
+        same = (
+            math.isclose(p["alpha"], scene.alpha, abs_tol=1e-9)
+            and p["dim"] == scene.dim
+            and abs(p["L_over_Lc"] - scene.ratio()) <= p["L_over_Lc_tolerance"]
+        )
+        if same and observable in p["relative_error"]:
+            return float(p["relative_error"][observable])
+    return math.nan
+
+
+# ------------------------------------------------------------------ running a model
+def _run(name: str, scene: Scene, fidelity: str) -> tuple[dict[str, Any], dict[str, float], Any]:
+    """Values, absolute numerical errors and the inner result of one model."""
+    if name in ("paper", "wnl"):
+        from ns_granular.theory import free_shear_state, weakly_nonlinear_shear_state
+
+        R = scene.ratio()
+        th = (
+            free_shear_state(scene.alpha, scene.dim, L_over_Lc=R, model=scene.coefficients)
+            if name == "paper"
+            else weakly_nonlinear_shear_state(scene.alpha, scene.dim, L_over_Lc=R)
+        )
+        values = {
+            "A_n": th.A,
+            "A_T": th.A,
+            "omega_tilde": th.omega_tilde,
+            "cooling_ratio": th.cooling_ratio,
+            "energy_ratio": th.energy_ratio,
+        }
+        return values, dict.fromkeys(values, 0.0), None
+    if name == "newton":
+        from ns_granular.steady import SteadyConfig, solve_steady
+
+        res: RunResult = solve_steady(SteadyConfig(scene, grid=FIDELITIES[fidelity]))
+    else:
+        from ns_granular.evolve import EvolveConfig, evolve
+
+        res = evolve(EvolveConfig(scene, geometry=name.removeprefix("evolve-")))
+    return dict(res.values), dict(res.errors), res
+
+
+def _model_error(name: str, scene: Scene, key: str) -> float:
+    if name in ("paper", "wnl"):
+        return theory_model_error(name, scene, key)
+    return ns_model_error(scene, key)
+
+
+def solve(
+    scene: Scene,
+    *,
+    ask: str = "final",
+    rtol: float | None = None,
+    model: str = "auto",
+    fidelity: str | None = None,
+    budget_s: float | None = None,
+    observables: tuple[str, ...] = DEFAULT_OBSERVABLES,
+) -> SolveResult:
+    """Answer ``ask`` about ``scene`` with the cheapest model that meets ``rtol``.
+
+    Parameters
+    ----------
+    scene
+        Gas and box (L/L_c > 1 for a shear state).
+    ask
+        ``final`` (the steady observables), ``transient`` (time series) or ``field``
+        (2D fields); see :data:`ASKS`.
+    rtol
+        Largest relative total (numerical + model) error of each of ``observables``;
+        ``None``: no error request, the default model for the question.
+    model
+        ``auto`` or a name in :data:`MODELS` (then used as is, its errors reported).
+    fidelity
+        ``fast``, ``default`` or ``accurate`` (grid of the Newton solve).
+    budget_s
+        Wall-time budget: models expected to take longer are rejected.
+    observables
+        The observables ``rtol`` applies to.
+
+    Raises
+    ------
+    SolveRefused
+        When no model can answer within the request (the message lists why).
+    """
+    t0 = time.perf_counter()
+    lookup({a: a for a in ASKS}, ask, "ask")
+    fid = lookup({f: f for f in FIDELITIES}, fidelity or "default", "fidelity")
+    if rtol is not None and not (math.isfinite(rtol) and rtol > 0):
+        msg = f"--rtol must be positive and finite, got {rtol!r}"
+        raise ValueError(msg)
+    R = scene.require_shear_box()
+    candidates = list(MODELS) if model == "auto" else [lookup(MODELS, model, "model").name]
+    why: list[str] = []
+    clustering = scene.clustering_ratio
+    ns_model_failed: str | None = None  # the Navier-Stokes models share one model error
+    for name in candidates:
+        spec = MODELS[name]
+        theory = name in ("paper", "wnl")
+        if ns_model_failed is not None and not theory:
+            why.append(f"{name}: the same Navier-Stokes model error as {ns_model_failed}")
+            continue
+        if ask not in spec.asks:
+            why.append(f"{name}: cannot answer '{ask}' (it answers {', '.join(spec.asks)})")
+            continue
+        if spec.one_dimensional and clustering is not None and R > clustering:
+            why.append(
+                f"{name}: L/L_c = {R:.4g} exceeds the longitudinal threshold "
+                f"{clustering:.4g}: the 1D shear ansatz fails"
+            )
+            continue
+        if budget_s is not None and spec.cost_s > budget_s:
+            why.append(f"{name}: needs about {spec.cost_s:g} s, over the {budget_s:g} s budget")
+            continue
+        try:
+            values, numerical, inner = _run(name, scene, fid)
+        except (ValueError, RuntimeError) as err:
+            why.append(f"{name}: {err}")
+            continue
+        modelled = {k: _model_error(name, scene, k) * abs(values[k]) for k in observables}
+        numeric = {k: float(numerical.get(k, math.nan)) for k in observables}
+        if rtol is not None:
+            total = {k: numeric[k] + modelled[k] for k in observables}
+            unknown = [k for k in observables if not math.isfinite(total[k])]
+            if any(not math.isfinite(modelled[k]) for k in unknown) and name not in (
+                "paper",
+                "wnl",
+            ):
+                ns_model_failed = name
+            if unknown:
+                why.append(
+                    f"{name}: the error of {', '.join(unknown)} is unknown here "
+                    f"(not measured at alpha {scene.alpha:g}, d {scene.dim}, L/L_c {R:.4g})"
+                )
+                continue
+            worst = max(observables, key=lambda k: total[k] / abs(values[k]))
+            rel = total[worst] / abs(values[worst])
+            if rel > rtol:
+                why.append(f"{name}: {worst} error {rel:.2g} > rtol {rtol:g}")
+                if not theory and modelled[worst] / abs(values[worst]) > rtol:
+                    ns_model_failed = name
+                continue
+            why.append(f"{name}: {worst} error {rel:.2g} <= rtol {rtol:g}: chosen")
+        else:
+            why.append(f"{name}: chosen (no rtol requested)" if model == "auto" else name)
+        ds = inner.dataset if inner is not None else xr.Dataset(attrs={"model": name})
+        return SolveResult(
+            scene=scene,
+            config={"ask": ask, "rtol": rtol, "model": model, "fidelity": fid},
+            success=True,
+            status=STATUS_SUCCESS,
+            message=why[-1],
+            values=values,
+            errors={k: numeric[k] + modelled[k] for k in observables},
+            wall_s=time.perf_counter() - t0,
+            cost={"model_cost_s": spec.cost_s},
+            dataset=ds,
+            model=name,
+            why=why,
+            numerical_errors=numeric,
+            model_errors=modelled,
+            inner=inner,
+        )
+    reasons = "; ".join(why)
+    msg = (
+        f"no model answers '{ask}' for {scene.describe()} within the request: {reasons}; "
+        f"DSMC (not yet available for the shear state) would be the next description"
+    )
+    raise SolveRefused(msg)

@@ -1,0 +1,85 @@
+"""`solve`: the cheapest model whose measured error meets rtol, and honest refusals."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from ns_granular.cli import main
+from ns_granular.scene import Scene
+from ns_granular.solve import SolveRefused, ns_model_error, solve, theory_model_error
+from ns_granular.steady import SteadyConfig, solve_steady
+from ns_granular.theory import free_shear_state
+
+FIG1 = Scene(0.95, 2, L=39.0)
+
+
+def test_cheapest_model_meeting_rtol_is_chosen() -> None:
+    """A_n at the Fig. 1 box: 1e-1 -> the paper's theory (error 1.4% vs full NS);
+    1e-2 -> Newton (the DSMC puts NS within 0.44%); 1e-4 and 1e-7 -> refused, since no
+    model's measured error is that small (NS vs DSMC is 0.44%)."""
+    r = solve(FIG1, rtol=1e-1, observables=("A_n",))
+    assert r.model == "paper"
+    newton = solve_steady(SteadyConfig(FIG1, grid=25)).values["A_n"]
+    true_error = abs(r.values["A_n"] - newton)  # against full NS, the next description
+    assert true_error <= r.error("A_n") <= 1e-1 * r.values["A_n"]
+    r = solve(FIG1, rtol=1e-2, observables=("A_n",))
+    assert r.model == "newton"
+    assert r.numerical_errors["A_n"] < 1e-5 * r.values["A_n"]  # a pessimistic estimate
+    assert r.model_errors["A_n"] == pytest.approx(0.0044 * r.values["A_n"], rel=1e-9)
+    assert any("paper: A_n error" in w and "> rtol" in w for w in r.why)
+    for rtol in (1e-4, 1e-7):
+        with pytest.raises(SolveRefused, match=r"newton: A_n error 0\.0044 > rtol"):
+            solve(FIG1, rtol=rtol, observables=("A_n",))
+
+
+def test_A_T_needs_beyond_navier_stokes() -> None:
+    """A_T at 1e-2: Navier-Stokes is 34% off the DSMC there, so nothing qualifies."""
+    with pytest.raises(SolveRefused, match=r"newton: A_T error 0.34 > rtol 0.01"):
+        solve(FIG1, rtol=1e-2, observables=("A_T",))
+
+
+def test_unknown_model_error_is_never_chosen_for_rtol() -> None:
+    scene = Scene(0.9, 2, L_over_Lc=1.3)
+    assert math.isnan(ns_model_error(scene, "A_n"))
+    with pytest.raises(SolveRefused, match="unknown here"):
+        solve(scene, rtol=1e-3)
+    # without rtol the default model answers, and says its model error is unknown
+    r = solve(scene, model="newton")
+    assert math.isnan(r.model_errors["A_n"]) and r.numerical_errors["A_n"] < 1e-4 * r.values["A_n"]
+
+
+def test_theory_model_error_bounds_the_true_difference() -> None:
+    """Off the table's grid points the cell maximum bounds |paper / NS - 1|."""
+    for alpha, R in ((0.93, 1.07), (0.85, 1.25), (0.6, 1.03)):
+        scene = Scene(alpha, 2, L_over_Lc=R)
+        ns = solve_steady(SteadyConfig(scene, grid=21)).values["A_n"]
+        paper = free_shear_state(alpha, 2, L_over_Lc=R).A
+        assert abs(paper / ns - 1) <= theory_model_error("paper", scene, "A_n")
+    assert math.isnan(theory_model_error("paper", Scene(0.2, 2, L_over_Lc=1.1), "A_n"))
+
+
+def test_refusals_and_reasons() -> None:
+    with pytest.raises(ValueError, match="only the HCS exists"):
+        solve(Scene(0.95, 2, L_over_Lc=0.9))
+    long = Scene(0.5, 2, L_over_Lc=1.3)  # the clustering threshold is 1.13
+    with pytest.raises(SolveRefused, match="exceeds the longitudinal threshold"):
+        solve(long, rtol=0.5, budget_s=5)
+    r = solve(FIG1, ask="transient", budget_s=60)
+    assert r.model == "evolve-1d" and "cannot answer 'transient'" in r.why[0]
+    with pytest.raises(SolveRefused, match="over the 1 s budget"):
+        solve(FIG1, ask="field", budget_s=1)
+    with pytest.raises(ValueError, match="unknown model"):
+        solve(FIG1, model="magic")
+
+
+def test_cli_solve(capsys) -> None:
+    assert main(["solve", "--rtol", "1e-2", "--observables", "A_n", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["model"] == "newton" and out["why"][-1].endswith("chosen")
+    for key in ("A_n_error", "A_n_numerical_error", "A_n_model_error", "wall_s"):
+        assert key in out
+    assert main(["solve", "--rtol", "1e-5"]) == 2
+    assert "no model answers" in capsys.readouterr().err
