@@ -42,10 +42,19 @@ import numpy as np
 import xarray as xr
 
 from ns_granular._registry import lookup
+from ns_granular.io import metadata
 from ns_granular.results import STATUS_SUCCESS, RunResult
 from ns_granular.scene import Scene
 
-__all__ = ["ASKS", "FIDELITIES", "MODELS", "SolveRefused", "SolveResult", "solve"]
+__all__ = [
+    "ASKS",
+    "FIDELITIES",
+    "MODELS",
+    "SolveRefused",
+    "SolveRequest",
+    "SolveResult",
+    "solve",
+]
 
 #: What can be asked: the steady observables, their time series, 2D fields.
 ASKS = ("final", "transient", "field")
@@ -81,6 +90,18 @@ MODELS: dict[str, ModelSpec] = {
         ModelSpec("evolve-2d", 10.0, ("final", "transient", "field"), False),
     )
 }
+
+
+@dataclass(frozen=True)
+class SolveRequest:
+    """What :func:`solve` was asked (stored as the result's ``config``)."""
+
+    ask: str
+    rtol: float | None
+    model: str
+    fidelity: str
+    budget_s: float | None
+    observables: tuple[str, ...]
 
 
 @dataclass(kw_only=True)
@@ -304,10 +325,12 @@ def solve(
             why.append(f"{name}: {worst} error {rel:.2g} <= rtol {rtol:g}: chosen")
         else:
             why.append(f"{name}: chosen (no rtol requested)" if model == "auto" else name)
-        ds = inner.dataset if inner is not None else xr.Dataset(attrs={"model": name})
+        ds = inner.dataset.copy() if inner is not None else xr.Dataset()
+        request = SolveRequest(ask, rtol, model, fid, budget_s, tuple(observables))
+        ds.attrs.update(metadata(request, model_used=name, why=json.dumps(why)))
         return SolveResult(
             scene=scene,
-            config={"ask": ask, "rtol": rtol, "model": model, "fidelity": fid},
+            config=request,
             success=True,
             status=STATUS_SUCCESS,
             message=why[-1],
