@@ -60,9 +60,9 @@ __all__ = [
 ASKS = ("final", "transient", "field")
 #: Observables checked against ``rtol`` unless others are named.
 DEFAULT_OBSERVABLES = ("A_n", "omega_tilde", "cooling_ratio")
-#: Points of the spectral Newton solve by fidelity (measured errors at alpha 0.95,
-#: L/L_c 1.2: 3e-7, 7e-10, 1e-14; benchmarks/steady_speed.py).
-FIDELITIES = {"fast": 13, "default": 17, "accurate": 25}
+#: Fidelity presets of the Navier-Stokes models (``data/fidelity.json``: points, the
+#: measured error and cost, from the benchmarks).
+FIDELITIES = ("fast", "default", "accurate")
 
 
 class SolveRefused(ValueError):
@@ -79,7 +79,8 @@ class ModelSpec:
     one_dimensional: bool
 
 
-#: The descriptions, cheapest first (``cost_s``: the measured typical wall time).
+#: The descriptions, cheapest first (``cost_s``: the measured typical wall time; the
+#: Navier-Stokes models' costs per fidelity are in ``data/fidelity.json``).
 MODELS: dict[str, ModelSpec] = {
     m.name: m
     for m in (
@@ -141,6 +142,19 @@ def _theory_table() -> xr.Dataset:
     path = resources.files("ns_granular") / "data" / "model_error.nc"
     with resources.as_file(path) as p, xr.open_dataset(p, engine="h5netcdf") as ds:
         return ds.load()
+
+
+@cache
+def presets() -> dict[str, dict[str, dict[str, float]]]:
+    """The fidelity presets by model and fidelity (``grid``, ``relative_error``, ``cost_s``)."""
+    path = resources.files("ns_granular") / "data" / "fidelity.json"
+    return dict(json.loads(path.read_text())["models"])
+
+
+def model_cost(name: str, fidelity: str) -> float:
+    """Expected wall time of a model at a fidelity, in seconds."""
+    preset = presets().get(name)
+    return float(preset[fidelity]["cost_s"]) if preset else MODELS[name].cost_s
 
 
 @cache
@@ -215,11 +229,13 @@ def _run(name: str, scene: Scene, fidelity: str) -> tuple[dict[str, Any], dict[s
     if name == "newton":
         from ns_granular.steady import SteadyConfig, solve_steady
 
-        res: RunResult = solve_steady(SteadyConfig(scene, grid=FIDELITIES[fidelity]))
+        grid = int(presets()[name][fidelity]["grid"])
+        res: RunResult = solve_steady(SteadyConfig(scene, grid=grid))
     else:
         from ns_granular.evolve import EvolveConfig, evolve
 
-        res = evolve(EvolveConfig(scene, geometry=name.removeprefix("evolve-")))
+        grid = int(presets()[name][fidelity]["grid"])
+        res = evolve(EvolveConfig(scene, geometry=name.removeprefix("evolve-"), grid=grid))
     return dict(res.values), dict(res.errors), res
 
 
@@ -291,8 +307,9 @@ def solve(
                 f"{clustering:.4g}: the 1D shear ansatz fails"
             )
             continue
-        if budget_s is not None and spec.cost_s > budget_s:
-            why.append(f"{name}: needs about {spec.cost_s:g} s, over the {budget_s:g} s budget")
+        cost = model_cost(name, fid)
+        if budget_s is not None and cost > budget_s:
+            why.append(f"{name}: needs about {cost:g} s, over the {budget_s:g} s budget")
             continue
         try:
             values, numerical, inner = _run(name, scene, fid)
@@ -337,7 +354,7 @@ def solve(
             values=values,
             errors={k: numeric[k] + modelled[k] for k in observables},
             wall_s=time.perf_counter() - t0,
-            cost={"model_cost_s": spec.cost_s},
+            cost={"expected_cost_s": cost},
             dataset=ds,
             model=name,
             why=why,

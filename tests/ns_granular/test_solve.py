@@ -83,3 +83,20 @@ def test_cli_solve(capsys) -> None:
         assert key in out
     assert main(["solve", "--rtol", "1e-5"]) == 2
     assert "no model answers" in capsys.readouterr().err
+
+
+def test_newton_presets_are_calibrated() -> None:
+    """The stored error of each Newton preset is what the solver gives (within 2x, or
+    below 1e-12) at the calibration scene, and a finer preset is never worse."""
+    from ns_granular.solve import presets
+
+    scene = Scene(0.95, 2, L_over_Lc=1.2)
+    keys = ("A_n", "omega_tilde", "cooling_ratio")
+    ref = solve_steady(SteadyConfig(scene, grid=41, error_estimate=False)).values
+    stored = presets()["newton"]
+    for fidelity, p in stored.items():
+        res = solve_steady(SteadyConfig(scene, grid=int(p["grid"]), error_estimate=False))
+        err = max(abs(res.values[k] / ref[k] - 1) for k in keys)
+        assert err <= max(2 * p["relative_error"], 1e-12), fidelity
+    errs = [stored[f]["relative_error"] for f in ("fast", "default", "accurate")]
+    assert errs == sorted(errs, reverse=True)
