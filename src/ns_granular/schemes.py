@@ -112,11 +112,10 @@ def _constraints_numpy(data: Array, rate: Array, r: float) -> tuple[Array, float
     return np.stack([rate_n, rate_ux, rate_uy, rate_T]), float(beta)
 
 
-# ------------------------------------------------------------------- second order
-@nb.njit(cache=True, fastmath=False)
-def fd2_kernel(data: Array, out: Array, lx: float, ly: float, params: Array) -> float:
-    """Second-order kernel on (4, Nx, Ny) data; writes ``out`` and returns beta."""
-    d, zeta, eh_c, kap, mu, heat, r, tau_p = (
+@nb.njit(cache=True, inline="always")
+def _unpack(params: Array) -> tuple[float, float, float, float, float, float, float, float]:
+    """The kernel parameters (see the module docstring) as a tuple."""
+    return (
         params[0],
         params[1],
         params[2],
@@ -126,6 +125,13 @@ def fd2_kernel(data: Array, out: Array, lx: float, ly: float, params: Array) -> 
         params[6],
         params[7],
     )
+
+
+# ------------------------------------------------------------------- second order
+@nb.njit(cache=True, fastmath=False)
+def fd2_kernel(data: Array, out: Array, lx: float, ly: float, params: Array) -> float:
+    """Second-order kernel on (4, Nx, Ny) data; writes ``out`` and returns beta."""
+    d, zeta, eh_c, kap, mu, heat, r, tau_p = _unpack(params)
     nx, ny = data.shape[1], data.shape[2]
     hx = lx / nx
     hy = ly / ny
@@ -363,15 +369,7 @@ def _divergence(fx: Array, fy: Array, Dx: Array, Dy: Array, out: Array) -> None:
 @nb.njit(cache=True)
 def spectral_kernel(data: Array, out: Array, lx: float, ly: float, params: Array) -> float:
     """Fourier-collocation kernel on (4, Nx, Ny) data; writes ``out`` and returns beta."""
-    d, zeta, eh_c, kap, mu, heat, r = (
-        params[0],
-        params[1],
-        params[2],
-        params[3],
-        params[4],
-        params[5],
-        params[6],
-    )
+    d, zeta, eh_c, kap, mu, heat, r, _ = _unpack(params)
     nx, ny = data.shape[1], data.shape[2]
     Dx = _dmatrix(nx, lx)
     Dy = _dmatrix(ny, ly)
