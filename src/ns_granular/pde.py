@@ -48,7 +48,7 @@ from typing import Any, ClassVar
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
-from pde import CartesianGrid, FieldCollection, PDEBase, ScalarField
+from pde import CartesianGrid, FieldCollection, PDEBase
 from pde.grids.base import GridBase
 
 from ns_granular._validate import check_alpha, check_dim, check_positive
@@ -220,13 +220,6 @@ class GranularNavierStokes(PDEBase):
             raise ValueError(msg)
         for points in grid.shape:
             self.scheme.check_points(points)
-
-    def make_state(self, grid: CartesianGrid, data: NDArray[Any]) -> FieldCollection:
-        """A state on ``grid`` from a ``(4, *grid.shape)`` array, fields labelled."""
-        return FieldCollection(
-            [ScalarField(grid, np.array(data[k], float)) for k in range(len(self.field_names))],
-            labels=list(self.field_names),
-        )
 
     @staticmethod
     def lengths(grid: GridBase) -> tuple[float, float]:

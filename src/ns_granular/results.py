@@ -25,7 +25,6 @@ from ns_granular.scene import Scene
 
 __all__ = [
     "ERROR_KEYS",
-    "STATUS_MESSAGES",
     "STATUS_NOT_CONVERGED",
     "STATUS_SUCCESS",
     "RunResult",
@@ -35,11 +34,6 @@ __all__ = [
 STATUS_SUCCESS = 0
 #: The run stopped before converging (time, step or wall-time budget).
 STATUS_NOT_CONVERGED = 1
-
-STATUS_MESSAGES = {
-    STATUS_SUCCESS: "success",
-    STATUS_NOT_CONVERGED: "stopped before convergence",
-}
 
 #: Observables that carry an error estimate, as ``<name>_error`` in summaries.
 ERROR_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")

@@ -16,7 +16,6 @@ Units: ``L`` and the critical sizes are in mean free paths
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -334,9 +333,6 @@ class Scene:
             "coefficients": self.coefficients,
             "initial": self.initial.as_dict(),
         }
-
-    def to_json(self) -> str:
-        return json.dumps(self.as_dict(), sort_keys=True)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scene:
