@@ -52,6 +52,7 @@ __all__ = [
     "DSMCState",
     "get_collision_scheme",
     "mean_speed",
+    "reference_frequency",
 ]
 
 logger = logging.getLogger(__name__)
@@ -133,6 +134,15 @@ def mean_speed(temperature: float, dim: int) -> float:
     if dim == 2:
         return math.sqrt(math.pi * temperature / 2)
     return math.sqrt(8 * temperature / math.pi)
+
+
+def reference_frequency(temperature: float, dim: int) -> float:
+    r"""The frequency :math:`\nu = n_H\theta/\eta_0(\theta)` of eq. (3.3), lambda = 1.
+
+    In mean-free-path units it is :math:`4\langle v\rangle/(d+2)`; the scaled time of
+    eq. (3.2) advances as :math:`ds = \nu\,dt/2`.
+    """
+    return 4 * mean_speed(temperature, dim) / (2 + dim)
 
 
 @dataclass(frozen=True)
@@ -348,9 +358,17 @@ class DSMCSimulation:
         The run configuration.
     state
         State to continue from (a checkpoint); a fresh homogeneous state if omitted.
+    particles
+        Positions and velocities to start from instead (see :meth:`sorted_state`).
     """
 
-    def __init__(self, config: DSMCConfig, state: DSMCState | None = None) -> None:
+    def __init__(
+        self,
+        config: DSMCConfig,
+        state: DSMCState | None = None,
+        *,
+        particles: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    ) -> None:
         self.config = config
         n, d = config.particles, config.dim
         self._pos2 = np.empty((n, d))
@@ -367,7 +385,15 @@ class DSMCSimulation:
         self._mean = np.zeros(d)
         self._factor = 1.0
         self._pending = False
-        self._state = self.initial_state(config) if state is None else state
+        if state is not None and particles is not None:
+            msg = "give a state to continue or particles to start from, not both"
+            raise ValueError(msg)
+        if state is not None:
+            self._state = state
+        elif particles is not None:
+            self._state = self.sorted_state(config, *particles)
+        else:
+            self._state = self.initial_state(config)
 
     @property
     def state(self) -> DSMCState:
@@ -388,6 +414,17 @@ class DSMCSimulation:
         n, d = config.particles, config.dim
         pos = rng.uniform(0.0, config.L, size=(n, d))
         vel = rng.standard_normal((n, d)) * math.sqrt(T0)
+        return self.sorted_state(config, pos, vel)
+
+    def sorted_state(
+        self, config: DSMCConfig, pos: NDArray[np.float64], vel: NDArray[np.float64]
+    ) -> DSMCState:
+        """A fresh state from given particles: zero momentum, energy d T0 / 2 per particle,
+        sorted by cell (``pos`` and ``vel`` are modified)."""
+        n, d = config.particles, config.dim
+        if pos.shape != (n, d) or vel.shape != (n, d):
+            msg = f"particle arrays must have shape {(n, d)}, got {pos.shape} and {vel.shape}"
+            raise ValueError(msg)
         velocity_sums(vel, self._sums)
         rescale(vel, self._energy, self._sums)
         move_and_index(

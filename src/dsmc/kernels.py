@@ -28,10 +28,12 @@ __all__ = [
     "counting_sort",
     "move_and_index",
     "nearest_partner",
+    "plane_moments",
     "rescale",
     "rescale_factors",
     "sample_direction",
     "scatter_by_cell",
+    "slab_moments",
     "speed_moments",
     "velocity_sums",
 ]
@@ -372,6 +374,65 @@ def speed_moments(vel: NDArray[np.float64]) -> tuple[float, float]:
         m2 += c2
         m4 += c2 * c2
     return m2 / n, m4 / n
+
+
+@nb.njit(cache=True)
+def slab_moments(
+    pos: NDArray[np.float64], vel: NDArray[np.float64], box: float, out: NDArray[np.float64]
+) -> None:
+    """Velocity moments of the particles summed in slabs across every axis, one pass.
+
+    ``out`` has shape (d, slabs, 1 + 2d).  ``out[a, j]`` holds, for the particles whose
+    coordinate ``a`` lies in slab ``j`` of width ``box / slabs``: their number, the sums
+    of each velocity component ``v_k`` (entries 1..d) and of ``v_k^2`` (entries
+    d+1..2d).  These give the slab profiles of n, u and the diagonal of the kinetic
+    temperature tensor across each axis.
+    """
+    n, d = pos.shape
+    slabs = out.shape[1]
+    scale = slabs / box
+    out[:] = 0.0
+    for i in range(n):
+        for a in range(d):
+            j = int(pos[i, a] * scale)
+            if j >= slabs:
+                j = slabs - 1
+            out[a, j, 0] += 1.0
+            for k in range(d):
+                v = vel[i, k]
+                out[a, j, 1 + k] += v
+                out[a, j, 1 + d + k] += v * v
+
+
+@nb.njit(cache=True)
+def plane_moments(
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    box: float,
+    a: int,
+    b: int,
+    out: NDArray[np.float64],
+) -> None:
+    """Moments of the particles binned on a square grid in the plane of axes ``a``, ``b``.
+
+    ``out`` has shape (bins, bins, 4); ``out[i, j]`` holds, for the particles in bin
+    (i along ``a``, j along ``b``; averaged over any third axis): their number and
+    the sums of ``v_a``, ``v_b`` and ``|v|^2``.  The state label is taken from these.
+    """
+    n, d = pos.shape
+    bins = out.shape[0]
+    scale = bins / box
+    out[:] = 0.0
+    for p in range(n):
+        i = min(int(pos[p, a] * scale), bins - 1)
+        j = min(int(pos[p, b] * scale), bins - 1)
+        c2 = 0.0
+        for k in range(d):
+            c2 += vel[p, k] * vel[p, k]
+        out[i, j, 0] += 1.0
+        out[i, j, 1] += vel[p, a]
+        out[i, j, 2] += vel[p, b]
+        out[i, j, 3] += c2
 
 
 @nb.njit(cache=True)

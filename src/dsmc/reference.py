@@ -19,8 +19,10 @@ __all__ = [
     "counting_sort_reference",
     "move_and_index_reference",
     "nearest_partner_reference",
+    "plane_moments_reference",
     "rescale_reference",
     "sample_direction_reference",
+    "slab_moments_reference",
 ]
 
 
@@ -137,3 +139,25 @@ def rescale_reference(vel, energy_per_particle: float):
     e = 0.5 * float(np.sum(v * v)) / len(v)
     f = math.sqrt(energy_per_particle / e)
     return v * f, math.log(f)
+
+
+def slab_moments_reference(pos, vel, box: float, slabs: int):
+    """numpy ``bincount`` version of :func:`dsmc.kernels.slab_moments`."""
+    _n, d = pos.shape
+    out = np.zeros((d, slabs, 1 + 2 * d))
+    for a in range(d):
+        j = np.minimum((pos[:, a] * (slabs / box)).astype(np.int64), slabs - 1)
+        out[a, :, 0] = np.bincount(j, minlength=slabs)
+        for k in range(d):
+            out[a, :, 1 + k] = np.bincount(j, weights=vel[:, k], minlength=slabs)
+            out[a, :, 1 + d + k] = np.bincount(j, weights=vel[:, k] ** 2, minlength=slabs)
+    return out
+
+
+def plane_moments_reference(pos, vel, box: float, a: int, b: int, bins: int):
+    """numpy ``bincount`` version of :func:`dsmc.kernels.plane_moments`."""
+    idx = np.minimum((pos[:, [a, b]] * (bins / box)).astype(np.int64), bins - 1)
+    flat = idx[:, 0] * bins + idx[:, 1]
+    weights = (None, vel[:, a], vel[:, b], np.sum(vel**2, axis=1))
+    out = [np.bincount(flat, weights=w, minlength=bins * bins) for w in weights]
+    return np.stack(out, axis=-1).reshape(bins, bins, 4)

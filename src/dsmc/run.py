@@ -118,8 +118,9 @@ class Runner:
         #: tau before the last step (a run to tau_end ends at its first step past it)
         self.tau_previous = 0.0
 
-    def run(self, tau_end: float, *, progress: bool = False) -> None:
-        """Step until tau >= ``tau_end``."""
+    def run(self, tau_end: float, *, progress: bool = False, final_checkpoint: bool = True) -> None:
+        """Step until tau >= ``tau_end``; write a checkpoint at the end unless told not
+        to (a caller running in chunks writes its own)."""
         flag: dict[str, int] = {}
         bar = tqdm(
             total=tau_end, initial=self.sim.tau, disable=not progress, unit="tau", leave=False
@@ -152,7 +153,7 @@ class Runner:
         self.wall_s += time.perf_counter() - t0
         self._running_since = None
         bar.close()
-        if self.checkpoint is not None:  # always a final checkpoint
+        if self.checkpoint is not None and final_checkpoint:  # always a final checkpoint
             self.save(self.checkpoint)
 
     def save(self, path: str | Path) -> Path:

@@ -12,7 +12,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from dsmc.core import T0, DSMCSimulation, mean_speed
+from dsmc.core import T0, DSMCSimulation, reference_frequency
 from dsmc.kernels import speed_moments
 from ns_granular.observables import shear_observables
 from ns_granular.transport import zeta_star
@@ -59,7 +59,7 @@ class HCSSampler(Sampler):
         t_sim = mean_c2 / d
         a2 = m4 / (d * (d + 2) * t_sim**2) - 1
         theta = t_sim * math.exp(-2 * s.log_scale)
-        nu0 = 4 * mean_speed(T0, d) / (2 + d)  # eq. 3.3 at T0, lambda = 1
+        nu0 = reference_frequency(T0, d)  # eq. 3.3 at T0, lambda = 1
         zeta0 = float(zeta_star(c.alpha, d)) * nu0
         t_haff = T0 / (1 + 0.5 * zeta0 * s.physical_time) ** 2
         return {

@@ -218,10 +218,113 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_dsmc(args: argparse.Namespace) -> int:
-    """``ns-granular dsmc hcs|viscosity``: the DSMC measurements."""
+    """``ns-granular dsmc hcs|viscosity|shear``: the DSMC measurements."""
     if args.scene == "viscosity":
         return cmd_dsmc_viscosity(args)
+    if args.scene == "shear":
+        return cmd_dsmc_shear(args)
     return cmd_dsmc_hcs(args)
+
+
+def cmd_dsmc_shear(args: argparse.Namespace) -> int:
+    """``ns-granular dsmc shear``: the free shear state measured by DSMC, with errors."""
+    from dsmc.core import DSMCConfig
+    from dsmc.run import RunInterrupted
+    from dsmc.shear import ShearConfig, measure_shear
+    from ns_granular._validate import check_integer, check_positive
+
+    check_integer(args.seeds, "--seeds", minimum=1)
+    check_positive(args.cell_size, "--cell-size")
+    if args.resume and args.checkpoint is None:
+        msg = "--resume needs --checkpoint FILE (the file written by the interrupted run)"
+        raise ValueError(msg)
+    scene = _scene(args, default_L=DEFAULT_L)
+    scene.require_shear_box()
+    if args.particles is None:
+        check_positive(args.per_cell, "--per-cell")
+        cells = max(1, round(scene._box() / args.cell_size)) ** scene.dim
+        particles = max(2, round(args.per_cell * cells))
+    else:
+        particles = args.particles
+    cfg = ShearConfig(
+        DSMCConfig(scene, particles, cell_size=args.cell_size, dt=args.dt, seed=args.seed),
+        tau_max=args.tau_max,
+        window=args.window,
+        settle=args.settle,
+        initial=args.initial,
+        slabs=args.slabs,
+    )
+    try:
+        res = measure_shear(
+            cfg,
+            seeds=args.seeds,
+            checkpoint=args.checkpoint,
+            checkpoint_every=args.checkpoint_every,
+            resume=args.resume,
+            progress=args.progress or sys.stderr.isatty(),
+        )
+    except RunInterrupted as err:
+        print(f"ns-granular dsmc shear: {err}; resume with --resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return emit(res, args, title="DSMC free shear state")
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``ns-granular sweep``: a model over (alpha, L/L_c, seed), members resumable."""
+    from ns_granular.sweep import SweepConfig, run_sweep
+
+    cfg = SweepConfig(
+        args.model,
+        tuple(args.alpha),
+        tuple(args.L_over_Lc),
+        dim=args.dim,
+        seeds=args.seeds,
+        first_seed=args.seed,
+        cell_size=args.cell_size,
+        dt=args.dt,
+        per_cell=args.per_cell,
+        initial=args.initial,
+        tau_max=args.tau_max,
+        window=args.window,
+        settle=args.settle,
+    )
+    try:
+        ds = run_sweep(
+            cfg, args.dir, scheduler=args.scheduler, workers=args.workers, progress=not args.json
+        )
+    except KeyboardInterrupt:
+        print(
+            f"ns-granular sweep: interrupted (Ctrl-C); finished members are kept in "
+            f"{args.dir}/members; run the same command to resume",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    if args.out:
+        from ns_granular.io import write_dataset
+
+        write_dataset(ds, args.out)
+    rows = []
+    for a in ds["alpha"].values:
+        for r in ds["L_over_Lc"].values:
+            p = ds.sel(alpha=a, L_over_Lc=r)
+            row: dict[str, Any] = {"alpha": float(a), "L_over_Lc": float(r)}
+            for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio"):
+                row[k] = float(p[f"{k}_mean"])
+                row[f"{k}_sem"] = float(p[f"{k}_sem"])
+            row["seeds"] = int(p["A_n_count"])
+            rows.append(row)
+    if args.json:
+        payload = {"model": args.model, "dir": str(args.dir), "points": rows}
+        print(json.dumps(_jsonable_tree(payload)))
+        return 0
+    print(f"Sweep of {args.model} in {args.dir} (mean +- sem over seeds)")
+    for row in rows:
+        vals = "  ".join(
+            f"{k} {row[k]:.5g} +- {row[k + '_sem']:.2g}"
+            for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio")
+        )
+        print(f"  alpha {row['alpha']:g}  L/L_c {row['L_over_Lc']:g}  ({row['seeds']})  {vals}")
+    return 0
 
 
 def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
@@ -334,6 +437,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "steady": cmd_steady,
     "branch": cmd_branch,
     "dsmc": cmd_dsmc,
+    "sweep": cmd_sweep,
     "theory": cmd_theory,
     "evolve": cmd_evolve,
     "run": cmd_run,
@@ -490,6 +594,65 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--tau", type=float, default=40.0, help="collisions per particle per seed")
     v.add_argument("--out", default=None)
 
+    sh = dsub.add_parser("shear", help="the free shear state, with standard errors")
+    _add_scene_args(sh, need_length=True)
+    n = sh.add_mutually_exclusive_group()
+    n.add_argument("--particles", type=int, default=None)
+    n.add_argument(
+        "--per-cell",
+        type=float,
+        default=10.0,
+        dest="per_cell",
+        help="particles per collision cell (default 10; or give --particles)",
+    )
+    sh.add_argument("--cell-size", type=float, default=0.25, dest="cell_size")
+    sh.add_argument("--dt", type=float, default=0.1, help="time step in mean free times")
+    sh.add_argument("--seed", type=int, default=0)
+    sh.add_argument("--seeds", type=int, default=1, help="seeds seed, seed+1, ...")
+    sh.add_argument(
+        "--tau-max", type=float, default=5000.0, dest="tau_max", help="give up after this tau"
+    )
+    sh.add_argument(
+        "--window", type=float, default=None, help="tau averaged (default: 8 relaxations)"
+    )
+    sh.add_argument(
+        "--settle",
+        type=float,
+        default=None,
+        help="tau of shear before the window (default: 4-6 relaxations)",
+    )
+    sh.add_argument("--initial", choices=("homogeneous", "theory"), default="homogeneous")
+    sh.add_argument("--slabs", type=int, default=128, help="slabs across the gradient")
+    sh.add_argument("--out", default=None)
+    sh.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
+    sh.add_argument("--checkpoint-every", type=float, default=50.0, dest="checkpoint_every")
+    sh.add_argument("--resume", action="store_true", help="continue from --checkpoint")
+    sh.add_argument("--progress", action="store_true")
+
+    p = sub.add_parser("sweep", help="a model over (alpha, L/L_c, seed) on dask.distributed")
+    p.add_argument("--model", choices=("dsmc", "newton", "paper", "wnl"), default="dsmc")
+    p.add_argument("--alpha", type=float, nargs="+", required=True)
+    p.add_argument("--L-over-Lc", type=float, nargs="+", required=True, dest="L_over_Lc")
+    p.add_argument("--dim", type=int, default=DEFAULT_DIM)
+    p.add_argument("--seeds", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0, help="first seed")
+    p.add_argument("--cell-size", type=float, default=0.25, dest="cell_size")
+    p.add_argument("--dt", type=float, default=0.1)
+    p.add_argument("--per-cell", type=float, default=10.0, dest="per_cell")
+    p.add_argument("--initial", choices=("homogeneous", "theory"), default="theory")
+    p.add_argument("--tau-max", type=float, default=6000.0, dest="tau_max")
+    p.add_argument("--window", type=float, default=None)
+    p.add_argument("--settle", type=float, default=None)
+    p.add_argument("--dir", required=True, help="folder of the members (resumable)")
+    p.add_argument(
+        "--scheduler",
+        default="local",
+        help="'local' (a dask LocalCluster), 'serial', or a dask scheduler address",
+    )
+    p.add_argument("--workers", type=int, default=2, help="worker processes of 'local'")
+    p.add_argument("--out", default=None, help="netCDF file of the merged sweep")
+    p.add_argument("--json", action="store_true")
+
     p = sub.add_parser("run", help="main job: theory vs 1D Navier-Stokes on the default scene")
     _add_scene_args(p, need_length=False)
     p.add_argument("--L", type=float, default=DEFAULT_L, help="box side in mean free paths")
@@ -540,6 +703,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
         ("--out", "out", False),
         ("--checkpoint", "checkpoint", False),
         ("--out-dir", "out_dir", True),
+        ("--dir", "dir", True),
     ):
         path = getattr(args, attr, None)
         if path:

@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ns_granular._validate import check_positive
+
 __all__ = [
     "STATE_LABELS",
     "ShearObservables",
@@ -40,6 +42,8 @@ STATE_LABELS = ("hcs", "shear", "vortex", "other")
 
 #: Velocity amplitude (rms of u/sqrt(theta)) below which a state counts as the HCS.
 HCS_VELOCITY_RMS = 0.05
+#: Standard deviations of the residual bin noise a flow must exceed to count as one.
+NOISE_SIGMAS = 4.0
 #: Fraction of the kinetic energy that pure shear profiles must carry for "shear".
 SHEAR_ENERGY_FRACTION = 0.9
 #: Smaller-to-larger energy ratio of the two shear components that makes a "vortex".
@@ -80,17 +84,39 @@ def _shear_energies(ux: Array, uy: Array) -> tuple[float, float, float]:
     return e_y, e_x, e_tot
 
 
-def classify_state(n: ArrayLike, ux: ArrayLike, uy: ArrayLike, T: ArrayLike) -> str:
+def classify_state(
+    n: ArrayLike,
+    ux: ArrayLike,
+    uy: ArrayLike,
+    T: ArrayLike,
+    *,
+    particles_per_bin: float | None = None,
+) -> str:
     """Label the state ``hcs``, ``shear``, ``vortex`` (Fig. 1 two-vortex state) or ``other``.
 
     ``shear`` means pure shear profiles (u_y(x) or u_x(y)) carry at least
     :data:`SHEAR_ENERGY_FRACTION` of the kinetic energy with one of them dominant;
     ``vortex`` means both carry it together, in comparable amounts (their superposition
     is the two-vortex flow).  Use :func:`shear_direction` for the direction.
+
+    ``particles_per_bin`` (binned particle data) removes the sampling noise of the bin
+    velocities from the energies: a bin mean of N particles has the variance T/N per
+    component, and a line average over ``m`` bins T/(N m).  Without it a homogeneous
+    gas sampled with few particles per bin looks like a disordered flow.
     """
     _, ux_, uy_, _ = reduce_fields(n, ux, uy, T)
     e_y, e_x, e_tot = _shear_energies(ux_, uy_)
-    if math.sqrt(e_tot) < HCS_VELOCITY_RMS:
+    hcs_energy = HCS_VELOCITY_RMS**2
+    if particles_per_bin is not None:
+        noise = 1.0 / check_positive(particles_per_bin, "particles_per_bin")
+        nx, ny = ux_.shape
+        e_tot = max(e_tot - 2 * noise, 0.0)
+        e_y = max(e_y - noise / ny, 0.0)
+        e_x = max(e_x - noise / nx, 0.0)
+        # what is left of the noise energy scatters by 2 noise / sqrt(bins) (a mean of
+        # 2 nx ny squared Gaussians): a flow must stand NOISE_SIGMAS above it
+        hcs_energy += NOISE_SIGMAS * 2 * noise / math.sqrt(nx * ny)
+    if e_tot < hcs_energy:
         return "hcs"
     if e_x + e_y < SHEAR_ENERGY_FRACTION * e_tot:
         return "other"
