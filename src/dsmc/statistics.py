@@ -12,8 +12,9 @@ the larger is reported:
   :math:`\tau_{int} = 1/2 + \sum_{t=1}^{M}\rho(t)`, with the smallest window
   :math:`M \ge c\,\tau_{int}(M)`, gives the error :math:`\sqrt{2\tau_{int}\sigma^2/n}`.
 
-For a series of fewer than :data:`MIN_BATCHES` batches of the requested length the
-estimate is flagged ``rough``.
+For a series that holds fewer than :data:`MIN_BATCHES` batches of the requested
+length (rounded to the nearest whole number) the estimate is flagged ``rough``, and
+:data:`MIN_BATCHES` shorter batches are used.
 """
 
 from __future__ import annotations
@@ -90,7 +91,7 @@ def estimate(x: ArrayLike, *, min_batch: int = 1) -> Estimate:
         msg = "the series holds NaN or infinite values"
         raise ValueError(msg)
     length = max(int(min_batch), n // MAX_BATCHES, 1)
-    batches = n // length
+    batches = round(n / length)  # batches within half a batch of the requested length
     rough = batches < MIN_BATCHES
     batches = max(batches, MIN_BATCHES)
     edges = np.linspace(0, n, batches + 1).astype(int)

@@ -14,7 +14,13 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
-from ns_granular._names import COLLISION_NAMES, GEOMETRY_NAMES, SCHEME_NAMES, SOLVER_NAMES
+from ns_granular._names import (
+    COLLISION_NAMES,
+    GEOMETRY_NAMES,
+    RHEOLOGY_NAMES,
+    SCHEME_NAMES,
+    SOLVER_NAMES,
+)
 
 #: The paper's default scene (Fig. 1): alpha = 0.95, hard disks, L = 39 mean free paths.
 DEFAULT_ALPHA = 0.95
@@ -147,6 +153,7 @@ def _evolve_config(args: argparse.Namespace) -> Any:
         s_max=args.s_max,
         solver=args.solver,
         wall_budget_s=args.wall_budget,
+        rheology=args.rheology,
     )
 
 
@@ -411,7 +418,7 @@ def cmd_steady(args: argparse.Namespace) -> int:
     """``ns-granular steady``: Newton solve of the free shear state (1D model)."""
     from ns_granular.steady import SteadyConfig, solve_steady
 
-    cfg = SteadyConfig(_scene(args), scheme=args.scheme, grid=args.grid)
+    cfg = SteadyConfig(_scene(args), scheme=args.scheme, grid=args.grid, rheology=args.rheology)
     return emit(solve_steady(cfg), args, title="Steady free shear state (Newton)")
 
 
@@ -464,6 +471,15 @@ class _VersionAction(argparse.Action):
         parser.exit()
 
 
+def _add_rheology(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--rheology",
+        choices=RHEOLOGY_NAMES,
+        default="newtonian",
+        help="normal-stress closure, to first order on the Navier-Stokes state (1D)",
+    )
+
+
 def _add_numerics(p: argparse.ArgumentParser, default_scheme: str) -> None:
     p.add_argument(
         "--scheme",
@@ -496,6 +512,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--L-over-Lc", type=float, required=True, dest="L_over_Lc")
     p.add_argument("--geometry", choices=GEOMETRY_NAMES, default="1d")
     _add_numerics(p, "spectral")
+    _add_rheology(p)
     p.add_argument("--noise", type=float, default=1e-3, help="rms of the initial noise")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--s-max", type=float, default=5000.0, dest="s_max")
@@ -533,6 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scene_args(p, need_length=False)
     p.add_argument("--L-over-Lc", type=float, required=True, dest="L_over_Lc")
     _add_numerics(p, "spectral")
+    _add_rheology(p)
     p.add_argument("--out", default=None, help="netCDF output file")
 
     p = sub.add_parser("branch", help="continuation of the shear branch in L/L_c (1D)")

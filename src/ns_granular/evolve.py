@@ -38,6 +38,7 @@ from ns_granular.io import annotate, metadata
 from ns_granular.observables import ShearObservables, shear_observables
 from ns_granular.pde import GEOMETRIES, GranularNavierStokes, make_grid
 from ns_granular.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.rheology import get_rheology
 from ns_granular.scene import Scene, SceneBacked
 from ns_granular.schemes import get_scheme
 from ns_granular.theory import FreeShearTheory, free_shear_state
@@ -148,6 +149,10 @@ class EvolveConfig(SceneBacked):
     error_estimate
         Estimate the discretisation error of a converged shear state (two Newton
         solves of the 1D problem, milliseconds).
+    rheology
+        Normal-stress closure (:data:`ns_granular.rheology.RHEOLOGIES`), evaluated to
+        first order on the converged Navier-Stokes state (1D only): the integration
+        itself is Navier-Stokes, which keeps it well-posed.
     """
 
     scene: Scene
@@ -164,10 +169,17 @@ class EvolveConfig(SceneBacked):
     wall_budget_s: float = 600.0
     max_steps: int = 10_000_000
     error_estimate: bool = True
+    rheology: str = "newtonian"
 
     def __post_init__(self) -> None:
         if not isinstance(self.scene, Scene):
             msg = f"EvolveConfig needs a Scene, got {self.scene!r}"
+            raise ValueError(msg)
+        if not get_rheology(self.rheology).newtonian and self.geometry != "1d":
+            msg = (
+                f"--rheology {self.rheology} is a closure of the one-dimensional shear state: "
+                f"use --geometry 1d"
+            )
             raise ValueError(msg)
         self.scene.ratio()  # a box with a defined L/L_c
         lookup(GEOMETRIES, self.geometry, "geometry")
@@ -463,6 +475,35 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
         errors = discretisation_error(
             scene, config.scheme, config.points, final.data, obs, direction=obs.direction
         )
+    values: dict[str, Any] = obs.values()
+    extra: dict[str, Any] = {
+        "stop_reason": stop_reason,
+        "residual": residual,
+        "converged": converged,
+    }
+    rheology = get_rheology(config.rheology)
+    if not rheology.newtonian:
+        if converged and obs.state == "shear":
+            from ns_granular.rheology import normal_stress_correction
+            from ns_granular.steady import SteadyProblem
+
+            prob = SteadyProblem(
+                scene.alpha,
+                scene.dim,
+                config.points,
+                coefficients=scene.coefficients,
+                scheme=config.scheme,
+            )
+            corr = normal_stress_correction(
+                prob, final.data.reshape(-1), config.L_over_Lc, rheology
+            )
+            extra.update({f"{k}_newtonian": values[k] for k in ERROR_KEYS})
+            values.update(corr.values)
+        else:
+            logger.warning(
+                "no %s correction: the run did not converge to a shear state", rheology.name
+            )
+        extra["rheology"] = rheology.name
     message = str(info.get("stop_reason", stop_reason))
     if not converged:
         message = f"{stop_reason}: {message}; residual {residual:.3g} > {config.steady_tol:g}"
@@ -490,12 +531,12 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
         success=converged,
         status=STATUS_SUCCESS if converged else STATUS_NOT_CONVERGED,
         message=message,
-        values=obs.values(),
+        values=values,
         errors=errors,
         wall_s=wall_s,
         cost={"steps": steps, "s_final": s_final, "compile_s": compile_s},
         dataset=ds,
-        extra={"stop_reason": stop_reason, "residual": residual, "converged": converged},
+        extra=extra,
         state=final,
         observables=obs,
         theory=_theory_or_none(scene),

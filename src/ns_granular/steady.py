@@ -52,6 +52,7 @@ from ns_granular.io import annotate, metadata
 from ns_granular.observables import ShearObservables, shear_observables
 from ns_granular.pde import GranularNS1D
 from ns_granular.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.rheology import NORMAL_STRESS_KEYS, get_rheology, normal_stress_correction
 from ns_granular.scene import Scene
 from ns_granular.schemes import get_scheme
 from ns_granular.theory import FreeShearTheory, critical_length_for, free_shear_state
@@ -127,6 +128,9 @@ class SteadyConfig:
         Newton iteration budget.
     error_estimate
         Also solve on a coarser grid and report the discretisation error.
+    rheology
+        Normal-stress closure (:data:`ns_granular.rheology.RHEOLOGIES`), evaluated to
+        first order on the Navier-Stokes state; ``newtonian`` is Navier-Stokes.
     """
 
     scene: Scene
@@ -136,6 +140,7 @@ class SteadyConfig:
     tol: float = 1e-11
     max_iter: int = 30
     error_estimate: bool = True
+    rheology: str = "newtonian"
 
     def __post_init__(self) -> None:
         if not isinstance(self.scene, Scene):
@@ -148,6 +153,7 @@ class SteadyConfig:
         object.__setattr__(self, "grid", scheme.check_points(grid))
         check_positive(self.tol, "tol")
         check_integer(self.max_iter, "max_iter", minimum=1)
+        get_rheology(self.rheology)
 
     @property
     def L_over_Lc(self) -> float:
@@ -541,6 +547,18 @@ def solve_steady(
             scene, config.scheme, config.points, fields.reshape(4, -1), obs, tol=config.tol
         )
     th = free_shear_state(scene.alpha, scene.dim, L_over_Lc=R, model=scene.coefficients)
+    values: dict[str, Any] = obs.values()
+    extra: dict[str, Any] = {"beta": beta, "residual": hist[-1], "converged": True}
+    rheology = get_rheology(config.rheology)
+    if not rheology.newtonian:
+        corr = normal_stress_correction(prob, fields, R, rheology)
+        extra.update({f"{k}_newtonian": values[k] for k in ERROR_KEYS})
+        extra["rheology"] = rheology.name
+        values.update(corr.values)
+        if config.error_estimate:
+            errors = _corrected_errors(config, prob, fields, corr.values, errors, rheology)
+        fields, beta, obs = corr.fields.reshape(-1), corr.beta, corr.observables
+        extra["beta"] = beta
     wall_s = time.perf_counter() - t0
     return SteadyResult(
         scene=scene,
@@ -548,12 +566,12 @@ def solve_steady(
         success=True,
         status=STATUS_SUCCESS,
         message=f"converged in {len(hist) - 1} Newton iterations",
-        values=obs.values(),
+        values=values,
         errors=errors,
         wall_s=wall_s,
         cost={"iterations": len(hist) - 1},
-        dataset=_steady_dataset(config, prob, fields, obs, beta, errors, wall_s),
-        extra={"beta": beta, "residual": hist[-1], "converged": True},
+        dataset=_steady_dataset(config, prob, fields, obs, values, beta, errors, wall_s),
+        extra=extra,
         fields=fields.reshape(4, -1),
         beta=beta,
         observables=obs,
@@ -565,11 +583,43 @@ def solve_steady(
     )
 
 
+def _corrected_errors(
+    config: SteadyConfig,
+    prob: SteadyProblem,
+    fields: Array,
+    corrected: dict[str, Any],
+    errors: dict[str, float],
+    rheology: Any,
+) -> dict[str, float]:
+    """Errors of the closure-corrected values: the Navier-Stokes state's, plus the
+    grid dependence of the correction (the same rule as the state's own estimate)."""
+    scene, R = config.scene, config.L_over_Lc
+    nc = coarse_grid(config.scheme, config.points)
+    out = {k: math.nan for k in (*ERROR_KEYS, *NORMAL_STRESS_KEYS)}
+    if nc is None:
+        return out
+    cprob = SteadyProblem(
+        scene.alpha, scene.dim, nc, coefficients=scene.coefficients, scheme=config.scheme
+    )
+    try:
+        guess = resample_profile(fields.reshape(4, -1), nc, prob.l_M(R)).ravel()
+        coarse, _ = _newton_from(cprob, guess, R, config.tol)
+    except NewtonError as err:
+        logger.warning("no error estimate for the closure: %s", err)
+        return out
+    cvals = normal_stress_correction(cprob, coarse, R, rheology).values
+    for k in out:
+        pair = _error_from_pair(config.scheme, corrected[k], cvals[k], config.points / nc)
+        out[k] = errors.get(k, 0.0) + pair
+    return out
+
+
 def _steady_dataset(
     config: SteadyConfig,
     prob: SteadyProblem,
     fields: Array,
     obs: ShearObservables,
+    values: dict[str, Any],
     beta: float,
     errors: dict[str, float],
     wall_s: float,
@@ -583,7 +633,7 @@ def _steady_dataset(
             config,
             beta=beta,
             wall_s=wall_s,
-            **{k: v for k, v in obs.as_dict().items()},
+            **{**obs.as_dict(), **values},
             **{f"{k}_error": v for k, v in errors.items()},
         ),
     )
