@@ -57,6 +57,7 @@ __all__ = [
     "Rheology",
     "get_rheology",
     "normal_stress_correction",
+    "normal_stress_rate",
 ]
 
 #: Observables a non-Newtonian rheology adds to a steady result.
@@ -156,6 +157,30 @@ def _cos2_amplitude(f: NDArray[Any], cos2: NDArray[Any]) -> float:
     return 2 * float(np.mean((f - 1) * cos2))
 
 
+def _ddx(problem: SteadyProblem, profile: NDArray[Any], lx: float) -> NDArray[Any]:
+    """d/dl of one profile with the problem's own discretisation."""
+    data = np.zeros((4, problem.grid, 1))
+    data[0, :, 0] = profile
+    return problem.eq.x_derivative(data, lx)[0, :, 0]
+
+
+def normal_stress_rate(
+    problem: SteadyProblem, fields: NDArray[Any], R: float, rheology: Rheology
+) -> NDArray[Any]:
+    r"""What the closure adds to the time derivative of the fields (4N values):
+    :math:`-\tilde n^{-1}\partial_l\Pi_{xx}` in the u_x rows, zero elsewhere (the
+    energy equation's :math:`\Pi_{xx}\partial_l u_x` vanishes with u_x in the steady
+    state and is of third order about the HCS)."""
+    N = problem.grid
+    lx = problem.l_M(R)
+    n, _, uy, _ = np.asarray(fields, float).reshape(4, N)
+    coeffs = problem.eq.coefficients
+    pi = rheology.pi_xx(n, _ddx(problem, uy, lx), coeffs.eta_star, problem.dim)
+    out = np.zeros(4 * N)
+    out[N : 2 * N] = -_ddx(problem, pi, lx) / n
+    return out
+
+
 def normal_stress_correction(
     problem: SteadyProblem, fields: NDArray[Any], R: float, rheology: Rheology
 ) -> NormalStressCorrection:
@@ -179,15 +204,12 @@ def normal_stress_correction(
     d = problem.dim
 
     def ddx(profile: NDArray[Any]) -> NDArray[Any]:
-        data = np.zeros((4, N, 1))
-        data[0, :, 0] = profile
-        return problem.eq.x_derivative(data, lx)[0, :, 0]
+        return _ddx(problem, profile, lx)
 
     n, _, uy, T = f0.reshape(4, N)
     dudx = ddx(uy)
     x = problem.x(R)
-    extra = np.zeros(4 * N + 2)
-    extra[N : 2 * N] = -ddx(rheology.pi_xx(n, dudx, eta_star, d)) / n
+    extra = np.concatenate([normal_stress_rate(problem, f0, R, rheology), [0.0, 0.0]])
     if rheology.newtonian:
         delta = np.zeros(4 * N)
     else:
