@@ -74,50 +74,90 @@ NORMAL_STRESS_KEYS = (
 
 @dataclass(frozen=True)
 class Rheology:
-    """A closure for the normal stresses of the one-dimensional shear state.
+    r"""A closure for the normal stresses of the one-dimensional shear state.
+
+    With :math:`g = \eta^{*2}/(4\tilde n^2\tilde T)` (so that the shear number is
+    :math:`m = g\,a^2`, a = :math:`\partial_l\tilde u_y`) and
+    :math:`\Theta = \varpi_3\,\partial_l^2\tilde T + \varpi_5(\partial_l\tilde T)^2/\tilde T`,
+
+    .. math::
+        \frac{T_{xx}}{T} - 1 = -\frac{2}{d}\,c\,g a^2 + \Bigl(1 - \frac1d\Bigr) g\,\Theta,
+        \qquad
+        \frac{T_{yy}}{T} - 1 = \frac{2(d-1)}{d}\,c\,g a^2 - \frac1d\, g\,\Theta,
+
+    and :math:`\Pi_{xx} = \tilde n\tilde T\,(T_{xx}/T - 1)`.
 
     Attributes
     ----------
     name
         Registry name.
-    coefficient
-        c in :math:`P_{xx} = p(1 - (2/d) c m)`; zero is Navier-Stokes.
+    shear
+        c, the shear term (:math:`\varpi_2/2`); zero with the thermal terms is
+        Navier-Stokes.
+    thermal2, thermal1
+        :math:`\varpi_3` and :math:`\varpi_5`, the Burnett terms in
+        :math:`\partial^2 T` and :math:`(\partial T)^2` (the :math:`\varpi_4` term
+        multiplies the pressure gradient, which vanishes on the Navier-Stokes state).
     description
         One line for help texts.
     """
 
     name: str
-    coefficient: float
-    description: str
+    shear: float
+    thermal2: float = 0.0
+    thermal1: float = 0.0
+    description: str = ""
 
     @property
     def newtonian(self) -> bool:
-        return self.coefficient == 0.0
+        return self.shear == 0.0 and self.thermal2 == 0.0 and self.thermal1 == 0.0
 
+    @staticmethod
     def shear_number(
-        self, n: NDArray[Any], T: NDArray[Any], dudx: NDArray[Any], eta_star: float
+        n: NDArray[Any], T: NDArray[Any], dudx: NDArray[Any], eta_star: float
     ) -> NDArray[Any]:
         r""":math:`m = (\tilde\eta a/\tilde p)^2 = \eta^{*2} a^2/(4\tilde n^2\tilde T)`."""
         return eta_star**2 * dudx**2 / (4 * n**2 * T)
 
     def normal_stresses(
-        self, n: NDArray[Any], T: NDArray[Any], dudx: NDArray[Any], eta_star: float, dim: int
+        self, profiles: dict[str, NDArray[Any]], eta_star: float, dim: int
     ) -> tuple[NDArray[Any], NDArray[Any]]:
-        r"""T_xx/T and T_yy/T: :math:`1 - (2/d)cm` and :math:`1 + 2(d-1)cm/d`."""
-        m = self.coefficient * self.shear_number(n, T, dudx, eta_star)
-        return 1 - 2 * m / dim, 1 + 2 * (dim - 1) * m / dim
+        """T_xx/T and T_yy/T from the profiles ``n``, ``T``, ``dudx``, ``dTdx``,
+        ``d2Tdx2`` (reduced units, derivatives in l)."""
+        n, T = profiles["n"], profiles["T"]
+        g = eta_star**2 / (4 * n**2 * T)
+        shear = self.shear * g * profiles["dudx"] ** 2
+        thermal = g * (
+            self.thermal2 * profiles["d2Tdx2"] + self.thermal1 * profiles["dTdx"] ** 2 / T
+        )
+        txx = 1 - 2 * shear / dim + (1 - 1 / dim) * thermal
+        tyy = 1 + 2 * (dim - 1) * shear / dim - thermal / dim
+        return txx, tyy
 
-    def pi_xx(self, n: NDArray[Any], dudx: NDArray[Any], eta_star: float, dim: int) -> NDArray[Any]:
-        r""":math:`\Pi_{xx} = -c\,\eta^{*2}(\partial_l u_y)^2/(2d\,\tilde n)` (reduced units)."""
-        return -self.coefficient * eta_star**2 * dudx**2 / (2 * dim * n)
+    def pi_xx(self, profiles: dict[str, NDArray[Any]], eta_star: float, dim: int) -> NDArray[Any]:
+        r""":math:`\Pi_{xx} = \tilde n\tilde T(T_{xx}/T - 1)` (reduced units)."""
+        txx, _ = self.normal_stresses(profiles, eta_star, dim)
+        return profiles["n"] * profiles["T"] * (txx - 1)
 
 
 #: Registered rheologies.  ``maxwell``: stress relaxation at the rate that gives the
-#: model's viscosity (Maxwell / BGK / Grad's 13 moments, Burnett varpi_2 = 2); the
-#: Chapman-Enskog value for elastic hard spheres, varpi_2 = 2.028, is 1.4% larger.
+#: model's viscosity (Maxwell / BGK / Grad's 13 moments; the Burnett shear terms of
+#: Maxwell molecules, varpi_2 = 2, exactly; elastic hard spheres have 2.028).
+#: ``burnett``: the same plus the thermal Burnett terms with the elastic
+#: Maxwell-molecule coefficients varpi_3 = 3, varpi_5 = 3 (hard spheres: 2.418, 0.219):
+#: an estimate of their size, not a granular closure.
 RHEOLOGIES: dict[str, Rheology] = {
-    "newtonian": Rheology("newtonian", 0.0, "Navier-Stokes: P_xx = p"),
-    "maxwell": Rheology("maxwell", 1.0, "stress relaxation: P_xx = p (1 - (2/d) (eta a/p)^2)"),
+    "newtonian": Rheology("newtonian", 0.0, description="Navier-Stokes: P_xx = p"),
+    "maxwell": Rheology(
+        "maxwell", 1.0, description="stress relaxation: P_xx = p (1 - (2/d) (eta a/p)^2)"
+    ),
+    "burnett": Rheology(
+        "burnett",
+        1.0,
+        3.0,
+        3.0,
+        description="maxwell + thermal Burnett terms (Maxwell molecules, elastic)",
+    ),
 }
 
 
@@ -164,6 +204,18 @@ def _ddx(problem: SteadyProblem, profile: NDArray[Any], lx: float) -> NDArray[An
     return problem.eq.x_derivative(data, lx)[0, :, 0]
 
 
+def _profiles(problem: SteadyProblem, fields: NDArray[Any], lx: float) -> dict[str, NDArray[Any]]:
+    n, _, uy, T = np.asarray(fields, float).reshape(4, problem.grid)
+    dT = _ddx(problem, T, lx)
+    return {
+        "n": n,
+        "T": T,
+        "dudx": _ddx(problem, uy, lx),
+        "dTdx": dT,
+        "d2Tdx2": _ddx(problem, dT, lx),
+    }
+
+
 def normal_stress_rate(
     problem: SteadyProblem, fields: NDArray[Any], R: float, rheology: Rheology
 ) -> NDArray[Any]:
@@ -173,11 +225,10 @@ def normal_stress_rate(
     state and is of third order about the HCS)."""
     N = problem.grid
     lx = problem.l_M(R)
-    n, _, uy, _ = np.asarray(fields, float).reshape(4, N)
-    coeffs = problem.eq.coefficients
-    pi = rheology.pi_xx(n, _ddx(problem, uy, lx), coeffs.eta_star, problem.dim)
+    prof = _profiles(problem, fields, lx)
+    pi = rheology.pi_xx(prof, problem.eq.coefficients.eta_star, problem.dim)
     out = np.zeros(4 * N)
-    out[N : 2 * N] = -_ddx(problem, pi, lx) / n
+    out[N : 2 * N] = -_ddx(problem, pi, lx) / prof["n"]
     return out
 
 
@@ -202,12 +253,6 @@ def normal_stress_correction(
     lx = problem.l_M(R)
     eta_star = problem.eq.coefficients.eta_star
     d = problem.dim
-
-    def ddx(profile: NDArray[Any]) -> NDArray[Any]:
-        return _ddx(problem, profile, lx)
-
-    n, _, uy, T = f0.reshape(4, N)
-    dudx = ddx(uy)
     x = problem.x(R)
     extra = np.concatenate([normal_stress_rate(problem, f0, R, rheology), [0.0, 0.0]])
     if rheology.newtonian:
@@ -217,17 +262,18 @@ def normal_stress_correction(
         delta = np.linalg.solve(problem.jacobian(z, R), -extra)[: 4 * N]
     f1 = f0 + delta
     obs, beta = problem.observables(f1, R)
-    n1, _, uy1, T1 = f1.reshape(4, N)
-    a1 = ddx(uy1)
-    txx, tyy = rheology.normal_stresses(n1, T1, a1, eta_star, d)
+    prof = _profiles(problem, f1, lx)
+    txx, tyy = rheology.normal_stresses(prof, eta_star, d)
     cos2 = np.cos(4 * math.pi * (x - obs.phase) / lx)
     # the pressure-only reading: n and u kept, T from P_xx uniform on the NS state
     obs0, _ = problem.observables(f0, R)
-    txx0, _ = rheology.normal_stresses(n, T, dudx, eta_star, d)
-    t_po = T / txx0
-    t_po /= np.mean(n * t_po) / np.mean(n)
+    prof0 = _profiles(problem, f0, lx)
+    txx0, _ = rheology.normal_stresses(prof0, eta_star, d)
+    t_po = prof0["T"] / txx0
+    t_po /= np.mean(prof0["n"] * t_po) / np.mean(prof0["n"])
     cos2_0 = np.cos(4 * math.pi * (x - obs0.phase) / lx)
-    p = n1 * T1
+    p = prof["n"] * prof["T"]
+    shear_number = rheology.shear_number(prof["n"], prof["T"], prof["dudx"], eta_star)
     values = {
         **{
             k: float(getattr(obs, k))
@@ -238,7 +284,7 @@ def normal_stress_correction(
         "Txx_over_T": float(np.mean(p * txx) / np.mean(p)),
         "Tyy_over_T": float(np.mean(p * tyy) / np.mean(p)),
         "A_Pxx": _cos2_amplitude(p * txx / np.mean(p * txx), cos2),
-        "m_max": float(np.max(rheology.shear_number(n1, T1, a1, eta_star))),
+        "m_max": float(np.max(shear_number)),
         "A_T_pressure_only": _cos2_amplitude(t_po, cos2_0),
     }
     return NormalStressCorrection(f1.reshape(4, N), delta.reshape(4, N), beta, values, obs)

@@ -27,7 +27,7 @@ KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
 
 def test_registry_lists_names_on_error() -> None:
     with pytest.raises(ValueError, match="maxwell"):
-        get_rheology("burnett")
+        get_rheology("grad26")
     assert RHEOLOGIES["newtonian"].newtonian
 
 
@@ -36,7 +36,7 @@ def test_zero_coefficient_is_navier_stokes_exactly(dim) -> None:
     scene = Scene(0.9, dim, L_over_Lc=1.3)
     ns = solve_steady(SteadyConfig(scene, error_estimate=False))
     prob = SteadyProblem(0.9, dim, ns.fields.shape[1], scheme="spectral")
-    zero = normal_stress_correction(prob, ns.fields, 1.3, Rheology("zero", 0.0, ""))
+    zero = normal_stress_correction(prob, ns.fields, 1.3, Rheology("zero", 0.0))
     assert np.array_equal(zero.fields, ns.fields)
     for k in KEYS:
         assert zero.values[k] == ns.values[k]
@@ -71,16 +71,33 @@ def test_shear_number_and_normal_stresses_of_a_sine_flow() -> None:
     l = np.linspace(0, 2 * math.pi / k, 64, endpoint=False)
     a = math.sqrt(2) * w * k * np.cos(k * l)
     one = np.ones_like(l)
-    m = MAXWELL.shear_number(one, one, a, es)
+    prof = {"n": one, "T": one, "dudx": a, "dTdx": 0 * l, "d2Tdx2": 0 * l}
+    m = Rheology.shear_number(one, one, a, es)
     np.testing.assert_allclose(m, es**2 * w**2 * k**2 * (1 + np.cos(2 * k * l)) / 4, atol=1e-15)
     for d in (2, 3):
-        txx, tyy = MAXWELL.normal_stresses(one, one, a, es, d)
+        txx, tyy = MAXWELL.normal_stresses(prof, es, d)
         amp = 2 * np.mean((txx - 1) * np.cos(2 * k * l))
         assert amp == pytest.approx(-(2 / d) * es**2 * w**2 * k**2 / 4, rel=1e-12)
-        # traceless: (d - 1) T_xx + T_yy ... with T_zz = T_xx in 3D
+        # traceless, T_zz = T_xx in 3D: (d - 1) T_xx + T_yy = d T
         np.testing.assert_allclose((d - 1) * txx + tyy, d, rtol=1e-14)
-        # Pi_xx / p = (T_xx/T - 1)
-        np.testing.assert_allclose(MAXWELL.pi_xx(one, a, es, d), txx - 1, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(MAXWELL.pi_xx(prof, es, d), txx - 1, rtol=1e-12, atol=1e-15)
+
+
+def test_thermal_burnett_terms_of_a_cosine_temperature() -> None:
+    """n = 1, no flow, T = 1 + e cos(2kl): Theta = varpi_3 T'' + varpi_5 T'^2 / T, and
+    T_xx/T - 1 = (1 - 1/d) eta*^2 Theta / (4 T), T_yy/T - 1 = -(1/d) eta*^2 Theta / (4 T)."""
+    es, e, k = 1.0, 0.05, 0.3
+    l = np.linspace(0, 2 * math.pi / k, 64, endpoint=False)
+    T = 1 + e * np.cos(2 * k * l)
+    dT = -2 * k * e * np.sin(2 * k * l)
+    d2T = -4 * k**2 * e * np.cos(2 * k * l)
+    prof = {"n": np.ones_like(l), "T": T, "dudx": 0 * l, "dTdx": dT, "d2Tdx2": d2T}
+    burnett = get_rheology("burnett")
+    theta = 3 * d2T + 3 * dT**2 / T
+    for d in (2, 3):
+        txx, tyy = burnett.normal_stresses(prof, es, d)
+        np.testing.assert_allclose(txx - 1, (1 - 1 / d) * theta / (4 * T), rtol=1e-12)
+        np.testing.assert_allclose(tyy - 1, -theta / (4 * T * d), rtol=1e-12)
 
 
 @pytest.fixture(scope="module")
