@@ -62,6 +62,31 @@ def test_hcs_spectrum_is_unchanged(dim) -> None:
     np.testing.assert_allclose(ev, ev_ns, atol=1e-9)
 
 
+def test_thermal_burnett_terms_are_higher_order_in_k_about_the_hcs() -> None:
+    """The burnett entry's thermal terms are linear about the HCS: a temperature mode
+    cos(k l) drives u_x at the rate varpi_3 (eta*^2/4)(1 - 1/d) k^3 sin(k l), against
+    Navier-Stokes' pressure coupling k sin(k l).  Measured on the discrete operator at
+    two box sizes: the closure's coupling falls like k^3 (ratio 8 when k halves) and
+    is a relative O(k^2) of the pressure term, so the HCS growth rates change only at
+    higher order in k."""
+    burnett = get_rheology("burnett")
+    es = float(eta_star(0.9, 2))
+    couplings = []
+    for R in (3.0, 6.0):
+        prob = SteadyProblem(0.9, 2, 17, scheme="spectral")
+        hcs = prob.hcs()
+        N = prob.grid
+        k = 2 * math.pi / prob.l_M(R)
+        jc = _fd_jacobian(lambda f, prob=prob, R=R: normal_stress_rate(prob, f, R, burnett), hcs)
+        dT = np.zeros(4 * N)
+        dT[3 * N :] = np.cos(k * prob.x(R))
+        rate = (jc @ dT)[N : 2 * N]
+        expected = -3 * es**2 / 4 * (1 - 1 / 2) * k**3 * np.sin(k * prob.x(R))
+        np.testing.assert_allclose(rate, expected, atol=1e-6 * k**3)
+        couplings.append(np.max(np.abs(rate)))
+    assert couplings[0] / couplings[1] == pytest.approx(8.0, rel=1e-3)
+
+
 def test_shear_number_and_normal_stresses_of_a_sine_flow() -> None:
     """Uniform n = T = 1 and u~ = sqrt(2) w sin(k l): a = sqrt(2) w k cos(k l), so
     m = eta*^2 w^2 k^2 (1 + cos 2kl) / 4 and T_xx/T = 1 - (2/d) m, whose cos 2kl
