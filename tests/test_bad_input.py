@@ -25,8 +25,52 @@ S = ["steady", "--L-over-Lc", "1.2"]
 B = ["branch"]
 D = ["dsmc", "hcs", "--particles", "30000", "--tau", "30"]
 
+SH = ["dsmc", "shear", "--alpha", "0.7", "--L-over-Lc", "1.3", "--cell-size", "0.5"]
+SW = ["sweep", "--alpha", "0.9", "--L-over-Lc", "1.2", "--dir"]
+
 #: (argv, a word the one-line error must contain)
 CLI_CASES: list[tuple[list[str], str]] = [
+    # dsmc shear
+    (["dsmc", "shear", "--L-over-Lc", "0.9"], "L/L_c"),
+    (["dsmc", "shear", "--L-over-Lc", "nan"], "--L-over-Lc"),
+    (["dsmc", "shear", "--L", "20"], "L/L_c"),
+    (["dsmc", "shear", "--alpha", "1.0"], "alpha"),
+    (["dsmc", "shear", "--dim", "4"], "dim"),
+    ([*SH, "--cell-size", "0"], "--cell-size"),
+    ([*SH, "--cell-size", "-1"], "--cell-size"),
+    ([*SH, "--per-cell", "0"], "--per-cell"),
+    ([*SH, "--per-cell", "nan"], "--per-cell"),
+    ([*SH, "--particles", "100"], "particles per cell"),
+    ([*SH, "--particles", "1e12"], "--particles"),
+    ([*SH, "--particles", "20000", "--per-cell", "10"], "--per-cell"),
+    ([*SH, "--dt", "2"], "--dt"),
+    ([*SH, "--dt", "0"], "--dt"),
+    ([*SH, "--tau-max", "nan"], "--tau-max"),
+    ([*SH, "--tau-max", "-5"], "--tau-max"),
+    ([*SH, "--window", "-1"], "--window"),
+    ([*SH, "--settle", "inf"], "--settle"),
+    ([*SH, "--window", "3"], "--window"),
+    ([*SH, "--slabs", "4"], "--slabs"),
+    ([*SH, "--slabs", "100000"], "--slabs"),
+    ([*SH, "--seeds", "0"], "--seeds"),
+    ([*SH, "--seed", "-1"], "--seed"),
+    ([*SH, "--initial", "vortex"], "--initial"),
+    ([*SH, "--resume"], "--resume"),
+    ([*SH, "--checkpoint", "/nonexistent/dir/ck.npz"], "--checkpoint"),
+    ([*SH, "--out", "/nonexistent/dir/x.nc"], "--out"),
+    # sweep
+    (["sweep", "--alpha", "1.5", "--L-over-Lc", "1.2", "--dir", "d"], "alpha"),
+    (["sweep", "--alpha", "1.0", "--L-over-Lc", "1.2", "--dir", "d"], "alpha"),
+    (["sweep", "--alpha", "0.9", "--L-over-Lc", "0.9", "--dir", "d"], "--L-over-Lc"),
+    (["sweep", "--alpha", "0.9", "--L-over-Lc", "nan", "--dir", "d"], "--L-over-Lc"),
+    (["sweep", "--alpha", "0.9", "--L-over-Lc", "1.2"], "--dir"),
+    ([*SW, "/nonexistent/a/b"], "--dir"),
+    ([*SW, "d", "--seeds", "0"], "--seeds"),
+    ([*SW, "d", "--workers", "0"], "--workers"),
+    ([*SW, "d", "--per-cell", "-1"], "--per-cell"),
+    ([*SW, "d", "--model", "dft"], "--model"),
+    ([*SW, "d", "--scheduler", "cluster"], "--scheduler"),
+    ([*SW, "d", "--dim", "5"], "dim"),
     # theory
     (["theory", "--alpha", "nan"], "alpha"),
     (["theory", "--alpha", "inf"], "alpha"),

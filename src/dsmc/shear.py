@@ -65,7 +65,7 @@ from numpy.typing import NDArray
 from dsmc.core import T0, DSMCConfig, DSMCSimulation, reference_frequency
 from dsmc.kernels import plane_moments, slab_moments
 from dsmc.rng import initial_generator
-from dsmc.run import RunInterrupted, Runner, load_checkpoint
+from dsmc.run import CheckpointError, RunInterrupted, Runner, load_checkpoint
 from dsmc.samplers import Sampler
 from dsmc.statistics import Estimate, ensemble_estimate, estimate
 from ns_granular._validate import check_integer, check_positive
@@ -120,6 +120,8 @@ BATCH_RELAXATIONS = 2.0
 #: Fewest particles per slab and per label bin on average.
 MIN_PER_SLAB = 100
 MIN_PER_BIN = 20
+#: Fewest samples in the averaging window (the error estimate needs batches).
+MIN_WINDOW_SAMPLES = 10
 #: Fewest slabs (the 2 k_m mode needs several per wavelength).
 MIN_SLABS = 16
 
@@ -191,10 +193,11 @@ class ShearConfig:
                 f"use fewer --bins or more particles"
             )
             raise ValueError(msg)
-        if self.window_tau < 10 * self.sample_every:
+        if self.window_tau < MIN_WINDOW_SAMPLES * self.sample_every:
             msg = (
-                f"the window of {self.window_tau:g} collisions per particle holds fewer than "
-                f"10 samples at --sample-every {self.sample_every:g}"
+                f"--window {self.window_tau:g} holds fewer than {MIN_WINDOW_SAMPLES} samples "
+                f"(one every {self.sample_every:g} collisions per particle): use --window >= "
+                f"{MIN_WINDOW_SAMPLES * self.sample_every:g}"
             )
             raise ValueError(msg)
 
@@ -661,7 +664,8 @@ def measure_shear(
     The ensemble values are the means over the seeds, their errors the spread over the
     seeds over sqrt(K), never below the runs' own errors combined
     (:func:`dsmc.statistics.ensemble_estimate`).  With ``checkpoint``, seed S uses the
-    file ``<stem>.seedS<suffix>``; ``resume`` continues from those that exist.
+    file ``<stem>.seedS<suffix>`` (one seed: the file itself); ``resume`` continues
+    from those that exist (one seed: the file must exist).
     """
     check_integer(seeds, "--seeds", minimum=1)
     results = []
@@ -671,6 +675,9 @@ def measure_shear(
         if checkpoint is not None:
             p = Path(checkpoint)
             path = p if seeds == 1 else p.with_name(f"{p.stem}.seed{cfg.dsmc.seed}{p.suffix}")
+        if resume and seeds == 1 and path is not None and not path.exists():
+            msg = f"--resume: the checkpoint {path} does not exist (nothing to continue)"
+            raise CheckpointError(msg)
         res = run_shear(
             cfg,
             checkpoint=path,

@@ -40,6 +40,8 @@ logger = logging.getLogger(__name__)
 
 #: Models a sweep can run.
 MODELS = ("dsmc", "newton", "paper", "wnl")
+#: Seconds to wait for a dask scheduler at an address before giving up.
+CONNECT_TIMEOUT_S = 5.0
 #: Observables collected from every model (the DSMC adds its pressure-tensor keys).
 VALUE_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
 
@@ -209,6 +211,17 @@ def run_member(member: Member, config: SweepConfig, directory: str | Path) -> Pa
     return target
 
 
+def check_scheduler(scheduler: str) -> str:
+    """``local``, ``serial`` or a scheduler address (``tcp://host:port`` or ``host:port``)."""
+    if scheduler in ("local", "serial") or "://" in scheduler or ":" in scheduler:
+        return scheduler
+    msg = (
+        f"--scheduler {scheduler!r} is neither 'local', 'serial' nor a scheduler address "
+        f"such as tcp://127.0.0.1:8786"
+    )
+    raise ValueError(msg)
+
+
 def _executor(scheduler: str, workers: int) -> tuple[Callable[..., Iterable[Path]], Any]:
     """A function mapping run_member over members, and what to close afterwards."""
     if scheduler == "serial":
@@ -222,12 +235,20 @@ def _executor(scheduler: str, workers: int) -> tuple[Callable[..., Iterable[Path
 
     if scheduler == "local":
         cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
         )
         client = Client(cluster)
     else:
         cluster = None
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as err:
+            msg = (
+                f"--scheduler {scheduler}: no dask scheduler answered within "
+                f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__}); start one (dask scheduler) "
+                f"or use --scheduler local or serial"
+            )
+            raise ValueError(msg) from None
 
     def distributed(members: list[Member], config: SweepConfig, directory: Path) -> Iterable[Path]:
         futures = [
@@ -260,6 +281,7 @@ def run_sweep(
     from tqdm.auto import tqdm
 
     check_integer(workers, "--workers", minimum=1)
+    check_scheduler(scheduler)
     root = Path(directory)
     (root / "members").mkdir(parents=True, exist_ok=True)
     members = config.members()

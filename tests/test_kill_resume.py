@@ -1,0 +1,163 @@
+"""Kill tests: `dsmc shear` and a sweep, stopped by SIGINT or SIGKILL at an arbitrary
+point (checkpoint writes included) and restarted, end with the uninterrupted result,
+statistics included, and leave no temporary files."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ns_granular.io import read_dataset
+
+CLI = [sys.executable, "-m", "ns_granular.cli"]
+#: A cheap shear box (alpha 0.7: L_c about 15 lambda), theory start, a short window.
+SHEAR = [
+    "dsmc",
+    "shear",
+    "--alpha",
+    "0.7",
+    "--L-over-Lc",
+    "1.3",
+    "--cell-size",
+    "0.5",
+    "--initial",
+    "theory",
+    "--window",
+    "150",
+    "--settle",
+    "10",
+    "--json",
+]
+KEYS = (
+    "A_n",
+    "A_T",
+    "omega_tilde",
+    "cooling_ratio",
+    "A_Pxx",
+    "A_n_stderr",
+    "A_T_stderr",
+    "cooling_ratio_stderr",
+    "collisions",
+    "tau_final",
+    "steps",
+    "tau_shear",
+)
+#: Longest wait for a file to appear (seconds).
+WAIT_S = 120
+
+
+def _wait_for(path_or_glob, proc: subprocess.Popen, root: Path | None = None) -> None:
+    deadline = time.monotonic() + WAIT_S
+    while time.monotonic() < deadline and proc.poll() is None:
+        if (root is None and Path(path_or_glob).exists()) or (
+            root is not None and list(root.glob(path_or_glob))
+        ):
+            return
+        time.sleep(0.05)
+
+
+def _run(args: list[str]) -> dict:
+    out = subprocess.run([*CLI, *args], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
+@pytest.fixture(scope="module")
+def straight_shear() -> dict:
+    return _run(SHEAR)
+
+
+@pytest.mark.parametrize(
+    ("sig", "delay"), [(signal.SIGKILL, 0.3), (signal.SIGKILL, 1.1), (signal.SIGINT, 0.6)]
+)
+def test_dsmc_shear_interrupted_and_resumed_equals_straight(
+    tmp_path, straight_shear, sig, delay
+) -> None:
+    ck = tmp_path / "ck.npz"
+    cmd = [*CLI, *SHEAR, "--checkpoint", str(ck), "--checkpoint-every", "5"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    _wait_for(ck, proc)
+    time.sleep(delay)
+    if proc.poll() is None:
+        os.kill(proc.pid, sig)
+    _, err = proc.communicate()
+    if sig == signal.SIGINT and proc.returncode != 0:
+        assert proc.returncode == 130
+        assert "--resume" in err and "Traceback" not in err
+    resumed = _run([*SHEAR, "--checkpoint", str(ck), "--resume"])
+    for key in KEYS:
+        assert resumed[key] == straight_shear[key], key
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+SWEEP = [
+    "sweep",
+    "--model",
+    "dsmc",
+    "--alpha",
+    "0.7",
+    "--L-over-Lc",
+    "1.3",
+    "1.4",
+    "--seeds",
+    "1",
+    "--cell-size",
+    "0.5",
+    "--window",
+    "100",
+    "--settle",
+    "10",
+    "--json",
+]
+
+
+def _merged(path: Path):
+    ds = read_dataset(path)
+    return {k: ds[k].values for k in ds.data_vars}
+
+
+@pytest.fixture(scope="module")
+def straight_sweep(tmp_path_factory) -> dict:
+    d = tmp_path_factory.mktemp("straight")
+    _run([*SWEEP, "--dir", str(d / "s"), "--scheduler", "serial", "--out", str(d / "sweep.nc")])
+    return _merged(d / "sweep.nc")
+
+
+@pytest.mark.parametrize("when", ["after a member", "during the second member"])
+def test_sweep_killed_and_restarted_gives_the_same_dataset(tmp_path, straight_sweep, when) -> None:
+    d = tmp_path / "sweep"
+    cmd = [*CLI, *SWEEP, "--dir", str(d), "--scheduler", "serial", "--out", str(tmp_path / "m.nc")]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    if when == "after a member":
+        _wait_for("members/*.nc", proc, d)
+    else:
+        _wait_for("checkpoints/*.npz", proc, d)
+        time.sleep(0.4)
+    if proc.poll() is None:
+        os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    _run([*SWEEP, "--dir", str(d), "--scheduler", "serial", "--out", str(tmp_path / "m.nc")])
+    merged = _merged(tmp_path / "m.nc")
+    assert merged.keys() == straight_sweep.keys()
+    for k, v in straight_sweep.items():
+        np.testing.assert_array_equal(merged[k], v, err_msg=k)
+    assert not list(d.rglob(".*.tmp"))
+    assert not list((d / "checkpoints").glob("*.npz"))  # finished members drop theirs
+
+
+def test_local_cluster_equals_serial(tmp_path, straight_sweep) -> None:
+    """Members run in dask worker processes give the serial numbers bit for bit (the
+    DSMC's random streams depend on the seed only)."""
+    from ns_granular.sweep import SweepConfig, run_sweep
+
+    cfg = SweepConfig("dsmc", (0.7,), (1.3, 1.4), seeds=1, cell_size=0.5, window=100.0, settle=10.0)
+    ds = run_sweep(cfg, tmp_path, scheduler="local", workers=2)
+    for k, v in straight_sweep.items():
+        np.testing.assert_array_equal(ds[k].values, v, err_msg=k)
