@@ -118,13 +118,23 @@ class Runner:
         #: tau before the last step (a run to tau_end ends at its first step past it)
         self.tau_previous = 0.0
 
-    def run(self, tau_end: float, *, progress: bool = False, final_checkpoint: bool = True) -> None:
+    def run(
+        self,
+        tau_end: float,
+        *,
+        progress: bool = False,
+        final_checkpoint: bool = True,
+        bar: Any = None,
+    ) -> None:
         """Step until tau >= ``tau_end``; write a checkpoint at the end unless told not
-        to (a caller running in chunks writes its own)."""
+        to (a caller running in chunks writes its own, and may pass its own tqdm ``bar``,
+        which is updated and left open)."""
         flag: dict[str, int] = {}
-        bar = tqdm(
-            total=tau_end, initial=self.sim.tau, disable=not progress, unit="tau", leave=False
-        )
+        own_bar = bar is None
+        if own_bar:
+            bar = tqdm(
+                total=tau_end, initial=self.sim.tau, disable=not progress, unit="tau", leave=False
+            )
         t0 = time.perf_counter()
         self._running_since = t0
         with _stop_on_signals(flag):
@@ -144,7 +154,8 @@ class Runner:
                         self.save(self.checkpoint)
                     self._running_since = None
                     self.wall_s += time.perf_counter() - t0
-                    bar.close()
+                    if own_bar:
+                        bar.close()
                     msg = (
                         f"stopped by signal {flag['signal']} at tau = {self.sim.tau:.4g}; "
                         f"checkpoint: {self.checkpoint}"
@@ -152,7 +163,8 @@ class Runner:
                     raise RunInterrupted(msg)
         self.wall_s += time.perf_counter() - t0
         self._running_since = None
-        bar.close()
+        if own_bar:
+            bar.close()
         if self.checkpoint is not None and final_checkpoint:  # always a final checkpoint
             self.save(self.checkpoint)
 

@@ -61,6 +61,7 @@ from typing import Any, ClassVar
 import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
+from tqdm.auto import tqdm
 
 from dsmc.core import T0, DSMCConfig, DSMCSimulation, reference_frequency
 from dsmc.kernels import plane_moments, slab_moments
@@ -489,6 +490,14 @@ def run_shear(
         )
     need = config.settle_tau + config.window_tau
     done = False
+    bar = tqdm(
+        total=config.tau_max,
+        initial=runner.sim.tau,
+        disable=not progress,
+        unit="tau",
+        desc="dsmc shear",
+        leave=False,
+    )
     while True:
         records = sampler.records
         if records:
@@ -504,7 +513,12 @@ def run_shear(
         chunk_end = min(
             config.tau_max, (math.floor(runner.sim.tau / check_every) + 1) * check_every
         )
-        runner.run(chunk_end, progress=progress, final_checkpoint=False)
+        try:
+            runner.run(chunk_end, final_checkpoint=False, bar=bar)
+        except RunInterrupted:
+            bar.close()
+            raise
+    bar.close()
     if checkpoint is not None or resume is not None:
         runner.save(runner.checkpoint)  # type: ignore[arg-type]
     return _shear_result(config, runner, sampler, done)
@@ -560,7 +574,11 @@ def _shear_result(
             f"-{tau[-1]:.6g}"
         )
         if rough:
-            message += f"; error bars rough (fewer than 4 batches of 2 relaxation times): {rough}"
+            which = "all observables" if len(rough) == len(OBSERVABLES) else ", ".join(rough)
+            message += (
+                f"; error bars rough (the window holds fewer than 4 batches of 2 relaxation "
+                f"times): {which}"
+            )
     else:
         held = tau[-1] - tau_shear if math.isfinite(tau_shear) else 0.0
         message = (

@@ -176,6 +176,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ns_granular.plotting import plot_profiles, save_figure
     from ns_granular.theory import free_shear_state
 
+    if not (math.isfinite(args.dsmc_window) and args.dsmc_window >= 0):
+        msg = f"--dsmc-window must be a finite number >= 0 (0: no DSMC), got {args.dsmc_window}"
+        raise ValueError(msg)
     scene = _scene(args, default_L=DEFAULT_L)
     th = free_shear_state(scene.alpha, scene.dim, L_over_Lc=scene.require_shear_box())
     cfg = EvolveConfig(scene, scheme=args.scheme, grid=args.grid)
@@ -202,26 +205,68 @@ def cmd_run(args: argparse.Namespace) -> int:
         ("cooling_ratio", o.cooling_ratio, th.cooling_ratio),
         ("energy_ratio", o.energy_ratio, th.energy_ratio),
     ]
+    dsmc = _run_dsmc_column(scene, args, out) if args.dsmc_window > 0 else None
+    ok = res.success and (dsmc is None or dsmc.success)
     if args.json:
         payload = {**res.summary(), "theory": th.as_dict(), "netcdf": str(nc), "png": str(png)}
-        print(json.dumps({k: _jsonable(v) for k, v in payload.items()}, default=float))
-        return 0 if res.success else EXIT_NOT_CONVERGED
+        if dsmc is not None:
+            payload["dsmc"] = {**dsmc.summary(), "fidelity": DSMC_RUN_FIDELITY}
+        print(json.dumps(_jsonable_tree(payload), default=float))
+        return 0 if ok else EXIT_NOT_CONVERGED
     print(
         f"Free shear state: {scene.describe()}, 1D Navier-Stokes, {cfg.scheme} scheme on "
         f"{cfg.grid} points"
     )
-    print(f"  {'quantity':<14} {'Navier-Stokes':>14} {'+-':>9} {'theory':>10} {'NS/theory':>10}")
+    head = f"  {'quantity':<14} {'Navier-Stokes':>14} {'+-':>9} {'theory':>10} {'NS/theory':>10}"
+    if dsmc is not None:
+        head += f" {'DSMC (fast)':>12} {'+-':>8}"
+    print(head)
     for name, ns, theory_value in rows:
         err = res.error(name)
         shown = f"{err:>9.1e}" if math.isfinite(err) else f"{'':>9}"
-        print(f"  {name:<14} {ns:>14.8g} {shown} {theory_value:>10.6g} {ns / theory_value:>10.4f}")
+        line = f"  {name:<14} {ns:>14.8g} {shown} {theory_value:>10.6g} {ns / theory_value:>10.4f}"
+        if dsmc is not None:
+            line += f" {dsmc.values[name]:>12.5g} {dsmc.errors[name]:>8.1e}"
+        print(line)
     print(
         f"  state {o.state!r}, steady: {res.converged} at s = {res.s_final:.6g} "
         f"(residual {res.residual:.2g}), {res.steps} steps, {res.wall_s:.2f} s "
         f"(+ {res.compile_s:.2f} s compilation); +- is the estimated numerical error"
     )
-    print(f"  wrote {nc} and {png}")
-    return 0 if res.success else EXIT_NOT_CONVERGED
+    if dsmc is not None:
+        print(
+            f"  DSMC ({DSMC_RUN_FIDELITY}): {dsmc.message}; {dsmc.wall_s:.0f} s; +- is the "
+            f"standard error; the discretisation bias (about 2-3% on the amplitudes, see the "
+            f"README) is not included"
+        )
+    print(f"  wrote {nc} and {png}" + ("" if dsmc is None else f" and {out / 'dsmc.nc'}"))
+    return 0 if ok else EXIT_NOT_CONVERGED
+
+
+#: What the main job's DSMC column is: the production cells and step, one seed, short.
+DSMC_RUN_FIDELITY = "fast: cells lambda/4, dt 0.1 t_mf, 10 per cell, theory start, one seed"
+
+
+def _run_dsmc_column(scene: Any, args: argparse.Namespace, out: Any) -> Any:
+    """The main job's DSMC column: a short shear-state run of the default scene."""
+    from dsmc.core import DSMCConfig
+    from dsmc.shear import ShearConfig, run_shear
+    from ns_granular.io import write_dataset
+
+    cell = 0.25
+    cells = max(1, round(scene._box() / cell)) ** scene.dim
+    dsmc = DSMCConfig(scene, 10 * cells, cell_size=cell, dt=0.1, seed=args.seed)
+    probe = ShearConfig(dsmc, initial="theory", window=args.dsmc_window)
+    cfg = ShearConfig(
+        dsmc,
+        initial="theory",
+        window=args.dsmc_window,
+        settle=2 * probe.relaxation_tau,
+        tau_max=4 * (args.dsmc_window + 2 * probe.relaxation_tau),
+    )
+    res = run_shear(cfg, progress=sys.stderr.isatty())
+    write_dataset(res.dataset, out / "dsmc.nc")
+    return res
 
 
 def cmd_dsmc(args: argparse.Namespace) -> int:
@@ -678,6 +723,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", type=float, default=1e-3, help="rms of the initial noise")
     p.add_argument("--out-dir", default="ns-granular-run", dest="out_dir")
+    p.add_argument(
+        "--dsmc-window",
+        type=float,
+        default=200.0,
+        dest="dsmc_window",
+        help="collisions per particle averaged by the DSMC column (0: no DSMC; about 1 min)",
+    )
     return parser
 
 

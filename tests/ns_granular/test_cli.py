@@ -143,8 +143,25 @@ def test_evolve_rejects_bad_alpha(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_run_main_job(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     """The main job on the default scene writes netCDF + PNG and agrees with theory to 5%."""
-    assert main(["run", "--grid", "15", "--out-dir", str(tmp_path), "--json"]) == 0
+    argv = ["run", "--grid", "15", "--out-dir", str(tmp_path), "--json", "--dsmc-window", "0"]
+    assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)
     assert (tmp_path / "run.nc").exists() and (tmp_path / "profiles.png").exists()
     assert res["converged"] is True
     assert res["A_n"] == pytest.approx(res["theory"]["A_n"], rel=0.05)
+    assert "dsmc" not in res
+
+
+@pytest.mark.slow
+def test_run_main_job_dsmc_column(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The main job's DSMC column (about a minute): a shear state with error bars whose
+    A_n lies within 10% of Navier-Stokes (the DSMC at the Fig. 1 box: +0.5-2%, plus the
+    column's discretisation bias of 2-3%) and A_T above A_n by many sigma, as in the
+    paper's DSMC."""
+    assert main(["run", "--out-dir", str(tmp_path), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    d = res["dsmc"]
+    assert d["state"] == "shear" and d["success"] is True
+    assert d["A_n"] == pytest.approx(res["A_n"], rel=0.1)
+    assert d["A_T"] - d["A_n"] > 5 * d["A_T_minus_A_n_stderr"]
+    assert (tmp_path / "dsmc.nc").exists()
