@@ -28,32 +28,46 @@ VARIANTS = {
     "per_cell_20": {"per_cell": 20.0},
 }
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "a_xx")
+#: ``--quick``: alpha 0.7 (a cheap box), coarse production cells, short windows.
+QUICK = {"cell_size": 0.5, "window": 40.0, "settle": 10.0}
 PRODUCTION_DIR = ROOT.parent / "shear_sweep"
 
 
-def config(settings: dict, alpha: float, ratios, seeds: int) -> SweepConfig:
-    return SweepConfig("dsmc", (alpha,), tuple(ratios), seeds=seeds, **{**PRODUCTION, **settings})
+def config(settings: dict, alpha: float, ratios, seeds: int, base: dict) -> SweepConfig:
+    return SweepConfig("dsmc", (alpha,), tuple(ratios), seeds=seeds, **{**base, **settings})
 
 
-def compute(alpha: float, ratios, seeds: int, workers: int, scheduler: str) -> None:
-    for name, settings in VARIANTS.items():
+def compute(
+    alpha: float,
+    ratios,
+    seeds: int,
+    workers: int,
+    scheduler: str,
+    root: Path = ROOT,
+    base: dict | None = None,
+) -> None:
+    """Run every variant; outside the default ROOT also the production setting itself
+    (in ROOT the production runs are the Figs. 4-7 sweep's)."""
+    base = PRODUCTION if base is None else base
+    variants = VARIANTS if root == ROOT else {"production": {}, **VARIANTS}
+    for name, settings in variants.items():
         logging.info("variant %s", name)
         run_sweep(
-            config(settings, alpha, ratios, seeds),
-            ROOT / name,
+            config(settings, alpha, ratios, seeds, base),
+            root / name,
             scheduler=scheduler,
             workers=workers,
             progress=True,
         )
 
 
-def table(alpha: float, ratios) -> list[str]:
+def table(alpha: float, ratios, root: Path = ROOT) -> list[str]:
     """Variant - production, in percent of production, with the combined sigma."""
-    base = merge(PRODUCTION_DIR)
+    base = merge(PRODUCTION_DIR if root == ROOT else root / "production")
     lines = ["| L/L_c | variant | " + " | ".join(KEYS) + " |", "|---|---|" + "---|" * len(KEYS)]
     for name in VARIANTS:
         try:
-            var = merge(ROOT / name)
+            var = merge(root / name)
         except ValueError:
             continue
         for r in ratios:
@@ -71,7 +85,7 @@ def table(alpha: float, ratios) -> list[str]:
     return lines
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -82,16 +96,22 @@ def main() -> None:
     c.add_argument("--seeds", type=int, default=1)
     c.add_argument("--workers", type=int, default=2)
     c.add_argument("--scheduler", default="local")
+    c.add_argument("--root", type=Path, default=ROOT)
+    c.add_argument("--quick", action="store_true", help="alpha 0.7, coarse: a smoke test")
     t = sub.add_parser("table")
     t.add_argument("--alpha", type=float, default=0.95)
     t.add_argument("--ratios", type=float, nargs="+", default=[1.2])
-    args = p.parse_args()
+    t.add_argument("--root", type=Path, default=ROOT)
+    args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     logging.getLogger("distributed").setLevel(logging.WARNING)
     if args.step == "compute":
-        compute(args.alpha, args.ratios, args.seeds, args.workers, args.scheduler)
+        if args.quick:
+            compute(0.7, [1.3], 1, 1, "serial", args.root, {**PRODUCTION, **QUICK})
+        else:
+            compute(args.alpha, args.ratios, args.seeds, args.workers, args.scheduler, args.root)
     else:
-        print("\n".join(table(args.alpha, args.ratios)))
+        print("\n".join(table(args.alpha, args.ratios, args.root)))
 
 
 if __name__ == "__main__":

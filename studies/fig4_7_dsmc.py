@@ -48,18 +48,19 @@ FIGURES = (
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
 
 
-def sweep_config(model: str, alphas, ratios, seeds: int = SEEDS) -> SweepConfig:
-    return SweepConfig(model, tuple(alphas), tuple(ratios), seeds=seeds)
+#: ``--quick``: a cheap box (alpha 0.7, L_c about 15 lambda), coarse cells, short runs.
+QUICK = {"cell_size": 0.5, "window": 60.0, "settle": 10.0}
 
 
-def compute(alphas, ratios, seeds: int, workers: int, scheduler: str, directory: Path) -> None:
-    run_sweep(
-        sweep_config("dsmc", alphas, ratios, seeds),
-        directory,
-        scheduler=scheduler,
-        workers=workers,
-        progress=True,
-    )
+def sweep_config(model: str, alphas, ratios, seeds: int = SEEDS, **options) -> SweepConfig:
+    return SweepConfig(model, tuple(alphas), tuple(ratios), seeds=seeds, **options)
+
+
+def compute(
+    alphas, ratios, seeds: int, workers: int, scheduler: str, directory: Path, **options
+) -> None:
+    config = sweep_config("dsmc", alphas, ratios, seeds, **options)
+    run_sweep(config, directory, scheduler=scheduler, workers=workers, progress=True)
 
 
 def merge_all(directory: Path, out: Path) -> xr.Dataset:
@@ -146,7 +147,7 @@ def plot(ds: xr.Dataset, out: Path) -> list[Path]:
     return paths
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -158,6 +159,7 @@ def main() -> None:
     c.add_argument("--workers", type=int, default=2)
     c.add_argument("--scheduler", default="local")
     c.add_argument("--dir", type=Path, default=SWEEP_DIR)
+    c.add_argument("--quick", action="store_true", help="alpha 0.7, coarse cells: a smoke test")
     m = sub.add_parser("merge")
     m.add_argument("--dir", type=Path, default=SWEEP_DIR)
     m.add_argument("--out", type=Path, default=MERGED)
@@ -166,11 +168,13 @@ def main() -> None:
     pl.add_argument("--out", type=Path, default=Path("docs/figures"))
     t = sub.add_parser("table")
     t.add_argument("--data", type=Path, default=MERGED)
-    args = p.parse_args()
+    args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     logging.getLogger("distributed").setLevel(logging.WARNING)
     if args.step == "compute":
-        compute(args.alpha, args.ratios, args.seeds, args.workers, args.scheduler, args.dir)
+        options = QUICK if args.quick else {}
+        alphas, ratios = ([0.7], [1.3, 1.4]) if args.quick else (args.alpha, args.ratios)
+        compute(alphas, ratios, args.seeds, args.workers, args.scheduler, args.dir, **options)
     elif args.step == "merge":
         merge_all(args.dir, args.out)
         print(f"wrote {args.out}")

@@ -45,7 +45,9 @@ BRANCH = DATA / "normal_stress_branch.nc"
 DSMC_OUT = DATA / "normal_stress_dsmc.nc"
 MEMBERS = DATA / "shear_sweep" / "members"
 ALPHAS = (0.97, 0.95, 0.9)
-RATIOS = tuple(np.round(np.linspace(1.02, 1.6, 30), 4))
+#: The DSMC points of studies/fig4_7_dsmc.py are on the grid, so the tables need no
+#: interpolation.
+RATIOS = tuple(sorted({*np.round(np.linspace(1.02, 1.6, 30), 4), 1.05, 1.1, 1.2, 1.35, 1.5}))
 RHEOLOGIES = ("newtonian", "maxwell", "burnett")
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio", "a_xx", "A_T_pressure_only")
 #: Fourier modes kept when differentiating the DSMC's mean profiles (n and T carry
@@ -181,7 +183,8 @@ def table(branch_ds: xr.Dataset, dsmc_ds: xr.Dataset) -> list[str]:
         at, _at_e = ens("A_T")
         pm = float(np.mean(dsmc_ds["a_xx_maxwell"].values[sel]))
         pb = float(np.mean(dsmc_ds["a_xx_burnett"].values[sel]))
-        b = branch_ds.interp(alpha=a, L_over_Lc=r) if a in branch_ds["alpha"].values else None
+        on_grid = a in branch_ds["alpha"].values and r in branch_ds["L_over_Lc"].values
+        b = branch_ds.sel(alpha=a, L_over_Lc=r) if on_grid else None
         if b is None:
             ns_cells = " | | "
         else:
@@ -255,32 +258,38 @@ def plot(branch_ds: xr.Dataset, dsmc_path: Path, out: Path) -> list[Path]:
     return paths
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     sub = p.add_subparsers(dest="step", required=True)
     b = sub.add_parser("branch")
     b.add_argument("--out", type=Path, default=BRANCH)
+    b.add_argument("--quick", action="store_true", help="one alpha, three L/L_c")
     d = sub.add_parser("dsmc")
     d.add_argument("--members", type=Path, default=MEMBERS)
     d.add_argument("--out", type=Path, default=DSMC_OUT)
     pl = sub.add_parser("plot")
+    pl.add_argument("--branch", type=Path, default=BRANCH)
+    pl.add_argument("--sweep", type=Path, default=DATA / "shear_sweep.nc")
     pl.add_argument("--out", type=Path, default=Path("docs/figures"))
-    sub.add_parser("table")
-    args = p.parse_args()
+    t = sub.add_parser("table")
+    t.add_argument("--branch", type=Path, default=BRANCH)
+    t.add_argument("--dsmc", type=Path, default=DSMC_OUT)
+    args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
     if args.step == "branch":
-        write_dataset(branch(), args.out)
+        ds = branch((0.7,), (1.3, 1.4)) if args.quick else branch()
+        write_dataset(ds, args.out)
         print(f"wrote {args.out}")
     elif args.step == "dsmc":
         write_dataset(dsmc(args.members), args.out)
         print(f"wrote {args.out}")
     elif args.step == "plot":
-        for path in plot(read_dataset(BRANCH), DATA / "shear_sweep.nc", args.out):
+        for path in plot(read_dataset(args.branch), args.sweep, args.out):
             print(f"wrote {path}")
     else:
-        print("\n".join(table(read_dataset(BRANCH), read_dataset(DSMC_OUT))))
+        print("\n".join(table(read_dataset(args.branch), read_dataset(args.dsmc))))
 
 
 if __name__ == "__main__":

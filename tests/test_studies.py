@@ -95,3 +95,40 @@ def test_model_error_study(tmp_path: Path) -> None:
 
     ds = read_dataset(nc)
     assert ds["relative_error"].sel(theory="paper", observable="A_n").notnull().all()
+
+
+def test_fig4_7_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Compute (a quick DSMC sweep), merge with the NS and theory models, plot, table."""
+    study = _load("fig4_7_dsmc")
+    d, merged, figs = tmp_path / "sweep", tmp_path / "merged.nc", tmp_path / "figs"
+    study.main(["compute", "--quick", "--seeds", "2", "--scheduler", "serial", "--dir", str(d)])
+    study.main(["merge", "--dir", str(d), "--out", str(merged)])
+    study.main(["plot", "--data", str(merged), "--out", str(figs)])
+    assert len(list(figs.glob("fig*.png"))) == 4
+    study.main(["table", "--data", str(merged)])
+    out = capsys.readouterr().out
+    assert "| 0.7 | 1.3 | 2 |" in out
+
+
+def test_normal_stress_closure_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The closure study on a quick branch and a quick DSMC sweep's members."""
+    sweep = _load("fig4_7_dsmc")
+    d, merged = tmp_path / "sweep", tmp_path / "merged.nc"
+    sweep.main(["compute", "--quick", "--seeds", "1", "--scheduler", "serial", "--dir", str(d)])
+    sweep.main(["merge", "--dir", str(d), "--out", str(merged)])
+    study = _load("normal_stress_closure")
+    b, ds = tmp_path / "branch.nc", tmp_path / "dsmc.nc"
+    study.main(["branch", "--quick", "--out", str(b)])
+    study.main(["dsmc", "--members", str(d / "members"), "--out", str(ds)])
+    study.main(["plot", "--branch", str(b), "--sweep", str(merged), "--out", str(tmp_path)])
+    assert (tmp_path / "normal_stress_A_T.png").stat().st_size > 1000
+    study.main(["table", "--branch", str(b), "--dsmc", str(ds)])
+    assert "| 0.7 | 1.3 |" in capsys.readouterr().out
+
+
+def test_dsmc_shear_convergence_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    study = _load("dsmc_shear_convergence")
+    study.main(["compute", "--quick", "--root", str(tmp_path)])
+    study.main(["table", "--alpha", "0.7", "--ratios", "1.3", "--root", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "dt_0.05" in out and "sigma" in out
