@@ -285,3 +285,38 @@ def test_shear_config_refuses_bad_input() -> None:
         ShearConfig(_config(1.3), window=float("nan"))
     with pytest.raises(ValueError, match="--tau-max"):
         ShearConfig(_config(1.3), tau_max=float("inf"))
+
+
+def test_A_T_does_not_depend_on_the_slab_width_once_thin() -> None:
+    """The same run sampled in 32 and 64 slabs (0.6 and 0.3 lambda): the window means of
+    A_T differ by less than 3 standard errors of their paired difference, and by less
+    than 1% of A_T (the sinc and within-slab-flow corrections remove the width effect)."""
+    cfg = _config(1.3, seed=8)
+    samplers = [ShearSampler(slabs, 8) for slabs in (32, 64)]
+    runner = Runner(DSMCSimulation(cfg, particles=theory_particles(cfg)), samplers)
+    runner.run(120.0)
+    series = []
+    for smp in samplers:
+        arr = smp.arrays()
+        _, _, obs = scaled_time_and_log_theta(arr, cfg)
+        series.append(obs["A_T"][arr["tau"] >= 20])
+    diff = estimate(series[0] - series[1], min_batch=5)
+    assert abs(diff.mean) < 3 * diff.stderr + 1e-12
+    assert abs(diff.mean) < 0.01 * float(np.mean(series[1]))
+
+
+def test_seeds_are_independent_and_errors_honest() -> None:
+    """Four seeds: different runs whose spread matches their own error bars (reduced
+    chi-square of the A_n means within [0.05, 4]: a 99% range for 3 degrees of
+    freedom), so the ensemble error falls like 1/sqrt(seeds)."""
+    from dsmc.shear import measure_shear
+
+    cfg = ShearConfig(_config(1.3, seed=20), initial="theory", window=60.0, settle=15.0, slabs=64)
+    res = measure_shear(cfg, seeds=4)
+    per_seed = res.dataset
+    a = per_seed["A_n"].values
+    e = per_seed["A_n_stderr"].values
+    assert len(set(a)) == 4
+    chi2 = float(np.sum(((a - a.mean()) / e) ** 2)) / 3
+    assert 0.05 < chi2 < 4
+    assert res.errors["A_n"] < 0.75 * float(np.mean(e))  # ~ 1/sqrt(4) of one run's
