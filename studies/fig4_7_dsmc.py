@@ -11,6 +11,8 @@ Steps (each resumable; ``compute`` skips finished members and resumes started on
     python studies/fig4_7_dsmc.py merge                                     # seconds
     python studies/fig4_7_dsmc.py plot --out docs/figures                   # seconds
     python studies/fig4_7_dsmc.py table                                     # the README table
+    python studies/fig4_7_dsmc.py lc                                        # effective L_c
+    python studies/fig4_7_dsmc.py model-error       # src/ns_granular/data/ns_vs_dsmc.json
 
 Data: ``docs/data/shear_sweep/members/*.nc`` (one small file per DSMC run, committed),
 merged into ``docs/data/shear_sweep.nc``; checkpoints of unfinished runs lie in
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 from pathlib import Path
 
 import numpy as np
@@ -82,6 +85,131 @@ def merge_all(directory: Path, out: Path) -> xr.Dataset:
     out_ds.attrs["script"] = "studies/fig4_7_dsmc.py merge"
     write_dataset(out_ds, out)
     return out_ds
+
+
+#: Points with L/L_c up to this enter the omega~^2 fit of the effective L_c (the
+#: weakly nonlinear range, where omega~^2 is linear in (L/L_c)^2).
+LC_FIT_MAX = 1.21
+
+
+def effective_lc(ds: xr.Dataset, fit_max: float = LC_FIT_MAX) -> list[str]:
+    """The DSMC's effective L_c from omega~^2 = s ((L/L_c)^2 - R_c^2) near threshold,
+    and Navier-Stokes at the shifted L/L_c against the DSMC."""
+    from ns_granular.scene import Scene
+    from ns_granular.steady import SteadyConfig, solve_steady
+
+    lines = [
+        "| alpha | L_c,eff / L_c (omega~^2 fit) | L/L_c | observable | DSMC - NS | "
+        "DSMC - NS at L/L_c,eff |",
+        "|---|---|---|---|---|---|",
+    ]
+    for a in ds["alpha"].values:
+        p = ds.sel(alpha=a)
+        R = p["L_over_Lc"].values
+        w2 = p["dsmc_omega_tilde_mean"].values ** 2
+        e2 = 2 * p["dsmc_omega_tilde_mean"].values * p["dsmc_omega_tilde_sem"].values
+        keep = np.isfinite(w2) & (R <= fit_max)
+        if keep.sum() < 2:
+            continue
+        X = np.stack([R[keep] ** 2, np.ones(keep.sum())], axis=1)
+        W = 1 / e2[keep] ** 2
+        cov = np.linalg.inv(X.T @ (X * W[:, None]))
+        slope, icpt = cov @ (X.T @ (W * w2[keep]))
+        rc2 = -icpt / slope
+        # error of rc2 = -b/a by propagation
+        g = np.array([icpt / slope**2, -1 / slope])
+        rc = math.sqrt(rc2)
+        rc_err = math.sqrt(g @ cov @ g) / (2 * rc)
+        for r in R[np.isfinite(w2)]:
+            ns = solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r)))).values
+            shifted = solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r / rc))))
+            for k in ("A_n", "omega_tilde", "cooling_ratio"):
+                d = float(p.sel(L_over_Lc=r)[f"dsmc_{k}_mean"])
+                lines.append(
+                    f"| {a:g} | {rc:.4f} +- {rc_err:.4f} | {r:g} | {k} | "
+                    f"{100 * (d / ns[k] - 1):+.1f}% | {100 * (d / shifted.values[k] - 1):+.1f}% |"
+                )
+    return lines
+
+
+#: DSMC discretisation bias assumed for the model-error data (relative), per observable,
+#: until the convergence study (studies/dsmc_shear_convergence.py) replaces it.
+DEFAULT_BIAS = {
+    "A_n": 0.03,
+    "A_T": 0.03,
+    "omega_tilde": 0.015,
+    "cooling_ratio": 0.01,
+    "energy_ratio": 0.01,
+}
+MODEL_ERROR_JSON = (
+    Path(__file__).resolve().parents[1] / "src" / "ns_granular" / "data" / ("ns_vs_dsmc.json")
+)
+#: The session-1 point at the Fig. 1 box (accurate defaults: cells 0.15 lambda, dt 0.075,
+#: 2e6 particles, one seed): listed first, so it answers for L/L_c within 0.004 of 1.205.
+FIG1_POINT = {
+    "alpha": 0.95,
+    "dim": 2,
+    "L_over_Lc": 1.205,
+    "L_over_Lc_tolerance": 0.01,
+    "relative_error": {"A_n": 0.0044, "A_T": 0.338, "omega_tilde": 0.048},
+    "source": "studies/dsmc_shear_state.py, session 1: one seed, 2.0e6 particles",
+}
+
+
+def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None) -> dict:
+    """Write Navier-Stokes' model error against the DSMC, per sweep point: the relative
+    difference |NS / DSMC - 1| plus two standard errors and the DSMC's bias (an upper
+    bound of the true difference), for ``ns_granular.solve``."""
+    import datetime
+    import json
+
+    from ns_granular import __version__
+    from ns_granular.io import atomic_write_bytes
+
+    bias = DEFAULT_BIAS if bias is None else bias
+    points = []
+    for a in ds["alpha"].values:
+        for r in ds["L_over_Lc"].values:
+            p = ds.sel(alpha=a, L_over_Lc=r)
+            if int(p["dsmc_A_n_count"]) == 0:
+                continue
+            rel, diff = {}, {}
+            for k in KEYS:
+                m, e, ns = (
+                    float(p[f"dsmc_{k}_mean"]),
+                    float(p[f"dsmc_{k}_sem"]),
+                    float(p[f"newton_{k}"]),
+                )
+                diff[k] = ns / m - 1
+                rel[k] = abs(diff[k]) + (2 * e) / abs(m) + bias[k]
+            points.append(
+                {
+                    "alpha": float(a),
+                    "dim": int(ds.attrs.get("dim", 2)),
+                    "L_over_Lc": float(r),
+                    "L_over_Lc_tolerance": 0.005,
+                    "relative_error": rel,
+                    "relative_difference": diff,
+                    "seeds": int(p["dsmc_A_n_count"]),
+                    "source": "studies/fig4_7_dsmc.py model-error",
+                }
+            )
+    payload = {
+        "description": (
+            "Model error of Navier-Stokes (Newton, spectral 21 points) against the DSMC "
+            "free shear state (cells lambda/4, dt 0.1 t_mf, 10 per cell, theory start, "
+            "seeds as given): relative_error = |NS/DSMC - 1| + 2 sem/|DSMC| + the DSMC's "
+            "discretisation bias; relative_difference = NS/DSMC - 1.  Between two points of "
+            "one alpha, solve takes the larger; elsewhere the error is unknown."
+        ),
+        "bias": bias,
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "ns_granular_version": __version__,
+        "script": "python studies/fig4_7_dsmc.py model-error",
+        "points": [FIG1_POINT, *points],
+    }
+    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    return payload
 
 
 def table(ds: xr.Dataset) -> list[str]:
@@ -168,6 +296,12 @@ def main(argv: list[str] | None = None) -> None:
     pl.add_argument("--out", type=Path, default=Path("docs/figures"))
     t = sub.add_parser("table")
     t.add_argument("--data", type=Path, default=MERGED)
+    me = sub.add_parser("model-error", help="write solve's NS-vs-DSMC model-error data")
+    me.add_argument("--data", type=Path, default=MERGED)
+    me.add_argument("--out", type=Path, default=MODEL_ERROR_JSON)
+    lc = sub.add_parser("lc", help="the effective L_c and NS at the shifted L/L_c")
+    lc.add_argument("--data", type=Path, default=MERGED)
+    lc.add_argument("--fit-max", type=float, default=LC_FIT_MAX, dest="fit_max")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     logging.getLogger("distributed").setLevel(logging.WARNING)
@@ -181,6 +315,11 @@ def main(argv: list[str] | None = None) -> None:
     elif args.step == "plot":
         for path in plot(read_dataset(args.data), args.out):
             print(f"wrote {path}")
+    elif args.step == "model-error":
+        model_error(read_dataset(args.data), args.out)
+        print(f"wrote {args.out}")
+    elif args.step == "lc":
+        print("\n".join(effective_lc(read_dataset(args.data), args.fit_max)))
     else:
         print("\n".join(table(read_dataset(args.data))))
 

@@ -106,8 +106,16 @@ def test_fig4_7_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     study.main(["plot", "--data", str(merged), "--out", str(figs)])
     assert len(list(figs.glob("fig*.png"))) == 4
     study.main(["table", "--data", str(merged)])
+    study.main(["lc", "--data", str(merged), "--fit-max", "1.5"])
+    me = tmp_path / "me.json"
+    study.main(["model-error", "--data", str(merged), "--out", str(me)])
+    import json
+
+    points = json.loads(me.read_text())["points"]
+    assert {p["L_over_Lc"] for p in points if p["alpha"] == 0.7} == {1.3, 1.4}
     out = capsys.readouterr().out
     assert "| 0.7 | 1.3 | 2 |" in out
+    assert "DSMC - NS at L/L_c,eff" in out and "| 0.7 | " in out.split("L/L_c,eff")[-1]
 
 
 def test_normal_stress_closure_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -194,16 +194,29 @@ def theory_model_error(theory: str, scene: Scene, observable: str) -> float:
 
 
 def ns_model_error(scene: Scene, observable: str) -> float:
-    """Relative model error of Navier-Stokes against the DSMC (NaN: not measured here)."""
-    for p in _dsmc_points():
-        same = (
-            math.isclose(p["alpha"], scene.alpha, abs_tol=1e-9)
-            and p["dim"] == scene.dim
-            and abs(p["L_over_Lc"] - scene.ratio()) <= p["L_over_Lc_tolerance"]
-        )
-        if same and observable in p["relative_error"]:
+    """Relative model error of Navier-Stokes against the DSMC (NaN: not measured here).
+
+    At a measured point (within its L/L_c tolerance) its value; between two measured
+    points of the same alpha and d, the larger of the two; elsewhere unknown.
+    """
+    R = scene.ratio()
+    same = [
+        p
+        for p in _dsmc_points()
+        if math.isclose(p["alpha"], scene.alpha, abs_tol=1e-9)
+        and p["dim"] == scene.dim
+        and observable in p["relative_error"]
+    ]
+    for p in same:
+        if abs(p["L_over_Lc"] - R) <= p["L_over_Lc_tolerance"]:
             return float(p["relative_error"][observable])
-    return math.nan
+    below = [p for p in same if p["L_over_Lc"] < R]
+    above = [p for p in same if p["L_over_Lc"] > R]
+    if not below or not above:
+        return math.nan
+    lo = max(below, key=lambda p: p["L_over_Lc"])
+    hi = min(above, key=lambda p: p["L_over_Lc"])
+    return float(max(lo["relative_error"][observable], hi["relative_error"][observable]))
 
 
 # ------------------------------------------------------------------ running a model
