@@ -13,6 +13,7 @@ Steps (each resumable; ``compute`` skips finished members and resumes started on
     python studies/fig4_7_dsmc.py table                                     # the README table
     python studies/fig4_7_dsmc.py lc                                        # effective L_c
     python studies/fig4_7_dsmc.py model-error       # src/ns_granular/data/ns_vs_dsmc.json
+    python studies/fig4_7_dsmc.py calibrate         # src/ns_granular/data/dsmc_shear.json
 
 Data: ``docs/data/shear_sweep/members/*.nc`` (one small file per DSMC run, committed),
 merged into ``docs/data/shear_sweep.nc``; checkpoints of unfinished runs lie in
@@ -212,6 +213,89 @@ def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None)
     return payload
 
 
+CALIBRATION_JSON = MODEL_ERROR_JSON.with_name("dsmc_shear.json")
+#: Fidelities of the DSMC model of ns_granular.solve: the production discretisation
+#: (default), the same with short windows and one seed (fast, the main job's column),
+#: and a finer one whose bias is not calibrated (accurate: no rtol answers).
+FIDELITIES = {
+    "fast": {
+        "cell_size": 0.25,
+        "dt": 0.1,
+        "per_cell": 10.0,
+        "window_relaxations": 3.0,
+        "min_window": 200.0,
+        "settle_relaxations": 2.0,
+        "seeds": 1,
+    },
+    "default": {
+        "cell_size": 0.25,
+        "dt": 0.1,
+        "per_cell": 10.0,
+        "window_relaxations": 8.0,
+        "min_window": 200.0,
+        "settle_relaxations": 4.0,
+        "seeds": 2,
+    },
+    "accurate": {
+        "cell_size": 1 / 6,
+        "dt": 0.05,
+        "per_cell": 20.0,
+        "window_relaxations": 8.0,
+        "min_window": 200.0,
+        "settle_relaxations": 4.0,
+        "seeds": 4,
+    },
+}
+
+
+def calibrate(members: Path, out: Path, bias: dict[str, float] | None = None) -> dict:
+    """Speed, per-seed relative errors and biases of the DSMC for ns_granular.solve."""
+    import datetime
+    import json
+
+    from ns_granular import __version__
+    from ns_granular.io import atomic_write_bytes
+
+    bias = DEFAULT_BIAS if bias is None else bias
+    rows = [read_dataset(p).attrs for p in sorted(members.glob("dsmc_*.nc"))]
+    rows = [r for r in rows if int(r.get("success", 0))]
+    if not rows:
+        msg = f"no finished DSMC members in {members}"
+        raise SystemExit(msg)
+    speed = float(
+        np.median(
+            [
+                float(r["particles"]) * float(r["tau_final"]) / float(r["dt"]) / float(r["wall_s"])
+                for r in rows
+            ]
+        )
+    )
+    per_seed = {
+        k: float(max(float(r[f"{k}_stderr"]) / abs(float(r[k])) for r in rows)) for k in KEYS
+    }
+    fidelities = {name: dict(f) for name, f in FIDELITIES.items()}
+    for name, f in fidelities.items():
+        f["bias"] = dict(bias) if name != "accurate" else {}
+    payload = {
+        "description": (
+            "DSMC free-shear-state model of ns_granular.solve: the particle-steps per "
+            "second of this machine (median over the sweep's members, one core), each "
+            "observable's largest per-seed relative standard error over the members "
+            "(production setting, 8-relaxation windows), and the discretisation bias per "
+            "fidelity (relative; missing = not calibrated)."
+        ),
+        "particle_steps_per_s": speed,
+        "per_seed_relative_stderr": per_seed,
+        "fidelities": fidelities,
+        "members": len(rows),
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "ns_granular_version": __version__,
+        "script": "python studies/fig4_7_dsmc.py calibrate",
+    }
+    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    return payload
+
+
 def table(ds: xr.Dataset) -> list[str]:
     """Markdown rows: DSMC (+- sem) and its difference from Navier-Stokes in percent and sigma."""
     rows = [
@@ -299,6 +383,9 @@ def main(argv: list[str] | None = None) -> None:
     me = sub.add_parser("model-error", help="write solve's NS-vs-DSMC model-error data")
     me.add_argument("--data", type=Path, default=MERGED)
     me.add_argument("--out", type=Path, default=MODEL_ERROR_JSON)
+    cal = sub.add_parser("calibrate", help="write solve's DSMC calibration")
+    cal.add_argument("--members", type=Path, default=SWEEP_DIR / "members")
+    cal.add_argument("--out", type=Path, default=CALIBRATION_JSON)
     lc = sub.add_parser("lc", help="the effective L_c and NS at the shifted L/L_c")
     lc.add_argument("--data", type=Path, default=MERGED)
     lc.add_argument("--fit-max", type=float, default=LC_FIT_MAX, dest="fit_max")
@@ -317,6 +404,9 @@ def main(argv: list[str] | None = None) -> None:
             print(f"wrote {path}")
     elif args.step == "model-error":
         model_error(read_dataset(args.data), args.out)
+        print(f"wrote {args.out}")
+    elif args.step == "calibrate":
+        calibrate(args.members, args.out)
         print(f"wrote {args.out}")
     elif args.step == "lc":
         print("\n".join(effective_lc(read_dataset(args.data), args.fit_max)))

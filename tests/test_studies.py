@@ -112,6 +112,9 @@ def test_fig4_7_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     import json
 
     points = json.loads(me.read_text())["points"]
+    cal = tmp_path / "cal.json"
+    study.main(["calibrate", "--members", str(d / "members"), "--out", str(cal)])
+    assert json.loads(cal.read_text())["particle_steps_per_s"] > 1e5
     assert {p["L_over_Lc"] for p in points if p["alpha"] == 0.7} == {1.3, 1.4}
     out = capsys.readouterr().out
     assert "| 0.7 | 1.3 | 2 |" in out

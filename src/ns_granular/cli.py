@@ -578,7 +578,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rtol", type=float, default=None, help="relative total error wanted")
     p.add_argument(
         "--model",
-        choices=("auto", "paper", "wnl", "newton", "evolve-1d", "evolve-2d"),
+        choices=("auto", "paper", "wnl", "newton", "evolve-1d", "evolve-2d", "dsmc"),
         default="auto",
     )
     p.add_argument("--fidelity", choices=("fast", "default", "accurate"), default=None)

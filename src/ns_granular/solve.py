@@ -11,6 +11,7 @@ model          what                                        cost (this machine)
 ``newton``     full 1D Navier-Stokes, Newton (spectral)    0.03-0.06 s
 ``evolve-1d``  1D time integration from HCS + noise        about 4 s
 ``evolve-2d``  2D time integration                         about 10 s
+``dsmc``       the DSMC shear-state measurement            minutes (planned)
 =============  ==========================================  =======================
 
 Each answer carries two errors per observable, kept apart (absolute, in the
@@ -18,12 +19,16 @@ observable's units):
 
 * the **numerical error**, how far the result is from the exact solution of the
   model's own equations (zero for the closed-form theories, the grid estimate of
-  :mod:`ns_granular.steady` for Navier-Stokes);
+  :mod:`ns_granular.steady` for Navier-Stokes, the ensemble standard error plus the
+  calibrated discretisation bias for the DSMC, whose seeds are planned from the
+  request and whose cost is refused when over the budget);
 * the **model error**, how far the model's exact solution is from the next more
   complete description: for the theories, full Navier-Stokes, from the table
   ``data/model_error.nc`` (``studies/model_error.py``), the largest value of the
-  surrounding grid cell; for Navier-Stokes, the DSMC, from ``data/ns_vs_dsmc.json``,
-  known only where the DSMC measured it.  Where it was not measured it is NaN
+  surrounding grid cell, plus Navier-Stokes' own error where the DSMC measured it; for
+  Navier-Stokes, the DSMC, from ``data/ns_vs_dsmc.json``, known only where the DSMC
+  measured it (between two measured L/L_c of one alpha, the larger); for the DSMC,
+  zero (it is the most complete description here).  Where it was not measured it is NaN
   ("unknown") and no claim is made: a model with an unknown error is never chosen for
   an ``rtol`` request.
 """
@@ -89,8 +94,14 @@ MODELS: dict[str, ModelSpec] = {
         ModelSpec("newton", 0.05, ("final",), True),
         ModelSpec("evolve-1d", 4.0, ("final", "transient"), True),
         ModelSpec("evolve-2d", 10.0, ("final", "transient", "field"), False),
+        # the cost depends on the box and the seeds: dsmc_plan estimates it
+        ModelSpec("dsmc", math.nan, ("final",), False),
     )
 }
+#: Budget of a DSMC answer when none is given, in seconds.
+DSMC_DEFAULT_BUDGET_S = 600.0
+#: Fewest seeds of a DSMC answer to an rtol request (one seed's error is itself rough).
+DSMC_MIN_SEEDS = 2
 
 
 @dataclass(frozen=True)
@@ -219,6 +230,91 @@ def ns_model_error(scene: Scene, observable: str) -> float:
     return float(max(lo["relative_error"][observable], hi["relative_error"][observable]))
 
 
+@cache
+def dsmc_calibration() -> dict[str, Any]:
+    """The DSMC's settings, speed, per-seed errors and biases by fidelity
+    (``data/dsmc_shear.json``, from ``studies/fig4_7_dsmc.py calibrate``)."""
+    path = resources.files("ns_granular") / "data" / "dsmc_shear.json"
+    return dict(json.loads(path.read_text()))
+
+
+@dataclass(frozen=True)
+class DSMCPlan:
+    """Seeds and expected cost of a DSMC answer."""
+
+    seeds: int
+    cost_s: float
+    per_seed_s: float
+    bias: dict[str, float]
+
+
+def dsmc_plan(
+    scene: Scene, fidelity: str, rtol: float | None, observables: tuple[str, ...]
+) -> DSMCPlan:
+    """Plan a DSMC answer: seeds ``(per-seed error / (rtol - bias))^2`` (at least
+    :data:`DSMC_MIN_SEEDS` for an rtol request; the fidelity's own without one) and the
+    expected wall time from the calibrated speed.  Raises ValueError (a reason) when the
+    fidelity's bias alone exceeds rtol."""
+    cal = dsmc_calibration()
+    f = cal["fidelities"][fidelity]
+    bias = {k: float(f["bias"].get(k, math.nan)) for k in observables}
+    seeds = int(f["seeds"])
+    if rtol is not None:
+        unknown = [k for k in observables if not math.isfinite(bias[k])]
+        if unknown:
+            msg = f"its {fidelity} bias of {', '.join(unknown)} is not calibrated"
+            raise ValueError(msg)
+        worst = max(observables, key=lambda k: bias[k])
+        if bias[worst] >= rtol:
+            msg = (
+                f"its {fidelity} discretisation bias of {worst}, {bias[worst]:.2g}, "
+                f"exceeds rtol {rtol:g}"
+            )
+            raise ValueError(msg)
+        per_seed = cal["per_seed_relative_stderr"]
+        need = max((float(per_seed[k]) / (rtol - bias[k])) ** 2 for k in observables)
+        seeds = max(DSMC_MIN_SEEDS, math.ceil(need))
+    d = scene.dim
+    L = scene._box()
+    particles = f["per_cell"] * (L / f["cell_size"]) ** d
+    zeta = float(scene.transport.zeta_star)
+    relax_tau = (2 + d) / 2 / (2 * zeta * (1 - scene.ratio() ** -2))
+    tau = (
+        max(f["min_window"], f["window_relaxations"] * relax_tau)
+        + f["settle_relaxations"] * relax_tau
+    )
+    steps = tau / f["dt"]
+    per_seed_s = particles * steps / float(cal["particle_steps_per_s"])
+    return DSMCPlan(seeds, seeds * per_seed_s, per_seed_s, bias)
+
+
+def _run_dsmc(scene: Scene, fidelity: str, plan: DSMCPlan) -> tuple[dict, dict, Any]:
+    from dsmc.core import DSMCConfig
+    from dsmc.shear import ShearConfig, measure_shear
+
+    f = dsmc_calibration()["fidelities"][fidelity]
+    cells = max(1, round(scene._box() / f["cell_size"])) ** scene.dim
+    dsmc = DSMCConfig(
+        scene, round(f["per_cell"] * cells), cell_size=f["cell_size"], dt=f["dt"], seed=0
+    )
+    probe = ShearConfig(dsmc, initial="theory")
+    cfg = ShearConfig(
+        dsmc,
+        initial="theory",
+        window=max(f["min_window"], f["window_relaxations"] * probe.relaxation_tau),
+        settle=f["settle_relaxations"] * probe.relaxation_tau,
+    )
+    res = measure_shear(cfg, seeds=plan.seeds)
+    if not res.success:
+        raise RuntimeError(res.message)
+    values = {k: v for k, v in res.values.items() if isinstance(v, float)}
+    bias = f["bias"]
+    errors = {
+        k: float(res.errors[k]) + float(bias.get(k, math.nan)) * abs(values[k]) for k in values
+    }
+    return values, errors, res
+
+
 # ------------------------------------------------------------------ running a model
 def _run(name: str, scene: Scene, fidelity: str) -> tuple[dict[str, Any], dict[str, float], Any]:
     """Values, absolute numerical errors and the inner result of one model."""
@@ -254,7 +350,12 @@ def _run(name: str, scene: Scene, fidelity: str) -> tuple[dict[str, Any], dict[s
 
 def _model_error(name: str, scene: Scene, key: str) -> float:
     if name in ("paper", "wnl"):
-        return theory_model_error(name, scene, key)
+        # against Navier-Stokes, plus Navier-Stokes' own error where the DSMC measured
+        # it (a theory is no closer to the particles than the equations it solves)
+        ns = ns_model_error(scene, key)
+        return theory_model_error(name, scene, key) + (ns if math.isfinite(ns) else 0.0)
+    if name == "dsmc":
+        return 0.0  # the most complete description here: its error is all numerical
     return ns_model_error(scene, key)
 
 
@@ -308,7 +409,8 @@ def solve(
     for name in candidates:
         spec = MODELS[name]
         theory = name in ("paper", "wnl")
-        if ns_model_failed is not None and not theory:
+        navier_stokes = not theory and name != "dsmc"
+        if ns_model_failed is not None and navier_stokes:
             why.append(f"{name}: the same Navier-Stokes model error as {ns_model_failed}")
             continue
         if ask not in spec.asks:
@@ -320,12 +422,31 @@ def solve(
                 f"{clustering:.4g}: the 1D shear ansatz fails"
             )
             continue
-        cost = model_cost(name, fid)
-        if budget_s is not None and cost > budget_s:
-            why.append(f"{name}: needs about {cost:g} s, over the {budget_s:g} s budget")
-            continue
+        plan = None
+        if name == "dsmc":
+            try:
+                plan = dsmc_plan(scene, fid, rtol, tuple(observables))
+            except ValueError as err:
+                why.append(f"{name}: {err}")
+                continue
+            cost = plan.cost_s
+            budget = DSMC_DEFAULT_BUDGET_S if budget_s is None else budget_s
+            if cost > budget:
+                why.append(
+                    f"{name}: needs about {cost / 60:.2g} min ({plan.seeds} seeds of "
+                    f"{plan.per_seed_s / 60:.2g} min) at this rtol, over the {budget:g} s budget"
+                )
+                continue
+        else:
+            cost = model_cost(name, fid)
+            if budget_s is not None and cost > budget_s:
+                why.append(f"{name}: needs about {cost:g} s, over the {budget_s:g} s budget")
+                continue
         try:
-            values, numerical, inner = _run(name, scene, fid)
+            if plan is not None:
+                values, numerical, inner = _run_dsmc(scene, fid, plan)
+            else:
+                values, numerical, inner = _run(name, scene, fid)
         except (ValueError, RuntimeError) as err:
             why.append(f"{name}: {err}")
             continue
@@ -334,10 +455,7 @@ def solve(
         if rtol is not None:
             total = {k: numeric[k] + modelled[k] for k in observables}
             unknown = [k for k in observables if not math.isfinite(total[k])]
-            if any(not math.isfinite(modelled[k]) for k in unknown) and name not in (
-                "paper",
-                "wnl",
-            ):
+            if any(not math.isfinite(modelled[k]) for k in unknown) and navier_stokes:
                 ns_model_failed = name
             if unknown:
                 why.append(
@@ -349,7 +467,7 @@ def solve(
             rel = total[worst] / abs(values[worst])
             if rel > rtol:
                 why.append(f"{name}: {worst} error {rel:.2g} > rtol {rtol:g}")
-                if not theory and modelled[worst] / abs(values[worst]) > rtol:
+                if navier_stokes and modelled[worst] / abs(values[worst]) > rtol:
                     ns_model_failed = name
                 continue
             why.append(f"{name}: {worst} error {rel:.2g} <= rtol {rtol:g}: chosen")
@@ -376,8 +494,5 @@ def solve(
             inner=inner,
         )
     reasons = "; ".join(why)
-    msg = (
-        f"no model answers '{ask}' for {scene.describe()} within the request: {reasons}; "
-        f"DSMC (not yet available for the shear state) would be the next description"
-    )
+    msg = f"no model answers '{ask}' for {scene.describe()} within the request: {reasons}"
     raise SolveRefused(msg)

@@ -42,7 +42,7 @@ def test_A_T_needs_beyond_navier_stokes() -> None:
 
 
 def test_unknown_model_error_is_never_chosen_for_rtol() -> None:
-    scene = Scene(0.9, 2, L_over_Lc=1.3)
+    scene = Scene(0.8, 2, L_over_Lc=1.3)  # no DSMC point at alpha 0.8
     assert math.isnan(ns_model_error(scene, "A_n"))
     with pytest.raises(SolveRefused, match="unknown here"):
         solve(scene, rtol=1e-3)
@@ -100,3 +100,49 @@ def test_newton_presets_are_calibrated() -> None:
         assert err <= max(2 * p["relative_error"], 1e-12), fidelity
     errs = [stored[f]["relative_error"] for f in ("fast", "default", "accurate")]
     assert errs == sorted(errs, reverse=True)
+
+
+def test_ns_model_error_between_dsmc_points_is_the_larger_neighbour() -> None:
+    """Between two measured points of one alpha the larger error is used; outside the
+    measured range it is unknown."""
+    lo, hi = (ns_model_error(Scene(0.9, 2, L_over_Lc=r), "A_T") for r in (1.2, 1.35))
+    assert math.isfinite(lo) and math.isfinite(hi)
+    assert ns_model_error(Scene(0.9, 2, L_over_Lc=1.3), "A_T") == max(lo, hi)
+    assert math.isnan(ns_model_error(Scene(0.9, 2, L_over_Lc=1.8), "A_T"))
+
+
+def test_dsmc_plan_seeds_bias_and_budget() -> None:
+    """Seeds (per-seed error / (rtol - bias))^2, at least 2; a bias above rtol is a
+    refusal; a plan over the budget is refused with its cost."""
+    from ns_granular.solve import DSMC_MIN_SEEDS, dsmc_calibration, dsmc_plan
+
+    cal = dsmc_calibration()
+    bias = cal["fidelities"]["default"]["bias"]["A_T"]
+    per_seed = cal["per_seed_relative_stderr"]["A_T"]
+    rtol = bias + per_seed / 3
+    plan = dsmc_plan(FIG1, "default", rtol, ("A_T",))
+    assert plan.seeds == max(DSMC_MIN_SEEDS, 9)
+    assert plan.cost_s == pytest.approx(plan.seeds * plan.per_seed_s)
+    with pytest.raises(ValueError, match="bias of A_T"):
+        dsmc_plan(FIG1, "default", 0.5 * bias, ("A_T",))
+    with pytest.raises(SolveRefused, match=r"dsmc: needs about .* min .* over the 60 s budget"):
+        solve(FIG1, rtol=0.1, observables=("A_T",), budget_s=60)
+    with pytest.raises(SolveRefused, match="not calibrated"):
+        solve(FIG1, rtol=0.1, observables=("A_T",), model="dsmc", fidelity="accurate")
+
+
+@pytest.mark.filterwarnings("ignore:the expected mean collision")
+def test_dsmc_answers_with_its_numerical_error() -> None:
+    """A cheap box (alpha 0.7) at the fast fidelity: the DSMC answers, its model error
+    is zero (the most complete description), its numerical error holds the standard
+    error plus the calibrated bias, and it shows A_T > A_n, which no NS model does."""
+    res = solve(
+        Scene(0.7, 2, L_over_Lc=1.3), model="dsmc", fidelity="fast", observables=("A_n", "A_T")
+    )
+    assert res.model == "dsmc"
+    bias = res.inner.config.dsmc.cell_size  # the run used the fidelity's cells
+    assert bias == pytest.approx(0.25, rel=0.05)
+    for k in ("A_n", "A_T"):
+        assert res.model_errors[k] == 0.0
+        assert res.numerical_errors[k] > 0.03 * abs(res.values[k])
+    assert res.values["A_T"] - res.values["A_n"] > 3 * res.errors["A_T"]
