@@ -161,8 +161,6 @@ CLI_CASES: list[tuple[list[str], str]] = [
     ([*D, "--resume", "/nonexistent-file.npz"], "nonexistent-file"),
     # run
     (["run", "--L", "10"], "L/L_c"),
-    (["run", "--dsmc-window", "-1"], "--dsmc-window"),
-    (["run", "--dsmc-window", "nan"], "--dsmc-window"),
     (["run", "--grid", "10"], "grid"),
     # no command, unknown command
     ([], "command"),

@@ -276,6 +276,16 @@ class DSMCConfig(SceneBacked):
         return out
 
     @classmethod
+    def from_per_cell(
+        cls, scene: Scene, per_cell: float, *, cell_size: float = DEFAULT_CELL, **options: Any
+    ) -> DSMCConfig:
+        """The configuration with ``per_cell`` particles per collision cell on average."""
+        check_positive(per_cell, "--per-cell")
+        check_positive(cell_size, "--cell-size")
+        cells = max(1, round(scene._box() / cell_size)) ** scene.dim
+        return cls(scene, max(2, round(per_cell * cells)), cell_size=cell_size, **options)
+
+    @classmethod
     def from_dict(cls, data: dict[str, Any]) -> DSMCConfig:
         """Inverse of :meth:`as_dict` (checkpoints)."""
         params = dict(data)

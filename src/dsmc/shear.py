@@ -732,8 +732,11 @@ def combine_seeds(config: ShearConfig, results: list[ShearResult]) -> ShearResul
         },
         coords={"seed": seeds},
     )
-    profiles = [r.dataset[[v for v in r.dataset.data_vars if v.startswith("profile_")]] for r in ok]
-    ds = xr.merge([per_seed, *([sum(profiles) / len(profiles)] if profiles else [])])
+    names = [str(v) for v in results[0].dataset.data_vars if str(v).startswith("profile_")]
+    parts = [per_seed]
+    if ok and names:
+        parts.append(xr.concat([r.dataset[names] for r in ok], dim="seed").mean("seed"))
+    ds = xr.merge(parts)
     ds.attrs.update(results[0].dataset.attrs)
     ds.attrs.update({k: values[k] for k in OBSERVABLES})
     ds.attrs.update({f"{k}_stderr": errors[k] for k in OBSERVABLES})

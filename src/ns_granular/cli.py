@@ -22,6 +22,8 @@ from ns_granular._names import (
     SOLVER_NAMES,
 )
 
+#: Observables of the main job's table.
+ERROR_OBSERVABLES = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
 #: The paper's default scene (Fig. 1): alpha = 0.95, hard disks, L = 39 mean free paths.
 DEFAULT_ALPHA = 0.95
 DEFAULT_DIM = 2
@@ -176,9 +178,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ns_granular.plotting import plot_profiles, save_figure
     from ns_granular.theory import free_shear_state
 
-    if not (math.isfinite(args.dsmc_window) and args.dsmc_window >= 0):
-        msg = f"--dsmc-window must be a finite number >= 0 (0: no DSMC), got {args.dsmc_window}"
-        raise ValueError(msg)
     scene = _scene(args, default_L=DEFAULT_L)
     th = free_shear_state(scene.alpha, scene.dim, L_over_Lc=scene.require_shear_box())
     cfg = EvolveConfig(scene, scheme=args.scheme, grid=args.grid)
@@ -205,7 +204,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         ("cooling_ratio", o.cooling_ratio, th.cooling_ratio),
         ("energy_ratio", o.energy_ratio, th.energy_ratio),
     ]
-    dsmc = _run_dsmc_column(scene, args, out) if args.dsmc_window > 0 else None
+    dsmc = None if args.no_dsmc else _run_dsmc_column(scene, args, out)
     ok = res.success and (dsmc is None or dsmc.success)
     if args.json:
         payload = {**res.summary(), "theory": th.as_dict(), "netcdf": str(nc), "png": str(png)}
@@ -243,30 +242,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if ok else EXIT_NOT_CONVERGED
 
 
-#: What the main job's DSMC column is: the production cells and step, one seed, short.
+#: What the main job's DSMC column is: ``solve``'s DSMC at the ``fast`` fidelity.
 DSMC_RUN_FIDELITY = "fast: cells lambda/4, dt 0.1 t_mf, 10 per cell, theory start, one seed"
 
 
 def _run_dsmc_column(scene: Any, args: argparse.Namespace, out: Any) -> Any:
-    """The main job's DSMC column: a short shear-state run of the default scene."""
-    from dsmc.core import DSMCConfig
-    from dsmc.shear import ShearConfig, run_shear
+    """The main job's DSMC column: ``solve``'s DSMC model at the fast fidelity."""
     from ns_granular.io import write_dataset
+    from ns_granular.solve import solve
 
-    cell = 0.25
-    cells = max(1, round(scene._box() / cell)) ** scene.dim
-    dsmc = DSMCConfig(scene, 10 * cells, cell_size=cell, dt=0.1, seed=args.seed)
-    probe = ShearConfig(dsmc, initial="theory", window=args.dsmc_window)
-    cfg = ShearConfig(
-        dsmc,
-        initial="theory",
-        window=args.dsmc_window,
-        settle=2 * probe.relaxation_tau,
-        tau_max=4 * (args.dsmc_window + 2 * probe.relaxation_tau),
-    )
-    res = run_shear(cfg, progress=sys.stderr.isatty())
-    write_dataset(res.dataset, out / "dsmc.nc")
-    return res
+    inner = solve(scene, model="dsmc", fidelity="fast", observables=ERROR_OBSERVABLES).inner
+    assert inner is not None  # the DSMC model always keeps its run
+    write_dataset(inner.dataset, out / "dsmc.nc")
+    return inner
 
 
 def cmd_dsmc(args: argparse.Namespace) -> int:
@@ -292,14 +280,13 @@ def cmd_dsmc_shear(args: argparse.Namespace) -> int:
         raise ValueError(msg)
     scene = _scene(args, default_L=DEFAULT_L)
     scene.require_shear_box()
+    options = {"cell_size": args.cell_size, "dt": args.dt, "seed": args.seed}
     if args.particles is None:
-        check_positive(args.per_cell, "--per-cell")
-        cells = max(1, round(scene._box() / args.cell_size)) ** scene.dim
-        particles = max(2, round(args.per_cell * cells))
+        dsmc = DSMCConfig.from_per_cell(scene, args.per_cell, **options)
     else:
-        particles = args.particles
+        dsmc = DSMCConfig(scene, args.particles, **options)
     cfg = ShearConfig(
-        DSMCConfig(scene, particles, cell_size=args.cell_size, dt=args.dt, seed=args.seed),
+        dsmc,
         tau_max=args.tau_max,
         window=args.window,
         settle=args.settle,
@@ -429,10 +416,9 @@ def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
         scene = Scene.hcs_box(args.alpha, args.dim, args.cell_size)
     else:
         scene = Scene(args.alpha, args.dim, L=args.L)
-    cells = max(1, round(scene._box() / args.cell_size)) ** args.dim
-    cfg = DSMCConfig(
+    cfg = DSMCConfig.from_per_cell(
         scene,
-        max(2, round(args.particles_per_cell * cells)),
+        args.particles_per_cell,
         cell_size=args.cell_size,
         dt=args.dt,
         seed=args.seed,
@@ -724,11 +710,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", type=float, default=1e-3, help="rms of the initial noise")
     p.add_argument("--out-dir", default="ns-granular-run", dest="out_dir")
     p.add_argument(
-        "--dsmc-window",
-        type=float,
-        default=200.0,
-        dest="dsmc_window",
-        help="collisions per particle averaged by the DSMC column (0: no DSMC; about 1 min)",
+        "--no-dsmc",
+        action="store_true",
+        dest="no_dsmc",
+        help="skip the DSMC column (a short shear-state run, 1-2 minutes)",
     )
     return parser
 

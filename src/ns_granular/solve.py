@@ -293,10 +293,7 @@ def _run_dsmc(scene: Scene, fidelity: str, plan: DSMCPlan) -> tuple[dict, dict, 
     from dsmc.shear import ShearConfig, measure_shear
 
     f = dsmc_calibration()["fidelities"][fidelity]
-    cells = max(1, round(scene._box() / f["cell_size"])) ** scene.dim
-    dsmc = DSMCConfig(
-        scene, round(f["per_cell"] * cells), cell_size=f["cell_size"], dt=f["dt"], seed=0
-    )
+    dsmc = DSMCConfig.from_per_cell(scene, f["per_cell"], cell_size=f["cell_size"], dt=f["dt"])
     probe = ShearConfig(dsmc, initial="theory")
     cfg = ShearConfig(
         dsmc,

@@ -129,13 +129,8 @@ def _dsmc_member(member: Member, config: SweepConfig, checkpoint: Path) -> xr.Da
     from ns_granular.scene import Scene
 
     scene = Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)
-    cells = max(1, round(scene._box() / config.cell_size)) ** config.dim
-    dsmc = DSMCConfig(
-        scene,
-        max(2, round(config.per_cell * cells)),
-        cell_size=config.cell_size,
-        dt=config.dt,
-        seed=member.seed,
+    dsmc = DSMCConfig.from_per_cell(
+        scene, config.per_cell, cell_size=config.cell_size, dt=config.dt, seed=member.seed
     )
     shear = ShearConfig(
         dsmc,
@@ -322,15 +317,15 @@ def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Datas
     data = {k: np.full(shape, np.nan) for k in keys}
     data.update({f"{k}_stderr": np.full(shape, np.nan) for k in keys})
     for r in rows:
-        i = (
+        idx = (
             alphas.index(float(r["alpha"])),
             ratios.index(float(r["L_over_Lc"])),
             seeds.index(int(r["seed"])),
         )
         if int(r.get("success", 1)):
             for k in keys:
-                data[k][i] = float(r[k])
-                data[f"{k}_stderr"][i] = float(r[f"{k}_stderr"])
+                data[k][idx] = float(r[k])
+                data[f"{k}_stderr"][idx] = float(r[f"{k}_stderr"])
     dims = ("alpha", "L_over_Lc", "seed")
     ds = xr.Dataset(
         {k: (dims, v) for k, v in data.items()},

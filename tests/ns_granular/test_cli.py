@@ -143,7 +143,7 @@ def test_evolve_rejects_bad_alpha(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_run_main_job(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     """The main job on the default scene writes netCDF + PNG and agrees with theory to 5%."""
-    argv = ["run", "--grid", "15", "--out-dir", str(tmp_path), "--json", "--dsmc-window", "0"]
+    argv = ["run", "--grid", "15", "--out-dir", str(tmp_path), "--json", "--no-dsmc"]
     assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)
     assert (tmp_path / "run.nc").exists() and (tmp_path / "profiles.png").exists()
