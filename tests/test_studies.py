@@ -143,3 +143,19 @@ def test_dsmc_shear_convergence_study(tmp_path: Path, capsys: pytest.CaptureFixt
     study.main(["table", "--alpha", "0.7", "--ratios", "1.3", "--root", str(tmp_path)])
     out = capsys.readouterr().out
     assert "dt_0.05" in out and "sigma" in out
+
+
+def test_extremes_matrix_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The quick matrix: every cell a result with a finite error, a refusal or a
+    diagnosed failure; no defect."""
+    study = _load("extremes_matrix")
+    nc = tmp_path / "x.nc"
+    study.main(["compute", "--quick", "--out", str(nc)])
+    from ns_granular.io import read_dataset
+
+    ds = read_dataset(nc)
+    assert set(ds["outcome"].values.ravel()) <= {"result", "refused", "failed"}
+    assert (ds["outcome"].sel(L_over_Lc=0.95) == "refused").all()
+    assert (ds["outcome"].sel(alpha=0.95, L_over_Lc=1.3) == "result").all()
+    study.main(["table", str(nc)])
+    assert "| newton |" in capsys.readouterr().out

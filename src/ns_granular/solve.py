@@ -288,19 +288,20 @@ def dsmc_plan(
     return DSMCPlan(seeds, seeds * per_seed_s, per_seed_s, bias)
 
 
-def _run_dsmc(scene: Scene, fidelity: str, plan: DSMCPlan) -> tuple[dict, dict, Any]:
+def _run_dsmc(
+    scene: Scene, fidelity: str, plan: DSMCPlan, budget_s: float
+) -> tuple[dict, dict, Any]:
     from dsmc.core import DSMCConfig
     from dsmc.shear import ShearConfig, measure_shear
 
     f = dsmc_calibration()["fidelities"][fidelity]
     dsmc = DSMCConfig.from_per_cell(scene, f["per_cell"], cell_size=f["cell_size"], dt=f["dt"])
     probe = ShearConfig(dsmc, initial="theory")
-    cfg = ShearConfig(
-        dsmc,
-        initial="theory",
-        window=max(f["min_window"], f["window_relaxations"] * probe.relaxation_tau),
-        settle=f["settle_relaxations"] * probe.relaxation_tau,
-    )
+    window = max(f["min_window"], f["window_relaxations"] * probe.relaxation_tau)
+    settle = f["settle_relaxations"] * probe.relaxation_tau
+    # a seed that does not reach and hold the shear state stops when the budget is spent
+    tau_max = (window + settle) * max(1.0, budget_s / plan.cost_s)
+    cfg = ShearConfig(dsmc, initial="theory", window=window, settle=settle, tau_max=tau_max)
     res = measure_shear(cfg, seeds=plan.seeds)
     if not res.success:
         raise RuntimeError(res.message)
@@ -313,7 +314,9 @@ def _run_dsmc(scene: Scene, fidelity: str, plan: DSMCPlan) -> tuple[dict, dict, 
 
 
 # ------------------------------------------------------------------ running a model
-def _run(name: str, scene: Scene, fidelity: str) -> tuple[dict[str, Any], dict[str, float], Any]:
+def _run(
+    name: str, scene: Scene, fidelity: str, budget_s: float | None = None
+) -> tuple[dict[str, Any], dict[str, float], Any]:
     """Values, absolute numerical errors and the inner result of one model."""
     if name in ("paper", "wnl"):
         from ns_granular.theory import free_shear_state, weakly_nonlinear_shear_state
@@ -341,7 +344,14 @@ def _run(name: str, scene: Scene, fidelity: str) -> tuple[dict[str, Any], dict[s
         from ns_granular.evolve import EvolveConfig, evolve
 
         grid = int(presets()[name][fidelity]["grid"])
-        res = evolve(EvolveConfig(scene, geometry=name.removeprefix("evolve-"), grid=grid))
+        geometry = name.removeprefix("evolve-")
+        if budget_s is None:
+            res = evolve(EvolveConfig(scene, geometry=geometry, grid=grid))
+        else:
+            res = evolve(EvolveConfig(scene, geometry=geometry, grid=grid, wall_budget_s=budget_s))
+        if not res.success:
+            msg = f"did not reach the steady state: {res.message}"
+            raise RuntimeError(msg)
     return dict(res.values), dict(res.errors), res
 
 
@@ -441,9 +451,9 @@ def solve(
                 continue
         try:
             if plan is not None:
-                values, numerical, inner = _run_dsmc(scene, fid, plan)
+                values, numerical, inner = _run_dsmc(scene, fid, plan, budget)
             else:
-                values, numerical, inner = _run(name, scene, fid)
+                values, numerical, inner = _run(name, scene, fid, budget_s)
         except (ValueError, RuntimeError) as err:
             why.append(f"{name}: {err}")
             continue

@@ -1,0 +1,169 @@
+"""The extremes matrix of ``solve``: every model at the edges of the parameter space.
+
+alpha in {0.99, 0.95, 0.7, 0.5, 0.3}, L/L_c in {0.95, 1.001, 1.01, 1.3, 1.7, 2.5},
+d = 2 and 3, every model of :data:`ns_granular.solve.MODELS` at the ``fast`` fidelity,
+each within a wall-time budget.  Every cell must end in one of three ways:
+
+* ``result``: values with a finite numerical error estimate (no NaN value);
+* ``refused``: a clear refusal that says why (no shear state below L_c, the 1D ansatz
+  above the clustering threshold, A >= 1 for a theory, a DSMC over its budget, ...);
+* ``failed``: a diagnosed numerical failure (which guard fired, and where).
+
+Anything else (a NaN value, a traceback of another kind, a run over its budget) is a
+defect, counted in ``defects``.
+
+    python studies/extremes_matrix.py compute --out docs/data/extremes_matrix.nc  # ~15 min
+    python studies/extremes_matrix.py table docs/data/extremes_matrix.nc
+    python studies/extremes_matrix.py compute --quick --out /tmp/x.nc              # seconds
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ns_granular.io import read_dataset, write_dataset
+from ns_granular.scene import Scene
+from ns_granular.solve import MODELS, SolveRefused, solve
+
+ALPHAS = (0.99, 0.95, 0.7, 0.5, 0.3)
+RATIOS = (0.95, 1.001, 1.01, 1.3, 1.7, 2.5)
+DIMS = (2, 3)
+#: Wall-time budget of one cell (s), and the slack allowed over it (py-pde checks its
+#: budget between steps, Newton between iterations).
+BUDGET_S = 60.0
+SLACK = 1.5
+#: The errors a refusal or a diagnosed failure may raise: ValueError (SolveRefused,
+#: refusals of bad scenes, theories past their range), RuntimeError (NewtonError,
+#: SimulationBlowUp, runs that did not converge).
+EXPECTED = (ValueError, RuntimeError)
+
+
+def run_cell(alpha: float, ratio: float, dim: int, model: str) -> dict:
+    t0 = time.perf_counter()
+    out = {"outcome": "", "message": "", "A_n": math.nan, "A_n_error": math.nan}
+    try:
+        scene = Scene(alpha, dim, L_over_Lc=ratio)
+        res = solve(scene, model=model, fidelity="fast", budget_s=BUDGET_S, observables=("A_n",))
+    except SolveRefused as err:
+        reason = str(err).split("within the request: ", 1)[-1]
+        failed = "did not reach" in reason or "Newton" in reason or "BlowUp" in reason
+        out.update(outcome="failed" if failed else "refused", message=reason)
+    except EXPECTED as err:
+        out.update(outcome="refused", message=f"{type(err).__name__}: {err}")
+    else:
+        value, error = float(res.values["A_n"]), float(res.numerical_errors["A_n"])
+        ok = math.isfinite(value) and math.isfinite(error)
+        out.update(
+            outcome="result" if ok else "defect",
+            A_n=value,
+            A_n_error=error,
+            message=res.message if ok else f"non-finite value or error: {value}, {error}",
+        )
+    out["wall_s"] = time.perf_counter() - t0
+    if out["wall_s"] > SLACK * BUDGET_S:
+        out["message"] += f" [over budget: {out['wall_s']:.0f} s]"
+        out["outcome"] = "defect"
+    return out
+
+
+def compute(alphas, ratios, dims, models) -> xr.Dataset:
+    shape = (len(alphas), len(ratios), len(dims), len(models))
+    outcome = np.full(shape, "", dtype="U8")
+    message = np.full(shape, "", dtype="U400")
+    a_n = np.full(shape, np.nan)
+    err = np.full(shape, np.nan)
+    wall = np.full(shape, np.nan)
+    for i, a in enumerate(alphas):
+        for j, r in enumerate(ratios):
+            for k, d in enumerate(dims):
+                for m, model in enumerate(models):
+                    cell = run_cell(a, r, d, model)
+                    idx = (i, j, k, m)
+                    outcome[idx], message[idx] = cell["outcome"], cell["message"][:400]
+                    a_n[idx], err[idx], wall[idx] = cell["A_n"], cell["A_n_error"], cell["wall_s"]
+                    logging.info(
+                        "alpha %g R %g d %d %s: %s (%.1f s) %s",
+                        a,
+                        r,
+                        d,
+                        model,
+                        cell["outcome"],
+                        cell["wall_s"],
+                        cell["message"][:120],
+                    )
+    dims_ = ("alpha", "L_over_Lc", "dim", "model")
+    return xr.Dataset(
+        {
+            "outcome": (dims_, outcome),
+            "message": (dims_, message),
+            "A_n": (dims_, a_n),
+            "A_n_error": (dims_, err),
+            "wall_s": (dims_, wall),
+        },
+        coords={
+            "alpha": list(alphas),
+            "L_over_Lc": list(ratios),
+            "dim": list(dims),
+            "model": list(models),
+        },
+        attrs={"budget_s": BUDGET_S, "script": "studies/extremes_matrix.py compute"},
+    )
+
+
+def table(ds: xr.Dataset) -> list[str]:
+    """Counts per model, and one line per kind of refusal or failure."""
+    lines = [
+        "| model | result | refused | failed | defect | slowest s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for model in ds["model"].values:
+        o = ds["outcome"].sel(model=model).values.ravel()
+        w = ds["wall_s"].sel(model=model).values
+        counts = [int(np.sum(o == k)) for k in ("result", "refused", "failed", "defect")]
+        lines.append(f"| {model} | " + " | ".join(map(str, counts)) + f" | {np.nanmax(w):.1f} |")
+    reasons: dict[str, int] = {}
+    for o, msg in zip(ds["outcome"].values.ravel(), ds["message"].values.ravel(), strict=True):
+        if o in ("refused", "failed", "defect"):
+            key = f"{o}: {str(msg).split(';')[0][:110]}"
+            reasons[key] = reasons.get(key, 0) + 1
+    lines.append("")
+    lines.append("| count | outcome: first reason |")
+    lines.append("|---|---|")
+    lines += [f"| {n} | {k} |" for k, n in sorted(reasons.items(), key=lambda kv: -kv[1])[:25]]
+    return lines
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = p.add_subparsers(dest="step", required=True)
+    c = sub.add_parser("compute")
+    c.add_argument("--out", type=Path, required=True)
+    c.add_argument("--quick", action="store_true", help="two alphas, three L/L_c, d = 2")
+    t = sub.add_parser("table")
+    t.add_argument("data", type=Path)
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
+    logging.getLogger("ns_granular").setLevel(logging.ERROR)
+    logging.getLogger("dsmc").setLevel(logging.ERROR)
+    if args.step == "compute":
+        if args.quick:
+            ds = compute((0.95, 0.3), (0.95, 1.3, 2.5), (2,), ("paper", "wnl", "newton"))
+        else:
+            ds = compute(ALPHAS, RATIOS, DIMS, tuple(MODELS))
+        write_dataset(ds, args.out)
+        print(f"wrote {args.out}")
+    else:
+        print("\n".join(table(read_dataset(args.data))))
+
+
+if __name__ == "__main__":
+    main()
