@@ -159,3 +159,12 @@ def test_extremes_matrix_study(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert (ds["outcome"].sel(alpha=0.95, L_over_Lc=1.3) == "result").all()
     study.main(["table", str(nc)])
     assert "| newton |" in capsys.readouterr().out
+
+
+def test_speed_accuracy_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    study = _load("speed_accuracy")
+    nc, png = tmp_path / "sa.nc", tmp_path / "sa.png"
+    study.main(["compute", "--quick", "--out", str(nc)])
+    assert "honest claims" in capsys.readouterr().out
+    study.main(["plot", str(nc), "--png", str(png)])
+    assert png.stat().st_size > 1000
