@@ -15,7 +15,8 @@ A claim is honest when the true error does not exceed it.  The study prints the
 fraction of honest claims and plots docs/figures/speed_accuracy.png.
 
     python studies/speed_accuracy.py compute --out docs/data/speed_accuracy.nc   # ~10 min
-    python studies/speed_accuracy.py plot docs/data/speed_accuracy.nc --png docs/figures/speed_accuracy.png
+    python studies/speed_accuracy.py plot docs/data/speed_accuracy.nc \
+        --png docs/figures/speed_accuracy.png
 """
 
 from __future__ import annotations
