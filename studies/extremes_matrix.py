@@ -73,19 +73,23 @@ def run_cell(alpha: float, ratio: float, dim: int, model: str) -> dict:
     return out
 
 
-def compute(alphas, ratios, dims, models) -> xr.Dataset:
+def compute(alphas, ratios, dims, models, out: Path | None = None) -> xr.Dataset:
+    """Run every cell; with ``out``, the table so far is written after each alpha and
+    cells already in ``out`` are not run again (a killed study resumes)."""
     shape = (len(alphas), len(ratios), len(dims), len(models))
     outcome = np.full(shape, "", dtype="U8")
     message = np.full(shape, "", dtype="U400")
     a_n = np.full(shape, np.nan)
     err = np.full(shape, np.nan)
     wall = np.full(shape, np.nan)
+    done = read_dataset(out) if out is not None and out.exists() else None
     for i, a in enumerate(alphas):
         for j, r in enumerate(ratios):
             for k, d in enumerate(dims):
                 for m, model in enumerate(models):
-                    cell = run_cell(a, r, d, model)
                     idx = (i, j, k, m)
+                    old = _cell(done, a, r, d, model)
+                    cell = old if old is not None else run_cell(a, r, d, model)
                     outcome[idx], message[idx] = cell["outcome"], cell["message"][:400]
                     a_n[idx], err[idx], wall[idx] = cell["A_n"], cell["A_n_error"], cell["wall_s"]
                     logging.info(
@@ -98,6 +102,27 @@ def compute(alphas, ratios, dims, models) -> xr.Dataset:
                         cell["wall_s"],
                         cell["message"][:120],
                     )
+        if out is not None:
+            write_dataset(
+                _dataset(alphas, ratios, dims, models, outcome, message, a_n, err, wall), out
+            )
+    return _dataset(alphas, ratios, dims, models, outcome, message, a_n, err, wall)
+
+
+def _cell(done: xr.Dataset | None, a: float, r: float, d: int, model: str) -> dict | None:
+    """The cell as an earlier (killed) run recorded it, or None."""
+    if done is None:
+        return None
+    try:
+        old = done.sel(alpha=a, L_over_Lc=r, dim=d, model=model)
+    except KeyError:
+        return None
+    if not str(old["outcome"].values):
+        return None
+    return {k: old[k].values.item() for k in ("outcome", "message", "A_n", "A_n_error", "wall_s")}
+
+
+def _dataset(alphas, ratios, dims, models, outcome, message, a_n, err, wall) -> xr.Dataset:
     dims_ = ("alpha", "L_over_Lc", "dim", "model")
     return xr.Dataset(
         {
@@ -158,7 +183,7 @@ def main(argv: list[str] | None = None) -> None:
         if args.quick:
             ds = compute((0.95, 0.3), (0.95, 1.3, 2.5), (2,), ("paper", "wnl", "newton"))
         else:
-            ds = compute(ALPHAS, RATIOS, DIMS, tuple(MODELS))
+            ds = compute(ALPHAS, RATIOS, DIMS, tuple(MODELS), args.out)
         write_dataset(ds, args.out)
         print(f"wrote {args.out}")
     else:
