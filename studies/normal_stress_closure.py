@@ -228,17 +228,17 @@ def plot(branch_ds: xr.Dataset, dsmc_path: Path, out: Path) -> list[Path]:
                     styles[rh],
                     color=c,
                     lw=1,
-                    label=f"{rh}, alpha {a:g}" if a == branch_ds["alpha"].values[0] else None,
+                    label=rh if a == branch_ds["alpha"].values[0] else None,
                 )
             if key == "A_T":
-                p = branch_ds.sel(rheology="burnett", alpha=a)
+                p = branch_ds.sel(rheology="maxwell", alpha=a)
                 ax.plot(
                     p["L_over_Lc"],
                     p["A_T_pressure_only"],
                     "-.",
                     color=c,
                     lw=1,
-                    label="burnett, pressure only" if a == branch_ds["alpha"].values[0] else None,
+                    label="maxwell, pressure only" if a == branch_ds["alpha"].values[0] else None,
                 )
             if sweep is not None and a in sweep["alpha"].values:
                 s = sweep.sel(alpha=a)
@@ -249,6 +249,7 @@ def plot(branch_ds: xr.Dataset, dsmc_path: Path, out: Path) -> list[Path]:
                     fmt="o",
                     color=c,
                     ms=4,
+                    label=f"DSMC, alpha {a:g}",
                 )
         ax.set_xlabel("L / L_c")
         ax.set_ylabel(label)
