@@ -99,10 +99,12 @@ def effective_lc(ds: xr.Dataset, fit_max: float = LC_FIT_MAX) -> list[str]:
     from ns_granular.scene import Scene
     from ns_granular.steady import SteadyConfig, solve_steady
 
+    obs = ("A_n", "omega_tilde", "cooling_ratio")
     lines = [
-        "| alpha | L_c,eff / L_c (omega~^2 fit) | L/L_c | observable | DSMC - NS | "
-        "DSMC - NS at L/L_c,eff |",
-        "|---|---|---|---|---|---|",
+        "| alpha | L_c,eff / L_c (omega~^2 fit) | omega~^2 slope DSMC / NS | L/L_c | "
+        + " | ".join(f"{k}: DSMC - NS (at L/L_c,eff)" for k in obs)
+        + " |",
+        "|---|---|---|---|" + "---|" * len(obs),
     ]
     for a in ds["alpha"].values:
         p = ds.sel(alpha=a)
@@ -121,15 +123,26 @@ def effective_lc(ds: xr.Dataset, fit_max: float = LC_FIT_MAX) -> list[str]:
         g = np.array([icpt / slope**2, -1 / slope])
         rc = math.sqrt(rc2)
         rc_err = math.sqrt(g @ cov @ g) / (2 * rc)
+        ns_w2 = [
+            solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r)))).values["omega_tilde"]
+            ** 2
+            for r in R[keep]
+        ]
+        ns_slope = float(np.polyfit(R[keep] ** 2, ns_w2, 1)[0])
         for r in R[np.isfinite(w2)]:
             ns = solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r)))).values
             shifted = solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r / rc))))
-            for k in ("A_n", "omega_tilde", "cooling_ratio"):
+            cells = []
+            for k in obs:
                 d = float(p.sel(L_over_Lc=r)[f"dsmc_{k}_mean"])
-                lines.append(
-                    f"| {a:g} | {rc:.4f} +- {rc_err:.4f} | {r:g} | {k} | "
-                    f"{100 * (d / ns[k] - 1):+.1f}% | {100 * (d / shifted.values[k] - 1):+.1f}% |"
+                cells.append(
+                    f"{100 * (d / ns[k] - 1):+.1f}% ({100 * (d / shifted.values[k] - 1):+.1f}%)"
                 )
+            lines.append(
+                f"| {a:g} | {rc:.4f} +- {rc_err:.4f} | {slope / ns_slope:.3f} | {r:g} | "
+                + " | ".join(cells)
+                + " |"
+            )
     return lines
 
 
