@@ -98,6 +98,9 @@ MODELS: dict[str, ModelSpec] = {
         ModelSpec("dsmc", math.nan, ("final",), False),
     )
 }
+#: Share of a budget given to the time integration itself (py-pde's compilation, the
+#: set-up and the error estimate's Newton solves take the rest).
+EVOLVE_BUDGET_SHARE = 0.5
 #: Budget of a DSMC answer when none is given, in seconds.
 DSMC_DEFAULT_BUDGET_S = 600.0
 #: Fewest seeds of a DSMC answer to an rtol request (one seed's error is itself rough).
@@ -348,7 +351,9 @@ def _run(
         if budget_s is None:
             res = evolve(EvolveConfig(scene, geometry=geometry, grid=grid))
         else:
-            res = evolve(EvolveConfig(scene, geometry=geometry, grid=grid, wall_budget_s=budget_s))
+            # the integration's own budget; compilation and the error estimate come on top
+            wall = EVOLVE_BUDGET_SHARE * budget_s
+            res = evolve(EvolveConfig(scene, geometry=geometry, grid=grid, wall_budget_s=wall))
         if not res.success:
             msg = f"did not reach the steady state: {res.message}"
             raise RuntimeError(msg)
