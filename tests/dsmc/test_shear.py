@@ -320,3 +320,28 @@ def test_seeds_are_independent_and_errors_honest() -> None:
     chi2 = float(np.sum(((a - a.mean()) / e) ** 2)) / 3
     assert 0.05 < chi2 < 4
     assert res.errors["A_n"] < 0.75 * float(np.mean(e))  # ~ 1/sqrt(4) of one run's
+
+
+@pytest.mark.slow
+def test_homogeneous_and_theory_starts_end_in_the_same_state() -> None:
+    """The paper's homogeneous start (growth from noise, vortex stage) and the theory
+    start reach the same shear state: 3 seeds each, A_n, A_T, omega~ and the cooling
+    ratio within 3 combined standard errors (about 1.5 minutes)."""
+    from dsmc.shear import measure_shear
+
+    results = {}
+    for initial in ("homogeneous", "theory"):
+        cfg = ShearConfig(
+            _config(1.3, seed=40),
+            initial=initial,
+            window=80.0,
+            settle=20.0,
+            slabs=64,
+            tau_max=3000.0,
+        )
+        results[initial] = measure_shear(cfg, seeds=3)
+        assert results[initial].success, results[initial].message
+    h, t = results["homogeneous"], results["theory"]
+    for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio"):
+        sigma = math.hypot(h.errors[k], t.errors[k])
+        assert abs(h.values[k] - t.values[k]) < 3 * sigma, k
