@@ -146,8 +146,8 @@ def effective_lc(ds: xr.Dataset, fit_max: float = LC_FIT_MAX) -> list[str]:
     return lines
 
 
-#: DSMC discretisation bias assumed for the model-error data (relative), per observable,
-#: until the convergence study (studies/dsmc_shear_convergence.py) replaces it.
+#: DSMC discretisation bias assumed (relative, per observable) where the convergence
+#: study (studies/dsmc_shear_convergence.py) has not run.
 DEFAULT_BIAS = {
     "A_n": 0.03,
     "A_T": 0.03,
@@ -155,6 +155,45 @@ DEFAULT_BIAS = {
     "cooling_ratio": 0.01,
     "energy_ratio": 0.01,
 }
+CONVERGENCE_DIR = DATA / "shear_convergence"
+#: Convergence variants of studies/dsmc_shear_convergence.py and the factor that turns
+#: a variant's difference from production into the production setting's whole bias:
+#: cells and time step extrapolated in their squares, particles per cell in 1/N.
+VARIANT_FACTORS = {
+    "cells_0.167": 0.25**2 / (0.25**2 - (1 / 6) ** 2),
+    "dt_0.05": 0.1**2 / (0.1**2 - 0.05**2),
+    "per_cell_20": 2.0,
+}
+
+
+def measured_bias(production: Path = SWEEP_DIR, root: Path = CONVERGENCE_DIR) -> dict | None:
+    """The production setting's relative bias per observable from the convergence runs:
+    the sum over the variants of factor x (|difference| + 2 sigma), at every point both
+    measured.  None when no variant has run."""
+    base = merge(production)
+    bias = dict.fromkeys(KEYS, 0.0)
+    found = False
+    for name, factor in VARIANT_FACTORS.items():
+        try:
+            var = merge(root / name)
+        except ValueError:  # not run yet
+            continue
+        for a in var["alpha"].values:
+            for r in var["L_over_Lc"].values:
+                if a not in base["alpha"].values or r not in base["L_over_Lc"].values:
+                    continue
+                b, v = base.sel(alpha=a, L_over_Lc=r), var.sel(alpha=a, L_over_Lc=r)
+                for k in KEYS:
+                    bm, be = float(b[f"{k}_mean"]), float(b[f"{k}_sem"])
+                    vm, ve = float(v[f"{k}_mean"]), float(v[f"{k}_sem"])
+                    if not (np.isfinite(bm) and np.isfinite(vm)):
+                        continue
+                    found = True
+                    rel = (abs(vm - bm) + 2 * math.hypot(be, ve)) / abs(bm)
+                    bias[k] += factor * rel  # the variants' biases add
+    return bias if found else None
+
+
 MODEL_ERROR_JSON = (
     Path(__file__).resolve().parents[1] / "src" / "ns_granular" / "data" / ("ns_vs_dsmc.json")
 )
@@ -180,7 +219,7 @@ def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None)
     from ns_granular import __version__
     from ns_granular.io import atomic_write_bytes
 
-    bias = DEFAULT_BIAS if bias is None else bias
+    bias = (measured_bias() or DEFAULT_BIAS) if bias is None else bias
     points = []
     for a in ds["alpha"].values:
         for r in ds["L_over_Lc"].values:
@@ -269,7 +308,7 @@ def calibrate(members: Path, out: Path, bias: dict[str, float] | None = None) ->
     from ns_granular import __version__
     from ns_granular.io import atomic_write_bytes
 
-    bias = DEFAULT_BIAS if bias is None else bias
+    bias = (measured_bias() or DEFAULT_BIAS) if bias is None else bias
     rows = [read_dataset(p).attrs for p in sorted(members.glob("dsmc_*.nc"))]
     rows = [r for r in rows if int(r.get("success", 0))]
     if not rows:
