@@ -345,3 +345,19 @@ def test_homogeneous_and_theory_starts_end_in_the_same_state() -> None:
     for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio"):
         sigma = math.hypot(h.errors[k], t.errors[k])
         assert abs(h.values[k] - t.values[k]) < 3 * sigma, k
+
+
+@pytest.mark.filterwarnings("ignore:the expected mean collision")  # coarse cells on purpose
+def test_hard_spheres_shear_state_balances_x_momentum() -> None:
+    """d = 3 (coarse cells of one lambda, theory start): the shear state forms, n T_xx is
+    uniform within 3 sigma plus 5% of A_T - A_n, and A_T > A_n by many sigma."""
+    scene = Scene(ALPHA, 3, L_over_Lc=1.3)
+    dsmc = DSMCConfig.from_per_cell(scene, 10, cell_size=1.0, dt=0.1, seed=2)
+    res = run_shear(ShearConfig(dsmc, initial="theory", window=60.0, settle=10.0, slabs=32))
+    v, e = res.values, res.errors
+    assert res.success and res.extra["state"] == "shear"
+    gap = v["A_T_minus_A_n"]
+    assert gap > 5 * e["A_T_minus_A_n"]
+    assert abs(v["A_Pxx"]) < 3 * e["A_Pxx"] + 0.05 * gap
+    # traceless: T_xx + T_yy + T_zz = 3 T, with T_zz between T_xx and T_yy
+    assert v["Txx_over_T"] < 1 < v["Tyy_over_T"]
