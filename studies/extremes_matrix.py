@@ -144,7 +144,14 @@ def _dataset(alphas, ratios, dims, models, outcome, message, a_n, err, wall) -> 
 
 def table(ds: xr.Dataset) -> list[str]:
     """Counts per model, and one line per kind of refusal or failure."""
+    o_all = ds["outcome"].values.ravel()
+    run = int(np.sum(o_all != ""))
+    head = [
+        f"{run} of {o_all.size} cells run (budget {ds.attrs.get('budget_s', BUDGET_S):g} s each).",
+        "",
+    ]
     lines = [
+        *head,
         "| model | result | refused | failed | defect | slowest s |",
         "|---|---|---|---|---|---|",
     ]

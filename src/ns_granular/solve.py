@@ -445,7 +445,8 @@ def solve(
             budget = DSMC_DEFAULT_BUDGET_S if budget_s is None else budget_s
             if cost > budget:
                 why.append(
-                    f"{name}: needs about {cost / 60:.2g} min ({plan.seeds} seeds of "
+                    f"{name}: needs about {cost / 60:.2g} min ({plan.seeds} "
+                    f"seed{'s' if plan.seeds > 1 else ''} of "
                     f"{plan.per_seed_s / 60:.2g} min) at this rtol, over the {budget:g} s budget"
                 )
                 continue
