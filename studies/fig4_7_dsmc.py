@@ -167,12 +167,17 @@ VARIANT_FACTORS = {
 
 
 def measured_bias(production: Path = SWEEP_DIR, root: Path = CONVERGENCE_DIR) -> dict | None:
-    """The production setting's relative bias per observable from the convergence runs:
-    the sum over the variants of factor x (|difference| + 2 sigma), at every point both
-    measured.  None when no variant has run."""
+    """The production setting's relative bias bound per observable from the convergence
+    runs, at the (alpha, L/L_c) point(s) they share with production.
+
+    To leading order the discretisation errors of the cells, the time step and the
+    particles per cell add: each variant's signed difference from production, times its
+    extrapolation factor, is that parameter's part of the bias.  The bound is
+    ``|sum of the parts| + 2 sqrt(sum of their variances)``, the largest over the points.
+    None when no variant has run.
+    """
     base = merge(production)
-    bias = dict.fromkeys(KEYS, 0.0)
-    found = False
+    parts: dict[tuple[float, float], dict[str, list[tuple[float, float]]]] = {}
     for name, factor in VARIANT_FACTORS.items():
         try:
             var = merge(root / name)
@@ -183,15 +188,22 @@ def measured_bias(production: Path = SWEEP_DIR, root: Path = CONVERGENCE_DIR) ->
                 if a not in base["alpha"].values or r not in base["L_over_Lc"].values:
                     continue
                 b, v = base.sel(alpha=a, L_over_Lc=r), var.sel(alpha=a, L_over_Lc=r)
+                point = parts.setdefault((float(a), float(r)), {k: [] for k in KEYS})
                 for k in KEYS:
                     bm, be = float(b[f"{k}_mean"]), float(b[f"{k}_sem"])
                     vm, ve = float(v[f"{k}_mean"]), float(v[f"{k}_sem"])
-                    if not (np.isfinite(bm) and np.isfinite(vm)):
-                        continue
-                    found = True
-                    rel = (abs(vm - bm) + 2 * math.hypot(be, ve)) / abs(bm)
-                    bias[k] += factor * rel  # the variants' biases add
-    return bias if found else None
+                    if np.isfinite(bm) and np.isfinite(vm):
+                        rel, err = (vm - bm) / abs(bm), math.hypot(be, ve) / abs(bm)
+                        point[k].append((factor * rel, factor * err))
+    if not parts:
+        return None
+    bias = dict.fromkeys(KEYS, 0.0)
+    for point in parts.values():
+        for k, terms in point.items():
+            total = abs(sum(t for t, _ in terms))
+            spread = 2 * math.sqrt(sum(e * e for _, e in terms))
+            bias[k] = max(bias[k], total + spread)
+    return bias
 
 
 MODEL_ERROR_JSON = (
