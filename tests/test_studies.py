@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 import pytest
@@ -118,7 +119,8 @@ def test_fig4_7_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert {p["L_over_Lc"] for p in points if p["alpha"] == 0.7} == {1.3, 1.4}
     out = capsys.readouterr().out
     assert "| 0.7 | 1.3 | 2 |" in out
-    assert "DSMC - NS at L/L_c,eff" in out and "| 0.7 | " in out.split("L/L_c,eff")[-1]
+    assert "(at L/L_c,eff)" in out
+    assert re.search(r"\| 0\.7 \| [0-9.]+ \+- [0-9.]+ \| [0-9.]+ \| 1\.3 \|", out)
 
 
 def test_normal_stress_closure_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
