@@ -75,7 +75,12 @@ def straight_shear() -> dict:
 
 
 @pytest.mark.parametrize(
-    ("sig", "delay"), [(signal.SIGKILL, 0.3), (signal.SIGKILL, 1.1), (signal.SIGINT, 0.6)]
+    ("sig", "delay"),
+    [
+        (signal.SIGKILL, 0.3),
+        pytest.param(signal.SIGKILL, 1.1, marks=pytest.mark.slow),
+        (signal.SIGINT, 0.6),
+    ],
 )
 def test_dsmc_shear_interrupted_and_resumed_equals_straight(
     tmp_path, straight_shear, sig, delay
@@ -130,7 +135,9 @@ def straight_sweep(tmp_path_factory) -> dict:
     return _merged(d / "sweep.nc")
 
 
-@pytest.mark.parametrize("when", ["after a member", "during the second member"])
+@pytest.mark.parametrize(
+    "when", [pytest.param("after a member", marks=pytest.mark.slow), "during the second member"]
+)
 def test_sweep_killed_and_restarted_gives_the_same_dataset(tmp_path, straight_sweep, when) -> None:
     d = tmp_path / "sweep"
     cmd = [*CLI, *SWEEP, "--dir", str(d), "--scheduler", "serial", "--out", str(tmp_path / "m.nc")]

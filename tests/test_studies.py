@@ -123,6 +123,7 @@ def test_fig4_7_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert re.search(r"\| 0\.7 \| [0-9.]+ \+- [0-9.]+ \| [0-9.]+ \| 1\.3 \|", out)
 
 
+@pytest.mark.slow
 def test_normal_stress_closure_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The closure study on a quick branch and a quick DSMC sweep's members."""
     sweep = _load("fig4_7_dsmc")
@@ -139,6 +140,7 @@ def test_normal_stress_closure_study(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "| 0.7 | 1.3 |" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_dsmc_shear_convergence_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     study = _load("dsmc_shear_convergence")
     study.main(["compute", "--quick", "--root", str(tmp_path)])

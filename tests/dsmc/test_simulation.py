@@ -273,7 +273,7 @@ def test_resume_checks_and_keeps_statistics(tmp_path) -> None:
         run_hcs(cfg, 30, resume=tmp_path / "foreign.npz")
 
 
-@pytest.mark.parametrize("kill_after", [0.4, 1.2])
+@pytest.mark.parametrize("kill_after", [0.4, pytest.param(1.2, marks=pytest.mark.slow)])
 def test_sigkill_then_resume_equals_straight_run(tmp_path, kill_after: float) -> None:
     """SIGKILL at a random point of `dsmc hcs` (checkpoint writes included), then resume:
     the same numbers as an uninterrupted run, and no orphan temporary files."""
