@@ -136,7 +136,8 @@ def straight_sweep(tmp_path_factory) -> dict:
 
 
 @pytest.mark.parametrize(
-    "when", [pytest.param("after a member", marks=pytest.mark.slow), "during the second member"]
+    "when",
+    [pytest.param("after a member", marks=pytest.mark.slow), "during the second member", "sigint"],
 )
 def test_sweep_killed_and_restarted_gives_the_same_dataset(tmp_path, straight_sweep, when) -> None:
     d = tmp_path / "sweep"
@@ -148,8 +149,10 @@ def test_sweep_killed_and_restarted_gives_the_same_dataset(tmp_path, straight_sw
         _wait_for("checkpoints/*.npz", proc, d)
         time.sleep(0.4)
     if proc.poll() is None:
-        os.kill(proc.pid, signal.SIGKILL)
+        os.kill(proc.pid, signal.SIGINT if when == "sigint" else signal.SIGKILL)
     proc.wait()
+    if when == "sigint" and proc.returncode != 0:
+        assert proc.returncode == 130  # Ctrl-C: the checkpoint is written, exit 130
     _run([*SWEEP, "--dir", str(d), "--scheduler", "serial", "--out", str(tmp_path / "m.nc")])
     merged = _merged(tmp_path / "m.nc")
     assert merged.keys() == straight_sweep.keys()

@@ -327,11 +327,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         window=args.window,
         settle=args.settle,
     )
+    from dsmc.run import RunInterrupted
+
     try:
         ds = run_sweep(
             cfg, args.dir, scheduler=args.scheduler, workers=args.workers, progress=not args.json
         )
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, RunInterrupted):
         print(
             f"ns-granular sweep: interrupted (Ctrl-C); finished members are kept in "
             f"{args.dir}/members; run the same command to resume",
