@@ -123,14 +123,14 @@ def effective_lc(ds: xr.Dataset, fit_max: float = LC_FIT_MAX) -> list[str]:
         g = np.array([icpt / slope**2, -1 / slope])
         rc = math.sqrt(rc2)
         rc_err = math.sqrt(g @ cov @ g) / (2 * rc)
-        ns_w2 = [
-            solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r)))).values["omega_tilde"]
-            ** 2
-            for r in R[keep]
-        ]
+        ns_at = {
+            float(r): solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r)))).values
+            for r in R[np.isfinite(w2)]
+        }
+        ns_w2 = [ns_at[float(r)]["omega_tilde"] ** 2 for r in R[keep]]
         ns_slope = float(np.polyfit(R[keep] ** 2, ns_w2, 1)[0])
         for r in R[np.isfinite(w2)]:
-            ns = solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r)))).values
+            ns = ns_at[float(r)]
             shifted = solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r / rc))))
             cells = []
             for k in obs:

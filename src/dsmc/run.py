@@ -34,7 +34,14 @@ from ns_granular.results import STATUS_SUCCESS, RunResult
 from ns_granular.theory import hcs_cooling_per_collision
 from ns_granular.transport import c_star
 
-__all__ = ["CheckpointError", "HCSResult", "Runner", "load_checkpoint", "run_hcs"]
+__all__ = [
+    "CheckpointError",
+    "HCSResult",
+    "Runner",
+    "load_checkpoint",
+    "resume_runner",
+    "run_hcs",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -296,6 +303,26 @@ def load_checkpoint(path: str | Path, samplers: Sequence[Sampler]) -> Runner:
     return runner
 
 
+def resume_runner(
+    resume: str | Path,
+    samplers: Sequence[Sampler],
+    config: DSMCConfig,
+    checkpoint: str | Path | None = None,
+) -> Runner:
+    """:func:`load_checkpoint`, refusing a checkpoint of another configuration; the
+    runner then checkpoints to ``checkpoint`` if given (else to ``resume``)."""
+    runner = load_checkpoint(resume, samplers)
+    if runner.sim.config != config:
+        msg = (
+            f"checkpoint {resume} holds {runner.sim.config}, not the requested {config}; "
+            f"resume with the same parameters"
+        )
+        raise ValueError(msg)
+    if checkpoint is not None:
+        runner.checkpoint = Path(checkpoint)
+    return runner
+
+
 def _batch_stats(x: np.ndarray, y: np.ndarray | None = None) -> tuple[float, float]:
     """Mean (or fitted slope of y on x) and its batch-means standard error."""
     n = len(x)
@@ -360,13 +387,7 @@ def run_hcs(
         raise ValueError(msg)
     sampler = HCSSampler()
     if resume is not None:
-        runner = load_checkpoint(resume, [sampler])
-        if runner.sim.config != config:
-            msg = (
-                f"checkpoint {resume} holds {runner.sim.config}, not the requested "
-                f"{config}; resume with the same parameters"
-            )
-            raise ValueError(msg)
+        runner = resume_runner(resume, [sampler], config, checkpoint)
         if runner.tau_previous >= tau_end:  # a run to tau_end would have stopped earlier
             msg = (
                 f"checkpoint {resume} is at tau = {runner.sim.tau:.6g}, past --tau {tau_end:g}: "
@@ -374,8 +395,6 @@ def run_hcs(
                 f"{runner.sim.tau:.6g}"
             )
             raise ValueError(msg)
-        if checkpoint is not None:
-            runner.checkpoint = Path(checkpoint)
     else:
         runner = Runner(
             DSMCSimulation(config),

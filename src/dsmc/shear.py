@@ -66,13 +66,14 @@ from tqdm.auto import tqdm
 from dsmc.core import T0, DSMCConfig, DSMCSimulation, reference_frequency
 from dsmc.kernels import plane_moments, slab_moments
 from dsmc.rng import initial_generator
-from dsmc.run import CheckpointError, RunInterrupted, Runner, load_checkpoint
+from dsmc.run import CheckpointError, RunInterrupted, Runner, resume_runner
 from dsmc.samplers import Sampler
 from dsmc.statistics import Estimate, ensemble_estimate, estimate
 from ns_granular._validate import check_integer, check_positive
 from ns_granular.io import metadata
 from ns_granular.observables import classify_state
 from ns_granular.results import STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.scene import Scene
 from ns_granular.theory import free_shear_state
 from ns_granular.transport import zeta_star
 
@@ -85,6 +86,7 @@ __all__ = [
     "ShearSampler",
     "combine_seeds",
     "measure_shear",
+    "relaxation_tau",
     "run_shear",
     "sample_observables",
     "scaled_time_and_log_theta",
@@ -209,11 +211,8 @@ class ShearConfig:
 
     @property
     def relaxation_tau(self) -> float:
-        r"""Relaxation time of the shear amplitude, :math:`1/(2\sigma)` in collisions per
-        particle, :math:`\sigma = \zeta^*(1 - (L_c/L)^2)` the linear growth rate in s."""
-        scene = self.dsmc.scene
-        sigma = float(zeta_star(scene.alpha, scene.dim)) * (1 - scene.ratio() ** -2)
-        return (2 + scene.dim) / 2 / (2 * sigma)
+        """Relaxation time of the shear amplitude (:func:`relaxation_tau`)."""
+        return relaxation_tau(self.dsmc.scene)
 
     @property
     def window_tau(self) -> float:
@@ -239,6 +238,14 @@ class ShearConfig:
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["dsmc"] = self.dsmc.as_dict()
         return out
+
+
+def relaxation_tau(scene: Scene) -> float:
+    r"""Relaxation time of the shear amplitude, :math:`1/(2\sigma)` in collisions per
+    particle (:math:`\tau \approx (2+d)s/2`), :math:`\sigma = \zeta^*(1 - (L_c/L)^2)`
+    the linear growth rate in s."""
+    sigma = float(zeta_star(scene.alpha, scene.dim)) * (1 - scene.ratio() ** -2)
+    return (2 + scene.dim) / 2 / (2 * sigma)
 
 
 def theory_particles(config: DSMCConfig) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -283,6 +290,24 @@ def _shear_axes(sums: NDArray[np.float64]) -> tuple[int, int]:
     return pair
 
 
+def _slab_fields(
+    sums: NDArray[np.float64], axis: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Counts, mean velocities (slabs, d) and velocity variances (slabs, d) of the
+    slabs across ``axis``."""
+    d = sums.shape[0]
+    s = sums[axis]
+    count = s[:, 0]
+    if np.any(count < 2):
+        msg = (
+            f"a slab holds fewer than 2 particles ({int(count.min())}): use fewer slabs or "
+            f"more particles"
+        )
+        raise ValueError(msg)
+    u = s[:, 1 : 1 + d] / count[:, None]
+    return count, u, s[:, 1 + d :] / count[:, None] - u**2
+
+
 def sample_observables(
     sums: NDArray[np.float64], axis: int, flow: int, length: float
 ) -> dict[str, float]:
@@ -293,15 +318,7 @@ def sample_observables(
     """
     d, slabs = sums.shape[0], sums.shape[1]
     s = sums[axis]
-    count = s[:, 0]
-    if np.any(count < 2):
-        msg = (
-            f"a slab holds fewer than 2 particles ({int(count.min())}): use fewer slabs or "
-            f"more particles"
-        )
-        raise ValueError(msg)
-    u = s[:, 1 : 1 + d] / count[:, None]
-    tii = s[:, 1 + d :] / count[:, None] - u**2
+    count, u, tii = _slab_fields(sums, axis)
     w = length / slabs
     k = 2 * math.pi / length
     # the flow inside a slab adds (du/dx)^2 w^2 / 12 to the variance along the flow
@@ -345,10 +362,7 @@ def aligned_profiles(
     """n, T/theta, u/sqrt(theta), T_xx/T, T_yy/T of one sample, shifted by ``phase``
     (a Fourier phase shift) so that u ~ sin(k_m x)."""
     d, slabs = sums.shape[0], sums.shape[1]
-    s = sums[axis]
-    count = s[:, 0]
-    u = s[:, 1 : 1 + d] / count[:, None]
-    tii = s[:, 1 + d :] / count[:, None] - u**2
+    count, u, tii = _slab_fields(sums, axis)
     T = tii.sum(axis=1) / d
     theta = float(np.sum(count * T) / np.sum(count))
     fields = {
@@ -470,15 +484,7 @@ def run_shear(
     c = config.dsmc
     sampler = ShearSampler(config.slabs, config.bins)
     if resume is not None:
-        runner = load_checkpoint(resume, [sampler])
-        if runner.sim.config != c:
-            msg = (
-                f"checkpoint {resume} holds {runner.sim.config}, not the requested {c}; "
-                f"resume with the same parameters"
-            )
-            raise ValueError(msg)
-        if checkpoint is not None:
-            runner.checkpoint = Path(checkpoint)
+        runner = resume_runner(resume, [sampler], c, checkpoint)
     else:
         particles = theory_particles(c) if config.initial == "theory" else None
         runner = Runner(

@@ -277,18 +277,21 @@ def dsmc_plan(
         per_seed = cal["per_seed_relative_stderr"]
         need = max((float(per_seed[k]) / (rtol - bias[k])) ** 2 for k in observables)
         seeds = max(DSMC_MIN_SEEDS, math.ceil(need))
-    d = scene.dim
-    L = scene._box()
-    particles = f["per_cell"] * (L / f["cell_size"]) ** d
-    zeta = float(scene.transport.zeta_star)
-    relax_tau = (2 + d) / 2 / (2 * zeta * (1 - scene.ratio() ** -2))
-    tau = (
-        max(f["min_window"], f["window_relaxations"] * relax_tau)
-        + f["settle_relaxations"] * relax_tau
-    )
+    window, settle = _dsmc_window(scene, f)
+    particles = f["per_cell"] * (scene._box() / f["cell_size"]) ** scene.dim
+    tau = window + settle
     steps = tau / f["dt"]
     per_seed_s = particles * steps / float(cal["particle_steps_per_s"])
     return DSMCPlan(seeds, seeds * per_seed_s, per_seed_s, bias)
+
+
+def _dsmc_window(scene: Scene, fidelity: dict[str, Any]) -> tuple[float, float]:
+    """Averaging window and settling time (collisions per particle) of a fidelity."""
+    from dsmc.shear import relaxation_tau
+
+    relax = relaxation_tau(scene)
+    window = max(fidelity["min_window"], fidelity["window_relaxations"] * relax)
+    return window, fidelity["settle_relaxations"] * relax
 
 
 def _run_dsmc(
@@ -299,9 +302,7 @@ def _run_dsmc(
 
     f = dsmc_calibration()["fidelities"][fidelity]
     dsmc = DSMCConfig.from_per_cell(scene, f["per_cell"], cell_size=f["cell_size"], dt=f["dt"])
-    probe = ShearConfig(dsmc, initial="theory")
-    window = max(f["min_window"], f["window_relaxations"] * probe.relaxation_tau)
-    settle = f["settle_relaxations"] * probe.relaxation_tau
+    window, settle = _dsmc_window(scene, f)
     # a seed that does not reach and hold the shear state stops when the budget is spent
     tau_max = (window + settle) * max(1.0, budget_s / plan.cost_s)
     cfg = ShearConfig(dsmc, initial="theory", window=window, settle=settle, tau_max=tau_max)
