@@ -168,22 +168,40 @@ def cmd_evolve(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """``ns-granular run``: the main job on the default scene (theory vs 1D Navier-Stokes)."""
+    """``ns-granular run``: the main job on the default scene (theory vs 1D Navier-Stokes).
+
+    Both columns come from :func:`ns_granular.solve.solve`: Navier-Stokes is its
+    ``evolve-1d`` model with the given scheme and grid (its numerical error, and its
+    model error against the DSMC where the DSMC measured the scene), the DSMC its
+    ``dsmc`` model at the ``fast`` fidelity.
+    """
     from pathlib import Path
 
     import numpy as np
 
-    from ns_granular.evolve import EvolveConfig, evolve
     from ns_granular.io import write_dataset
     from ns_granular.plotting import plot_profiles, save_figure
+    from ns_granular.solve import SolveRefused, solve
     from ns_granular.theory import free_shear_state
 
     scene = _scene(args, default_L=DEFAULT_L)
     th = free_shear_state(scene.alpha, scene.dim, L_over_Lc=scene.require_shear_box())
-    cfg = EvolveConfig(scene, scheme=args.scheme, grid=args.grid)
-    res = evolve(cfg, progress=not args.json)
+    options = {"scheme": args.scheme} | ({} if args.grid is None else {"grid": args.grid})
+    try:
+        ns = solve(
+            scene,
+            model="evolve-1d",
+            observables=ERROR_OBSERVABLES,
+            options=options,
+            progress=not args.json,
+        )
+    except SolveRefused as err:
+        print(f"ns-granular run: {err}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    res = ns.inner
+    assert res is not None  # time integration always keeps its run
     out = Path(args.out_dir)
-    nc = write_dataset(res.dataset, out / "run.nc")
+    nc = write_dataset(ns.dataset, out / "run.nc")
     x = np.asarray(res.state.grid.axes_coords[0])
     n, _, uy, T = res.state.data
     fig = plot_profiles(
@@ -205,32 +223,47 @@ def cmd_run(args: argparse.Namespace) -> int:
         ("energy_ratio", o.energy_ratio, th.energy_ratio),
     ]
     dsmc = None if args.no_dsmc else _run_dsmc_column(scene, args, out)
-    ok = res.success and (dsmc is None or dsmc.success)
+    ok = dsmc is None or dsmc.success
     if args.json:
-        payload = {**res.summary(), "theory": th.as_dict(), "netcdf": str(nc), "png": str(png)}
+        payload = {
+            **res.summary(),
+            **ns.summary(),
+            "theory": th.as_dict(),
+            "netcdf": str(nc),
+            "png": str(png),
+        }
         if dsmc is not None:
             payload["dsmc"] = {**dsmc.summary(), "fidelity": DSMC_RUN_FIDELITY}
         print(json.dumps(_jsonable_tree(payload), default=float))
         return 0 if ok else EXIT_NOT_CONVERGED
+    grid = res.config.grid
     print(
-        f"Free shear state: {scene.describe()}, 1D Navier-Stokes, {cfg.scheme} scheme on "
-        f"{cfg.grid} points"
+        f"Free shear state: {scene.describe()}, 1D Navier-Stokes, {args.scheme} scheme on "
+        f"{grid} points"
     )
-    head = f"  {'quantity':<14} {'Navier-Stokes':>14} {'+-':>9} {'theory':>10} {'NS/theory':>10}"
+    head = (
+        f"  {'quantity':<14} {'Navier-Stokes':>14} {'numerical':>9} {'model':>9} "
+        f"{'theory':>10} {'NS/theory':>10}"
+    )
     if dsmc is not None:
         head += f" {'DSMC (fast)':>12} {'+-':>8}"
     print(head)
-    for name, ns, theory_value in rows:
-        err = res.error(name)
-        shown = f"{err:>9.1e}" if math.isfinite(err) else f"{'':>9}"
-        line = f"  {name:<14} {ns:>14.8g} {shown} {theory_value:>10.6g} {ns / theory_value:>10.4f}"
+    for name, value, theory_value in rows:
+        line = (
+            f"  {name:<14} {value:>14.8g} {_shown(ns.numerical_errors[name])} "
+            f"{_shown(ns.model_errors[name])} {theory_value:>10.6g} "
+            f"{value / theory_value:>10.4f}"
+        )
         if dsmc is not None:
             line += f" {dsmc.values[name]:>12.5g} {dsmc.errors[name]:>8.1e}"
         print(line)
     print(
-        f"  state {o.state!r}, steady: {res.converged} at s = {res.s_final:.6g} "
-        f"(residual {res.residual:.2g}), {res.steps} steps, {res.wall_s:.2f} s "
-        f"(+ {res.compile_s:.2f} s compilation); +- is the estimated numerical error"
+        f"  state {o.state!r}, steady at s = {res.s_final:.6g} (residual {res.residual:.2g}), "
+        f"{res.steps} steps, {res.wall_s:.2f} s (+ {res.compile_s:.2f} s compilation)"
+    )
+    print(
+        "  numerical: the estimated error of the discretised equations; model: "
+        "Navier-Stokes against the DSMC where the DSMC measured this scene (blank: unknown)"
     )
     if dsmc is not None:
         print(
@@ -240,6 +273,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     print(f"  wrote {nc} and {png}" + ("" if dsmc is None else f" and {out / 'dsmc.nc'}"))
     return 0 if ok else EXIT_NOT_CONVERGED
+
+
+def _shown(error: float) -> str:
+    """An absolute error in a 9-wide column, blank when unknown (NaN)."""
+    return f"{error:>9.1e}" if math.isfinite(error) else f"{'':>9}"
 
 
 #: What the main job's DSMC column is: ``solve``'s DSMC at the ``fast`` fidelity.

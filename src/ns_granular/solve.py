@@ -55,6 +55,7 @@ __all__ = [
     "ASKS",
     "FIDELITIES",
     "MODELS",
+    "MODEL_OPTIONS",
     "SolveRefused",
     "SolveRequest",
     "SolveResult",
@@ -117,6 +118,7 @@ class SolveRequest:
     fidelity: str
     budget_s: float | None
     observables: tuple[str, ...]
+    options: tuple[tuple[str, Any], ...] = ()
 
 
 @dataclass(kw_only=True)
@@ -318,10 +320,42 @@ def _run_dsmc(
 
 
 # ------------------------------------------------------------------ running a model
+#: The configuration fields :func:`solve`'s ``options`` may set, by model (the rest
+#: come from the scene and the fidelity preset).
+MODEL_OPTIONS: dict[str, tuple[str, ...]] = {
+    "newton": ("scheme", "grid", "tol", "max_iter", "rheology"),
+    "evolve-1d": ("scheme", "grid", "s_max", "solver", "dt", "steady_tol", "rheology"),
+    "evolve-2d": ("scheme", "grid", "s_max", "solver", "dt", "steady_tol"),
+}
+
+
+def _check_options(model: str, options: dict[str, Any]) -> None:
+    if not options:
+        return
+    allowed = MODEL_OPTIONS.get(model)
+    if model == "auto" or allowed is None:
+        names = ", ".join(MODEL_OPTIONS)
+        msg = (
+            f"options {sorted(options)} need an explicit model; model {model!r} takes none "
+            f"(models with options: {names})"
+        )
+        raise ValueError(msg)
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        msg = f"model {model!r} has no option {unknown}; its options are {', '.join(allowed)}"
+        raise ValueError(msg)
+
+
 def _run(
-    name: str, scene: Scene, fidelity: str, budget_s: float | None = None
+    name: str,
+    scene: Scene,
+    fidelity: str,
+    budget_s: float | None = None,
+    options: dict[str, Any] | None = None,
+    progress: bool = False,
 ) -> tuple[dict[str, Any], dict[str, float], Any]:
-    """Values, absolute numerical errors and the inner result of one model."""
+    """Values, absolute numerical errors and the inner result of one model
+    (``options``: configuration fields over the fidelity preset's)."""
     if name in ("paper", "wnl"):
         from ns_granular.theory import free_shear_state, weakly_nonlinear_shear_state
 
@@ -342,19 +376,17 @@ def _run(
     if name == "newton":
         from ns_granular.steady import SteadyConfig, solve_steady
 
-        grid = int(presets()[name][fidelity]["grid"])
-        res: RunResult = solve_steady(SteadyConfig(scene, grid=grid))
+        fields = {"grid": int(presets()[name][fidelity]["grid"]), **(options or {})}
+        res: RunResult = solve_steady(SteadyConfig(scene, **fields))
     else:
         from ns_granular.evolve import EvolveConfig, evolve
 
-        grid = int(presets()[name][fidelity]["grid"])
-        geometry = name.removeprefix("evolve-")
-        if budget_s is None:
-            res = evolve(EvolveConfig(scene, geometry=geometry, grid=grid))
-        else:
+        fields = {"grid": int(presets()[name][fidelity]["grid"]), **(options or {})}
+        if budget_s is not None:
             # the integration's own budget; compilation and the error estimate come on top
-            wall = EVOLVE_BUDGET_SHARE * budget_s
-            res = evolve(EvolveConfig(scene, geometry=geometry, grid=grid, wall_budget_s=wall))
+            fields["wall_budget_s"] = EVOLVE_BUDGET_SHARE * budget_s
+        geometry = name.removeprefix("evolve-")
+        res = evolve(EvolveConfig(scene, geometry=geometry, **fields), progress=progress)
         if not res.success:
             msg = f"did not reach the steady state: {res.message}"
             raise RuntimeError(msg)
@@ -381,6 +413,8 @@ def solve(
     fidelity: str | None = None,
     budget_s: float | None = None,
     observables: tuple[str, ...] = DEFAULT_OBSERVABLES,
+    options: dict[str, Any] | None = None,
+    progress: bool = False,
 ) -> SolveResult:
     """Answer ``ask`` about ``scene`` with the cheapest model that meets ``rtol``.
 
@@ -402,6 +436,11 @@ def solve(
         Wall-time budget: models expected to take longer are rejected.
     observables
         The observables ``rtol`` applies to.
+    options
+        Configuration fields of an explicitly named model over its fidelity preset
+        (``{"scheme": "fd2", "grid": 64}``; :data:`MODEL_OPTIONS` lists them).
+    progress
+        Show a progress bar during a time integration.
 
     Raises
     ------
@@ -414,6 +453,7 @@ def solve(
     if rtol is not None and not (math.isfinite(rtol) and rtol > 0):
         msg = f"--rtol must be positive and finite, got {rtol!r}"
         raise ValueError(msg)
+    _check_options(model, dict(options or {}))
     R = scene.require_shear_box()
     candidates = list(MODELS) if model == "auto" else [lookup(MODELS, model, "model").name]
     why: list[str] = []
@@ -460,7 +500,7 @@ def solve(
             if plan is not None:
                 values, numerical, inner = _run_dsmc(scene, fid, plan, budget)
             else:
-                values, numerical, inner = _run(name, scene, fid, budget_s)
+                values, numerical, inner = _run(name, scene, fid, budget_s, options, progress)
         except (ValueError, RuntimeError) as err:
             why.append(f"{name}: {err}")
             continue
@@ -488,7 +528,12 @@ def solve(
         else:
             why.append(f"{name}: chosen (no rtol requested)" if model == "auto" else name)
         ds = inner.dataset.copy() if inner is not None else xr.Dataset()
-        request = SolveRequest(ask, rtol, model, fid, budget_s, tuple(observables))
+        chosen = tuple(sorted((options or {}).items()))
+        request = SolveRequest(ask, rtol, model, fid, budget_s, tuple(observables), chosen)
+        # the chosen model's own configuration stays beside the request's
+        for key in ("config_json", "config_type"):
+            if key in ds.attrs:
+                ds.attrs[f"model_{key}"] = ds.attrs.pop(key)
         ds.attrs.update(metadata(request, model_used=name, why=json.dumps(why)))
         return SolveResult(
             scene=scene,

@@ -146,3 +146,31 @@ def test_dsmc_answers_with_its_numerical_error() -> None:
         assert res.model_errors[k] == 0.0
         assert res.numerical_errors[k] > 0.03 * abs(res.values[k])
     assert res.values["A_T"] - res.values["A_n"] > 3 * res.errors["A_T"]
+
+
+def test_model_options_reach_the_model_and_are_recorded() -> None:
+    """``options`` set the named model's configuration (here Newton's grid: the grid
+    error estimate must change with the grid), are stored in the request, and keep the
+    model's own configuration in the dataset."""
+    coarse = solve(FIG1, model="newton", options={"grid": 11}, observables=("A_n",))
+    fine = solve(FIG1, model="newton", options={"grid": 21}, observables=("A_n",))
+    assert coarse.inner.config.grid == 11 and fine.inner.config.grid == 21
+    # the spectral estimate falls by orders of magnitude from 11 to 21 points
+    assert fine.numerical_errors["A_n"] < 1e-2 * coarse.numerical_errors["A_n"]
+    # and bounds the true grid error of the coarse solve
+    assert abs(coarse.values["A_n"] - fine.values["A_n"]) <= coarse.numerical_errors["A_n"]
+    assert coarse.config.options == (("grid", 11),)
+    assert json.loads(coarse.dataset.attrs["model_config_json"])["grid"] == 11
+
+
+@pytest.mark.parametrize(
+    ("model", "options", "match"),
+    [
+        ("auto", {"grid": 9}, "need an explicit model"),
+        ("paper", {"grid": 9}, "model 'paper' takes none"),
+        ("newton", {"s_max": 10.0}, r"no option \['s_max'\]; its options are scheme, grid"),
+    ],
+)
+def test_bad_model_options_are_refused(model: str, options: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        solve(FIG1, model=model, options=options)
