@@ -179,6 +179,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
+    from ns_granular.evolve import EvolveResult
     from ns_granular.io import write_dataset
     from ns_granular.plotting import plot_profiles, save_figure
     from ns_granular.solve import SolveRefused, solve
@@ -199,7 +200,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"ns-granular run: {err}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     res = ns.inner
-    assert res is not None  # time integration always keeps its run
+    assert isinstance(res, EvolveResult)  # time integration always keeps its run
     out = Path(args.out_dir)
     nc = write_dataset(ns.dataset, out / "run.nc")
     x = np.asarray(res.state.grid.axes_coords[0])

@@ -346,16 +346,33 @@ def _check_options(model: str, options: dict[str, Any]) -> None:
         raise ValueError(msg)
 
 
-def _run(
+def _model_config(
     name: str,
     scene: Scene,
     fidelity: str,
     budget_s: float | None = None,
     options: dict[str, Any] | None = None,
-    progress: bool = False,
+) -> Any:
+    """The configuration of a Navier-Stokes model: the fidelity preset's grid, the
+    budget's share, then ``options`` (raises ValueError on a bad option value)."""
+    fields = {"grid": int(presets()[name][fidelity]["grid"]), **(options or {})}
+    if name == "newton":
+        from ns_granular.steady import SteadyConfig
+
+        return SteadyConfig(scene, **fields)
+    from ns_granular.evolve import EvolveConfig
+
+    if budget_s is not None:
+        # the integration's own budget; compilation and the error estimate come on top
+        fields.setdefault("wall_budget_s", EVOLVE_BUDGET_SHARE * budget_s)
+    return EvolveConfig(scene, geometry=name.removeprefix("evolve-"), **fields)
+
+
+def _run(
+    name: str, scene: Scene, config: Any = None, progress: bool = False
 ) -> tuple[dict[str, Any], dict[str, float], Any]:
     """Values, absolute numerical errors and the inner result of one model
-    (``options``: configuration fields over the fidelity preset's)."""
+    (``config``: a Navier-Stokes model's, from :func:`_model_config`)."""
     if name in ("paper", "wnl"):
         from ns_granular.theory import free_shear_state, weakly_nonlinear_shear_state
 
@@ -373,20 +390,15 @@ def _run(
             "energy_ratio": th.energy_ratio,
         }
         return values, dict.fromkeys(values, 0.0), None
+    res: RunResult
     if name == "newton":
-        from ns_granular.steady import SteadyConfig, solve_steady
+        from ns_granular.steady import solve_steady
 
-        fields = {"grid": int(presets()[name][fidelity]["grid"]), **(options or {})}
-        res: RunResult = solve_steady(SteadyConfig(scene, **fields))
+        res = solve_steady(config)
     else:
-        from ns_granular.evolve import EvolveConfig, evolve
+        from ns_granular.evolve import evolve
 
-        fields = {"grid": int(presets()[name][fidelity]["grid"]), **(options or {})}
-        if budget_s is not None:
-            # the integration's own budget; compilation and the error estimate come on top
-            fields["wall_budget_s"] = EVOLVE_BUDGET_SHARE * budget_s
-        geometry = name.removeprefix("evolve-")
-        res = evolve(EvolveConfig(scene, geometry=geometry, **fields), progress=progress)
+        res = evolve(config, progress=progress)
         if not res.success:
             msg = f"did not reach the steady state: {res.message}"
             raise RuntimeError(msg)
@@ -496,11 +508,13 @@ def solve(
             if budget_s is not None and cost > budget_s:
                 why.append(f"{name}: needs about {cost:g} s, over the {budget_s:g} s budget")
                 continue
+        # a bad option value is the caller's error, not a refusal: it is raised here
+        config = _model_config(name, scene, fid, budget_s, options) if navier_stokes else None
         try:
             if plan is not None:
                 values, numerical, inner = _run_dsmc(scene, fid, plan, budget)
             else:
-                values, numerical, inner = _run(name, scene, fid, budget_s, options, progress)
+                values, numerical, inner = _run(name, scene, config, progress)
         except (ValueError, RuntimeError) as err:
             why.append(f"{name}: {err}")
             continue
