@@ -12,6 +12,12 @@ each within a wall-time budget.  Every cell must end in one of three ways:
 Anything else (a NaN value, a traceback of another kind, a run over its budget) is a
 defect, counted in ``defects``.
 
+Honesty: each result's claimed error of A_n is checked against the true one, measured
+against Newton on 41 spectral points (the exact Navier-Stokes state to about 1e-10):
+the numerical claim of a Navier-Stokes model, the whole claim (the theory's model error
+against Navier-Stokes) of a theory.  The DSMC's claims are not checked (no more complete
+description is available here).  The fraction of honest claims is in the table.
+
     python studies/extremes_matrix.py compute --out docs/data/extremes_matrix.nc  # ~15 min
     python studies/extremes_matrix.py table docs/data/extremes_matrix.nc
     python studies/extremes_matrix.py compute --quick --out /tmp/x.nc              # seconds
@@ -31,6 +37,7 @@ import xarray as xr
 from ns_granular.io import read_dataset, write_dataset
 from ns_granular.scene import Scene
 from ns_granular.solve import MODELS, SolveRefused, solve
+from ns_granular.steady import SteadyConfig, solve_steady
 
 ALPHAS = (0.99, 0.95, 0.7, 0.5, 0.3)
 RATIOS = (0.95, 1.001, 1.01, 1.3, 1.7, 2.5)
@@ -43,11 +50,27 @@ SLACK = 1.5
 #: refusals of bad scenes, theories past their range), RuntimeError (NewtonError,
 #: SimulationBlowUp, runs that did not converge).
 EXPECTED = (ValueError, RuntimeError)
+#: Newton's grid for the true error (spectral: the grid error is about 1e-10 there).
+REFERENCE_GRID = 41
+#: Claims are compared with this absolute slack (round-off of A_n).
+ROUNDOFF = 1e-12
+#: The models whose claim is the numerical error of the Navier-Stokes equations, and
+#: the theories, whose claim includes their model error against them.
+NAVIER_STOKES = ("newton", "evolve-1d", "evolve-2d")
+THEORIES = ("paper", "wnl")
+#: The fraction of honest claims the issue asks for.
+HONEST_FRACTION = 0.9
 
 
 def run_cell(alpha: float, ratio: float, dim: int, model: str) -> dict:
     t0 = time.perf_counter()
-    out = {"outcome": "", "message": "", "A_n": math.nan, "A_n_error": math.nan}
+    out = {
+        "outcome": "",
+        "message": "",
+        "A_n": math.nan,
+        "A_n_error": math.nan,
+        "A_n_model_error": math.nan,
+    }
     try:
         scene = Scene(alpha, dim, L_over_Lc=ratio)
         res = solve(scene, model=model, fidelity="fast", budget_s=BUDGET_S, observables=("A_n",))
@@ -64,6 +87,7 @@ def run_cell(alpha: float, ratio: float, dim: int, model: str) -> dict:
             outcome="result" if ok else "defect",
             A_n=value,
             A_n_error=error,
+            A_n_model_error=float(res.model_errors["A_n"]),
             message=res.message if ok else f"non-finite value or error: {value}, {error}",
         )
     out["wall_s"] = time.perf_counter() - t0
@@ -71,6 +95,50 @@ def run_cell(alpha: float, ratio: float, dim: int, model: str) -> dict:
         out["message"] += f" [over budget: {out['wall_s']:.0f} s]"
         out["outcome"] = "defect"
     return out
+
+
+def reference_A_n(alpha: float, ratio: float, dim: int) -> float:
+    """A_n of the exact 1D Navier-Stokes state (Newton, :data:`REFERENCE_GRID` points);
+    NaN where Newton does not answer (no shear state, past the threshold, no convergence)."""
+    try:
+        res = solve_steady(SteadyConfig(Scene(alpha, dim, L_over_Lc=ratio), grid=REFERENCE_GRID))
+    except EXPECTED:
+        return math.nan
+    return float(res.values["A_n"]) if res.success else math.nan
+
+
+def honest(model: str, value: float, error: float, model_error: float, ref: float) -> bool | None:
+    """Whether a claim bounds the true error (None: not checked)."""
+    if not (math.isfinite(value) and math.isfinite(ref)):
+        return None
+    if model in NAVIER_STOKES:
+        claimed = error
+    elif model in THEORIES:
+        claimed = error + model_error
+    else:
+        return None
+    if not math.isfinite(claimed):
+        return None
+    return abs(value - ref) <= claimed + ROUNDOFF
+
+
+def honesty(ds: xr.Dataset) -> tuple[int, int]:
+    """(honest claims, checked claims) over the matrix's results."""
+    good = checked = 0
+    for idx in np.ndindex(ds["outcome"].shape):
+        if ds["outcome"].values[idx] != "result":
+            continue
+        ok = honest(
+            str(ds["model"].values[idx[3]]),
+            float(ds["A_n"].values[idx]),
+            float(ds["A_n_error"].values[idx]),
+            float(ds["A_n_model_error"].values[idx]),
+            float(ds["A_n_reference"].values[idx[:3]]),
+        )
+        if ok is not None:
+            checked += 1
+            good += ok
+    return good, checked
 
 
 def compute(alphas, ratios, dims, models, out: Path | None = None) -> xr.Dataset:
@@ -81,17 +149,26 @@ def compute(alphas, ratios, dims, models, out: Path | None = None) -> xr.Dataset
     message = np.full(shape, "", dtype="U400")
     a_n = np.full(shape, np.nan)
     err = np.full(shape, np.nan)
+    model_err = np.full(shape, np.nan)
     wall = np.full(shape, np.nan)
+    ref = np.full(shape[:3], np.nan)
     done = read_dataset(out) if out is not None and out.exists() else None
+
+    def snapshot() -> xr.Dataset:
+        arrays = (outcome, message, a_n, err, model_err, wall, ref)
+        return _dataset(alphas, ratios, dims, models, *arrays)
+
     for i, a in enumerate(alphas):
         for j, r in enumerate(ratios):
             for k, d in enumerate(dims):
+                ref[i, j, k] = reference_A_n(a, r, d)
                 for m, model in enumerate(models):
                     idx = (i, j, k, m)
                     old = _cell(done, a, r, d, model)
                     cell = old if old is not None else run_cell(a, r, d, model)
                     outcome[idx], message[idx] = cell["outcome"], cell["message"][:400]
                     a_n[idx], err[idx], wall[idx] = cell["A_n"], cell["A_n_error"], cell["wall_s"]
+                    model_err[idx] = cell["A_n_model_error"]
                     logging.info(
                         "alpha %g R %g d %d %s: %s (%.1f s) %s",
                         a,
@@ -103,10 +180,8 @@ def compute(alphas, ratios, dims, models, out: Path | None = None) -> xr.Dataset
                         cell["message"][:120],
                     )
         if out is not None:
-            write_dataset(
-                _dataset(alphas, ratios, dims, models, outcome, message, a_n, err, wall), out
-            )
-    return _dataset(alphas, ratios, dims, models, outcome, message, a_n, err, wall)
+            write_dataset(snapshot(), out)
+    return snapshot()
 
 
 def _cell(done: xr.Dataset | None, a: float, r: float, d: int, model: str) -> dict | None:
@@ -119,18 +194,27 @@ def _cell(done: xr.Dataset | None, a: float, r: float, d: int, model: str) -> di
         return None
     if not str(old["outcome"].values):
         return None
-    return {k: old[k].values.item() for k in ("outcome", "message", "A_n", "A_n_error", "wall_s")}
+    keys = ("outcome", "message", "A_n", "A_n_error", "A_n_model_error", "wall_s")
+    return {k: old[k].values.item() if k in old else math.nan for k in keys}
 
 
-def _dataset(alphas, ratios, dims, models, outcome, message, a_n, err, wall) -> xr.Dataset:
+def _dataset(
+    alphas, ratios, dims, models, outcome, message, a_n, err, model_err, wall, ref
+) -> xr.Dataset:
     dims_ = ("alpha", "L_over_Lc", "dim", "model")
     return xr.Dataset(
         {
             "outcome": (dims_, outcome),
             "message": (dims_, message),
             "A_n": (dims_, a_n),
-            "A_n_error": (dims_, err),
+            "A_n_error": (dims_, err, {"long_name": "numerical error of A_n (absolute)"}),
+            "A_n_model_error": (dims_, model_err, {"long_name": "model error of A_n (absolute)"}),
             "wall_s": (dims_, wall),
+            "A_n_reference": (
+                dims_[:3],
+                ref,
+                {"long_name": f"A_n of Newton on {REFERENCE_GRID} spectral points"},
+            ),
         },
         coords={
             "alpha": list(alphas),
@@ -148,8 +232,14 @@ def table(ds: xr.Dataset) -> list[str]:
     run = int(np.sum(o_all != ""))
     head = [
         f"{run} of {o_all.size} cells run (budget {ds.attrs.get('budget_s', BUDGET_S):g} s each).",
-        "",
     ]
+    if "A_n_reference" in ds:
+        good, checked = honesty(ds)
+        head.append(
+            f"Honest A_n error claims: {good} of {checked} checked results "
+            f"({good / max(checked, 1):.0%}; against Newton on {REFERENCE_GRID} points)."
+        )
+    head.append("")
     lines = [
         *head,
         "| model | result | refused | failed | defect | slowest s |",

@@ -33,7 +33,7 @@ from ns_granular.steady import NewtonError, SteadyConfig, solve_steady
 from ns_granular.theory import free_shear_state, weakly_nonlinear_shear_state
 
 ALPHAS = (0.99, 0.97, 0.95, 0.9, 0.8, 0.7, 0.5)
-RATIOS = (1.005, 1.01, 1.02, 1.05, 1.1, 1.15, 1.2, 1.3, 1.4, 1.5, 1.7, 2.0)
+RATIOS = (1.001, 1.005, 1.01, 1.02, 1.05, 1.1, 1.15, 1.2, 1.3, 1.4, 1.5, 1.7, 2.0)
 OBSERVABLES = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
 THEORIES = ("paper", "wnl")
 #: Newton points: spectral at 25 points is at round-off for these states.

@@ -405,15 +405,33 @@ def _run(
     return dict(res.values), dict(res.errors), res
 
 
-def _model_error(name: str, scene: Scene, key: str) -> float:
+def bound_from_relative(relative: float, value: float) -> float:
+    """The absolute error bound of ``value`` from its relative error against a reference.
+
+    The model-error data hold ``e = |value / reference - 1|``, relative to the more
+    complete description, whose value a caller does not have.  Since
+    ``|reference| <= |value| / (1 - e)``, ``|value - reference| <= e |value| / (1 - e)``
+    (infinite for ``e >= 1``; NaN stays unknown).
+    """
+    if not math.isfinite(relative):
+        return math.nan
+    return relative * abs(value) / (1.0 - relative) if relative < 1.0 else math.inf
+
+
+def _model_error(name: str, scene: Scene, key: str, value: float) -> float:
+    """Absolute model error of ``value`` (NaN: unknown)."""
     if name in ("paper", "wnl"):
         # against Navier-Stokes, plus Navier-Stokes' own error where the DSMC measured
-        # it (a theory is no closer to the particles than the equations it solves)
+        # it (a theory is no closer to the particles than the equations it solves):
+        # |theory - DSMC| <= |theory - NS| + |NS - DSMC|, with |NS| <= |theory| + the first
+        to_ns = bound_from_relative(theory_model_error(name, scene, key), value)
         ns = ns_model_error(scene, key)
-        return theory_model_error(name, scene, key) + (ns if math.isfinite(ns) else 0.0)
+        if not math.isfinite(ns):
+            return to_ns
+        return to_ns + bound_from_relative(ns, abs(value) + to_ns)
     if name == "dsmc":
         return 0.0  # the most complete description here: its error is all numerical
-    return ns_model_error(scene, key)
+    return bound_from_relative(ns_model_error(scene, key), value)
 
 
 def solve(
@@ -518,7 +536,7 @@ def solve(
         except (ValueError, RuntimeError) as err:
             why.append(f"{name}: {err}")
             continue
-        modelled = {k: _model_error(name, scene, k) * abs(values[k]) for k in observables}
+        modelled = {k: _model_error(name, scene, k, values[k]) for k in observables}
         numeric = {k: float(numerical.get(k, math.nan)) for k in observables}
         if rtol is not None:
             total = {k: numeric[k] + modelled[k] for k in observables}

@@ -5,11 +5,20 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from ns_granular.cli import main
 from ns_granular.scene import Scene
-from ns_granular.solve import SolveRefused, ns_model_error, solve, theory_model_error
+from ns_granular.solve import (
+    SolveRefused,
+    bound_from_relative,
+    ns_model_error,
+    solve,
+    theory_model_error,
+)
 from ns_granular.steady import SteadyConfig, solve_steady
 from ns_granular.theory import free_shear_state
 
@@ -28,7 +37,8 @@ def test_cheapest_model_meeting_rtol_is_chosen() -> None:
     r = solve(FIG1, rtol=1e-2, observables=("A_n",))
     assert r.model == "newton"
     assert r.numerical_errors["A_n"] < 1e-5 * r.values["A_n"]  # a pessimistic estimate
-    assert r.model_errors["A_n"] == pytest.approx(0.0044 * r.values["A_n"], rel=1e-9)
+    # the DSMC's |NS/DSMC - 1| = 0.44% as a bound on |NS - DSMC|, given only NS
+    assert r.model_errors["A_n"] == pytest.approx(0.0044 / 0.9956 * r.values["A_n"], rel=1e-9)
     assert any("paper: A_n error" in w and "> rtol" in w for w in r.why)
     for rtol in (1e-4, 1e-7):
         with pytest.raises(SolveRefused, match=r"newton: A_n error 0\.0044 > rtol"):
@@ -36,8 +46,9 @@ def test_cheapest_model_meeting_rtol_is_chosen() -> None:
 
 
 def test_A_T_needs_beyond_navier_stokes() -> None:
-    """A_T at 1e-2: Navier-Stokes is 34% off the DSMC there, so nothing qualifies."""
-    with pytest.raises(SolveRefused, match=r"newton: A_T error 0.34 > rtol 0.01"):
+    """A_T at 1e-2: Navier-Stokes is 34% below the DSMC there (51% of its own value), so
+    nothing qualifies."""
+    with pytest.raises(SolveRefused, match=r"newton: A_T error 0.51 > rtol 0.01"):
         solve(FIG1, rtol=1e-2, observables=("A_T",))
 
 
@@ -174,3 +185,24 @@ def test_model_options_reach_the_model_and_are_recorded() -> None:
 def test_bad_model_options_are_refused(model: str, options: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         solve(FIG1, model=model, options=options)
+
+
+@given(
+    reference=st.floats(1e-6, 1e3),
+    relative=st.floats(0.0, 0.99),
+    sign=st.sampled_from((-1.0, 1.0)),
+)
+def test_relative_model_error_bounds_the_absolute_one(
+    reference: float, relative: float, sign: float
+) -> None:
+    """A value ``e`` off its reference (``|value/reference - 1| = e``) is within
+    ``bound_from_relative(e, value)`` of it, from either side; the bound is tight from
+    below (value under the reference)."""
+    value = reference * (1.0 + sign * relative)
+    bound = bound_from_relative(relative, value)
+    roundoff = 4 * np.finfo(float).eps * reference  # of forming value from reference
+    assert abs(value - reference) <= bound + roundoff
+    if sign < 0:
+        assert bound == pytest.approx(abs(value - reference), abs=2 * roundoff)
+    assert bound_from_relative(1.0, value) == math.inf
+    assert math.isnan(bound_from_relative(math.nan, value))
