@@ -62,6 +62,16 @@ THEORIES = ("paper", "wnl")
 HONEST_FRACTION = 0.9
 
 
+#: What a diagnosed numerical failure says (a refusal says why the model does not apply).
+FAILURE_MARKS = ("did not reach", "Newton", "BlowUp", "blew up")
+
+
+def refusal_outcome(reason: str) -> str:
+    """``failed`` when the reason names a numerical guard (NewtonError, a blow-up, no
+    steady state), else ``refused``."""
+    return "failed" if any(mark in reason for mark in FAILURE_MARKS) else "refused"
+
+
 def run_cell(alpha: float, ratio: float, dim: int, model: str) -> dict:
     t0 = time.perf_counter()
     out = {
@@ -76,10 +86,10 @@ def run_cell(alpha: float, ratio: float, dim: int, model: str) -> dict:
         res = solve(scene, model=model, fidelity="fast", budget_s=BUDGET_S, observables=("A_n",))
     except SolveRefused as err:
         reason = str(err).split("within the request: ", 1)[-1]
-        failed = "did not reach" in reason or "Newton" in reason or "BlowUp" in reason
-        out.update(outcome="failed" if failed else "refused", message=reason)
+        out.update(outcome=refusal_outcome(reason), message=reason)
     except EXPECTED as err:
-        out.update(outcome="refused", message=f"{type(err).__name__}: {err}")
+        message = f"{type(err).__name__}: {err}"
+        out.update(outcome=refusal_outcome(message), message=message)
     else:
         value, error = float(res.values["A_n"]), float(res.numerical_errors["A_n"])
         ok = math.isfinite(value) and math.isfinite(error)
@@ -195,7 +205,10 @@ def _cell(done: xr.Dataset | None, a: float, r: float, d: int, model: str) -> di
     if not str(old["outcome"].values):
         return None
     keys = ("outcome", "message", "A_n", "A_n_error", "A_n_model_error", "wall_s")
-    return {k: old[k].values.item() if k in old else math.nan for k in keys}
+    cell = {k: old[k].values.item() if k in old else math.nan for k in keys}
+    if cell["outcome"] in ("refused", "failed"):
+        cell["outcome"] = refusal_outcome(cell["message"])  # as run_cell classifies today
+    return cell
 
 
 def _dataset(

@@ -56,6 +56,7 @@ __all__ = [
     "SOLVERS",
     "EvolveConfig",
     "EvolveResult",
+    "euler_disc_limit",
     "evolve",
     "make_model",
     "stable_time_step",
@@ -66,12 +67,15 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class SolverSpec:
-    """A py-pde solver with its options; ``stability`` is the explicit scheme's real-axis
-    stability bound (``None`` for schemes that pick or do not need a step)."""
+    r"""A py-pde solver with its options; ``stability`` is the explicit scheme's real-axis
+    stability bound (``None`` for schemes that pick or do not need a step); ``disc``:
+    its stability region is the disc :math:`|1 + z| \le 1` (forward Euler), which holds
+    no part of the imaginary axis, so that weakly damped sound limits the step too."""
 
     factory: Callable[[GranularNavierStokes], SolverBase]
     stability: float | None
     adaptive: bool
+    disc: bool = False
 
 
 #: Time integrators by name.  ``stability`` bounds ``dt * |lambda|`` on the negative
@@ -86,7 +90,7 @@ SOLVERS: dict[str, SolverSpec] = {
         None,
         True,
     ),
-    "euler": SolverSpec(lambda eq: EulerSolver(eq, backend="numba"), 2.0, False),
+    "euler": SolverSpec(lambda eq: EulerSolver(eq, backend="numba"), 2.0, False, disc=True),
     "euler-adaptive": SolverSpec(
         lambda eq: EulerSolver(eq, backend="numba", adaptive=True, tolerance=1e-5),
         None,
@@ -256,7 +260,57 @@ def stable_time_step(eq: GranularNavierStokes, state: FieldCollection, solver: s
     lam_diff = diff * sum(eq.scheme.diffusion_eigenvalue(float(hi)) for hi in h)
     speed = float(np.max(np.sqrt((d + 2) / d * T) + np.sqrt(ux**2 + uy**2)))
     lam_adv = speed * sum(eq.scheme.advection_eigenvalue(float(hi)) for hi in h)
-    return bound / math.hypot(lam_diff, lam_adv)
+    limit = bound / math.hypot(lam_diff, lam_adv)
+    if spec.disc:
+        limit = min(limit, euler_disc_limit(eq, state))
+    return limit
+
+
+def euler_disc_limit(eq: GranularNavierStokes, state: FieldCollection) -> float:
+    r"""Largest stable forward-Euler step for the linear modes about the homogeneous state.
+
+    Forward Euler is stable for a mode of rate :math:`\lambda = -a + ib` (``a > 0``)
+    only if :math:`|1 + \Delta s\,\lambda| \le 1`, that is
+    :math:`\Delta s \le 2a/(a^2 + b^2)`.  For sound, :math:`a = \Gamma k^2` and
+    :math:`b \approx c_s k`, which gives :math:`2\Gamma/c_s^2` at small ``k`` whatever
+    the grid: on coarse grids of large boxes (alpha near 1) this, not the grid-scale
+    diffusion, sets the step.  The rates are the eigenvalues of
+    :func:`~ns_granular.theory.longitudinal_matrix` at every wave vector of the grid
+    (with the scheme's symbols of the first and second derivatives), and of the
+    transverse mode; growing modes (the physical instabilities) are left out.  The state's
+    temperature range scales the sound speed and the diffusivities.
+    """
+    from ns_granular.theory import longitudinal_matrix
+
+    c = eq.coefficients
+    n, _, _, T = state.data
+    grid = state.grid
+    # the symbols of -i d/dx and -d^2/dx^2 of the scheme, per axis
+    ka, kd2 = [], []
+    for size, h in zip(grid.shape, grid.discretization, strict=True):
+        k = 2 * np.pi * np.fft.rfftfreq(size, d=float(h))[1:]
+        if eq.scheme.order == 2:
+            ka.append(np.sin(k * h) / h)
+            kd2.append(4 * np.sin(k * h / 2) ** 2 / h**2)
+        else:
+            ka.append(k)
+            kd2.append(k**2)
+    # along the axes and, in 2D, the diagonal pairs (the isotropic operator depends on |k|)
+    pairs = [(a, d) for a, d in zip(ka, kd2, strict=True)]
+    if len(ka) == 2:
+        m = min(ka[0].size, ka[1].size)
+        pairs.append((np.hypot(ka[0][:m], ka[1][:m]), kd2[0][:m] + kd2[1][:m]))
+    hot = float(np.max(T))
+    diffusive = float(np.max(np.sqrt(T) / n))
+    best = math.inf
+    for k_adv, k_diff in pairs:
+        for k, k2 in zip(k_adv, k_diff, strict=True):
+            rates = np.linalg.eigvals(longitudinal_matrix(k * math.sqrt(hot), c, k2=k2 * diffusive))
+            rates = np.append(rates, c.zeta_star - c.eta_star * k2 * diffusive / 2)
+            damped = rates[rates.real < 0]
+            if damped.size:
+                best = min(best, float(np.min(-2 * damped.real / np.abs(damped) ** 2)))
+    return best
 
 
 def _observe(

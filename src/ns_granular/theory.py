@@ -211,17 +211,19 @@ def transverse_growth_rate(k: ArrayLike, alpha: ArrayLike, dim: int) -> FloatOrA
 
 
 def longitudinal_matrix(
-    k: float, coefficients: TransportCoefficients
+    k: float, coefficients: TransportCoefficients, *, k2: float | None = None
 ) -> NDArray[np.complexfloating]:
     r"""Linear operator for :math:`(\delta n, \delta u_x, \delta T)` at wave number ``k`` (1/l).
 
-    See the module docstring for the matrix.
+    See the module docstring for the matrix.  ``k2`` replaces :math:`k^2` in the
+    diffusive terms: a discretisation's symbol of :math:`-\partial_x^2`, where ``k`` is
+    that of :math:`-i\partial_x` (both :math:`k` and :math:`k^2` for the spectral scheme).
     """
     c = coefficients
     d = c.dim
     h = _heat_factor(d)
     ik = 1j * float(k)
-    k2 = float(k) ** 2
+    k2 = float(k) ** 2 if k2 is None else float(k2)
     return np.array(
         [
             [0.0, -ik, 0.0],

@@ -247,3 +247,50 @@ def test_bad_config(kwargs, match) -> None:
     dim = kwargs.pop("dim", 2)
     with pytest.raises(ValueError, match=match):
         _cfg(1.1, dim=dim, **kwargs)
+
+
+def _euler_limit_of_jacobian(eq, state) -> float:
+    """The forward-Euler step limit ``min 2a/(a^2+b^2)`` over the eigenvalues
+    ``-a + ib`` (a > 0) of the finite-difference Jacobian of the compiled right-hand side."""
+    rhs, _ = eq.make_compiled(state)
+    x0 = state.data.copy()
+    f0 = rhs(x0, 0.0).copy()
+    jac = np.empty((x0.size, x0.size))
+    eps = 1e-7
+    for i in range(x0.size):
+        x = x0.copy().ravel()
+        x[i] += eps
+        jac[:, i] = (rhs(x.reshape(x0.shape), 0.0) - f0).ravel() / eps
+    rates = np.linalg.eigvals(jac)
+    damped = rates[rates.real < -1e-9]
+    return float(np.min(-2 * damped.real / np.abs(damped) ** 2))
+
+
+#: The Euler limit from the continuous symbols against the discrete operator's own
+#: spectrum (spectral: the symbols are exact; finite differences of 1e-7 in the Jacobian).
+EULER_LIMIT_RTOL = 5e-3
+
+
+@pytest.mark.parametrize(("alpha", "R", "grid"), [(0.99, 1.3, 11), (0.95, 1.2, 21), (0.9, 1.5, 13)])
+def test_euler_limit_matches_the_discrete_spectrum(alpha: float, R: float, grid: int) -> None:
+    """The forward-Euler limit is that of the discrete operator's spectrum about the HCS.
+    At alpha 0.99 on 11 points it is set by weakly damped sound (2 Gamma / c_s^2, grid
+    independent), 2.3 times below the grid-scale estimate that used to be the only one."""
+    from ns_granular.evolve import euler_disc_limit, make_model, stable_time_step
+
+    cfg = _cfg(R, alpha=alpha, grid=grid, scheme="spectral")
+    eq = make_model(cfg)
+    state = hcs_state(make_grid(cfg.scene.l_M, cfg.points, 1))
+    exact = _euler_limit_of_jacobian(eq, state)
+    assert euler_disc_limit(eq, state) == pytest.approx(exact, rel=EULER_LIMIT_RTOL)
+    assert stable_time_step(eq, state, "euler") <= exact * (1 + EULER_LIMIT_RTOL)
+
+
+def test_coarse_euler_run_of_a_large_box_is_stable() -> None:
+    """alpha 0.99, L/L_c 1.3 on 11 spectral points (solve's fast preset is 13): forward
+    Euler used to blow up at s = 280 with the grid-scale step limit; it now reaches the
+    steady state, and agrees with RK4 at its own step to the steady tolerance."""
+    euler = evolve(_cfg(1.3, alpha=0.99, grid=11))
+    assert euler.success, euler.message
+    rk4 = evolve(_cfg(1.3, alpha=0.99, grid=11, solver="rk4"))
+    assert euler.values["A_n"] == pytest.approx(rk4.values["A_n"], rel=1e-6)
