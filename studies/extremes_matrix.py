@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import re
 import time
 from pathlib import Path
 
@@ -62,6 +63,8 @@ THEORIES = ("paper", "wnl")
 HONEST_FRACTION = 0.9
 
 
+#: A number in a message (masked when messages are grouped by kind).
+NUMBER = re.compile(r"np\.float64\([^)]*\)|(?<![A-Za-z])[-+]?\d+(\.\d*)?(e[-+]?\d+)?(?![A-Za-z])")
 #: What a diagnosed numerical failure says (a refusal says why the model does not apply).
 FAILURE_MARKS = ("did not reach", "Newton", "BlowUp", "blew up")
 
@@ -266,7 +269,8 @@ def table(ds: xr.Dataset) -> list[str]:
     reasons: dict[str, int] = {}
     for o, msg in zip(ds["outcome"].values.ravel(), ds["message"].values.ravel(), strict=True):
         if o in ("refused", "failed", "defect"):
-            key = f"{o}: {str(msg).split(';')[0][:110]}"
+            # one line per kind: the numbers (values, cells, times) masked
+            key = f"{o}: {NUMBER.sub('#', str(msg).split(';')[0])[:110]}"
             reasons[key] = reasons.get(key, 0) + 1
     lines.append("")
     lines.append("| count | outcome: first reason |")

@@ -286,6 +286,7 @@ def test_euler_limit_matches_the_discrete_spectrum(alpha: float, R: float, grid:
     assert stable_time_step(eq, state, "euler") <= exact * (1 + EULER_LIMIT_RTOL)
 
 
+@pytest.mark.slow
 def test_coarse_euler_run_of_a_large_box_is_stable() -> None:
     """alpha 0.99, L/L_c 1.3 on 11 spectral points (solve's fast preset is 13): forward
     Euler used to blow up at s = 280 with the grid-scale step limit; it now reaches the
