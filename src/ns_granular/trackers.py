@@ -134,7 +134,9 @@ class GuardTracker(TrackerBase):
                 msg = (
                     f"field {name} became {f[idx]!r} at cell {tuple(int(i) for i in idx)} "
                     f"(l = {np.round(where, 4).tolist()}) by s = {t:.6g}: the run blew up. "
-                    f"Use a smaller time step, a finer grid or a smaller L/L_c"
+                    f"Use a smaller time step or a finer grid; if it blows up at the same s "
+                    f"whatever the step and grid, the density itself collapses (clustering), "
+                    f"which Navier-Stokes cannot follow: use a smaller L/L_c"
                 )
                 raise SimulationBlowUp(msg)
 
