@@ -236,6 +236,13 @@ class Scene:
             return None
         return longitudinal_critical_length_for(self.transport)
 
+    @property
+    def clusters_at_every_length(self) -> bool:
+        """Whether the HCS clusters at every wavelength (kappa* <= mu*, inelastic): then
+        there is no clustering length, and no box holds a one-dimensional shear state."""
+        c = self.transport
+        return c.zeta_star > 0 and c.kappa_star <= c.mu_star
+
     @cached_property
     def clustering_ratio(self) -> float | None:
         """L_c of the clustering instability over the shear L_c (None if none)."""

@@ -499,6 +499,14 @@ def solve(
         if ask not in spec.asks:
             why.append(f"{name}: cannot answer '{ask}' (it answers {', '.join(spec.asks)})")
             continue
+        if spec.one_dimensional and scene.clusters_at_every_length:
+            c = scene.transport
+            why.append(
+                f"{name}: kappa* = {c.kappa_star:.4g} <= mu* = {c.mu_star:.4g} at alpha "
+                f"{scene.alpha:g}, d {scene.dim}: the HCS clusters at every length (no "
+                f"clustering length), so the 1D shear ansatz fails"
+            )
+            continue
         if spec.one_dimensional and clustering is not None and R > clustering:
             why.append(
                 f"{name}: L/L_c = {R:.4g} exceeds the longitudinal threshold "

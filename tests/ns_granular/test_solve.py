@@ -206,3 +206,21 @@ def test_relative_model_error_bounds_the_absolute_one(
         assert bound == pytest.approx(abs(value - reference), abs=2 * roundoff)
     assert bound_from_relative(1.0, value) == math.inf
     assert math.isnan(bound_from_relative(math.nan, value))
+
+
+@pytest.mark.parametrize("model", ["paper", "wnl", "newton", "evolve-1d"])
+def test_no_clustering_length_refuses_the_1d_models(model: str) -> None:
+    """At alpha 0.3 (disks) kappa* < mu*: the HCS's longitudinal mode grows at every
+    wave number (checked here on the linear spectrum), so no box holds a 1D shear state
+    and the 1D models refuse, saying why."""
+    from ns_granular.theory import longitudinal_growth_rates
+
+    scene = Scene(0.3, 2, L_over_Lc=1.3)
+    assert scene.clusters_at_every_length
+    for k in (0.05, 0.5, 5.0, 50.0):
+        assert longitudinal_growth_rates(k, 0.3, 2)[0].real > 0
+    with pytest.raises(
+        SolveRefused, match=r"kappa\* = 2.823 <= mu\* = 2.98 .*no clustering length"
+    ):
+        solve(scene, model=model)
+    assert not Scene(0.5, 2, L_over_Lc=1.05).clusters_at_every_length
