@@ -7,9 +7,11 @@ error of A_n (numerical plus model, absolute) and the true error, measured again
 most accurate description available:
 
 * the numerical part against Newton on 41 spectral points;
+* for the theories, the whole claim (their model error against Navier-Stokes) against
+  the same Newton solution;
 * the whole error against the DSMC where the DSMC measured the scene (the sweep's
-  points of studies/fig4_7_dsmc.py, or a run made here when ``--dsmc`` is given);
-  elsewhere only against Newton, and the model error is not checked.
+  points of studies/fig4_7_dsmc.py, or the session-1 run at the Fig. 1 box);
+  elsewhere Navier-Stokes' model error is not checked.
 
 A claim is honest when the true error does not exceed it.  The study prints the
 fraction of honest claims and plots docs/figures/speed_accuracy.png.
@@ -81,7 +83,9 @@ def compute(scenes=SCENES, models=tuple(MODELS), fidelities=FIDELITIES) -> xr.Da
                 wall = time.perf_counter() - t0
                 v = float(res.values["A_n"])
                 num, mod = res.numerical_errors["A_n"], res.model_errors["A_n"]
+                theory = model in ("paper", "wnl")
                 true_num = abs(v - ref) if model not in ("paper", "wnl", "dsmc") else math.nan
+                true_ns = abs(v - ref) if theory else math.nan
                 true_total = abs(v - dsmc) if math.isfinite(dsmc) else math.nan
                 rows.append(
                     {
@@ -94,6 +98,7 @@ def compute(scenes=SCENES, models=tuple(MODELS), fidelities=FIDELITIES) -> xr.Da
                         "model_error": mod,
                         "claimed": num + mod,
                         "true_numerical": true_num,
+                        "true_vs_navier_stokes": true_ns,
                         "true_total": true_total,
                         "reference_dsmc_sem": dsmc_err,
                     }
@@ -122,13 +127,18 @@ def compute(scenes=SCENES, models=tuple(MODELS), fidelities=FIDELITIES) -> xr.Da
 
 def honesty(ds: xr.Dataset) -> tuple[int, int]:
     """(honest claims, checked claims): the numerical claim against Newton on the
-    reference grid, the total claim against the DSMC (allowing two DSMC errors)."""
+    reference grid, a theory's whole claim against the same Newton solution, the total
+    claim against the DSMC (allowing two DSMC errors)."""
     honest = checked = 0
     for i in range(ds.sizes["run"]):
         r = {k: ds[k].values[i] for k in ds.data_vars}
         if np.isfinite(r["true_numerical"]) and np.isfinite(r["numerical_error"]):
             checked += 1
             honest += bool(r["true_numerical"] <= r["numerical_error"] + 1e-13)
+        true_ns = r.get("true_vs_navier_stokes", math.nan)
+        if np.isfinite(true_ns) and np.isfinite(r["claimed"]):
+            checked += 1
+            honest += bool(true_ns <= r["claimed"] + 1e-13)
         if np.isfinite(r["true_total"]) and np.isfinite(r["claimed"]):
             checked += 1
             honest += bool(r["true_total"] <= r["claimed"] + 2 * r["reference_dsmc_sem"])

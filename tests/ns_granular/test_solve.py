@@ -224,3 +224,36 @@ def test_no_clustering_length_refuses_the_1d_models(model: str) -> None:
     ):
         solve(scene, model=model)
     assert not Scene(0.5, 2, L_over_Lc=1.05).clusters_at_every_length
+
+
+#: The issue's three scenes, and the DSMC's A_n at the Fig. 1 box (session 1, accurate
+#: defaults: the most complete description there).
+THREE_SCENES = {
+    "fig1": FIG1,
+    "alpha0.9_R1.3": Scene(0.9, 2, L_over_Lc=1.3),
+    "alpha0.99_R1.05": Scene(0.99, 2, L_over_Lc=1.05),
+}
+FIG1_DSMC_A_N = (0.0677, 0.0010)
+
+
+@pytest.mark.parametrize("name", sorted(THREE_SCENES))
+def test_auto_never_exceeds_rtol_on_the_three_scenes(name: str) -> None:
+    """``auto`` at rtol 0.3 down to 1e-3 (DSMC excluded by a 20 s budget): whatever it
+    picks is within rtol of Newton on 41 points, and at the Fig. 1 box also of the DSMC
+    (within two DSMC errors); a refusal is never a wrong answer.  Each scene gets at
+    least one answer."""
+    scene = THREE_SCENES[name]
+    exact_ns = solve_steady(SteadyConfig(scene, grid=41)).values["A_n"]
+    answered = 0
+    for rtol in (0.3, 0.1, 1e-2, 1e-3):
+        try:
+            r = solve(scene, rtol=rtol, observables=("A_n",), budget_s=20)
+        except SolveRefused:
+            continue
+        answered += 1
+        value = r.values["A_n"]
+        assert abs(value - exact_ns) <= rtol * abs(value), (rtol, r.model)
+        if name == "fig1":
+            dsmc, sem = FIG1_DSMC_A_N
+            assert abs(value - dsmc) <= rtol * abs(value) + 2 * sem, (rtol, r.model)
+    assert answered >= 1
