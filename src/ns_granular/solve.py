@@ -279,7 +279,7 @@ def dsmc_plan(
         per_seed = cal["per_seed_relative_stderr"]
         need = max((float(per_seed[k]) / (rtol - bias[k])) ** 2 for k in observables)
         seeds = max(DSMC_MIN_SEEDS, math.ceil(need))
-    window, settle = _dsmc_window(scene, f)
+    window, settle, _ = _dsmc_window(scene, f)
     particles = f["per_cell"] * (scene._box() / f["cell_size"]) ** scene.dim
     tau = window + settle
     steps = tau / f["dt"]
@@ -287,13 +287,25 @@ def dsmc_plan(
     return DSMCPlan(seeds, seeds * per_seed_s, per_seed_s, bias)
 
 
-def _dsmc_window(scene: Scene, fidelity: dict[str, Any]) -> tuple[float, float]:
-    """Averaging window and settling time (collisions per particle) of a fidelity."""
-    from dsmc.shear import relaxation_tau
+def _dsmc_window(scene: Scene, fidelity: dict[str, Any]) -> tuple[float, float, str]:
+    """Averaging window, settling time (collisions per particle) and start of a fidelity.
+
+    The DSMC starts from the paper's profiles where they exist.  Where the theory fails
+    (its A reaches 1, or the density mode at 2 k_m is unstable) it starts from the
+    homogeneous gas, the paper's own start, and settles longer by the protocol's ratio.
+    """
+    from dsmc.shear import SETTLE_RELAXATIONS, relaxation_tau
+    from ns_granular.theory import free_shear_state
 
     relax = relaxation_tau(scene)
     window = max(fidelity["min_window"], fidelity["window_relaxations"] * relax)
-    return window, fidelity["settle_relaxations"] * relax
+    settle = fidelity["settle_relaxations"] * relax
+    try:
+        free_shear_state(scene.alpha, scene.dim, L_over_Lc=scene.ratio())
+    except ValueError:
+        longer = SETTLE_RELAXATIONS["homogeneous"] / SETTLE_RELAXATIONS["theory"]
+        return window, settle * longer, "homogeneous"
+    return window, settle, "theory"
 
 
 def _run_dsmc(
@@ -304,10 +316,10 @@ def _run_dsmc(
 
     f = dsmc_calibration()["fidelities"][fidelity]
     dsmc = DSMCConfig.from_per_cell(scene, f["per_cell"], cell_size=f["cell_size"], dt=f["dt"])
-    window, settle = _dsmc_window(scene, f)
+    window, settle, start = _dsmc_window(scene, f)
     # a seed that does not reach and hold the shear state stops when the budget is spent
     tau_max = (window + settle) * max(1.0, budget_s / plan.cost_s)
-    cfg = ShearConfig(dsmc, initial="theory", window=window, settle=settle, tau_max=tau_max)
+    cfg = ShearConfig(dsmc, initial=start, window=window, settle=settle, tau_max=tau_max)
     res = measure_shear(cfg, seeds=plan.seeds)
     if not res.success:
         raise RuntimeError(res.message)
