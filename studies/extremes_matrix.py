@@ -66,7 +66,7 @@ HONEST_FRACTION = 0.9
 #: A number in a message (masked when messages are grouped by kind).
 NUMBER = re.compile(r"np\.float64\([^)]*\)|(?<![A-Za-z])[-+]?\d+(\.\d*)?(e[-+]?\d+)?(?![A-Za-z])")
 #: What a diagnosed numerical failure says (a refusal says why the model does not apply).
-FAILURE_MARKS = ("did not reach", "Newton", "BlowUp", "blew up")
+FAILURE_MARKS = ("did not reach", "Newton", "BlowUp", "blew up", "stopped at")
 
 
 def refusal_outcome(reason: str) -> str:

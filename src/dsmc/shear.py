@@ -54,6 +54,7 @@ import dataclasses
 import json
 import logging
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -464,6 +465,7 @@ def run_shear(
     checkpoint_every: float = 50.0,
     resume: str | Path | None = None,
     check_every: float = 10.0,
+    wall_budget_s: float | None = None,
     progress: bool = False,
 ) -> ShearResult:
     """One seed of the shear-state protocol (module docstring); resumable bit for bit.
@@ -478,9 +480,16 @@ def run_shear(
         Continue from this checkpoint (the same DSMC configuration).
     check_every
         Interval in tau at which the stopping rule is evaluated.
+    wall_budget_s
+        Wall-time budget in seconds: the run stops, with its state named, at the end of
+        the first ``check_every`` chunk past it (``None``: no budget).  A run stopped so
+        is not a measurement.
     progress
         Show a progress bar.
     """
+    if wall_budget_s is not None:
+        check_positive(wall_budget_s, "wall_budget_s")
+    started = time.perf_counter()
     c = config.dsmc
     sampler = ShearSampler(config.slabs, config.bins)
     if resume is not None:
@@ -495,7 +504,7 @@ def run_shear(
             checkpoint_every=checkpoint_every,
         )
     need = config.settle_tau + config.window_tau
-    done = False
+    done = out_of_time = False
     bar = tqdm(
         total=config.tau_max,
         initial=runner.sim.tau,
@@ -524,10 +533,15 @@ def run_shear(
         except RunInterrupted:
             bar.close()
             raise
+        # checked after a chunk, so that a stopped run has samples to name its state by
+        if wall_budget_s is not None and time.perf_counter() - started > wall_budget_s:
+            out_of_time = True
+            break
     bar.close()
     if checkpoint is not None or resume is not None:
         runner.save(runner.checkpoint)  # type: ignore[arg-type]
-    return _shear_result(config, runner, sampler, done)
+    stop = f"the wall-time budget of {wall_budget_s:g} s" if out_of_time else None
+    return _shear_result(config, runner, sampler, done, stop)
 
 
 def scaled_time_and_log_theta(
@@ -552,7 +566,11 @@ def scaled_time_and_log_theta(
 
 
 def _shear_result(
-    config: ShearConfig, runner: Runner, sampler: ShearSampler, done: bool
+    config: ShearConfig,
+    runner: Runner,
+    sampler: ShearSampler,
+    done: bool,
+    stop: str | None = None,
 ) -> ShearResult:
     c = config.dsmc
     arr = sampler.arrays()
@@ -587,15 +605,20 @@ def _shear_result(
             )
     else:
         held = tau[-1] - tau_shear if math.isfinite(tau_shear) else 0.0
+        where = f"at tau {tau[-1]:.6g}, at {stop}," if stop else f"at --tau-max {config.tau_max:g}"
         message = (
-            f"stopped at --tau-max {config.tau_max:g} in state {state_now!r}"
+            f"stopped {where} in state {state_now!r}"
             + (
                 f" (shear for {held:.4g} of the {config.settle_tau + config.window_tau:.4g} "
                 f"collisions per particle needed)"
                 if state_now == "shear"
                 else ""
             )
-            + "; raise --tau-max, or resume from the checkpoint with a larger --tau-max"
+            + (
+                "; give it more time, or resume from the checkpoint"
+                if stop
+                else "; raise --tau-max, or resume from the checkpoint with a larger --tau-max"
+            )
         )
     profiles = {}
     if done:
@@ -681,9 +704,12 @@ def measure_shear(
     checkpoint: str | Path | None = None,
     checkpoint_every: float = 50.0,
     resume: bool = False,
+    wall_budget_s: float | None = None,
     progress: bool = False,
 ) -> ShearResult:
     """The shear-state measurement over ``seeds`` seeds (config's seed, seed + 1, ...).
+
+    ``wall_budget_s`` is the budget of each seed (:func:`run_shear`).
 
     The ensemble values are the means over the seeds, their errors the spread over the
     seeds over sqrt(K), never below the runs' own errors combined
@@ -707,6 +733,7 @@ def measure_shear(
             checkpoint=path,
             checkpoint_every=checkpoint_every,
             resume=path if resume and path is not None and path.exists() else None,
+            wall_budget_s=wall_budget_s,
             progress=progress,
         )
         results.append(res)

@@ -320,7 +320,8 @@ def _run_dsmc(
     # a seed that does not reach and hold the shear state stops when the budget is spent
     tau_max = (window + settle) * max(1.0, budget_s / plan.cost_s)
     cfg = ShearConfig(dsmc, initial=start, window=window, settle=settle, tau_max=tau_max)
-    res = measure_shear(cfg, seeds=plan.seeds)
+    # and no seed runs past its share of the budget, whatever the machine's speed
+    res = measure_shear(cfg, seeds=plan.seeds, wall_budget_s=budget_s / plan.seeds)
     if not res.success:
         raise RuntimeError(res.message)
     values = {k: v for k, v in res.values.items() if isinstance(v, float)}

@@ -361,3 +361,22 @@ def test_hard_spheres_shear_state_balances_x_momentum() -> None:
     assert abs(v["A_Pxx"]) < 3 * e["A_Pxx"] + 0.05 * gap
     # traceless: T_xx + T_yy + T_zz = 3 T, with T_zz between T_xx and T_yy
     assert v["Txx_over_T"] < 1 < v["Tyy_over_T"]
+
+
+def test_wall_budget_stops_a_run_with_its_state_named(tmp_path) -> None:
+    """A budget far below the run's cost stops it at the first check (every 10 tau),
+    names the state and the budget, and is not a measurement; the checkpoint it leaves
+    resumes to the run without a budget, bit for bit."""
+    cfg = ShearConfig(
+        _config(1.3, seed=4), initial="theory", window=30.0, settle=10.0, slabs=64, tau_max=400.0
+    )
+    ck = tmp_path / "ck.npz"
+    stopped = run_shear(cfg, checkpoint=ck, wall_budget_s=1e-6)
+    assert not stopped.success
+    assert "wall-time budget of 1e-06 s" in stopped.message and "in state" in stopped.message
+    assert stopped.extra["tau_final"] < 10.5  # one chunk, to within a time step
+    resumed = run_shear(cfg, checkpoint=ck, resume=ck)
+    straight = run_shear(cfg)
+    assert resumed.values["A_n"] == straight.values["A_n"]
+    with pytest.raises(ValueError, match="wall_budget_s"):
+        run_shear(cfg, wall_budget_s=0.0)
