@@ -233,6 +233,25 @@ def test_every_output_variable_has_cf_attributes(tmp_path) -> None:
         assert back.attrs["created"] and "command_line" in back.attrs
 
 
+def test_object_string_arrays_are_written_as_unicode(tmp_path) -> None:
+    """xarray 2024.1 (the lowest supported) refuses object-dtype variables; the writer
+    turns object arrays of strings (data and coordinates) into unicode ones."""
+    import numpy as np
+    import xarray as xr
+
+    from ns_granular.io import read_dataset, write_dataset
+
+    kind = np.array(["viscosity", "hcs"], dtype=object)
+    ds = xr.Dataset(
+        {"kind": ("run", kind), "x": ("run", [1.0, 2.0])},
+        coords={"scheme": ("run", np.array(["cell", "nearest"], dtype=object))},
+    )
+    back = read_dataset(write_dataset(ds, tmp_path / "s.nc"))
+    assert list(back["kind"].values) == ["viscosity", "hcs"]
+    assert list(back["scheme"].values) == ["cell", "nearest"]
+    assert ds["kind"].dtype == object  # the caller's dataset is left as it was
+
+
 # ------------------------------------------------------------------ property tests
 @given(st.floats(allow_nan=True, allow_infinity=True))
 def test_check_alpha_accepts_exactly_the_unit_interval(a: float) -> None:

@@ -12,6 +12,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Final
 
+import numpy as np
 import xarray as xr
 
 from ns_granular import __version__
@@ -222,13 +223,34 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
     if unknown:
         logger.debug("no CF attributes registered for %s", unknown)
     try:
-        ds.to_netcdf(tmp, engine=NETCDF_ENGINE)
+        _strings_as_unicode(ds).to_netcdf(tmp, engine=NETCDF_ENGINE)
         os.chmod(tmp, _umask_mode())
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return target
+
+
+def _strings_as_unicode(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` with its object arrays of strings as fixed-width unicode arrays, which
+    every supported xarray writes (2024.1 refuses object dtype)."""
+    names = [
+        name
+        for name, var in ds.variables.items()
+        if var.dtype == object and all(isinstance(v, str) for v in np.ravel(var.values))
+    ]
+    if not names:
+        return ds
+    out = ds.copy()
+    for name in names:
+        var = ds.variables[name]
+        converted = xr.Variable(var.dims, np.asarray(var.values, dtype=str), var.attrs)
+        if name in ds.coords:
+            out = out.assign_coords({name: converted})
+        else:
+            out[name] = converted
+    return out
 
 
 def read_dataset(path: str | os.PathLike[str]) -> xr.Dataset:
