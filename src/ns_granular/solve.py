@@ -1,4 +1,4 @@
-"""Model only what a scene requires: the cheapest description whose error meets ``rtol``.
+r"""Model only what a scene requires: the cheapest description whose error meets ``rtol``.
 
 :func:`solve` answers a question about a :class:`~ns_granular.scene.Scene` with one of
 the project's descriptions of the free shear state, cheapest first:
@@ -30,7 +30,13 @@ observable's units):
   measured it (between two measured L/L_c of one alpha, the larger); for the DSMC,
   zero (it is the most complete description here).  Where it was not measured it is NaN
   ("unknown") and no claim is made: a model with an unknown error is never chosen for
-  an ``rtol`` request.
+  an ``rtol`` request.  The data hold errors relative to the more complete description,
+  :math:`e = |x/x_{ref} - 1|`; the absolute bound reported is
+  :math:`e|x|/(1 - e)` (:func:`bound_from_relative`).
+
+The 1D models refuse above the clustering threshold, and wherever
+:math:`\kappa^* \le \mu^*` (the HCS clusters at every length).  ``options`` sets an
+explicitly named model's configuration over its fidelity preset.
 """
 
 from __future__ import annotations
@@ -59,6 +65,7 @@ __all__ = [
     "SolveRefused",
     "SolveRequest",
     "SolveResult",
+    "bound_from_relative",
     "solve",
 ]
 
