@@ -54,6 +54,7 @@ from ns_granular.units import tau_from_s
 __all__ = [
     "DEFAULT_SCHEME",
     "SOLVERS",
+    "S_MAX",
     "EvolveConfig",
     "EvolveResult",
     "euler_disc_limit",
@@ -104,6 +105,8 @@ SOLVERS: dict[str, SolverSpec] = {
     ),
 }
 
+#: Default end of a time integration in scaled time s (``EvolveConfig.s_max``).
+S_MAX = 5000.0
 #: Fraction of the explicit stability limit used when no time step is given.
 DT_SAFETY = 0.7
 #: Time step (s) for the implicit solver when none is given.
@@ -164,7 +167,7 @@ class EvolveConfig(SceneBacked):
     geometry: str = "1d"
     scheme: str = DEFAULT_SCHEME
     grid: int | None = None
-    s_max: float = 5000.0
+    s_max: float = S_MAX
     solver: str = "euler"
     dt: float | None = None
     steady_tol: float = 1e-9

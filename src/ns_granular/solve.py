@@ -109,6 +109,10 @@ MODELS: dict[str, ModelSpec] = {
 #: Share of a budget given to the time integration itself (py-pde's compilation, the
 #: set-up and the error estimate's Newton solves take the rest).
 EVOLVE_BUDGET_SHARE = 0.5
+#: Growth times 1/sigma of the shear mode a time integration is given to reach the
+#: steady state: ln(A / noise) ~ 5 to grow, and ln(1e9)/2 ~ 10 to settle to the
+#: residual tolerance at the relaxation rate 2 sigma.
+EVOLVE_GROWTH_TIMES = 20.0
 #: Budget of a DSMC answer when none is given, in seconds.
 DSMC_DEFAULT_BUDGET_S = 600.0
 #: Fewest seeds of a DSMC answer to an rtol request (one seed's error is itself rough).
@@ -385,7 +389,25 @@ def _model_config(
     if budget_s is not None:
         # the integration's own budget; compilation and the error estimate come on top
         fields.setdefault("wall_budget_s", EVOLVE_BUDGET_SHARE * budget_s)
+    fields.setdefault("s_max", evolve_s_max(scene))
     return EvolveConfig(scene, geometry=name.removeprefix("evolve-"), **fields)
+
+
+def evolve_s_max(scene: Scene) -> float:
+    r"""Scaled time a time integration from HCS + noise needs to reach the steady state.
+
+    The shear mode grows at :math:`\sigma = \zeta^* - \eta^* k_m^2/2`, and the
+    amplitude relaxes onto the steady state at about :math:`2\sigma`: growing from the
+    noise and settling to the residual tolerance take about
+    :data:`EVOLVE_GROWTH_TIMES` / sigma.  Near threshold that is far longer than the
+    default ``s_max``, which stays the floor.
+    """
+    from ns_granular.evolve import S_MAX
+    from ns_granular.theory import transverse_growth_rate
+
+    k_m = 2 * math.pi / scene.l_M
+    sigma = float(transverse_growth_rate(k_m, scene.alpha, scene.dim))
+    return max(S_MAX, EVOLVE_GROWTH_TIMES / sigma) if sigma > 0 else S_MAX
 
 
 def _run(

@@ -257,3 +257,27 @@ def test_auto_never_exceeds_rtol_on_the_three_scenes(name: str) -> None:
             dsmc, sem = FIG1_DSMC_A_N
             assert abs(value - dsmc) <= rtol * abs(value) + 2 * sem, (rtol, r.model)
     assert answered >= 1
+
+
+def test_time_integration_is_given_time_near_threshold() -> None:
+    """Near threshold the shear mode grows at sigma ~ 2 zeta* (R - 1): solve gives the
+    integration 20 growth times (a floor of the default s_max far above threshold)."""
+    from ns_granular.evolve import S_MAX
+    from ns_granular.solve import EVOLVE_GROWTH_TIMES, evolve_s_max
+    from ns_granular.theory import transverse_growth_rate
+
+    near = Scene(0.7, 2, L_over_Lc=1.001)
+    sigma = transverse_growth_rate(2 * math.pi / near.l_M, 0.7, 2)
+    assert evolve_s_max(near) == pytest.approx(EVOLVE_GROWTH_TIMES / sigma)
+    assert evolve_s_max(near) > 5 * S_MAX
+    assert evolve_s_max(FIG1) == S_MAX
+
+
+@pytest.mark.slow
+def test_evolve_reaches_the_state_next_to_threshold() -> None:
+    """alpha 0.7 at L/L_c 1.001 (sigma 5e-4): time integration reaches Newton's state
+    within its own error estimate (it used to stop at s_max 5000)."""
+    scene = Scene(0.7, 2, L_over_Lc=1.001)
+    r = solve(scene, model="evolve-1d", fidelity="fast", observables=("A_n",))
+    newton = solve_steady(SteadyConfig(scene, grid=41)).values["A_n"]
+    assert abs(r.values["A_n"] - newton) <= r.numerical_errors["A_n"]
