@@ -240,14 +240,17 @@ def make_model(config: EvolveConfig) -> GranularNavierStokes:
     )
 
 
-def stable_time_step(eq: GranularNavierStokes, state: FieldCollection, solver: str) -> float:
+def stable_time_step(
+    eq: GranularNavierStokes, state: FieldCollection, solver: str, *, flow: float = 0.0
+) -> float:
     """Estimate of the largest stable step of an explicit scheme at ``state``.
 
     The fastest modes are the grid-scale diffusive ones, with rate
     :math:`4 D \\sum_i h_i^{-2}` for the largest diffusivity D (heat conduction
     :math:`c\\kappa^*\\sqrt T/n`, viscosity, or the pressure smoothing
     :math:`\\tau_p T`), and sound plus advection at the grid
-    scale, with rate :math:`(c_s + |u|)\\sum_i h_i^{-1}`.
+    scale, with rate :math:`(c_s + |u|)\\sum_i h_i^{-1}`.  ``flow`` is the largest flow
+    speed expected during the run (thermal-velocity units), when it exceeds the state's.
     """
     spec = lookup(SOLVERS, solver, "solver")
     bound = spec.stability if spec.stability is not None else 2.785
@@ -261,15 +264,18 @@ def stable_time_step(eq: GranularNavierStokes, state: FieldCollection, solver: s
         eq.pressure_smoothing * float(np.max(T)),
     )
     lam_diff = diff * sum(eq.scheme.diffusion_eigenvalue(float(hi)) for hi in h)
-    speed = float(np.max(np.sqrt((d + 2) / d * T) + np.sqrt(ux**2 + uy**2)))
+    u = max(float(np.max(np.sqrt(ux**2 + uy**2))), flow)
+    speed = float(np.max(np.sqrt((d + 2) / d * T))) + u
     lam_adv = speed * sum(eq.scheme.advection_eigenvalue(float(hi)) for hi in h)
     limit = bound / math.hypot(lam_diff, lam_adv)
     if spec.disc:
-        limit = min(limit, euler_disc_limit(eq, state))
+        limit = min(limit, euler_disc_limit(eq, state, flow=u))
     return limit
 
 
-def euler_disc_limit(eq: GranularNavierStokes, state: FieldCollection) -> float:
+def euler_disc_limit(
+    eq: GranularNavierStokes, state: FieldCollection, *, flow: float = 0.0
+) -> float:
     r"""Largest stable forward-Euler step for the linear modes about the homogeneous state.
 
     Forward Euler is stable for a mode of rate :math:`\lambda = -a + ib` (``a > 0``)
@@ -281,7 +287,8 @@ def euler_disc_limit(eq: GranularNavierStokes, state: FieldCollection) -> float:
     :func:`~ns_granular.theory.longitudinal_matrix` at every wave vector of the grid
     (with the scheme's symbols of the first and second derivatives), and of the
     transverse mode; growing modes (the physical instabilities) are left out.  The state's
-    temperature range scales the sound speed and the diffusivities.
+    temperature range scales the sound speed and the diffusivities, and a flow of speed
+    ``flow`` along an axis Doppler-shifts each rate by :math:`\\pm i\\,u\\cdot k`.
     """
     from ns_granular.theory import longitudinal_matrix
 
@@ -298,21 +305,25 @@ def euler_disc_limit(eq: GranularNavierStokes, state: FieldCollection) -> float:
         else:
             ka.append(k)
             kd2.append(k**2)
-    # along the axes and, in 2D, the diagonal pairs (the isotropic operator depends on |k|)
-    pairs = [(a, d) for a, d in zip(ka, kd2, strict=True)]
+    # along the axes and, in 2D, the diagonal pairs (the isotropic operator depends on
+    # |k|); the flow is along an axis (the shear flow), so it shifts a diagonal wave by
+    # |u| |k| / sqrt 2 and a wave along its own axis by |u| |k|
+    pairs = [(a, d, 1.0) for a, d in zip(ka, kd2, strict=True)]
     if len(ka) == 2:
         m = min(ka[0].size, ka[1].size)
-        pairs.append((np.hypot(ka[0][:m], ka[1][:m]), kd2[0][:m] + kd2[1][:m]))
+        pairs.append((np.hypot(ka[0][:m], ka[1][:m]), kd2[0][:m] + kd2[1][:m], 0.5**0.5))
     hot = float(np.max(T))
     diffusive = float(np.max(np.sqrt(T) / n))
     best = math.inf
-    for k_adv, k_diff in pairs:
+    for k_adv, k_diff, along in pairs:
         for k, k2 in zip(k_adv, k_diff, strict=True):
             rates = np.linalg.eigvals(longitudinal_matrix(k * math.sqrt(hot), c, k2=k2 * diffusive))
             rates = np.append(rates, c.zeta_star - c.eta_star * k2 * diffusive / 2)
             damped = rates[rates.real < 0]
             if damped.size:
-                best = min(best, float(np.min(-2 * damped.real / np.abs(damped) ** 2)))
+                shifted = np.abs(damped.imag) + flow * along * k
+                limit = -2 * damped.real / (damped.real**2 + shifted**2)
+                best = min(best, float(np.min(limit)))
     return best
 
 
@@ -400,6 +411,21 @@ class EvolveResult(RunResult):
     beta: float
 
 
+def _expected_flow(config: EvolveConfig) -> float:
+    """Largest flow speed (thermal-velocity units) of the shear state a 2D run may reach.
+
+    In 1D the shear flow u_y(x) is across the only axis and advects nothing, but in 2D
+    it carries every wave along y: its Doppler shift can push a forward-Euler step
+    chosen at the quiet initial state out of the stability disc once the flow is up.
+    The paper's amplitude, :math:`\\sqrt 2\\,\\tilde\\omega`, estimates it (0 where there
+    is none).
+    """
+    if config.geometry == "1d" or not config.scene.has_box or config.scene.ratio() <= 1:
+        return 0.0
+    theory = _theory_or_none(config.scene)
+    return 0.0 if theory is None else math.sqrt(2.0) * float(theory.omega_tilde)
+
+
 def _theory_or_none(scene: Scene) -> FreeShearTheory | None:
     try:
         return free_shear_state(
@@ -454,7 +480,7 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
         msg = f"initial_state grid {state.grid!r} does not match the configuration's {grid!r}"
         raise ValueError(msg)
     spec: SolverSpec = lookup(SOLVERS, config.solver, "solver")
-    dt_limit = stable_time_step(eq, state, config.solver)
+    dt_limit = stable_time_step(eq, state, config.solver, flow=_expected_flow(config))
     if spec.stability is not None and config.dt is not None and config.dt > dt_limit:
         msg = (
             f"dt = {config.dt:g} exceeds the {config.solver} stability limit "

@@ -295,3 +295,31 @@ def test_coarse_euler_run_of_a_large_box_is_stable() -> None:
     assert euler.success, euler.message
     rk4 = evolve(_cfg(1.3, alpha=0.99, grid=11, solver="rk4"))
     assert euler.values["A_n"] == pytest.approx(rk4.values["A_n"], rel=1e-6)
+
+
+def test_euler_limit_with_a_flow_matches_the_discrete_spectrum() -> None:
+    """A uniform flow along y Doppler-shifts the 2D modes; the Euler limit with
+    ``flow`` equals that of the discrete operator's spectrum about the flowing state
+    (alpha 0.99, L/L_c 1.3, 9 x 9 spectral points: 0.786 at rest, 0.267 at u = 1)."""
+    from ns_granular.evolve import euler_disc_limit, make_model
+
+    cfg = _cfg(1.3, alpha=0.99, grid=9, geometry="2d")
+    eq = make_model(cfg)
+    grid = make_grid(cfg.scene.l_M, cfg.points, 2)
+    for flow in (0.0, 1.0):
+        data = hcs_state(grid).data.copy()
+        data[2] = flow
+        state = _collection(grid, data)
+        exact = _euler_limit_of_jacobian(eq, state)
+        assert euler_disc_limit(eq, state, flow=flow) == pytest.approx(exact, rel=EULER_LIMIT_RTOL)
+
+
+@pytest.mark.slow
+def test_2d_euler_run_survives_its_own_shear_flow() -> None:
+    """alpha 0.99, L/L_c 1.3, 15 x 15 spectral points: the 2D run's step now allows for
+    the shear flow it will form (sqrt 2 omega~, Mach about 1); it used to blow up at
+    s = 2110 once the flow was up. It ends in the 1D state."""
+    two_d = evolve(_cfg(1.3, alpha=0.99, grid=15, geometry="2d"))
+    assert two_d.success, two_d.message
+    one_d = evolve(_cfg(1.3, alpha=0.99, grid=15))
+    assert two_d.values["A_n"] == pytest.approx(one_d.values["A_n"], rel=1e-6)
