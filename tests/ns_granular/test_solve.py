@@ -130,7 +130,7 @@ def test_dsmc_plan_seeds_bias_and_budget() -> None:
     cal = dsmc_calibration()
     bias = cal["fidelities"]["default"]["bias"]["A_T"]
     per_seed = cal["per_seed_relative_stderr"]["A_T"]
-    rtol = bias + per_seed / 3
+    rtol = bias + per_seed / 2.9  # (2.9)^2 = 8.41 seeds: 9, away from round-off at 9
     plan = dsmc_plan(FIG1, "default", rtol, ("A_T",))
     assert plan.seeds == max(DSMC_MIN_SEEDS, 9)
     assert plan.cost_s == pytest.approx(plan.seeds * plan.per_seed_s)
