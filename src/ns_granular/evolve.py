@@ -41,7 +41,7 @@ from ns_granular.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SUCCESS
 from ns_granular.rheology import get_rheology
 from ns_granular.scene import Scene, SceneBacked
 from ns_granular.schemes import get_scheme
-from ns_granular.theory import FreeShearTheory, free_shear_state
+from ns_granular.theory import FreeShearTheory
 from ns_granular.trackers import (
     BudgetTracker,
     ConservationTracker,
@@ -422,17 +422,8 @@ def _expected_flow(config: EvolveConfig) -> float:
     """
     if config.geometry == "1d" or not config.scene.has_box or config.scene.ratio() <= 1:
         return 0.0
-    theory = _theory_or_none(config.scene)
+    theory = config.scene.shear_theory
     return 0.0 if theory is None else math.sqrt(2.0) * float(theory.omega_tilde)
-
-
-def _theory_or_none(scene: Scene) -> FreeShearTheory | None:
-    try:
-        return free_shear_state(
-            scene.alpha, scene.dim, L_over_Lc=scene.L_over_Lc, model=scene.coefficients
-        )
-    except ValueError:
-        return None
 
 
 def _build_dataset(
@@ -622,7 +613,7 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
         extra=extra,
         state=final,
         observables=obs,
-        theory=_theory_or_none(scene),
+        theory=scene.shear_theory,
         converged=converged,
         stop_reason=stop_reason,
         s_final=s_final,

@@ -29,6 +29,8 @@ from ns_granular.units import l_per_lambda
 if TYPE_CHECKING:
     from pde import CartesianGrid, FieldCollection
 
+    from ns_granular.theory import FreeShearTheory
+
 __all__ = [
     "INITIAL_CONDITIONS",
     "AnalyticShear",
@@ -235,6 +237,21 @@ class Scene:
         if self.transport.zeta_star <= 0:
             return None
         return longitudinal_critical_length_for(self.transport)
+
+    @cached_property
+    def shear_theory(self) -> FreeShearTheory | None:
+        """The paper's free shear state of this box, or None where the theory does not
+        apply (no box, L/L_c <= 1, A >= 1, the density mode at 2 k_m unstable)."""
+        from ns_granular.theory import free_shear_state
+
+        if not self.has_box:
+            return None
+        try:
+            return free_shear_state(
+                self.alpha, self.dim, L_over_Lc=self.ratio(), model=self.coefficients
+            )
+        except ValueError:
+            return None
 
     @property
     def clusters_at_every_length(self) -> bool:

@@ -306,14 +306,11 @@ def _dsmc_window(scene: Scene, fidelity: dict[str, Any]) -> tuple[float, float, 
     homogeneous gas, the paper's own start, and settles longer by the protocol's ratio.
     """
     from dsmc.shear import SETTLE_RELAXATIONS, relaxation_tau
-    from ns_granular.theory import free_shear_state
 
     relax = relaxation_tau(scene)
     window = max(fidelity["min_window"], fidelity["window_relaxations"] * relax)
     settle = fidelity["settle_relaxations"] * relax
-    try:
-        free_shear_state(scene.alpha, scene.dim, L_over_Lc=scene.ratio())
-    except ValueError:
+    if scene.shear_theory is None:
         longer = SETTLE_RELAXATIONS["homogeneous"] / SETTLE_RELAXATIONS["theory"]
         return window, settle * longer, "homogeneous"
     return window, settle, "theory"
