@@ -16,6 +16,23 @@ from dsmc.rng import make_rng_state, uniform
 P_MIN = 1e-3
 
 
+def _direction(g: np.ndarray, state: np.ndarray) -> tuple[float, float, float]:
+    """The kernel's collision direction for relative velocity ``g`` (2 or 3 components)."""
+    gx, gy, gz = (*g, 0.0)[:3]
+    return K.sample_direction(gx, gy, gz, float(np.linalg.norm(g)), g.size, state)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_direction_matches_reference(dim, rng) -> None:
+    for _ in range(50):
+        g = rng.standard_normal(dim)
+        s1, s2 = make_rng_state(9), make_rng_state(9)
+        sigma = _direction(g, s1)
+        np.testing.assert_allclose(sigma[:dim], R.sample_direction_reference(g, s2), atol=1e-14)
+        assert sigma[dim:] == (0.0,) * (3 - dim)
+        np.testing.assert_array_equal(s1, s2)
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("alpha", [1.0, 0.9, 0.3])
 def test_collision_conserves_momentum_and_loses_exact_energy(dim, alpha, rng) -> None:
@@ -23,13 +40,13 @@ def test_collision_conserves_momentum_and_loses_exact_energy(dim, alpha, rng) ->
     for _ in range(200):
         vel = rng.standard_normal((2, dim))
         g = vel[0] - vel[1]
-        sigma = np.empty(dim)
-        K.sample_direction(g, float(np.linalg.norm(g)), state, sigma)
+        sigma3 = _direction(g, state)
+        sigma = np.array(sigma3[:dim])
         gs = float(g @ sigma)
         assert gs >= 0
         assert np.linalg.norm(sigma) == pytest.approx(1.0, abs=1e-14)
         before = vel.copy()
-        K.collide_pair(vel, 0, 1, sigma, alpha)
+        K.collide_pair(vel, 0, 1, *sigma3, alpha)
         np.testing.assert_allclose(vel.sum(axis=0), before.sum(axis=0), atol=1e-14)
         loss = 0.5 * np.sum(before**2) - 0.5 * np.sum(vel**2)
         assert loss == pytest.approx((1 - alpha**2) / 4 * gs**2, rel=1e-12, abs=1e-14)
@@ -43,10 +60,9 @@ def test_direction_follows_hard_particle_kernel(dim) -> None:
     state = make_rng_state(5)
     g = np.array([0.3, -1.2, 0.7][:dim])
     gh = g / np.linalg.norm(g)
-    sigma = np.empty(dim)
     cos = []
     for _ in range(20000):
-        K.sample_direction(g, float(np.linalg.norm(g)), state, sigma)
+        sigma = np.array(_direction(g, state)[:dim])
         cos.append(float(sigma @ gh))
     cos = np.array(cos)
     sample = np.sqrt(1 - cos**2) if dim == 2 else cos**2
