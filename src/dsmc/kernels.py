@@ -17,7 +17,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from dsmc.rng import uniform
+from dsmc.rng import RNGWords, draw, load, store
 
 __all__ = [
     "PARTNER_CELL",
@@ -160,25 +160,29 @@ def scatter_by_cell(
 
 @nb.njit(inline="always", cache=True)
 def sample_direction(
-    gx: float, gy: float, gz: float, gabs: float, dim: int, rng: NDArray[np.uint64]
-) -> tuple[float, float, float]:
+    gx: float, gy: float, gz: float, gabs: float, dim: int, rng: RNGWords
+) -> tuple[float, float, float, RNGWords]:
     r"""Unit vector :math:`\hat\sigma` with density :math:`\propto \Theta(\hat g\cdot\hat\sigma)
     (\hat g\cdot\hat\sigma)` (hard disks: :math:`\sin\theta` uniform on [-1, 1];
     hard spheres: :math:`\cos^2\theta` uniform on [0, 1], azimuth uniform).
 
     ``g = (gx, gy, gz)`` is the relative velocity (``gz`` unused for ``dim`` 2) and
-    ``gabs`` its length.  Returns the components (the third is zero in 2D); scalars,
-    not arrays, so that the collision loop keeps them in registers.
+    ``gabs`` its length; ``rng`` the generator's words (:func:`dsmc.rng.draw`).
+    Returns the components (the third is zero in 2D) and the advanced generator;
+    scalars, not arrays, so that the collision loop keeps them in registers.
     """
     if dim == 2:
         gx, gy = gx / gabs, gy / gabs
-        s = 2.0 * uniform(rng) - 1.0
+        u, rng = draw(rng)
+        s = 2.0 * u - 1.0
         c = math.sqrt(1.0 - s * s)
-        return c * gx - s * gy, c * gy + s * gx, 0.0
+        return c * gx - s * gy, c * gy + s * gx, 0.0, rng
     gx, gy, gz = gx / gabs, gy / gabs, gz / gabs
-    c = math.sqrt(uniform(rng))
+    u, rng = draw(rng)
+    c = math.sqrt(u)
     s = math.sqrt(1.0 - c * c)
-    phi = 2.0 * math.pi * uniform(rng)
+    u, rng = draw(rng)
+    phi = 2.0 * math.pi * u
     # orthonormal basis (e1, e2) perpendicular to g
     if abs(gx) < 0.9:
         ax, ay, az = 1.0, 0.0, 0.0
@@ -197,6 +201,7 @@ def sample_direction(
         c * gx + s * (cp * e1x + sp * e2x),
         c * gy + s * (cp * e1y + sp * e2y),
         c * gz + s * (cp * e1z + sp * e2z),
+        rng,
     )
 
 
@@ -268,23 +273,55 @@ def collide_cells(
     when ``measure`` is true (the caller samples it every few steps: reading the
     positions costs about 20% of a step out of cache).
 
-    Speed: the cells' loop is inlined and the sums, relative velocity and direction
-    are scalars (d written out), so that numba keeps them in registers; that halves
-    the cost of the pass against the per-cell call with array temporaries it
+    Speed: the cells' loop is inlined, the sums, relative velocity, direction and
+    generator words are scalars (d written out) that numba keeps in registers, and
+    the common case (``cell`` partners, no MCS sample) runs a copy compiled with those
+    choices as constants, free of the branches of the others.  Together that makes
+    the pass 2-3 times faster than the per-cell call with array temporaries it
     replaced, with the same arithmetic (bit for bit).
     """
+    if partner == PARTNER_CELL and not measure:
+        return _collide_all(
+            pos, vel, start, gmax, remainder, rate, alpha, rng, sums, PARTNER_CELL, tags,
+            separation, False,
+        )  # fmt: skip
+    return _collide_all(
+        pos, vel, start, gmax, remainder, rate, alpha, rng, sums, partner, tags, separation,
+        measure,
+    )  # fmt: skip
+
+
+@nb.njit(inline="always", cache=True)
+def _collide_all(
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    start: NDArray[np.int64],
+    gmax: NDArray[np.float64],
+    remainder: NDArray[np.float64],
+    rate: float,
+    alpha: float,
+    rng: NDArray[np.uint64],
+    sums: NDArray[np.float64],
+    partner: int,
+    tags: NDArray[np.int64],
+    separation: NDArray[np.float64],
+    measure: bool,
+) -> int:
+    """The body of :func:`collide_cells`, inlined into it once per specialisation."""
     n_cells = start.shape[0] - 1
     d = vel.shape[1]
     collisions = 0
     sx = sy = sz = s2 = 0.0
+    words = load(rng)
     for c in range(n_cells):
         first = start[c]
         nc = start[c + 1] - first
         if nc >= 2:
-            collisions += _collide_cell(
-                pos, vel, first, nc, c, gmax, remainder, rate, alpha, rng, partner, tags,
+            k, words = _collide_cell(
+                pos, vel, first, nc, c, gmax, remainder, rate, alpha, words, partner, tags,
                 separation, measure,
             )  # fmt: skip
+            collisions += k
         for i in range(first, first + nc):
             x, y = vel[i, 0], vel[i, 1]
             sx += x
@@ -299,6 +336,7 @@ def collide_cells(
     if d == 3:
         sums[2] = sz
     sums[d] = s2
+    store(rng, words)
     return collisions
 
 
@@ -340,13 +378,14 @@ def _collide_cell(
     remainder: NDArray[np.float64],
     rate: float,
     alpha: float,
-    rng: NDArray[np.uint64],
+    rng: RNGWords,
     partner: int,
     tags: NDArray[np.int64],
     separation: NDArray[np.float64],
     measure: bool,
-) -> int:
-    """NTC collisions of one cell (see :func:`collide_cells`)."""
+) -> tuple[int, RNGWords]:
+    """NTC collisions of one cell (see :func:`collide_cells`); returns their number and
+    the advanced generator."""
     d = vel.shape[1]
     collisions = 0
     expected = 0.5 * nc * (nc - 1) * gmax[c] * rate + remainder[c]
@@ -354,13 +393,15 @@ def _collide_cell(
     remainder[c] = expected - m
     g_max = gmax[c]
     for _ in range(m):
-        i = first + int(uniform(rng) * nc)
+        u, rng = draw(rng)
+        i = first + int(u * nc)
         if partner == PARTNER_NEAREST:
             j = nearest_partner(pos, tags, i, first, nc)
             if j < 0:
                 continue
         else:
-            j = first + int(uniform(rng) * (nc - 1))
+            u, rng = draw(rng)
+            j = first + int(u * (nc - 1))
             if j >= i:
                 j += 1
         gx = vel[i, 0] - vel[j, 0]
@@ -369,8 +410,9 @@ def _collide_cell(
         gabs = math.sqrt(gx * gx + gy * gy + gz * gz if d == 3 else gx * gx + gy * gy)
         if gabs > g_max:
             g_max = gabs
-        if uniform(rng) * g_max < gabs:
-            ux, uy, uz = sample_direction(gx, gy, gz, gabs, d, rng)
+        u, rng = draw(rng)
+        if u * g_max < gabs:
+            ux, uy, uz, rng = sample_direction(gx, gy, gz, gabs, d, rng)
             collide_pair(vel, i, j, ux, uy, uz, alpha)
             collisions += 1
             if measure:
@@ -384,7 +426,7 @@ def _collide_cell(
                 tags[i, 1] = tags[j, 0]
                 tags[j, 1] = tags[i, 0]
     gmax[c] = g_max
-    return collisions
+    return collisions, rng
 
 
 @nb.njit(cache=True)

@@ -17,9 +17,14 @@ P_MIN = 1e-3
 
 
 def _direction(g: np.ndarray, state: np.ndarray) -> tuple[float, float, float]:
-    """The kernel's collision direction for relative velocity ``g`` (2 or 3 components)."""
+    """The kernel's collision direction for relative velocity ``g`` (2 or 3 components);
+    ``state`` (an RNG state array) is advanced."""
     gx, gy, gz = (*g, 0.0)[:3]
-    return K.sample_direction(gx, gy, gz, float(np.linalg.norm(g)), g.size, state)
+    # from python the words must be numpy uint64 scalars (python ints mix int64/uint64)
+    words = tuple(np.uint64(w) for w in state)
+    *sigma, words = K.sample_direction(gx, gy, gz, float(np.linalg.norm(g)), g.size, words)
+    state[:] = [int(w) % 2**64 for w in words]
+    return tuple(sigma)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
