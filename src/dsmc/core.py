@@ -37,6 +37,7 @@ from dsmc.kernels import (
     rescale,
     rescale_factors,
     scatter_by_cell,
+    speed_moments,
     velocity_sums,
 )
 from dsmc.rng import initial_generator, make_rng_state
@@ -471,14 +472,31 @@ class DSMCSimulation:
         return 2.0 * self._state.collisions / self.config.particles
 
     @property
+    def log_scale(self) -> float:
+        """Log of the product of all velocity rescales so far (see the module notes)."""
+        return self._state.log_scale
+
+    @property
+    def physical_time(self) -> float:
+        """Physical time of the unrescaled gas, in units of lambda / sqrt(T0)."""
+        return self._state.physical_time
+
+    @property
     def theta(self) -> float:
         """Physical mean temperature relative to T0 (sim temperature over Lambda^2)."""
-        return self.temperature_sim() * math.exp(-2.0 * self.state.log_scale)
+        return self.temperature_sim() * math.exp(-2.0 * self.log_scale)
+
+    def speed_moments(self) -> tuple[float, float]:
+        """Mean of |v|^2 and of |v|^4 of the current velocities, in one pass.
+
+        The last step's rescale enters without being applied to the state (no extra
+        pass over the velocities; the values are those :attr:`state` would give).
+        """
+        return speed_moments(self._state.vel, self._mean, self._factor)
 
     def temperature_sim(self) -> float:
         """Granular temperature in simulation units (mean square peculiar velocity / d)."""
-        v = self.state.vel
-        return float(np.mean(np.sum(v * v, axis=1))) / self.config.dim
+        return self.speed_moments()[0] / self.config.dim
 
     def step(self) -> int:
         """One DSMC step: move, sort by cell, collide, rescale.  Returns the collisions."""

@@ -430,15 +430,29 @@ def _collide_cell(
 
 
 @nb.njit(cache=True)
-def speed_moments(vel: NDArray[np.float64]) -> tuple[float, float]:
-    """Mean of |v|^2 and of |v|^4 over the particles, in one pass (the HCS sampler)."""
+def speed_moments(
+    vel: NDArray[np.float64], mean: NDArray[np.float64], factor: float
+) -> tuple[float, float]:
+    """Mean of |c|^2 and of |c|^4 over the particles, ``c = (v - mean) * factor``, in one
+    pass (the HCS sampler).
+
+    ``mean`` and ``factor`` are a rescale not yet applied (zeros and one for none);
+    ``c`` is computed with the arithmetic of :func:`apply_rescale`, so the moments are
+    those of the rescaled velocities bit for bit, without writing them.
+    """
     n, d = vel.shape
+    mx, my = mean[0], mean[1]
+    mz = mean[2] if d == 3 else 0.0
     m2 = 0.0
     m4 = 0.0
     for i in range(n):
-        c2 = 0.0
-        for k in range(d):
-            c2 += vel[i, k] * vel[i, k]
+        x = (vel[i, 0] - mx) * factor
+        y = (vel[i, 1] - my) * factor
+        if d == 3:
+            z = (vel[i, 2] - mz) * factor
+            c2 = x * x + y * y + z * z
+        else:
+            c2 = x * x + y * y
         m2 += c2
         m4 += c2 * c2
     return m2 / n, m4 / n
@@ -537,9 +551,13 @@ def rescale_factors(
 def apply_rescale(vel: NDArray[np.float64], mean: NDArray[np.float64], factor: float) -> None:
     """``vel = (vel - mean) * factor`` in place (the same arithmetic as the fused move)."""
     n, d = vel.shape
+    mx, my = mean[0], mean[1]
+    mz = mean[2] if d == 3 else 0.0
     for i in range(n):
-        for k in range(d):
-            vel[i, k] = (vel[i, k] - mean[k]) * factor
+        vel[i, 0] = (vel[i, 0] - mx) * factor
+        vel[i, 1] = (vel[i, 1] - my) * factor
+        if d == 3:
+            vel[i, 2] = (vel[i, 2] - mz) * factor
 
 
 @nb.njit(cache=True)

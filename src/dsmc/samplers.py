@@ -13,7 +13,6 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dsmc.core import T0, DSMCSimulation, reference_frequency
-from dsmc.kernels import speed_moments
 from ns_granular.observables import shear_observables
 from ns_granular.transport import zeta_star
 
@@ -53,24 +52,24 @@ class HCSSampler(Sampler):
     name = "hcs"
 
     def measure(self, sim: DSMCSimulation) -> dict[str, Any]:
-        c, s = sim.config, sim.state
+        c = sim.config
         d = c.dim
-        mean_c2, m4 = speed_moments(s.vel)  # one compiled pass, no temporaries
+        mean_c2, m4 = sim.speed_moments()  # one compiled pass, the state left as it is
         t_sim = mean_c2 / d
         a2 = m4 / (d * (d + 2) * t_sim**2) - 1
-        theta = t_sim * math.exp(-2 * s.log_scale)
+        theta = t_sim * math.exp(-2 * sim.log_scale)
         nu0 = reference_frequency(T0, d)  # eq. 3.3 at T0, lambda = 1
         zeta0 = float(zeta_star(c.alpha, d)) * nu0
-        t_haff = T0 / (1 + 0.5 * zeta0 * s.physical_time) ** 2
+        t_haff = T0 / (1 + 0.5 * zeta0 * sim.physical_time) ** 2
         return {
             "theta": theta,
-            "log_theta": math.log(t_sim) - 2 * s.log_scale,
+            "log_theta": math.log(t_sim) - 2 * sim.log_scale,
             "theta_over_TH": theta / t_haff,
             "energy_per_particle": 0.5 * mean_c2,
             "v4_moment": m4,
             "a2": a2,
-            "physical_time": s.physical_time,
-            "log_scale": s.log_scale,
+            "physical_time": sim.physical_time,
+            "log_scale": sim.log_scale,
         }
 
 

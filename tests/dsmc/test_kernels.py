@@ -180,9 +180,14 @@ def test_nearest_partner_matches_brute_force(rng) -> None:
 def test_speed_moments_match_numpy(dim, rng) -> None:
     vel = rng.standard_normal((1000, dim))
     c2 = np.sum(vel * vel, axis=1)
-    m2, m4 = K.speed_moments(vel)
+    m2, m4 = K.speed_moments(vel, np.zeros(dim), 1.0)
     assert m2 == pytest.approx(float(c2.mean()), rel=1e-13)
     assert m4 == pytest.approx(float(np.mean(c2 * c2)), rel=1e-13)
+    # a pending rescale: the moments of the rescaled velocities, bit for bit
+    mean, factor = rng.normal(0, 0.1, dim), 1.07
+    rescaled = vel.copy()
+    K.apply_rescale(rescaled, mean, factor)
+    assert K.speed_moments(vel, mean, factor) == K.speed_moments(rescaled, np.zeros(dim), 1.0)
 
 
 def test_rescale_matches_reference(rng) -> None:
