@@ -25,6 +25,7 @@ import warnings
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -32,11 +33,14 @@ from dsmc.kernels import (
     PARTNER_CELL,
     PARTNER_NEAREST,
     apply_rescale,
+    collide_blocks,
     collide_cells,
     move_and_index,
+    move_and_index_parallel,
     rescale,
     rescale_factors,
     scatter_by_cell,
+    scatter_by_cell_parallel,
     speed_moments,
     velocity_sums,
 )
@@ -88,6 +92,10 @@ DEFAULT_DT = 0.075
 MCS_SAMPLE_EVERY = 8
 #: Simulation temperature (energy per particle d T0 / 2).
 T0 = 1.0
+#: Blocks of consecutive cells of a ``parallel`` run, each colliding with its own
+#: random stream: enough to balance two to a few dozen threads, and fixed, so that the
+#: result does not depend on the number of threads.
+PARALLEL_BLOCKS = 64
 
 
 @dataclass(frozen=True)
@@ -168,6 +176,14 @@ class DSMCConfig(SceneBacked):
         Seed of the initial state and of the collision stream.
     collisions
         Collision-partner selection, a name in :data:`COLLISION_SCHEMES`.
+    parallel
+        Run the step on numba's threads (``NUMBA_NUM_THREADS`` or
+        :func:`numba.set_num_threads`).  The collisions then run in
+        :data:`PARALLEL_BLOCKS` blocks of cells, each with its own random stream: the
+        result is the same bit for bit for every number of threads, but it is another
+        realisation than the serial run's with the same seed.  It pays for large runs
+        (about 1.6 times faster on two cores at 2e5 to 1e6 particles,
+        ``benchmarks/dsmc_speed.py``); ensembles are better run one seed per core.
     """
 
     scene: Scene
@@ -177,6 +193,7 @@ class DSMCConfig(SceneBacked):
     dt: float = DEFAULT_DT
     seed: int = 0
     collisions: str = "cell"
+    parallel: bool = False
 
     def __post_init__(self) -> None:
         get_collision_scheme(self.collisions)
@@ -188,6 +205,9 @@ class DSMCConfig(SceneBacked):
             raise ValueError(msg)
         check_positive(self.cell_size, "--cell-size")
         check_positive(self.dt, "--dt")
+        if not isinstance(self.parallel, bool):
+            msg = f"parallel must be True or False, got {self.parallel!r}"
+            raise ValueError(msg)
         check_integer(self.seed, "--seed", minimum=0)
         if self.dt > MAX_DT_REFUSE:
             msg = (
@@ -241,6 +261,11 @@ class DSMCConfig(SceneBacked):
             density = self.particles_per_cell / self.cell_length**d
             return NEAREST_WALL_FACTOR * math.gamma(1 + 1 / d) / (density * omega) ** (1 / d)
         return RANDOM_PAIR_DISTANCE[d] * self.cell_length
+
+    @property
+    def rng_shape(self) -> tuple[int, ...]:
+        """Shape of the collision generator's state: one stream, or one per block."""
+        return (PARALLEL_BLOCKS, 4) if self.parallel else (4,)
 
     @property
     def cells_per_side(self) -> int:
@@ -390,6 +415,11 @@ class DSMCSimulation:
         self._scheme = get_collision_scheme(config.collisions)
         self._tags2 = np.empty((n if self._scheme.tagged else 0, 2), dtype=np.int64)
         self._rate = config.cross_section * config.time_step / config.cell_length**d
+        # parallel runs: per-chunk cell counts (any number of chunks sorts alike) and
+        # per-block collision sums, added in block order
+        self._chunk_counts = np.zeros((0, config.n_cells + 1), dtype=np.int64)
+        self._block_sums = np.zeros((PARALLEL_BLOCKS, d + 1))
+        self._block_separation = np.zeros((PARALLEL_BLOCKS, 2))
         self._energy = 0.5 * d * T0
         # the rescale of a step is applied in the next step's move pass (saving a pass
         # over the velocities); ``state`` applies it first when someone looks
@@ -462,9 +492,17 @@ class DSMCSimulation:
             vel=self._vel2.copy(),
             gmax=gmax,
             remainder=np.zeros(config.n_cells),
-            rng=make_rng_state(config.seed, stream=1),
+            rng=self.collision_streams(config),
             tags=self._tags2.copy(),
         )
+
+    @staticmethod
+    def collision_streams(config: DSMCConfig) -> NDArray[np.uint64]:
+        """Initial state of the collision generator: stream 1 of the seed, or streams
+        2, 3, ... for the blocks of a parallel run."""
+        if not config.parallel:
+            return make_rng_state(config.seed, stream=1)
+        return np.stack([make_rng_state(config.seed, stream=2 + k) for k in range(PARALLEL_BLOCKS)])
 
     @property
     def tau(self) -> float:
@@ -502,38 +540,23 @@ class DSMCSimulation:
         """One DSMC step: move, sort by cell, collide, rescale.  Returns the collisions."""
         c, s = self.config, self._state
         dt = c.time_step
-        move_and_index(
-            s.pos,
-            s.vel,
-            dt,
-            c.L,
-            c.cells_per_side,
-            self._cell,
-            self._mean,
-            self._factor,
-            self._start,
-        )
-        scatter_by_cell(
-            self._cell, s.pos, s.vel, self._pos2, self._vel2, self._start, s.tags, self._tags2
-        )
-        s.pos, self._pos2 = self._pos2, s.pos
-        s.vel, self._vel2 = self._vel2, s.vel
-        s.tags, self._tags2 = self._tags2, s.tags
-        ncoll = collide_cells(
-            s.pos,
-            s.vel,
-            self._start,
-            s.gmax,
-            s.remainder,
-            self._rate,
-            c.alpha,
-            s.rng,
-            self._sums,
-            self._scheme.partner,
-            s.tags,
-            s.separation,
-            s.step % MCS_SAMPLE_EVERY == 0,
-        )
+        if c.parallel:
+            ncoll = self._parallel_passes(dt)
+        else:
+            move_and_index(
+                s.pos, s.vel, dt, c.L, c.cells_per_side, self._cell, self._mean, self._factor,
+                self._start,
+            )  # fmt: skip
+            scatter_by_cell(
+                self._cell, s.pos, s.vel, self._pos2, self._vel2, self._start, s.tags,
+                self._tags2,
+            )  # fmt: skip
+            self._swap_buffers()
+            ncoll = collide_cells(
+                s.pos, s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng,
+                self._sums, self._scheme.partner, s.tags, s.separation,
+                s.step % MCS_SAMPLE_EVERY == 0,
+            )  # fmt: skip
         s.physical_time += dt * math.exp(s.log_scale)
         # gmax is a running maximum in simulation units, where the rescaled velocities
         # keep their scale; scaling it by the factor would compound the per-step
@@ -544,4 +567,37 @@ class DSMCSimulation:
         s.collisions += ncoll
         s.time += dt
         s.step += 1
+        return ncoll
+
+    def _swap_buffers(self) -> None:
+        s = self._state
+        s.pos, self._pos2 = self._pos2, s.pos
+        s.vel, self._vel2 = self._vel2, s.vel
+        s.tags, self._tags2 = self._tags2, s.tags
+
+    def _parallel_passes(self, dt: float) -> int:
+        """The move, sort and collisions of a parallel step; returns the collisions."""
+        c, s = self.config, self._state
+        threads = numba.get_num_threads()
+        if self._chunk_counts.shape[0] != threads:
+            self._chunk_counts = np.zeros((threads, c.n_cells + 1), dtype=np.int64)
+        move_and_index_parallel(
+            s.pos, s.vel, dt, c.L, c.cells_per_side, self._cell, self._mean, self._factor,
+            self._chunk_counts,
+        )  # fmt: skip
+        scatter_by_cell_parallel(
+            self._cell, s.pos, s.vel, self._pos2, self._vel2, self._chunk_counts, self._start,
+            s.tags, self._tags2,
+        )  # fmt: skip
+        self._swap_buffers()
+        self._block_separation[:] = 0.0
+        ncoll = collide_blocks(
+            s.pos, s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng,
+            self._block_sums, self._scheme.partner, s.tags, self._block_separation,
+            s.step % MCS_SAMPLE_EVERY == 0,
+        )  # fmt: skip
+        self._sums[:] = 0.0
+        for k in range(PARALLEL_BLOCKS):  # in block order: the same sums for any threads
+            self._sums += self._block_sums[k]
+            s.separation += self._block_separation[k]
         return ncoll

@@ -15,6 +15,7 @@ import math
 
 import numba as nb
 import numpy as np
+from numba import prange
 from numpy.typing import NDArray
 
 from dsmc.rng import RNGWords, draw, load, store
@@ -23,16 +24,19 @@ __all__ = [
     "PARTNER_CELL",
     "PARTNER_NEAREST",
     "apply_rescale",
+    "collide_blocks",
     "collide_cells",
     "collide_pair",
     "counting_sort",
     "move_and_index",
+    "move_and_index_parallel",
     "nearest_partner",
     "plane_moments",
     "rescale",
     "rescale_factors",
     "sample_direction",
     "scatter_by_cell",
+    "scatter_by_cell_parallel",
     "slab_moments",
     "speed_moments",
     "velocity_sums",
@@ -67,17 +71,61 @@ def move_and_index(
     step, see :func:`rescale_factors`; pass zeros and one for none), in the same pass.
     Cells are numbered row-major over the d axes (x slowest); ``counts[c + 1]``
     receives the occupancy of cell c, ready for :func:`scatter_by_cell`.
+    """
+    counts[:] = 0
+    _move_range(pos, vel, 0, pos.shape[0], dt, box, cells_per_side, cell, mean, factor, counts)
+
+
+@nb.njit(parallel=True, cache=True)
+def move_and_index_parallel(
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    dt: float,
+    box: float,
+    cells_per_side: int,
+    cell: NDArray[np.int64],
+    mean: NDArray[np.float64],
+    factor: float,
+    chunk_counts: NDArray[np.int64],
+) -> None:
+    """:func:`move_and_index` on numba's threads, in ``B = len(chunk_counts)`` chunks of
+    consecutive particles; ``chunk_counts[b, c + 1]`` receives chunk b's occupancy of
+    cell c, ready for :func:`scatter_by_cell_parallel`.  Positions, velocities and
+    cells are the serial kernel's, bit for bit, for any B."""
+    n = pos.shape[0]
+    chunks = chunk_counts.shape[0]
+    for b in prange(chunks):
+        counts = chunk_counts[b]
+        counts[:] = 0
+        lo, hi = b * n // chunks, (b + 1) * n // chunks
+        _move_range(pos, vel, lo, hi, dt, box, cells_per_side, cell, mean, factor, counts)
+
+
+@nb.njit(cache=True)
+def _move_range(
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    lo: int,
+    hi: int,
+    dt: float,
+    box: float,
+    cells_per_side: int,
+    cell: NDArray[np.int64],
+    mean: NDArray[np.float64],
+    factor: float,
+    counts: NDArray[np.int64],
+) -> None:
+    """The move of particles [lo, hi), adding to ``counts`` (see :func:`move_and_index`).
 
     The axes are written out (d is 2 or 3) rather than looped over: numba then keeps
     the particle in registers, which makes the pass about 15% faster.
     """
-    n, d = pos.shape
+    d = pos.shape[1]
     scale = cells_per_side / box
     top = cells_per_side - 1
-    counts[:] = 0
     mx, my = mean[0], mean[1]
     mz = mean[2] if d == 3 else 0.0
-    for i in range(n):
+    for i in range(lo, hi):
         vx = (vel[i, 0] - mx) * factor
         vy = (vel[i, 1] - my) * factor
         vel[i, 0] = vx
@@ -136,13 +184,65 @@ def scatter_by_cell(
     on entry (from :func:`move_and_index`) and the first index of cell c + 1 on exit.
 
     ``tags`` (particle id, last partner id) move with the particles when not empty."""
-    n, d = pos.shape
-    with_tags = tags.shape[0] > 0
     n_cells = start.shape[0] - 1
     for c in range(n_cells):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
-    for i in range(n):
+    _scatter_range(cell, pos, vel, pos_out, vel_out, fill, 0, pos.shape[0], tags, tags_out)
+
+
+@nb.njit(parallel=True, cache=True)
+def scatter_by_cell_parallel(
+    cell: NDArray[np.int64],
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    pos_out: NDArray[np.float64],
+    vel_out: NDArray[np.float64],
+    chunk_counts: NDArray[np.int64],
+    start: NDArray[np.int64],
+    tags: NDArray[np.int64],
+    tags_out: NDArray[np.int64],
+) -> None:
+    """:func:`scatter_by_cell` on numba's threads, from the chunk counts of
+    :func:`move_and_index_parallel` (overwritten); ``start`` receives the cell offsets.
+
+    Chunk b's particles of cell c go after those of chunks < b, so the order is the
+    serial stable sort's, bit for bit, for any number of chunks."""
+    n = pos.shape[0]
+    chunks = chunk_counts.shape[0]
+    n_cells = start.shape[0] - 1
+    start[0] = 0
+    for c in range(n_cells):
+        first = start[c]
+        for b in range(chunks):
+            k = chunk_counts[b, c + 1]
+            chunk_counts[b, c + 1] = first
+            first += k
+        start[c + 1] = first
+    for b in prange(chunks):
+        lo, hi = b * n // chunks, (b + 1) * n // chunks
+        fill = chunk_counts[b, 1:]
+        _scatter_range(cell, pos, vel, pos_out, vel_out, fill, lo, hi, tags, tags_out)
+
+
+@nb.njit(cache=True)
+def _scatter_range(
+    cell: NDArray[np.int64],
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    pos_out: NDArray[np.float64],
+    vel_out: NDArray[np.float64],
+    fill: NDArray[np.int64],
+    lo: int,
+    hi: int,
+    tags: NDArray[np.int64],
+    tags_out: NDArray[np.int64],
+) -> None:
+    """Particles [lo, hi) to ``fill[cell]``, advancing ``fill`` (see
+    :func:`scatter_by_cell`)."""
+    d = pos.shape[1]
+    with_tags = tags.shape[0] > 0
+    for i in range(lo, hi):
         c = cell[i]
         j = fill[c]
         fill[c] = j + 1
@@ -289,6 +389,41 @@ def collide_cells(
         pos, vel, start, gmax, remainder, rate, alpha, rng, sums, partner, tags, separation,
         measure,
     )  # fmt: skip
+
+
+@nb.njit(parallel=True, cache=True)
+def collide_blocks(
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    start: NDArray[np.int64],
+    gmax: NDArray[np.float64],
+    remainder: NDArray[np.float64],
+    rate: float,
+    alpha: float,
+    rngs: NDArray[np.uint64],
+    sums: NDArray[np.float64],
+    partner: int,
+    tags: NDArray[np.int64],
+    separation: NDArray[np.float64],
+    measure: bool,
+) -> int:
+    """:func:`collide_cells` on numba's threads, in ``K = len(rngs)`` blocks of
+    consecutive cells, block k with its own generator ``rngs[k]``.
+
+    ``sums`` (K, d + 1) and ``separation`` (K, 2) receive each block's sums; the caller
+    adds them in block order.  Cells are independent within a step, so the result
+    depends on K but not on the number of threads.
+    """
+    blocks = rngs.shape[0]
+    n_cells = start.shape[0] - 1
+    counts = np.zeros(blocks, dtype=np.int64)
+    for k in prange(blocks):
+        lo, hi = k * n_cells // blocks, (k + 1) * n_cells // blocks
+        counts[k] = collide_cells(
+            pos, vel, start[lo : hi + 1], gmax[lo:hi], remainder[lo:hi], rate, alpha, rngs[k],
+            sums[k], partner, tags, separation[k], measure,
+        )  # fmt: skip
+    return int(counts.sum())
 
 
 @nb.njit(inline="always", cache=True)

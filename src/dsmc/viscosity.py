@@ -170,7 +170,11 @@ def measure_viscosity(
         errors={"eta_eff": eta_err, "rate": err},
         wall_s=time.perf_counter() - t0,
         cost={"particle_steps": work},
-        extra={"mcs_over_lambda": float(np.mean(mcs)), "collisions_scheme": config.collisions},
+        extra={
+            "mcs_over_lambda": float(np.mean(mcs)),
+            "collisions_scheme": config.collisions,
+            "parallel": config.parallel,
+        },
         dataset=ds,
         seeds=seeds,
         rate=rate,

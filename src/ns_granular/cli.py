@@ -100,6 +100,16 @@ def emit(result: Any, args: argparse.Namespace, *, title: str, out: str | None =
     return 0
 
 
+def _add_parallel_arg(parser: argparse.ArgumentParser) -> None:
+    """``--parallel``: one DSMC run on numba's threads (see DSMCConfig.parallel)."""
+    parser.add_argument(
+        "--parallel",
+        action="store_true",
+        help="run the step on numba's threads (NUMBA_NUM_THREADS): about 1.6x on two "
+        "cores; the same result for any thread count, another realisation than serial",
+    )
+
+
 def _add_scene_args(p: argparse.ArgumentParser, *, need_length: bool) -> None:
     p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="restitution coefficient")
     p.add_argument("--dim", type=int, default=DEFAULT_DIM, help="dimension, 2 or 3")
@@ -319,7 +329,12 @@ def cmd_dsmc_shear(args: argparse.Namespace) -> int:
         raise ValueError(msg)
     scene = _scene(args, default_L=DEFAULT_L)
     scene.require_shear_box()
-    options = {"cell_size": args.cell_size, "dt": args.dt, "seed": args.seed}
+    options = {
+        "cell_size": args.cell_size,
+        "dt": args.dt,
+        "seed": args.seed,
+        "parallel": args.parallel,
+    }
     if args.particles is None:
         dsmc = DSMCConfig.from_per_cell(scene, args.per_cell, **options)
     else:
@@ -424,6 +439,7 @@ def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
         dt=args.dt,
         seed=args.seed,
         collisions=args.collisions,
+        parallel=args.parallel,
     )
     try:
         res = run_hcs(
@@ -464,6 +480,7 @@ def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
         dt=args.dt,
         seed=args.seed,
         collisions=args.collisions,
+        parallel=args.parallel,
     )
     res = measure_viscosity(cfg, seeds=args.seeds, tau_end=args.tau)
     res.extra.update(particles=cfg.particles, cell_size=cfg.cell_length, dt=cfg.dt)
@@ -671,6 +688,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="cell",
         help="collision-partner selection (nearest: nearest neighbour, no repeat)",
     )
+    _add_parallel_arg(h)
 
     v = dsub.add_parser("viscosity", help="effective shear viscosity from shear-wave decay")
     _add_scene_args(v, need_length=False)
@@ -683,6 +701,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--seed", type=int, default=11, help="first seed")
     v.add_argument("--tau", type=float, default=40.0, help="collisions per particle per seed")
     v.add_argument("--out", default=None)
+    _add_parallel_arg(v)
 
     sh = dsub.add_parser("shear", help="the free shear state, with standard errors")
     _add_scene_args(sh, need_length=True)
@@ -718,6 +737,7 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("--checkpoint-every", type=float, default=50.0, dest="checkpoint_every")
     sh.add_argument("--resume", action="store_true", help="continue from --checkpoint")
     sh.add_argument("--progress", action="store_true")
+    _add_parallel_arg(sh)
 
     p = sub.add_parser("sweep", help="a model over (alpha, L/L_c, seed) on dask.distributed")
     p.add_argument("--model", choices=("dsmc", "newton", "paper", "wnl"), default="dsmc")

@@ -107,6 +107,64 @@ def test_move_and_sort_match_reference(dim, rng) -> None:
     np.testing.assert_array_equal(counts, ref[2])
 
 
+@pytest.mark.parametrize("chunks", [1, 3])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_parallel_move_and_sort_equal_serial(dim, chunks, rng) -> None:
+    """Chunked move and sort give the serial kernels' arrays bit for bit."""
+    box, m = 7.0, 5
+    pos, vel = _particles(501, dim, box, rng)
+    vel *= 3.0
+    mean, factor = rng.normal(0, 0.1, dim), 1.03
+    tags = np.stack([np.arange(len(pos)), rng.integers(-1, len(pos), len(pos))], axis=1)
+    out = []
+    for parallel in (False, True):
+        p, v, cell = pos.copy(), vel.copy(), np.empty(len(pos), np.int64)
+        p2, v2, t2 = np.empty_like(p), np.empty_like(v), np.empty_like(tags)
+        start = np.zeros(m**dim + 1, np.int64)
+        if parallel:
+            counts = np.zeros((chunks, m**dim + 1), np.int64)
+            K.move_and_index_parallel(p, v, 0.9, box, m, cell, mean, factor, counts)
+            K.scatter_by_cell_parallel(cell, p, v, p2, v2, counts, start, tags, t2)
+        else:
+            K.move_and_index(p, v, 0.9, box, m, cell, mean, factor, start)
+            K.scatter_by_cell(cell, p, v, p2, v2, start, tags, t2)
+        out.append((p2, v2, t2, start, cell))
+    for a, b in zip(*out, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("partner", [K.PARTNER_CELL, K.PARTNER_NEAREST])
+def test_collide_blocks_match_reference_per_block(partner, rng) -> None:
+    """Each block of cells collides with its own stream, as the reference does."""
+    dim, n_cells, per, blocks = 2, 7, 20, 3
+    vel = rng.standard_normal((n_cells * per, dim))
+    pos = rng.uniform(0, 1, (n_cells * per, dim))
+    start = np.arange(0, n_cells * per + 1, per, dtype=np.int64)
+    tags = np.stack([np.arange(n_cells * per), np.full(n_cells * per, -1)], axis=1)
+    gmax, rem = np.full(n_cells, 2.0), rng.uniform(0, 1, n_cells)
+    rngs = np.stack([make_rng_state(5, stream=k) for k in range(blocks)])
+    v1, g1, r1, s1, t1 = vel.copy(), gmax.copy(), rem.copy(), rngs.copy(), tags.copy()
+    sums, sep = np.zeros((blocks, dim + 1)), np.zeros((blocks, 2))
+    n1 = K.collide_blocks(pos, v1, start, g1, r1, 0.05, 0.8, s1, sums, partner, t1, sep, True)
+    v2, g2, r2, s2, t2 = vel.copy(), gmax.copy(), rem.copy(), rngs.copy(), tags.copy()
+    n2 = 0
+    for k in range(blocks):
+        lo, hi = k * n_cells // blocks, (k + 1) * n_cells // blocks
+        sep2 = np.zeros(2)
+        n2 += R.collide_cells_reference(
+            pos, v2, start[lo : hi + 1], g2[lo:hi], r2[lo:hi], 0.05, 0.8, s2[k], partner, t2,
+            sep2,
+        )  # fmt: skip
+        np.testing.assert_allclose(sep[k], sep2, rtol=1e-13)
+        block = slice(start[lo], start[hi])
+        np.testing.assert_allclose(sums[k, :dim], v2[block].sum(axis=0), atol=1e-12)
+    assert n1 == n2 > 0
+    np.testing.assert_allclose(v1, v2, atol=1e-13)
+    np.testing.assert_array_equal(s1, s2)
+    np.testing.assert_array_equal(t1, t2)
+    np.testing.assert_allclose(g1, g2, rtol=1e-14)
+
+
 @pytest.mark.parametrize("partner", [K.PARTNER_CELL, K.PARTNER_NEAREST])
 @pytest.mark.parametrize("dim", [2, 3])
 def test_collide_cells_matches_reference(dim, partner, rng) -> None:

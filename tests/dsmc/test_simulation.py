@@ -6,6 +6,7 @@ import dataclasses
 import json
 import math
 
+import numba
 import numpy as np
 import pytest
 from scipy import stats
@@ -49,7 +50,9 @@ def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
     assert ds.attrs["seed"] == 1
 
 
-def _relax_from_uniform_speed(dim: int, seed: int, collisions: str = "cell") -> DSMCSimulation:
+def _relax_from_uniform_speed(
+    dim: int, seed: int, collisions: str = "cell", *, parallel: bool = False
+) -> DSMCSimulation:
     # cells of lambda/2: an equilibrium gas is blind to the cell size
     cfg = DSMCConfig(
         Scene(1.0, dim, L=10.0 if dim == 2 else 5.0),
@@ -58,6 +61,7 @@ def _relax_from_uniform_speed(dim: int, seed: int, collisions: str = "cell") -> 
         dt=0.15,
         seed=seed,
         collisions=collisions,
+        parallel=parallel,
     )
     sim = DSMCSimulation(cfg)
     v = sim.state.vel
@@ -68,12 +72,14 @@ def _relax_from_uniform_speed(dim: int, seed: int, collisions: str = "cell") -> 
 
 
 @pytest.mark.filterwarnings("ignore:the expected mean collision")  # equilibrium: blind to it
-@pytest.mark.parametrize("collisions", sorted(COLLISION_SCHEMES))
+@pytest.mark.parametrize(
+    ("collisions", "parallel"), [*((c, False) for c in sorted(COLLISION_SCHEMES)), ("cell", True)]
+)
 @pytest.mark.parametrize("dim", [2, 3])
 def test_elastic_gas_relaxes_to_maxwellian_and_collides_at_boltzmann_rate(
-    dim: int, collisions: str
+    dim: int, collisions: str, parallel: bool
 ) -> None:
-    sim = _relax_from_uniform_speed(dim, seed=4, collisions=collisions)
+    sim = _relax_from_uniform_speed(dim, seed=4, collisions=collisions, parallel=parallel)
     before = sim.state.vel[:, 0] / math.sqrt(sim.temperature_sim())
     assert stats.kstest(before, "norm").pvalue < P_MIN  # the test can fail
     while sim.tau < 10:
@@ -89,6 +95,31 @@ def test_elastic_gas_relaxes_to_maxwellian_and_collides_at_boltzmann_rate(
     assert freq == pytest.approx(mean_speed(1.0, dim), rel=0.01)
 
 
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+@pytest.mark.parametrize("collisions", sorted(COLLISION_SCHEMES))
+def test_parallel_run_is_the_same_for_any_thread_count(collisions: str) -> None:
+    """The parallel step sorts alike for any number of chunks, and its collision blocks
+    have their own streams: one and two threads give the same run bit for bit."""
+    cfg = dataclasses.replace(_hcs_config(0.8, 2), collisions=collisions, parallel=True)
+    runs = []
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            sim = DSMCSimulation(cfg)
+            for _ in range(30):
+                sim.step()
+            runs.append(sim.state)
+    finally:
+        numba.set_num_threads(before)
+    for key in ("pos", "vel", "gmax", "remainder", "rng", "tags", "separation"):
+        np.testing.assert_array_equal(getattr(runs[0], key), getattr(runs[1], key))
+    serial = DSMCSimulation(dataclasses.replace(cfg, parallel=False))
+    for _ in range(30):
+        serial.step()
+    assert not np.array_equal(serial.state.vel, runs[0].vel)  # another realisation
+
+
 def test_same_seed_same_run() -> None:
     cfg = _hcs_config(0.9, 2)
     a, b = DSMCSimulation(cfg), DSMCSimulation(cfg)
@@ -102,9 +133,11 @@ def test_same_seed_same_run() -> None:
     assert not np.array_equal(a.state.vel[:10], c.state.vel[:10])
 
 
-@pytest.mark.parametrize("collisions", sorted(COLLISION_SCHEMES))
-def test_restart_is_bit_for_bit(tmp_path, collisions: str) -> None:
-    cfg = dataclasses.replace(_hcs_config(0.8, 2), collisions=collisions)
+@pytest.mark.parametrize(
+    ("collisions", "parallel"), [*((c, False) for c in sorted(COLLISION_SCHEMES)), ("cell", True)]
+)
+def test_restart_is_bit_for_bit(tmp_path, collisions: str, parallel: bool) -> None:
+    cfg = dataclasses.replace(_hcs_config(0.8, 2), collisions=collisions, parallel=parallel)
     path = tmp_path / "ck.npz"
     straight = Runner(DSMCSimulation(cfg), [HCSSampler(), ModeSampler()], sample_every=2.0)
     straight.run(30)
@@ -316,11 +349,16 @@ MD_HCS = {0.8: (-0.11952, 0.00005, -0.0141, 0.0003), 0.9: (-0.06308, 0.00002, -0
 
 
 @pytest.mark.filterwarnings("ignore:the expected mean collision")
-@pytest.mark.parametrize("alpha", sorted(MD_HCS))
-def test_hcs_matches_event_driven_md(alpha: float) -> None:
+@pytest.mark.parametrize(
+    ("alpha", "parallel"), [*((a, False) for a in sorted(MD_HCS)), (0.9, True)]
+)
+def test_hcs_matches_event_driven_md(alpha: float, parallel: bool) -> None:
     """Random partners (the default) reproduce MD's cooling per collision and a2 within
-    3 combined sigma (hard spheres, cells of one lambda, dt 0.15, tau 300)."""
-    cfg = DSMCConfig(Scene(alpha, 3, L=10.0), 30 * 10**3, cell_size=1.0, dt=0.15, seed=1)
+    3 combined sigma (hard spheres, cells of one lambda, dt 0.15, tau 300); so do the
+    parallel run's block streams."""
+    cfg = DSMCConfig(
+        Scene(alpha, 3, L=10.0), 30 * 10**3, cell_size=1.0, dt=0.15, seed=1, parallel=parallel
+    )
     res = run_hcs(cfg, 300)
     slope, slope_err, a2, a2_err = MD_HCS[alpha]
     assert abs(res.dlnT_dtau - slope) < 3 * math.hypot(res.dlnT_dtau_stderr, slope_err)
