@@ -4,14 +4,16 @@ Setting of the issue: time step 0.15 mean free times, 30 particles per cell of s
 lambda/2 (the square box is sized for that), collisions included, alpha = 0.9.
 Prints, in the same run:
 
-* numba kernels: particle-steps/s and collisions/s (median of repeats), without and
-  with the HCS sampler called once per collision per particle (every 7 steps);
+* numba kernels on one core: particle-steps/s and collisions/s (median of repeats),
+  without and with the HCS sampler called once per collision per particle (every 7
+  steps), and the ``parallel`` option on numba's threads (with the sampler);
 * a plain vectorised-numpy implementation of the same algorithm, and the ratio;
 * the machine's memory-copy bandwidth, and the fraction of the bandwidth roofline
   reached for the bytes a step must touch;
+* where a serial step spends its time: the move, the sort and the collisions, in ns
+  per particle;
+* the collision schemes' speeds;
 * cost per particle-step from N = 1e4 to 1e7 (linear scaling, no cache cliff).
-
-numba runs single-threaded (NUMBA_NUM_THREADS is irrelevant: the kernels are serial).
 
 Command::
 
@@ -26,9 +28,11 @@ import math
 import statistics
 import time
 
+import numba
 import numpy as np
 
 from dsmc.core import COLLISION_SCHEMES, DSMCConfig, DSMCSimulation
+from dsmc.kernels import collide_cells, move_and_index, rescale_factors, scatter_by_cell
 from dsmc.samplers import HCSSampler
 from ns_granular.scene import Scene
 
@@ -43,17 +47,29 @@ SAMPLE_EVERY_STEPS = 7
 BYTES_PER_PARTICLE = 64 + 8 + 40 + 32 + 32
 
 
-def config(n: int, collisions: str = "cell") -> DSMCConfig:
+def config(n: int, collisions: str = "cell", *, parallel: bool = False) -> DSMCConfig:
     m = max(2, round(math.sqrt(n / PPC)))
     return DSMCConfig(
-        Scene(0.9, 2, L=m * CELL), n, cell_size=CELL, dt=0.15, seed=1, collisions=collisions
+        Scene(0.9, 2, L=m * CELL),
+        n,
+        cell_size=CELL,
+        dt=0.15,
+        seed=1,
+        collisions=collisions,
+        parallel=parallel,
     )
 
 
 def time_numba(
-    n: int, steps: int, repeats: int = 5, sample: bool = False, collisions: str = "cell"
+    n: int,
+    steps: int,
+    repeats: int = 5,
+    sample: bool = False,
+    collisions: str = "cell",
+    *,
+    parallel: bool = False,
 ) -> dict:
-    sim = DSMCSimulation(config(n, collisions))
+    sim = DSMCSimulation(config(n, collisions, parallel=parallel))
     sampler = HCSSampler()
     sim.step()  # compile / load cache
     rates, coll = [], []
@@ -123,6 +139,34 @@ def time_numpy(n: int, steps: int, repeats: int = 3) -> float:
     return statistics.median(rates)
 
 
+def pass_times(n: int, repeats: int = 15) -> dict[str, float]:
+    """ns per particle of each pass of a serial step (the fastest of ``repeats``)."""
+    sim = DSMCSimulation(config(n))
+    sim.step()
+    c, s = sim.config, sim._state
+    times: dict[str, list[float]] = {"move": [], "sort": [], "collide": []}
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        move_and_index(
+            s.pos, s.vel, c.time_step, c.L, c.cells_per_side, sim._cell, sim._mean,
+            sim._factor, sim._start,
+        )  # fmt: skip
+        t1 = time.perf_counter()
+        scatter_by_cell(sim._cell, s.pos, s.vel, sim._pos2, sim._vel2, sim._start, s.tags, s.tags)
+        s.pos, sim._pos2 = sim._pos2, s.pos
+        s.vel, sim._vel2 = sim._vel2, s.vel
+        t2 = time.perf_counter()
+        collide_cells(
+            s.pos, s.vel, sim._start, s.gmax, s.remainder, sim._rate, c.alpha, s.rng,
+            sim._sums, 0, s.tags, s.separation, False,
+        )  # fmt: skip
+        t3 = time.perf_counter()
+        sim._factor = rescale_factors(sim._sums, c.particles, sim._energy, sim._mean)
+        for key, dt in zip(times, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+            times[key].append(dt)
+    return {k: min(v) / n * 1e9 for k, v in times.items()}
+
+
 def bandwidth() -> float:
     """Memory-copy bandwidth (bytes read + written per second), median of 5."""
     a = np.ones(2**25)  # 256 MiB
@@ -141,24 +185,30 @@ def main() -> None:
     args = p.parse_args()
     bw = bandwidth()
     roof = bw / BYTES_PER_PARTICLE
+    threads = numba.get_num_threads()
     print(
         f"memory-copy bandwidth {bw / 1e9:.1f} GB/s -> roofline {roof:.3g} particle-steps/s"
-        f" at {BYTES_PER_PARTICLE} B per particle-step"
+        f" at {BYTES_PER_PARTICLE} B per particle-step; numba threads: {threads}"
     )
     print(
-        f"\n{'N':>10}{'numba steps/s':>16}{'coll/s':>12}{'+ sampler':>12}{'numpy steps/s':>16}"
-        f"{'numba/numpy':>13}{'roofline':>10}"
+        f"\n{'N':>10}{'numba steps/s':>16}{'coll/s':>12}{'+ sampler':>12}"
+        f"{'parallel+smp':>14}{'numpy steps/s':>16}{'numba/numpy':>13}{'roofline':>10}"
     )
     for n in (200_000, 1_000_000):
         steps = 40 if n <= 200_000 else 10
         nb_ = time_numba(n, steps)
         smp = time_numba(n, steps, sample=True)
+        par = time_numba(n, steps, sample=True, parallel=True)
         npy = time_numpy(n, max(3, steps // 4))
         print(
             f"{n:>10.0e}{nb_['steps_per_s']:>16.3g}{nb_['coll_per_s']:>12.3g}"
-            f"{smp['steps_per_s']:>12.3g}{npy:>16.3g}{nb_['steps_per_s'] / npy:>13.1f}"
-            f"{nb_['steps_per_s'] / roof:>10.2f}"
+            f"{smp['steps_per_s']:>12.3g}{par['steps_per_s']:>14.3g}{npy:>16.3g}"
+            f"{nb_['steps_per_s'] / npy:>13.1f}{smp['steps_per_s'] / roof:>10.2f}"
         )
+    print(f"\n{'N':>10}{'move ns':>10}{'sort ns':>10}{'collide ns':>12}  (serial, per particle)")
+    for n in (200_000, 1_000_000):
+        t = pass_times(n)
+        print(f"{n:>10.0e}{t['move']:>10.2f}{t['sort']:>10.2f}{t['collide']:>12.2f}")
     print(f"\n{'N':>10}{'scheme':>10}{'numba steps/s':>16}{'coll/s':>12}{'cost vs cell':>14}")
     for n in (200_000, 1_000_000):
         steps = 40 if n <= 200_000 else 10
