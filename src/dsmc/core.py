@@ -182,7 +182,7 @@ class DSMCConfig(SceneBacked):
         :data:`PARALLEL_BLOCKS` blocks of cells, each with its own random stream: the
         result is the same bit for bit for every number of threads, but it is another
         realisation than the serial run's with the same seed.  It pays for large runs
-        (about 1.6 times faster on two cores at 2e5 to 1e6 particles,
+        (1.3 to 1.7 times faster on two cores at 2e5 to 1e6 particles,
         ``benchmarks/dsmc_speed.py``); ensembles are better run one seed per core.
     """
 

@@ -105,7 +105,7 @@ def _add_parallel_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--parallel",
         action="store_true",
-        help="run the step on numba's threads (NUMBA_NUM_THREADS): about 1.6x on two "
+        help="run the step on numba's threads (NUMBA_NUM_THREADS): 1.3-1.7x on two "
         "cores; the same result for any thread count, another realisation than serial",
     )
 
