@@ -6,7 +6,9 @@ total cross section :math:`S_d` satisfy :math:`\sqrt 2 n S_d = 1`, so a pair in 
 of volume :math:`V_c` collides at rate :math:`S_d|g|/V_c`.
 
 Each kernel has a plain-python reference in :mod:`dsmc.reference` that the tests
-compare it against.
+compare it against.  The ``*_parallel`` kernels and :func:`collide_blocks` run the
+same work on numba's threads: the tests hold the parallel move and sort to the serial
+kernels bit for bit, and each collision block to the reference.
 """
 
 from __future__ import annotations
