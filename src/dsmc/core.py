@@ -596,8 +596,7 @@ class DSMCSimulation:
             self._block_sums, self._scheme.partner, s.tags, self._block_separation,
             s.step % MCS_SAMPLE_EVERY == 0,
         )  # fmt: skip
-        self._sums[:] = 0.0
-        for k in range(PARALLEL_BLOCKS):  # in block order: the same sums for any threads
-            self._sums += self._block_sums[k]
-            s.separation += self._block_separation[k]
+        # a fixed reduction over the blocks: the same sums for any number of threads
+        self._sums[:] = self._block_sums.sum(axis=0)
+        s.separation += self._block_separation.sum(axis=0)
         return ncoll

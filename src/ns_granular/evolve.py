@@ -420,9 +420,9 @@ def _expected_flow(config: EvolveConfig) -> float:
     The paper's amplitude, :math:`\\sqrt 2\\,\\tilde\\omega`, estimates it (0 where there
     is none).
     """
-    if config.geometry == "1d" or not config.scene.has_box or config.scene.ratio() <= 1:
+    if config.geometry == "1d":
         return 0.0
-    theory = config.scene.shear_theory
+    theory = config.scene.shear_theory  # None without a box, at or below L_c
     return 0.0 if theory is None else math.sqrt(2.0) * float(theory.omega_tilde)
 
 
