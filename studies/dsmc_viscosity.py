@@ -6,33 +6,54 @@ disks), averaged over seeds (:mod:`dsmc.viscosity`).  The effective reduced visc
 is fitted as eta(dx, dt) = eta_0 + a dx^2 + b dt^2 (the known scaling of DSMC errors)
 and each setting's error against the extrapolated eta_0 is printed with its cost.
 
-Expected runtime: about 6 minutes (2 cores).
+The defaults themselves rest on precise points: ``ns-granular dsmc viscosity --json``
+runs with many seeds at a few settings (about 30 core-minutes each), kept with their
+commands in ``docs/data/viscosity_per_cell.json``.  ``add`` files one run there;
+``precise`` pools the runs of each setting, fits
+eta = eta_0 + a dx^2 + b dt^2 + c [30 per cell] and prints the cheapest setting at a
+given bias with its work relative to the defaults (``--write`` stores pools and fit).
+
+Expected runtime: about 6 minutes (2 cores) for ``compute``; seconds for the rest.
 
 Commands::
 
     python studies/dsmc_viscosity.py compute --out out/viscosity.nc
     python studies/dsmc_viscosity.py plot out/viscosity.nc --png out/viscosity.png
+    ns-granular dsmc viscosity --alpha 0.95 --dim 2 --cell-size 0.16 --dt 0.09 \
+        --particles-per-cell 10 --seeds 144 --seed 1000 --json > run.json
+    python studies/dsmc_viscosity.py add docs/data/viscosity_per_cell.json run.json \
+        --command "ns-granular dsmc viscosity ... (as run)"
+    python studies/dsmc_viscosity.py precise docs/data/viscosity_per_cell.json --write
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import json
 import logging
+import math
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
-from dsmc.core import DSMCConfig
+from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DSMCConfig
 from dsmc.viscosity import measure_viscosity
-from ns_granular.io import read_dataset, write_dataset
+from ns_granular.io import atomic_write_bytes, read_dataset, write_dataset
 from ns_granular.plotting import save_figure
 from ns_granular.scene import Scene
 from ns_granular.theory import critical_length
 
 ALPHA = 0.95
 PPC = 30
+#: Viscosity bias, relative to the converged value, that the defaults are chosen for.
+BUDGET = 0.005
+#: Particles per cell of the converged value the precise fit reports (the offset
+#: term ``c`` is the difference at 30 per cell).
+FIT_PER_CELL = 10
 
 
 def compute(cells: list[float], dts: list[float], seeds: int, tau: float, out: str) -> None:
@@ -124,6 +145,154 @@ def plot(path: str, png: str) -> None:
     save_figure(fig, png)
 
 
+@dataclass(frozen=True)
+class Precise:
+    """The pooled precise runs of one setting (inverse-variance mean)."""
+
+    cell: float
+    dt: float
+    per_cell: float
+    eta: float
+    stderr: float
+    seeds: int
+    particle_steps: float
+
+
+@dataclass(frozen=True)
+class PreciseFit:
+    """``eta = eta_0 + a dx^2 + b dt^2 + c [per_cell != FIT_PER_CELL]``, weighted."""
+
+    coef: np.ndarray
+    cov: np.ndarray
+    chi2: float
+    dof: int
+
+    def bias(self, cell: float, dt: float) -> tuple[float, float]:
+        """Relative bias at ``FIT_PER_CELL`` and its standard error from the fit."""
+        eta0, a, b = self.coef[:3]
+        value = (a * cell**2 + b * dt**2) / eta0
+        grad = np.array([-value, cell**2, dt**2, 0.0]) / eta0
+        return float(value), float(math.sqrt(grad @ self.cov @ grad))
+
+
+def _key(result: dict) -> tuple[float, float, float]:
+    return (round(result["cell_size"], 6), round(result["dt"], 6), round(
+        result["particles"] / (round(result["L"] / result["cell_size"]) ** result["dim"]), 3
+    ))  # fmt: skip
+
+
+def add(path: str, result_file: str, command: str) -> None:
+    """File one ``dsmc viscosity --json`` result with its command (atomic rewrite)."""
+    data = json.loads(Path(path).read_text())
+    result = json.loads(Path(result_file).read_text())
+    cell, dt, per_cell = _key(result)
+    data["runs"].append(
+        {
+            "setting": f"{cell:g} lambda, dt {dt:g}",
+            "particles_per_cell": per_cell,
+            "command": command,
+            "result": result,
+        }
+    )
+    atomic_write_bytes(path, json.dumps(data, indent=1).encode())
+
+
+def pooled(data: dict) -> list[Precise]:
+    """The runs of each (cell, dt, per cell), pooled by inverse variance."""
+    groups: dict[tuple[float, float, float], list[dict]] = {}
+    for run in data["runs"]:
+        groups.setdefault(_key(run["result"]), []).append(run["result"])
+    out = []
+    for (cell, dt, per_cell), runs in sorted(groups.items()):
+        w = np.array([1 / r["eta_eff_stderr"] ** 2 for r in runs])
+        eta = float(np.sum(w * [r["eta_eff"] for r in runs]) / w.sum())
+        out.append(
+            Precise(
+                cell, dt, per_cell, eta, float(1 / math.sqrt(w.sum())),
+                sum(r["seeds"] for r in runs), float(sum(r["particle_steps"] for r in runs)),
+            )
+        )  # fmt: skip
+    return out
+
+
+def fit_precise(points: list[Precise]) -> PreciseFit:
+    """Weighted least squares over the pooled points (needs more than four)."""
+    A = np.array([[1.0, p.cell**2, p.dt**2, float(p.per_cell != FIT_PER_CELL)] for p in points])
+    y = np.array([p.eta for p in points])
+    w = 1 / np.array([p.stderr for p in points])
+    if len(points) <= A.shape[1]:
+        msg = f"the precise fit needs more than {A.shape[1]} settings, got {len(points)}"
+        raise ValueError(msg)
+    coef = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)[0]
+    cov = np.linalg.inv((A * w[:, None]).T @ (A * w[:, None]))
+    chi2 = float(np.sum(((A @ coef - y) * w) ** 2))
+    return PreciseFit(coef, cov, chi2, len(points) - A.shape[1])
+
+
+def cheapest(fit: PreciseFit, budget: float = BUDGET, dim: int = 2) -> tuple[float, float]:
+    """Cell size and time step of least work ``dx^-dim / dt`` at bias ``budget``.
+
+    On ``a dx^2 + b dt^2 = budget eta_0`` the work is least where the cells take
+    ``dim / (dim + 1)`` of the bias and the time step the rest (Lagrange).
+    """
+    eta0, a, b = fit.coef[:3]
+    if a <= 0 or b <= 0:
+        msg = f"the fitted coefficients a = {a:.3g}, b = {b:.3g} must be positive"
+        raise ValueError(msg)
+    total = budget * eta0
+    return math.sqrt(dim * total / ((dim + 1) * a)), math.sqrt(total / ((dim + 1) * b))
+
+
+def work(cell: float, dt: float, per_cell: float, dim: int = 2) -> float:
+    """Particle-steps per unit time and box volume (mean free paths and times)."""
+    return per_cell / (cell**dim * dt)
+
+
+def precise(path: str, write: bool = False) -> PreciseFit:
+    data = json.loads(Path(path).read_text())
+    points = pooled(data)
+    fit = fit_precise(points)
+    (eta0, a, b, c), err = fit.coef, np.sqrt(np.diag(fit.cov))
+    print(
+        f"eta = eta_0 + a dx^2 + b dt^2 + c [30 per cell]: eta_0 = {eta0:.4f} +- {err[0]:.4f}"
+        f" ({FIT_PER_CELL} per cell), a = {a:.3f} +- {err[1]:.3f}, b = {b:.3f} +- "
+        f"{err[2]:.3f}, c = {c / eta0:+.2%} +- {err[3] / eta0:.2%}; chi2 {fit.chi2:.2f} for "
+        f"{fit.dof} degrees of freedom"
+    )
+    print("| cell / lambda | dt / t_mf | per cell | seeds | eta_eff | vs eta_0 | fit |")
+    print("|---|---|---|---|---|---|---|")
+    for p in points:
+        model = eta0 + a * p.cell**2 + b * p.dt**2 + c * (p.per_cell != FIT_PER_CELL)
+        print(
+            f"| {p.cell:g} | {p.dt:g} | {p.per_cell:g} | {p.seeds} | {p.eta:.4f} +- "
+            f"{p.stderr:.4f} | {p.eta / eta0 - 1:+.2%} | {model / eta0 - 1:+.2%} |"
+        )
+    bias, bias_err = fit.bias(DEFAULT_CELL, DEFAULT_DT)
+    cell, dt = cheapest(fit)
+    print(
+        f"defaults ({DEFAULT_CELL:g} lambda, dt {DEFAULT_DT:g}): {bias:+.2%} +- {bias_err:.2%};"
+        f" cheapest at {BUDGET:.1%}: {cell:.3f} lambda, dt {dt:.3f}, "
+        f"{work(DEFAULT_CELL, DEFAULT_DT, 1) / work(cell, dt, 1):.2f}x less work"
+    )
+    if write:
+        data["combined"] = [p.__dict__ for p in points]
+        data["fit"] = {
+            "model": "eta_eff = eta_0 + a dx^2 + b dt^2 + c [30 per cell], weighted least "
+            "squares over the pooled settings (dx in lambda, dt in t_mf); "
+            "python studies/dsmc_viscosity.py precise docs/data/viscosity_per_cell.json",
+            "eta_0_10_per_cell": [eta0, err[0]],
+            "a": [a, err[1]],
+            "b": [b, err[2]],
+            "c_30_vs_10_per_cell": [c, err[3]],
+            "chi2": fit.chi2,
+            "dof": fit.dof,
+            "defaults": {"cell": DEFAULT_CELL, "dt": DEFAULT_DT, "bias": [bias, bias_err]},
+            "cheapest_at_budget": {"budget": BUDGET, "cell": cell, "dt": dt},
+        }
+        atomic_write_bytes(path, json.dumps(data, indent=1).encode())
+    return fit
+
+
 def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -137,11 +306,22 @@ def main(argv: list[str] | None = None) -> None:
     q = sub.add_parser("plot")
     q.add_argument("path")
     q.add_argument("--png", default="out/viscosity.png")
+    a = sub.add_parser("add", help="file one `dsmc viscosity --json` result")
+    a.add_argument("path")
+    a.add_argument("result")
+    a.add_argument("--command", required=True, help="the command that made it")
+    f = sub.add_parser("precise", help="pool and fit the precise runs")
+    f.add_argument("path")
+    f.add_argument("--write", action="store_true", help="store pools and fit in the file")
     args = p.parse_args(argv)
     if args.step == "compute":
         compute(args.cells, args.dts, args.seeds, args.tau, args.out)
-    else:
+    elif args.step == "plot":
         plot(args.path, args.png)
+    elif args.step == "add":
+        add(args.path, args.result, args.command)
+    else:
+        precise(args.path, args.write)
 
 
 if __name__ == "__main__":

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import json
+import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from study_loader import load_study as _load
+
+DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
 
 
 def test_fig1_study(tmp_path: Path) -> None:
@@ -43,6 +48,59 @@ def test_dsmc_viscosity_study(tmp_path: Path) -> None:
     )
     study.main(["plot", str(nc), "--png", str(png)])
     assert png.stat().st_size > 1000
+
+
+#: Fitted coefficients recovered from exact synthetic points: round-off of a
+#: well-conditioned 4-parameter least-squares problem.
+FIT_RTOL = 1e-9
+
+
+def test_viscosity_precise_fit_and_cheapest_setting() -> None:
+    """The precise fit recovers a known eta(dx, dt, per cell), and the cheapest setting
+    at the budget is the minimum of a brute-force scan along the budget's curve."""
+    study = _load("dsmc_viscosity")
+    eta0, a, b, c = 1.02, 0.13, 0.2, 0.003
+    settings = [(0.25, 0.15, 30), (0.15, 0.075, 30), (0.25, 0.15, 10), (0.15, 0.075, 10),
+                (0.15, 0.15, 10), (0.25, 0.075, 10)]  # fmt: skip
+    points = [
+        study.Precise(x, t, n, eta0 + a * x**2 + b * t**2 + c * (n == 30), 1e-3, 1, 1.0)
+        for x, t, n in settings
+    ]
+    fit = study.fit_precise(points)
+    np.testing.assert_allclose(fit.coef, [eta0, a, b, c], rtol=FIT_RTOL)
+    assert fit.chi2 < 1e-12
+    bias, _ = fit.bias(0.15, 0.075)
+    assert bias == pytest.approx((a * 0.15**2 + b * 0.075**2) / eta0, rel=FIT_RTOL)
+    cell, dt = study.cheapest(fit, 0.005)
+    assert a * cell**2 + b * dt**2 == pytest.approx(0.005 * eta0, rel=FIT_RTOL)
+    # along the curve a dx^2 + b dt^2 = budget eta_0, the work dx^-2 / dt is least there
+    x = np.linspace(0.01, 0.999, 20001) * math.sqrt(0.005 * eta0 / a)
+    t = np.sqrt((0.005 * eta0 - a * x**2) / b)
+    best = int(np.argmin(study.work(x, t, 1)))
+    assert cell == pytest.approx(x[best], rel=1e-3)
+    with pytest.raises(ValueError, match="more than 4 settings"):
+        study.fit_precise(points[:4])
+
+
+def test_viscosity_add_and_precise(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Filing a run adds it to its setting's pool (stored data, no DSMC run)."""
+    study = _load("dsmc_viscosity")
+    data = tmp_path / "v.json"
+    data.write_text(DATA.joinpath("viscosity_per_cell.json").read_text())
+    first = json.loads(data.read_text())["runs"][0]["result"]
+    result = tmp_path / "r.json"
+    result.write_text(json.dumps({**first, "eta_eff": first["eta_eff"] + 0.01}))
+    before = {(p.cell, p.dt, p.per_cell): p for p in study.pooled(json.loads(data.read_text()))}
+    study.main(["add", str(data), str(result), "--command", "a test"])
+    study.main(["precise", str(data), "--write"])
+    stored = json.loads(data.read_text())
+    after = {(p.cell, p.dt, p.per_cell): p for p in study.pooled(stored)}
+    key = (first["cell_size"], first["dt"], 30.0)
+    assert after[key].seeds == before[key].seeds + first["seeds"]
+    assert after[key].eta > before[key].eta
+    assert stored["runs"][-1]["command"] == "a test"
+    assert stored["fit"]["dof"] == len(after) - 4
+    assert "cheapest at 0.5%" in capsys.readouterr().out
 
 
 def test_branch_study(tmp_path: Path) -> None:
