@@ -67,20 +67,24 @@ class Setting:
     dt: float
     per_cell: int
     cell: float = 1.0
+    #: Box side in lambda: small cells run in a smaller box (fewer particles a seed).
+    box: float = BOX
+    #: Fewest seeds: the seed scatter needs a few, however many particles a seed has.
+    min_seeds: int = 2
 
     @property
-    def key(self) -> tuple[str, float, float, int, float]:
+    def key(self) -> tuple[str, float, float, int, float, float]:
         return (
             self.scheme, round(self.alpha, 6), round(self.dt, 6), self.per_cell,
-            round(self.cell, 6),
+            round(self.cell, 6), round(self.box, 6),
         )  # fmt: skip
 
     @property
     def particles(self) -> int:
-        return self.per_cell * round(BOX / self.cell) ** DIM
+        return self.per_cell * round(self.box / self.cell) ** DIM
 
     def seeds(self, seeds_at_30: int) -> int:
-        return max(2, round(seeds_at_30 * PARTICLES_AT_30 / self.particles))
+        return max(self.min_seeds, round(seeds_at_30 * PARTICLES_AT_30 / self.particles))
 
 
 SETTINGS = (
@@ -94,7 +98,13 @@ SETTINGS = (
     Setting("nearest", 0.8, 0.15, 60),
     Setting("cell", 1.0, 0.15, 30),
     Setting("nearest", 1.0, 0.15, 30),
-)
+    # the DSMC defaults' small cells (and the earlier defaults, 0.15 lambda and dt
+    # 0.075), at 10 and 30 per cell and at a third of the time step
+    *(Setting("cell", a, 0.09, n, cell=0.16, box=4.0, min_seeds=4) for a in (0.8, 0.9)
+      for n in (10, 30)),
+    Setting("cell", 0.8, 0.03, 10, cell=0.16, box=4.0, min_seeds=4),
+    Setting("cell", 0.8, 0.075, 10, cell=0.15, box=4.0, min_seeds=4),
+)  # fmt: skip
 
 
 def _append(path: Path, row: dict[str, object], by_distance: np.ndarray) -> None:
@@ -108,24 +118,32 @@ def _append(path: Path, row: dict[str, object], by_distance: np.ndarray) -> None
     new = xr.Dataset(data, coords={"distance_bin": 0.5 * (edges[1:] + edges[:-1])})
     new["distance_bin"].attrs["long_name"] = "pair distance over the cell side (bin centre)"
     # the code version and command line of the last run appended
-    append_dataset(new, path, "run", metadata(None, box=BOX, dim=DIM, study=STUDY))
+    append_dataset(new, path, "run", metadata(None, dim=DIM, study=STUDY))
+
+
+def _boxes(ds: xr.Dataset) -> np.ndarray:
+    """Each run's box side (runs filed before boxes varied have none: BOX)."""
+    if "box" not in ds:
+        return np.full(ds.sizes["run"], BOX)
+    return np.nan_to_num(ds["box"].values.astype(float), nan=BOX)
 
 
 def _done(path: Path) -> set[tuple]:
     if not path.exists():
         return set()
     ds = read_dataset(path)
-    cols = [ds[k].values for k in ("scheme", "alpha", "dt", "per_cell", "cell", "seed")]
+    cols = [ds[k].values for k in ("scheme", "alpha", "dt", "per_cell", "cell")]
     return {
-        (str(s), round(float(a), 6), round(float(d), 6), int(p), round(float(c), 6), int(k))
-        for s, a, d, p, c, k in zip(*cols, strict=True)
-    }
+        (str(s), round(float(a), 6), round(float(d), 6), int(p), round(float(c), 6),
+         round(float(b), 6), int(k))
+        for s, a, d, p, c, b, k in zip(*cols, _boxes(ds), ds["seed"].values, strict=True)
+    }  # fmt: skip
 
 
 def run_one(setting: Setting, seed: int, tau: float) -> tuple[dict[str, object], np.ndarray]:
     """One HCS run with pair sampling: its row and its correlation against distance."""
     cfg = DSMCConfig(
-        Scene(setting.alpha, DIM, L=BOX),
+        Scene(setting.alpha, DIM, L=setting.box),
         setting.particles,
         cell_size=setting.cell,
         dt=setting.dt,
@@ -150,6 +168,7 @@ def run_one(setting: Setting, seed: int, tau: float) -> tuple[dict[str, object],
         "dt": setting.dt,
         "per_cell": setting.per_cell,
         "cell": setting.cell,
+        "box": setting.box,
         "seed": seed,
         "dlnT_dtau": h.dlnT_dtau,
         "dlnT_dtau_stderr": h.dlnT_dtau_stderr,
@@ -180,18 +199,19 @@ def summarise(path: str) -> list[dict[str, float | str]]:
     """Per setting: seed means and their standard errors, the candidates' rho, and the
     cooling bias against MD (relative, with MD's error added in quadrature)."""
     ds = read_dataset(path)
+    ds["box"] = ("run", _boxes(ds))
     rows: list[dict[str, float | str]] = []
-    names = ("scheme", "alpha", "dt", "per_cell", "cell")
-    keys = sorted({(str(s), float(a), float(d), int(p), float(c)) for s, a, d, p, c in zip(
-        *(ds[k].values for k in names), strict=True
-    )})  # fmt: skip
-    for scheme, alpha, dt, per_cell, cell in keys:
+    names = ("scheme", "alpha", "dt", "per_cell", "cell", "box")
+    keys = sorted({(str(s), float(a), float(d), int(p), float(c), float(b)) for s, a, d, p, c, b
+                   in zip(*(ds[k].values for k in names), strict=True)})  # fmt: skip
+    for scheme, alpha, dt, per_cell, cell, box in keys:
         sel = (
             (ds["scheme"] == scheme)
             & (ds["alpha"] == alpha)
             & (ds["dt"] == dt)
             & (ds["per_cell"] == per_cell)
             & (ds["cell"] == cell)
+            & (ds["box"] == box)
         )
         part = ds.where(sel, drop=True)
         k = part.sizes["run"]
@@ -211,6 +231,7 @@ def summarise(path: str) -> list[dict[str, float | str]]:
             "dt": dt,
             "per_cell": per_cell,
             "cell": cell,
+            "box": box,
             "seeds": k,
             "rho_candidates": rho,
             "rho_candidates_err": rho_err,
@@ -233,10 +254,11 @@ def summarise(path: str) -> list[dict[str, float | str]]:
 
 def report(path: str) -> None:
     print(
-        "| scheme | alpha | dt / t_mf | cell / lambda | per cell | seeds | rho of candidates "
-        "| cooling per collision vs MD | predicted from the candidates | a2 |"
+        "| scheme | alpha | dt / t_mf | cell / lambda | box / lambda | per cell | seeds "
+        "| rho of candidates | cooling per collision vs MD | predicted from the candidates "
+        "| a2 |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in summarise(path):
         bias = (
             "(no MD: elastic)"
@@ -244,8 +266,9 @@ def report(path: str) -> None:
             else f"{float(r['bias']):+.2%} +- {float(r['bias_err']):.2%}"
         )
         print(
-            f"| {r['scheme']} | {float(r['alpha']):.2f} | {float(r['dt']):.2f} | "
-            f"{float(r['cell']):.1f} | {int(r['per_cell'])} | {int(r['seeds'])} | "
+            f"| {r['scheme']} | {float(r['alpha']):.2f} | {float(r['dt']):g} | "
+            f"{float(r['cell']):.2f} | {float(r['box']):g} | {int(r['per_cell'])} | "
+            f"{int(r['seeds'])} | "
             f"{float(r['rho_candidates']):+.4f} +- {float(r['rho_candidates_err']):.4f} | "
             f"{bias} | {float(r['predicted_bias']):+.2%} +- "
             f"{float(r['predicted_bias_err']):.2%} | "

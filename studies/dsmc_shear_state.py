@@ -6,8 +6,8 @@ rho_(2k_m,0), rho_(0,2k_m) and rho_(k_m,k_m) (Fig. 3) and the binned fields, and
 averages A_n, A_T and omega~ over the late, steady part of the run, next to the
 Navier-Stokes Newton solution and the paper's theory.
 
-Cells and time step default to the accurate DSMC defaults (0.15 lambda, 0.075 mean
-free times; about 2e6 particles, 15 minutes for tau = 1500).  ``--coarse`` uses
+Cells and time step default to the accurate DSMC defaults (0.16 lambda, 0.09 mean
+free times; about 1.8e6 particles, 11 minutes for tau = 1500).  ``--coarse`` uses
 lambda/2 and 0.15 (1.8e5 particles, about 1 minute), whose viscosity is 6.6% high,
 which shifts L_c and so the amplitudes by tens of percent.
 

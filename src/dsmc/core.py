@@ -83,11 +83,13 @@ RANDOM_PAIR_DISTANCE = {2: 0.5214, 3: 0.6617}
 #: Measured nearest-partner MCS over the ideal-gas nearest-neighbour distance (the
 #: cell walls cut off neighbours): 0.050 / 0.046 in 2D, 30 per cell of lambda/2.
 NEAREST_WALL_FACTOR = 1.1
-#: Defaults from the viscosity study: eta_eff = eta_0 + 0.13 dx^2 + 0.33 dt^2 puts
-#: (0.15 lambda, 0.075 t_mf) at +0.5% of the converged viscosity; a re-fit from
-#: precise points puts them at +0.4% (docs/data/viscosity_per_cell.json).
-DEFAULT_CELL = 0.15
-DEFAULT_DT = 0.075
+#: Defaults from the viscosity study (``studies/dsmc_viscosity.py precise``, data in
+#: docs/data/viscosity_per_cell.json): of the settings whose viscosity is at +0.5% of
+#: the converged value by the fit eta_eff = eta_0 + a dx^2 + b dt^2, the one of least
+#: work; measured there at 10 per cell: +0.44% +- 0.14%, 1.4 times less work per unit
+#: time than the earlier (0.15 lambda, 0.075 t_mf).
+DEFAULT_CELL = 0.16
+DEFAULT_DT = 0.09
 #: The mean collision separation is measured every this many steps (a statistical
 #: figure; measuring it every step costs about 20% of a step out of cache).
 MCS_SAMPLE_EVERY = 8

@@ -461,7 +461,7 @@ def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
 
 def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
     """``ns-granular dsmc viscosity``: effective shear viscosity from shear-wave decay."""
-    from dsmc.core import DSMCConfig
+    from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DSMCConfig
     from dsmc.viscosity import measure_viscosity
     from ns_granular._validate import check_integer, check_positive
     from ns_granular.scene import Scene
@@ -469,15 +469,16 @@ def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
     check_positive(args.particles_per_cell, "--particles-per-cell")
     check_integer(args.seeds, "--seeds", minimum=1)
     check_positive(args.tau, "--tau")
+    cell = DEFAULT_CELL if args.cell_size is None else args.cell_size
     if args.L is None:
-        scene = Scene.hcs_box(args.alpha, args.dim, args.cell_size)
+        scene = Scene.hcs_box(args.alpha, args.dim, cell)
     else:
         scene = Scene(args.alpha, args.dim, L=args.L)
     cfg = DSMCConfig.from_per_cell(
         scene,
         args.particles_per_cell,
-        cell_size=args.cell_size,
-        dt=args.dt,
+        cell_size=cell,
+        dt=DEFAULT_DT if args.dt is None else args.dt,
         seed=args.seed,
         collisions=args.collisions,
         parallel=args.parallel,
@@ -693,8 +694,19 @@ def build_parser() -> argparse.ArgumentParser:
     v = dsub.add_parser("viscosity", help="effective shear viscosity from shear-wave decay")
     _add_scene_args(v, need_length=False)
     v.add_argument("--L", type=float, default=None, help="box side (default: 0.8 L_c)")
-    v.add_argument("--cell-size", type=float, default=0.15, dest="cell_size")
-    v.add_argument("--dt", type=float, default=0.075, help="time step in mean free times")
+    v.add_argument(
+        "--cell-size",
+        type=float,
+        default=None,
+        dest="cell_size",
+        help="cell side in lambda (default: the DSMC default, dsmc.core.DEFAULT_CELL)",
+    )
+    v.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        help="time step in mean free times (default: the DSMC default, dsmc.core.DEFAULT_DT)",
+    )
     v.add_argument("--collisions", choices=COLLISION_NAMES, default="cell")
     v.add_argument("--particles-per-cell", type=float, default=30.0, dest="particles_per_cell")
     v.add_argument("--seeds", type=int, default=4)

@@ -11,7 +11,15 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from dsmc.core import COLLISION_SCHEMES, DSMCConfig, DSMCSimulation, DSMCState, mean_speed
+from dsmc.core import (
+    COLLISION_SCHEMES,
+    DEFAULT_CELL,
+    DEFAULT_DT,
+    DSMCConfig,
+    DSMCSimulation,
+    DSMCState,
+    mean_speed,
+)
 from dsmc.run import MD_HCS, RunInterrupted, Runner, load_checkpoint, run_hcs
 from dsmc.samplers import HCSSampler, ModeSampler, make_sampler
 from ns_granular.cli import main
@@ -237,6 +245,21 @@ def test_cli_dsmc_hcs(capsys: pytest.CaptureFixture[str]) -> None:
         "particle_steps_per_s",
     }
     assert main(["dsmc", "hcs", "--particles", "10", "--tau", "40"]) == 2
+
+
+def test_cli_dsmc_viscosity_defaults(capsys: pytest.CaptureFixture[str]) -> None:
+    """``dsmc viscosity --json`` reports the issue's keys, and without --cell-size and
+    --dt it runs at the DSMCConfig defaults (one short seed: a smoke run)."""
+    args = ["dsmc", "viscosity", "--alpha", "0.95", "--dim", "2", "--L", "8", "--seeds", "1"]
+    assert main([*args, "--particles-per-cell", "10", "--tau", "12", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out.keys() >= {
+        "eta_eff", "eta_eff_stderr", "eta_star", "mcs_over_lambda", "particle_steps", "wall_s"
+    }  # fmt: skip
+    assert out["cell_size"] == pytest.approx(DEFAULT_CELL)
+    assert out["dt"] == DEFAULT_DT
+    assert out["particles"] == 10 * round(8 / DEFAULT_CELL) ** 2
+    assert math.isfinite(out["eta_eff"]) and out["eta_eff"] > 0
 
 
 def test_field_sampler_dataset(tmp_path) -> None:
