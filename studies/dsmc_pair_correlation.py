@@ -13,14 +13,18 @@ Settings: both schemes at alpha = 0.8 with dt 0.15 and 0.05 t_mf and 30 per cell
 ``cell`` scheme at 15 and 10 per cell (smaller pools of partners; fewer than 10 are
 refused) and ``nearest`` at 60 (a denser gas); and the elastic gas (alpha = 1), whose
 collisions create no such correlation (for equal masses the gain of
-:math:`v_i\cdot v_j` in a collision is the energy it dissipates).  Each setting runs
+:math:`v_i\cdot v_j` in a collision is the energy it dissipates).  Last, the DSMC
+defaults' small cells (0.16 lambda, dt 0.09; and the earlier 0.15 lambda, dt 0.075)
+at 10 and 30 per cell, alpha 0.8 and 0.9, in a box of 4 lambda, where 10 per cell
+cool 0.2% faster than MD at alpha 0.8 (README, "The HCS in small cells").  Each setting runs
 several seeds (more at fewer particles per cell), and the error bars are the
 seed-to-seed scatter over the square root of the number of seeds.
 
 Each finished run is appended to the output file atomically, so an interrupted
 computation resumes where it stopped.
 
-Expected runtime: about 20 minutes (one core).
+Expected runtime: about 50 minutes (one core; the small cells at 30 per cell take
+half of it).
 
 Commands::
 

@@ -381,3 +381,18 @@ def test_hcs_matches_event_driven_md(alpha: float, parallel: bool) -> None:
     slope, slope_err, a2, a2_err = MD_HCS[alpha]
     assert abs(res.dlnT_dtau - slope) < 3 * math.hypot(res.dlnT_dtau_stderr, slope_err)
     assert abs(res.a2 - a2) < 3 * math.hypot(res.a2_stderr, a2_err)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("alpha", sorted(MD_HCS))
+def test_hcs_at_the_default_cells_matches_md(alpha: float) -> None:
+    """At the default cells and time step, with 30 per cell, the HCS agrees with MD
+    within 3 combined sigma (box of 4 lambda, tau 300; about a minute each).  With 10
+    per cell it does not at alpha 0.8: +0.20% +- 0.04% (README, "The HCS in small
+    cells")."""
+    m = round(4.0 / DEFAULT_CELL)
+    cfg = DSMCConfig(Scene(alpha, 3, L=m * DEFAULT_CELL), 30 * m**3, seed=1)
+    res = run_hcs(cfg, 300)
+    slope, slope_err, a2, a2_err = MD_HCS[alpha]
+    assert abs(res.dlnT_dtau - slope) < 3 * math.hypot(res.dlnT_dtau_stderr, slope_err)
+    assert abs(res.a2 - a2) < 3 * math.hypot(res.a2_stderr, a2_err)
