@@ -185,6 +185,9 @@ def add(path: str, result_file: str, command: str) -> None:
     """File one ``dsmc viscosity --json`` result with its command (atomic rewrite)."""
     data = json.loads(Path(path).read_text())
     result = json.loads(Path(result_file).read_text())
+    if any(run["result"] == result for run in data["runs"]):
+        msg = f"{result_file} is already filed in {path}: each run counts once in the pools"
+        raise ValueError(msg)
     cell, dt, per_cell = _key(result)
     data["runs"].append(
         {

@@ -101,6 +101,8 @@ def test_viscosity_add_and_precise(tmp_path: Path, capsys: pytest.CaptureFixture
     assert stored["runs"][-1]["command"] == "a test"
     assert stored["fit"]["dof"] == len(after) - 4
     assert "cheapest at 0.5%" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="already filed"):
+        study.main(["add", str(data), str(result), "--command", "a test"])
 
 
 def test_branch_study(tmp_path: Path) -> None:
