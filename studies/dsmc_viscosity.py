@@ -167,12 +167,21 @@ class PreciseFit:
     chi2: float
     dof: int
 
+    def predict(self, cell: float, dt: float, per_cell: float) -> float:
+        """The fitted eta_eff at a setting."""
+        return float(_design_row(cell, dt, per_cell) @ self.coef)
+
     def bias(self, cell: float, dt: float) -> tuple[float, float]:
         """Relative bias at ``FIT_PER_CELL`` and its standard error from the fit."""
         eta0, a, b = self.coef[:3]
         value = (a * cell**2 + b * dt**2) / eta0
         grad = np.array([-value, cell**2, dt**2, 0.0]) / eta0
         return float(value), float(math.sqrt(grad @ self.cov @ grad))
+
+
+def _design_row(cell: float, dt: float, per_cell: float) -> np.ndarray:
+    """The fit's regressors at a setting: 1, dx^2, dt^2 and the 30-per-cell indicator."""
+    return np.array([1.0, cell**2, dt**2, float(per_cell != FIT_PER_CELL)])
 
 
 def _key(result: dict) -> tuple[float, float, float]:
@@ -220,7 +229,7 @@ def pooled(data: dict) -> list[Precise]:
 
 def fit_precise(points: list[Precise]) -> PreciseFit:
     """Weighted least squares over the pooled points (needs more than four)."""
-    A = np.array([[1.0, p.cell**2, p.dt**2, float(p.per_cell != FIT_PER_CELL)] for p in points])
+    A = np.array([_design_row(p.cell, p.dt, p.per_cell) for p in points])
     y = np.array([p.eta for p in points])
     w = 1 / np.array([p.stderr for p in points])
     if len(points) <= A.shape[1]:
@@ -265,7 +274,7 @@ def precise(path: str, write: bool = False) -> PreciseFit:
     print("| cell / lambda | dt / t_mf | per cell | seeds | eta_eff | vs eta_0 | fit |")
     print("|---|---|---|---|---|---|---|")
     for p in points:
-        model = eta0 + a * p.cell**2 + b * p.dt**2 + c * (p.per_cell != FIT_PER_CELL)
+        model = fit.predict(p.cell, p.dt, p.per_cell)
         print(
             f"| {p.cell:g} | {p.dt:g} | {p.per_cell:g} | {p.seeds} | {p.eta:.4f} +- "
             f"{p.stderr:.4f} | {p.eta / eta0 - 1:+.2%} | {model / eta0 - 1:+.2%} |"

@@ -20,7 +20,7 @@ from dsmc.core import (
     DSMCState,
     mean_speed,
 )
-from dsmc.run import MD_HCS, RunInterrupted, Runner, load_checkpoint, run_hcs
+from dsmc.run import MD_HCS, HCSResult, RunInterrupted, Runner, load_checkpoint, run_hcs
 from dsmc.samplers import HCSSampler, ModeSampler, make_sampler
 from ns_granular.cli import main
 from ns_granular.scene import Scene
@@ -366,6 +366,13 @@ def test_sigkill_then_resume_equals_straight_run(tmp_path, kill_after: float) ->
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def _assert_matches_md(res: HCSResult, alpha: float) -> None:
+    """Cooling per collision and a2 within 3 combined sigma of the MD values."""
+    slope, slope_err, a2, a2_err = MD_HCS[alpha]
+    assert abs(res.dlnT_dtau - slope) < 3 * math.hypot(res.dlnT_dtau_stderr, slope_err)
+    assert abs(res.a2 - a2) < 3 * math.hypot(res.a2_stderr, a2_err)
+
+
 @pytest.mark.filterwarnings("ignore:the expected mean collision")
 @pytest.mark.parametrize(
     ("alpha", "parallel"), [*((a, False) for a in sorted(MD_HCS)), (0.9, True)]
@@ -378,9 +385,7 @@ def test_hcs_matches_event_driven_md(alpha: float, parallel: bool) -> None:
         Scene(alpha, 3, L=10.0), 30 * 10**3, cell_size=1.0, dt=0.15, seed=1, parallel=parallel
     )
     res = run_hcs(cfg, 300)
-    slope, slope_err, a2, a2_err = MD_HCS[alpha]
-    assert abs(res.dlnT_dtau - slope) < 3 * math.hypot(res.dlnT_dtau_stderr, slope_err)
-    assert abs(res.a2 - a2) < 3 * math.hypot(res.a2_stderr, a2_err)
+    _assert_matches_md(res, alpha)
 
 
 @pytest.mark.slow
@@ -393,6 +398,4 @@ def test_hcs_at_the_default_cells_matches_md(alpha: float) -> None:
     m = round(4.0 / DEFAULT_CELL)
     cfg = DSMCConfig(Scene(alpha, 3, L=m * DEFAULT_CELL), 30 * m**3, seed=1)
     res = run_hcs(cfg, 300)
-    slope, slope_err, a2, a2_err = MD_HCS[alpha]
-    assert abs(res.dlnT_dtau - slope) < 3 * math.hypot(res.dlnT_dtau_stderr, slope_err)
-    assert abs(res.a2 - a2) < 3 * math.hypot(res.a2_stderr, a2_err)
+    _assert_matches_md(res, alpha)
