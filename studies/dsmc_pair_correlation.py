@@ -16,15 +16,18 @@ collisions create no such correlation (for equal masses the gain of
 :math:`v_i\cdot v_j` in a collision is the energy it dissipates).  Last, the DSMC
 defaults' small cells (0.16 lambda, dt 0.09; and the earlier 0.15 lambda, dt 0.075)
 at 10 and 30 per cell, alpha 0.8 and 0.9, in a box of 4 lambda, where 10 per cell
-cool 0.2% faster than MD at alpha 0.8 (README, "The HCS in small cells").  Each setting runs
+cool 0.2% faster than MD at alpha 0.8 (README, "The HCS in small cells"); and there,
+at 10 per cell, the two roundings of the cells' candidate numbers (``carry``, which
+those runs used, and ``random``, the DSMC's default since) against the time step, down
+to dt 0.015.  Each setting runs
 several seeds (more at fewer particles per cell), and the error bars are the
 seed-to-seed scatter over the square root of the number of seeds.
 
 Each finished run is appended to the output file atomically, so an interrupted
 computation resumes where it stopped.
 
-Expected runtime: about 50 minutes (one core; the small cells at 30 per cell take
-half of it).
+Expected runtime: about 75 minutes (one core; the small cells at 30 per cell take
+a third of it).
 
 Commands::
 
@@ -45,7 +48,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from dsmc.core import DSMCConfig
+from dsmc.core import LEGACY_ROUNDING, DSMCConfig
 from dsmc.run import HCS_TRANSIENT_TAU, MD_HCS, run_hcs
 from dsmc.samplers import PairSampler
 from ns_granular.io import append_dataset, metadata, read_dataset
@@ -75,12 +78,15 @@ class Setting:
     box: float = BOX
     #: Fewest seeds: the seed scatter needs a few, however many particles a seed has.
     min_seeds: int = 2
+    #: Rounding of the cells' candidate numbers (``DSMCConfig.rounding``): the study's
+    #: first runs carried the fraction, as the DSMC did before random rounding.
+    rounding: str = LEGACY_ROUNDING
 
     @property
-    def key(self) -> tuple[str, float, float, int, float, float]:
+    def key(self) -> tuple[str, float, float, int, float, float, str]:
         return (
             self.scheme, round(self.alpha, 6), round(self.dt, 6), self.per_cell,
-            round(self.cell, 6), round(self.box, 6),
+            round(self.cell, 6), round(self.box, 6), self.rounding,
         )  # fmt: skip
 
     @property
@@ -108,6 +114,12 @@ SETTINGS = (
       for n in (10, 30)),
     Setting("cell", 0.8, 0.03, 10, cell=0.16, box=4.0, min_seeds=4),
     Setting("cell", 0.8, 0.075, 10, cell=0.15, box=4.0, min_seeds=4),
+    # the rounding of the candidate numbers: carrying the fraction keeps 10 per cell
+    # 0.2% fast down to the smallest time step, random rounding converges with dt
+    Setting("cell", 0.8, 0.015, 10, cell=0.16, box=4.0, min_seeds=2),
+    *(Setting("cell", 0.8, dt, 10, cell=0.16, box=4.0, min_seeds=4, rounding="random")
+      for dt in (0.09, 0.045, 0.03, 0.015)),
+    Setting("cell", 0.9, 0.09, 10, cell=0.16, box=4.0, min_seeds=4, rounding="random"),
 )  # fmt: skip
 
 
@@ -132,6 +144,14 @@ def _boxes(ds: xr.Dataset) -> np.ndarray:
     return np.nan_to_num(ds["box"].values.astype(float), nan=BOX)
 
 
+def _roundings(ds: xr.Dataset) -> np.ndarray:
+    """Each run's candidate rounding (runs filed before it was a choice carried)."""
+    if "rounding" not in ds:
+        return np.full(ds.sizes["run"], LEGACY_ROUNDING, dtype=object)
+    return np.array([LEGACY_ROUNDING if r in ("", "nan") else r for r in
+                     ds["rounding"].values.astype(str)], dtype=object)  # fmt: skip
+
+
 def _done(path: Path) -> set[tuple]:
     if not path.exists():
         return set()
@@ -139,8 +159,10 @@ def _done(path: Path) -> set[tuple]:
     cols = [ds[k].values for k in ("scheme", "alpha", "dt", "per_cell", "cell")]
     return {
         (str(s), round(float(a), 6), round(float(d), 6), int(p), round(float(c), 6),
-         round(float(b), 6), int(k))
-        for s, a, d, p, c, b, k in zip(*cols, _boxes(ds), ds["seed"].values, strict=True)
+         round(float(b), 6), str(r), int(k))
+        for s, a, d, p, c, b, r, k in zip(
+            *cols, _boxes(ds), _roundings(ds), ds["seed"].values, strict=True
+        )
     }  # fmt: skip
 
 
@@ -153,6 +175,7 @@ def run_one(setting: Setting, seed: int, tau: float) -> tuple[dict[str, object],
         dt=setting.dt,
         seed=seed,
         collisions=setting.scheme,
+        rounding=setting.rounding,
     )
     t0 = time.perf_counter()
     with warnings.catch_warnings():
@@ -173,6 +196,7 @@ def run_one(setting: Setting, seed: int, tau: float) -> tuple[dict[str, object],
         "per_cell": setting.per_cell,
         "cell": setting.cell,
         "box": setting.box,
+        "rounding": setting.rounding,
         "seed": seed,
         "dlnT_dtau": h.dlnT_dtau,
         "dlnT_dtau_stderr": h.dlnT_dtau_stderr,
@@ -204,11 +228,13 @@ def summarise(path: str) -> list[dict[str, float | str]]:
     cooling bias against MD (relative, with MD's error added in quadrature)."""
     ds = read_dataset(path)
     ds["box"] = ("run", _boxes(ds))
+    ds["rounding"] = ("run", _roundings(ds).astype(str))
     rows: list[dict[str, float | str]] = []
-    names = ("scheme", "alpha", "dt", "per_cell", "cell", "box")
-    keys = sorted({(str(s), float(a), float(d), int(p), float(c), float(b)) for s, a, d, p, c, b
-                   in zip(*(ds[k].values for k in names), strict=True)})  # fmt: skip
-    for scheme, alpha, dt, per_cell, cell, box in keys:
+    names = ("scheme", "alpha", "dt", "per_cell", "cell", "box", "rounding")
+    columns = zip(*(ds[k].values for k in names), strict=True)
+    keys = sorted({(str(s), float(a), float(d), int(p), float(c), float(b), str(r))
+                   for s, a, d, p, c, b, r in columns})  # fmt: skip
+    for scheme, alpha, dt, per_cell, cell, box, rounding in keys:
         sel = (
             (ds["scheme"] == scheme)
             & (ds["alpha"] == alpha)
@@ -216,6 +242,7 @@ def summarise(path: str) -> list[dict[str, float | str]]:
             & (ds["per_cell"] == per_cell)
             & (ds["cell"] == cell)
             & (ds["box"] == box)
+            & (ds["rounding"] == rounding)
         )
         part = ds.where(sel, drop=True)
         k = part.sizes["run"]
@@ -236,6 +263,7 @@ def summarise(path: str) -> list[dict[str, float | str]]:
             "per_cell": per_cell,
             "cell": cell,
             "box": box,
+            "rounding": rounding,
             "seeds": k,
             "rho_candidates": rho,
             "rho_candidates_err": rho_err,
@@ -258,11 +286,11 @@ def summarise(path: str) -> list[dict[str, float | str]]:
 
 def report(path: str) -> None:
     print(
-        "| scheme | alpha | dt / t_mf | cell / lambda | box / lambda | per cell | seeds "
-        "| rho of candidates | cooling per collision vs MD | predicted from the candidates "
-        "| a2 |"
+        "| scheme | rounding | alpha | dt / t_mf | cell / lambda | box / lambda | per cell "
+        "| seeds | rho of candidates | cooling per collision vs MD | predicted from the "
+        "candidates | a2 |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in summarise(path):
         bias = (
             "(no MD: elastic)"
@@ -270,7 +298,7 @@ def report(path: str) -> None:
             else f"{float(r['bias']):+.2%} +- {float(r['bias_err']):.2%}"
         )
         print(
-            f"| {r['scheme']} | {float(r['alpha']):.2f} | {float(r['dt']):g} | "
+            f"| {r['scheme']} | {r['rounding']} | {float(r['alpha']):.2f} | {float(r['dt']):g} | "
             f"{float(r['cell']):.2f} | {float(r['box']):g} | {int(r['per_cell'])} | "
             f"{int(r['seeds'])} | "
             f"{float(r['rho_candidates']):+.4f} +- {float(r['rho_candidates_err']):.4f} | "

@@ -239,4 +239,4 @@ def test_dsmc_pair_correlation_study_resumes(tmp_path: Path, capsys) -> None:
     assert first["rho_by_distance"].dims == ("run", "distance_bin")
     study.main(["compute", "--quick", "--out", str(nc)])
     assert read_dataset(nc).sizes["run"] == first.sizes["run"]
-    assert "| nearest | 0.80 | 0.15 | 1.00 | 10 | 30 | 2 |" in capsys.readouterr().out
+    assert "| nearest | carry | 0.80 | 0.15 | 1.00 | 10 | 30 | 2 |" in capsys.readouterr().out

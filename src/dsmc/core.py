@@ -32,6 +32,8 @@ from numpy.typing import NDArray
 from dsmc.kernels import (
     PARTNER_CELL,
     PARTNER_NEAREST,
+    ROUND_CARRY,
+    ROUND_RANDOM,
     apply_rescale,
     collide_blocks,
     collide_cells,
@@ -50,6 +52,7 @@ from ns_granular._validate import check_integer, check_memory, check_positive
 from ns_granular.scene import Scene, SceneBacked
 
 __all__ = [
+    "CANDIDATE_ROUNDINGS",
     "COLLISION_SCHEMES",
     "CollisionScheme",
     "DSMCConfig",
@@ -141,6 +144,23 @@ def get_collision_scheme(name: str) -> CollisionScheme:
     return lookup(COLLISION_SCHEMES, name, "collision scheme")
 
 
+#: Roundings of a cell's expected number of NTC candidates (a fraction) by name, to
+#: kernel codes.  ``random`` rounds up with probability equal to the fractional part,
+#: every step (SPARTA's ``collide_modify remain no``); ``carry`` rounds down and carries
+#: the fraction to the cell's next step (Bird's NTC; the only rounding before).  With
+#: about one candidate a cell a step or fewer (10 per cell, small dt), carrying makes
+#: which cells draw candidates depend on their past: the cells that draw hold pairs
+#: that lose more energy per collision than the pairs of all cells (+0.25% at dt
+#: 0.015), and the HCS of hard spheres at alpha 0.8 cools 0.20% faster per collision
+#: than MD at every dt from 0.09 to 0.015.  Random rounding has no memory: its bias
+#: falls with dt, +0.18%, +0.07%, -0.00% +- 0.05% at dt 0.09, 0.03, 0.015
+#: (``studies/dsmc_pair_correlation.py``, ``benchmarks/dsmc_hcs_step.py``).  It costs
+#: one draw per cell and step, about 2% of a step at 10 per cell.
+CANDIDATE_ROUNDINGS: dict[str, int] = {"random": ROUND_RANDOM, "carry": ROUND_CARRY}
+#: Rounding of the checkpoints written before the choice existed.
+LEGACY_ROUNDING = "carry"
+
+
 def mean_speed(temperature: float, dim: int) -> float:
     """Maxwellian mean speed: sqrt(pi T / 2) (d = 2), sqrt(8 T / pi) (d = 3)."""
     if dim == 2:
@@ -179,6 +199,9 @@ class DSMCConfig(SceneBacked):
         Seed of the initial state and of the collision stream.
     collisions
         Collision-partner selection, a name in :data:`COLLISION_SCHEMES`.
+    rounding
+        Rounding of each cell's expected number of candidates, a name in
+        :data:`CANDIDATE_ROUNDINGS` (``carry`` biases the HCS at 10 per cell).
     parallel
         Run the step on numba's threads (``NUMBA_NUM_THREADS`` or
         :func:`numba.set_num_threads`).  The collisions then run in
@@ -196,10 +219,12 @@ class DSMCConfig(SceneBacked):
     dt: float = DEFAULT_DT
     seed: int = 0
     collisions: str = "cell"
+    rounding: str = "random"
     parallel: bool = False
 
     def __post_init__(self) -> None:
         get_collision_scheme(self.collisions)
+        lookup(CANDIDATE_ROUNDINGS, self.rounding, "candidate rounding")
         if not isinstance(self.scene, Scene):
             msg = f"DSMCConfig needs a Scene, got {self.scene!r}"
             raise ValueError(msg)
@@ -318,6 +343,7 @@ class DSMCConfig(SceneBacked):
     def from_dict(cls, data: dict[str, Any]) -> DSMCConfig:
         """Inverse of :meth:`as_dict` (checkpoints)."""
         params = dict(data)
+        params.setdefault("rounding", LEGACY_ROUNDING)
         scene = Scene.from_dict(params.pop("scene"))
         particles = params.pop("particles")
         return cls(scene, particles, **params)
@@ -416,6 +442,7 @@ class DSMCSimulation:
         self._start = np.zeros(config.n_cells + 1, dtype=np.int64)
         self._sums = np.zeros(d + 1)
         self._scheme = get_collision_scheme(config.collisions)
+        self._rounding = CANDIDATE_ROUNDINGS[config.rounding]
         self._tags2 = np.empty((n if self._scheme.tagged else 0, 2), dtype=np.int64)
         self._rate = config.cross_section * config.time_step / config.cell_length**d
         # parallel runs: per-chunk cell counts (any number of chunks sorts alike) and
@@ -558,7 +585,7 @@ class DSMCSimulation:
             ncoll = collide_cells(
                 s.pos, s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng,
                 self._sums, self._scheme.partner, s.tags, s.separation,
-                s.step % MCS_SAMPLE_EVERY == 0,
+                s.step % MCS_SAMPLE_EVERY == 0, self._rounding,
             )  # fmt: skip
         s.physical_time += dt * math.exp(s.log_scale)
         # gmax is a running maximum in simulation units, where the rescaled velocities
@@ -597,7 +624,7 @@ class DSMCSimulation:
         ncoll = collide_blocks(
             s.pos, s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng,
             self._block_sums, self._scheme.partner, s.tags, self._block_separation,
-            s.step % MCS_SAMPLE_EVERY == 0,
+            s.step % MCS_SAMPLE_EVERY == 0, self._rounding,
         )  # fmt: skip
         # a fixed reduction over the blocks: the same sums for any number of threads
         self._sums[:] = self._block_sums.sum(axis=0)

@@ -25,6 +25,8 @@ from dsmc.rng import RNGWords, draw, load, store
 __all__ = [
     "PARTNER_CELL",
     "PARTNER_NEAREST",
+    "ROUND_CARRY",
+    "ROUND_RANDOM",
     "apply_rescale",
     "collide_blocks",
     "collide_cells",
@@ -337,6 +339,11 @@ def collide_pair(
 PARTNER_CELL = 0
 #: Partner selection: the nearest particle in the cell, no immediate repeat (Bird 2007).
 PARTNER_NEAREST = 1
+#: Rounding of a cell's expected number of candidates: at random every step, up with
+#: probability equal to the fractional part (SPARTA's ``collide_modify remain no``).
+ROUND_RANDOM = 0
+#: Rounding: down, the fractional part carried to the cell's next step (Bird's NTC).
+ROUND_CARRY = 1
 
 
 @nb.njit(cache=True)
@@ -354,14 +361,18 @@ def collide_cells(
     tags: NDArray[np.int64],
     separation: NDArray[np.float64],
     measure: bool = True,
+    rounding: int = ROUND_RANDOM,
 ) -> int:
     r"""Bird's no-time-counter collisions in every cell; returns the number of collisions.
 
     A cell with :math:`N_c` particles draws :math:`\tfrac12 N_c(N_c-1)\,g_{max}\,
-    \text{rate}` candidate pairs (``rate`` = :math:`S_d\,\Delta t / V_c`), the fractional
-    part carried over in ``remainder``; a candidate collides with probability
-    :math:`|g|/g_{max}`.  ``gmax`` only grows when a larger relative speed is seen, so the
-    acceptance probability never exceeds one for the pair that raised it.
+    \text{rate}` candidate pairs (``rate`` = :math:`S_d\,\Delta t / V_c`), rounded as
+    ``rounding`` says: :data:`ROUND_RANDOM` rounds up with probability equal to the
+    fractional part (one draw per cell), :data:`ROUND_CARRY` rounds down and carries
+    the fractional part to the cell's next step in ``remainder`` (unused otherwise).  A
+    candidate collides with probability :math:`|g|/g_{max}`.  ``gmax`` only grows when
+    a larger relative speed is seen, so the acceptance probability never exceeds one
+    for the pair that raised it.
 
     ``sums`` (length d + 1) receives the velocity sum and the sum of squared speeds
     after the collisions, accumulated cell by cell while the cell is in cache, for
@@ -385,11 +396,11 @@ def collide_cells(
     if partner == PARTNER_CELL and not measure:
         return _collide_all(
             pos, vel, start, gmax, remainder, rate, alpha, rng, sums, PARTNER_CELL, tags,
-            separation, False,
+            separation, False, rounding,
         )  # fmt: skip
     return _collide_all(
         pos, vel, start, gmax, remainder, rate, alpha, rng, sums, partner, tags, separation,
-        measure,
+        measure, rounding,
     )  # fmt: skip
 
 
@@ -408,6 +419,7 @@ def collide_blocks(
     tags: NDArray[np.int64],
     separation: NDArray[np.float64],
     measure: bool,
+    rounding: int = ROUND_RANDOM,
 ) -> int:
     """:func:`collide_cells` on numba's threads, in ``K = len(rngs)`` blocks of
     consecutive cells, block k with its own generator ``rngs[k]``.
@@ -423,7 +435,7 @@ def collide_blocks(
         lo, hi = k * n_cells // blocks, (k + 1) * n_cells // blocks
         counts[k] = collide_cells(
             pos, vel, start[lo : hi + 1], gmax[lo:hi], remainder[lo:hi], rate, alpha, rngs[k],
-            sums[k], partner, tags, separation[k], measure,
+            sums[k], partner, tags, separation[k], measure, rounding,
         )  # fmt: skip
     return int(counts.sum())
 
@@ -443,6 +455,7 @@ def _collide_all(
     tags: NDArray[np.int64],
     separation: NDArray[np.float64],
     measure: bool,
+    rounding: int,
 ) -> int:
     """The body of :func:`collide_cells`, inlined into it once per specialisation."""
     n_cells = start.shape[0] - 1
@@ -456,7 +469,7 @@ def _collide_all(
         if nc >= 2:
             k, words = _collide_cell(
                 pos, vel, first, nc, c, gmax, remainder, rate, alpha, words, partner, tags,
-                separation, measure,
+                separation, measure, rounding,
             )  # fmt: skip
             collisions += k
         for i in range(first, first + nc):
@@ -520,14 +533,20 @@ def _collide_cell(
     tags: NDArray[np.int64],
     separation: NDArray[np.float64],
     measure: bool,
+    rounding: int,
 ) -> tuple[int, RNGWords]:
     """NTC collisions of one cell (see :func:`collide_cells`); returns their number and
     the advanced generator."""
     d = vel.shape[1]
     collisions = 0
-    expected = 0.5 * nc * (nc - 1) * gmax[c] * rate + remainder[c]
-    m = int(expected)
-    remainder[c] = expected - m
+    expected = 0.5 * nc * (nc - 1) * gmax[c] * rate
+    if rounding == ROUND_CARRY:
+        expected += remainder[c]
+        m = int(expected)
+        remainder[c] = expected - m
+    else:
+        u, rng = draw(rng)
+        m = int(expected + u)
     g_max = gmax[c]
     for _ in range(m):
         u, rng = draw(rng)

@@ -94,11 +94,14 @@ def collide_cells_reference(
     partner: int = 0,
     tags=None,
     separation=None,
+    rounding: int = 0,
 ):
     """NTC collisions, one candidate at a time in python; modifies the arrays in place.
 
     ``partner`` 0 draws the second particle uniformly in the cell, 1 takes the nearest
     one that is not the first's last partner (``tags``: id, last partner id).
+    ``rounding`` 0 rounds the expected number of candidates up with probability equal
+    to its fractional part, 1 rounds it down and carries the fraction in ``remainder``.
     ``separation`` accumulates the summed distance of colliding pairs and their count.
     """
     collisions = 0
@@ -107,9 +110,12 @@ def collide_cells_reference(
         first, nc = int(start[c]), int(start[c + 1] - start[c])
         if nc < 2:
             continue
-        expected = 0.5 * nc * (nc - 1) * gmax[c] * rate + remainder[c]
-        m = int(expected)
-        remainder[c] = expected - m
+        expected = 0.5 * nc * (nc - 1) * gmax[c] * rate
+        if rounding == 1:
+            m = int(expected + remainder[c])
+            remainder[c] = expected + remainder[c] - m
+        else:
+            m = int(expected + uniform(rng))
         for _ in range(m):
             i = first + int(uniform(rng) * nc)
             if partner == 1:

@@ -18,6 +18,7 @@ from ns_granular._names import (
     COLLISION_NAMES,
     GEOMETRY_NAMES,
     RHEOLOGY_NAMES,
+    ROUNDING_NAMES,
     SCHEME_NAMES,
     SOLVER_NAMES,
 )
@@ -107,6 +108,18 @@ def _add_parallel_arg(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="run the step on numba's threads (NUMBA_NUM_THREADS): 1.3-1.7x on two "
         "cores; the same result for any thread count, another realisation than serial",
+    )
+
+
+def _add_rounding_arg(parser: argparse.ArgumentParser) -> None:
+    """``--rounding``: how a cell's fractional number of NTC candidates is rounded."""
+    parser.add_argument(
+        "--rounding",
+        choices=ROUNDING_NAMES,
+        default="random",
+        help="rounding of each cell's expected number of collision candidates: random "
+        "every step (default), or carry (Bird: the fraction kept for the next step; it "
+        "cools the HCS about 0.2%% too fast at 10 per cell)",
     )
 
 
@@ -439,6 +452,7 @@ def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
         dt=args.dt,
         seed=args.seed,
         collisions=args.collisions,
+        rounding=args.rounding,
         parallel=args.parallel,
     )
     try:
@@ -481,6 +495,7 @@ def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
         dt=DEFAULT_DT if args.dt is None else args.dt,
         seed=args.seed,
         collisions=args.collisions,
+        rounding=args.rounding,
         parallel=args.parallel,
     )
     res = measure_viscosity(cfg, seeds=args.seeds, tau_end=args.tau)
@@ -689,6 +704,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="cell",
         help="collision-partner selection (nearest: nearest neighbour, no repeat)",
     )
+    _add_rounding_arg(h)
     _add_parallel_arg(h)
 
     v = dsub.add_parser("viscosity", help="effective shear viscosity from shear-wave decay")
@@ -713,6 +729,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--seed", type=int, default=11, help="first seed")
     v.add_argument("--tau", type=float, default=40.0, help="collisions per particle per seed")
     v.add_argument("--out", default=None)
+    _add_rounding_arg(v)
     _add_parallel_arg(v)
 
     sh = dsub.add_parser("shear", help="the free shear state, with standard errors")

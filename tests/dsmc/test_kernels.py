@@ -133,8 +133,12 @@ def test_parallel_move_and_sort_equal_serial(dim, chunks, rng) -> None:
         np.testing.assert_array_equal(a, b)
 
 
+ROUNDINGS = [K.ROUND_RANDOM, K.ROUND_CARRY]
+
+
+@pytest.mark.parametrize("rounding", ROUNDINGS)
 @pytest.mark.parametrize("partner", [K.PARTNER_CELL, K.PARTNER_NEAREST])
-def test_collide_blocks_match_reference_per_block(partner, rng) -> None:
+def test_collide_blocks_match_reference_per_block(partner, rounding, rng) -> None:
     """Each block of cells collides with its own stream, as the reference does."""
     dim, n_cells, per, blocks = 2, 7, 20, 3
     vel = rng.standard_normal((n_cells * per, dim))
@@ -145,7 +149,9 @@ def test_collide_blocks_match_reference_per_block(partner, rng) -> None:
     rngs = np.stack([make_rng_state(5, stream=k) for k in range(blocks)])
     v1, g1, r1, s1, t1 = vel.copy(), gmax.copy(), rem.copy(), rngs.copy(), tags.copy()
     sums, sep = np.zeros((blocks, dim + 1)), np.zeros((blocks, 2))
-    n1 = K.collide_blocks(pos, v1, start, g1, r1, 0.05, 0.8, s1, sums, partner, t1, sep, True)
+    n1 = K.collide_blocks(
+        pos, v1, start, g1, r1, 0.05, 0.8, s1, sums, partner, t1, sep, True, rounding
+    )
     v2, g2, r2, s2, t2 = vel.copy(), gmax.copy(), rem.copy(), rngs.copy(), tags.copy()
     n2 = 0
     for k in range(blocks):
@@ -153,7 +159,7 @@ def test_collide_blocks_match_reference_per_block(partner, rng) -> None:
         sep2 = np.zeros(2)
         n2 += R.collide_cells_reference(
             pos, v2, start[lo : hi + 1], g2[lo:hi], r2[lo:hi], 0.05, 0.8, s2[k], partner, t2,
-            sep2,
+            sep2, rounding,
         )  # fmt: skip
         np.testing.assert_allclose(sep[k], sep2, rtol=1e-13)
         block = slice(start[lo], start[hi])
@@ -163,11 +169,13 @@ def test_collide_blocks_match_reference_per_block(partner, rng) -> None:
     np.testing.assert_array_equal(s1, s2)
     np.testing.assert_array_equal(t1, t2)
     np.testing.assert_allclose(g1, g2, rtol=1e-14)
+    np.testing.assert_array_equal(r1, r2)
 
 
+@pytest.mark.parametrize("rounding", ROUNDINGS)
 @pytest.mark.parametrize("partner", [K.PARTNER_CELL, K.PARTNER_NEAREST])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_collide_cells_matches_reference(dim, partner, rng) -> None:
+def test_collide_cells_matches_reference(dim, partner, rounding, rng) -> None:
     n_cells, per = 6, 25
     vel = rng.standard_normal((n_cells * per, dim))
     pos = rng.uniform(0, 1, (n_cells * per, dim))  # a unit cell each (no wrapping)
@@ -179,9 +187,12 @@ def test_collide_cells_matches_reference(dim, partner, rng) -> None:
     v1, g1, r1, s1, t1 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3), tags.copy()
     v2, g2, r2, s2, t2 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3), tags.copy()
     sums, sep1, sep2 = np.empty(dim + 1), np.zeros(2), np.zeros(2)
-    n1 = K.collide_cells(pos, v1, start, g1, r1, *args, s1, sums, partner, t1, sep1)
-    n2 = R.collide_cells_reference(pos, v2, start, g2, r2, *args, s2, partner, t2, sep2)
+    n1 = K.collide_cells(pos, v1, start, g1, r1, *args, s1, sums, partner, t1, sep1, True, rounding)
+    n2 = R.collide_cells_reference(pos, v2, start, g2, r2, *args, s2, partner, t2, sep2, rounding)
     assert n1 == n2 > 0
+    np.testing.assert_array_equal(r1, r2)
+    if rounding == K.ROUND_RANDOM:  # the remainders are the carrying rounding's only
+        np.testing.assert_array_equal(r1, rem)
     np.testing.assert_allclose(v1, v2, atol=1e-13)
     np.testing.assert_allclose(g1, g2, rtol=1e-14)
     np.testing.assert_array_equal(s1, s2)
@@ -201,6 +212,46 @@ def test_collide_cells_matches_reference(dim, partner, rng) -> None:
     for c in range(n_cells):
         sl = slice(start[c], start[c + 1])
         np.testing.assert_allclose(v1[sl].sum(0), vel[sl].sum(0), atol=1e-12)
+
+
+#: Calls of the candidate-count test, and the fraction of a candidate each cell expects.
+CALLS, EXPECTED_FRACTION = 4000, 0.3
+#: Standard errors allowed between the mean number of candidates and its expectation.
+COUNT_SIGMAS = 4.0
+
+
+@pytest.mark.parametrize("rounding", ROUNDINGS)
+def test_candidate_counts_have_the_expected_mean(rounding) -> None:
+    """Both roundings give each cell its expected number of candidates on average: the
+    random one in every step (a binomial mean), the carrying one exactly over the run
+    (the sum of the fractions, rounded down)."""
+    n_cells = 50
+    # two particles a cell (one pair), g_max far below any relative speed: every
+    # candidate collides, so the collisions count the candidates
+    start = np.arange(0, 2 * n_cells + 1, 2, dtype=np.int64)
+    vel = np.random.default_rng(2).standard_normal((2 * n_cells, 2))
+    pos = np.zeros_like(vel)
+    gmax0, rate = 1e-9, EXPECTED_FRACTION / 1e-9
+    rem, state = np.zeros(n_cells), make_rng_state(4)
+    none, sums, sep = np.zeros((0, 2), np.int64), np.zeros(3), np.zeros(2)
+    counts = np.array([
+        K.collide_cells(
+            pos, vel, start, np.full(n_cells, gmax0), rem, rate, 1.0, state, sums,
+            K.PARTNER_CELL, none, sep, False, rounding,
+        )
+        for _ in range(CALLS)
+    ])  # fmt: skip
+    expected = n_cells * EXPECTED_FRACTION
+    if rounding == K.ROUND_CARRY:
+        # cell c has had floor(CALLS * 0.3) candidates; the fractions left are carried
+        assert counts.sum() == n_cells * math.floor(CALLS * EXPECTED_FRACTION + 1e-9)
+        np.testing.assert_allclose(rem, rem[0])
+    else:
+        se = math.sqrt(n_cells * EXPECTED_FRACTION * (1 - EXPECTED_FRACTION) / CALLS)
+        assert abs(counts.mean() - expected) < COUNT_SIGMAS * se
+        # fresh draws every step: the counts vary as a binomial, not as a fixed pattern
+        assert counts.var() == pytest.approx(expected * (1 - EXPECTED_FRACTION), rel=0.15)
+        np.testing.assert_array_equal(rem, 0.0)
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -215,6 +215,20 @@ def test_unsafe_settings_warn() -> None:
         DSMCConfig(Scene(0.9, 2, L=10.0), 2000, cell_size=2.0)
 
 
+def test_candidate_rounding_choice() -> None:
+    """Random rounding is the default; an unknown name lists the registered ones; a
+    checkpoint's configuration from before the choice existed reads as ``carry``, the
+    rounding its run used, so that it resumes bit for bit."""
+    cfg = DSMCConfig(Scene(0.9, 2, L=10.0), 20000, cell_size=0.5)
+    assert cfg.rounding == "random"
+    with pytest.raises(ValueError, match=r"registered: \['carry', 'random'\]"):
+        dataclasses.replace(cfg, rounding="round")
+    legacy = cfg.as_dict()
+    del legacy["rounding"]
+    assert DSMCConfig.from_dict(legacy).rounding == "carry"
+    assert DSMCConfig.from_dict(cfg.as_dict()) == cfg
+
+
 def test_sampler_registry() -> None:
     assert isinstance(make_sampler("hcs"), HCSSampler)
     with pytest.raises(ValueError, match=r"registered: \['fields', 'hcs', 'modes', 'pairs'\]"):
@@ -399,3 +413,17 @@ def test_hcs_at_the_default_cells_matches_md(alpha: float) -> None:
     cfg = DSMCConfig(Scene(alpha, 3, L=m * DEFAULT_CELL), 30 * m**3, seed=1)
     res = run_hcs(cfg, 300)
     _assert_matches_md(res, alpha)
+
+
+@pytest.mark.slow
+def test_hcs_with_random_rounding_converges_in_dt_at_10_per_cell() -> None:
+    """With 10 per cell in the default cells, random rounding of the candidate numbers
+    lets the HCS converge to MD as dt falls: at dt 0.03 within 3 combined sigma
+    (alpha 0.8, box of 4 lambda, tau 300; about three minutes).  Carrying the fraction
+    instead stays 0.19% +- 0.01% fast there (4.5 sigma here; README, "The HCS in small
+    cells")."""
+    m = round(4.0 / DEFAULT_CELL)
+    cfg = DSMCConfig(Scene(0.8, 3, L=m * DEFAULT_CELL), 10 * m**3, dt=0.03, seed=1)
+    assert cfg.rounding == "random"
+    res = run_hcs(cfg, 300)
+    _assert_matches_md(res, 0.8)

@@ -131,9 +131,10 @@ def test_cli_names_match_registries() -> None:
     assert set(_names.SOLVER_NAMES) == set(SOLVERS)
     assert set(_names.GEOMETRY_NAMES) == set(GEOMETRIES)
     assert set(_names.COEFFICIENT_NAMES) == set(COEFFICIENT_MODELS)
-    from dsmc.core import COLLISION_SCHEMES
+    from dsmc.core import CANDIDATE_ROUNDINGS, COLLISION_SCHEMES
 
     assert set(_names.COLLISION_NAMES) == set(COLLISION_SCHEMES)
+    assert set(_names.ROUNDING_NAMES) == set(CANDIDATE_ROUNDINGS)
 
 
 def test_evolve_rejects_bad_alpha(capsys: pytest.CaptureFixture[str]) -> None:
