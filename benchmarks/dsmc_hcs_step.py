@@ -26,7 +26,7 @@ default) in a box of 4 lambda, 10 per cell, one seed to tau 150 per row.
 
 Command::
 
-    python benchmarks/dsmc_hcs_step.py            # about 8 minutes
+    python benchmarks/dsmc_hcs_step.py            # about 3 minutes
     python benchmarks/dsmc_hcs_step.py --quick    # two rows to tau 30, under a minute
 """
 
