@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DSMCConfig
+from dsmc.core import DEFAULT_CELL, DEFAULT_DT, LEGACY_ROUNDING, DSMCConfig
 from dsmc.viscosity import measure_viscosity
 from ns_granular.io import atomic_write_bytes, read_dataset, write_dataset
 from ns_granular.plotting import save_figure
@@ -156,6 +156,9 @@ class Precise:
     stderr: float
     seeds: int
     particle_steps: float
+    #: Rounding of the cells' candidate numbers (runs filed before it was recorded
+    #: carried the fraction).  The fit takes both roundings as one setting's points.
+    rounding: str = LEGACY_ROUNDING
 
 
 @dataclass(frozen=True)
@@ -184,10 +187,10 @@ def _design_row(cell: float, dt: float, per_cell: float) -> np.ndarray:
     return np.array([1.0, cell**2, dt**2, float(per_cell != FIT_PER_CELL)])
 
 
-def _key(result: dict) -> tuple[float, float, float]:
+def _key(result: dict) -> tuple[float, float, float, str]:
     return (round(result["cell_size"], 6), round(result["dt"], 6), round(
         result["particles"] / (round(result["L"] / result["cell_size"]) ** result["dim"]), 3
-    ))  # fmt: skip
+    ), result.get("rounding", LEGACY_ROUNDING))  # fmt: skip
 
 
 def add(path: str, result_file: str, command: str) -> None:
@@ -197,10 +200,10 @@ def add(path: str, result_file: str, command: str) -> None:
     if any(run["result"] == result for run in data["runs"]):
         msg = f"{result_file} is already filed in {path}: each run counts once in the pools"
         raise ValueError(msg)
-    cell, dt, per_cell = _key(result)
+    cell, dt, per_cell, rounding = _key(result)
     data["runs"].append(
         {
-            "setting": f"{cell:g} lambda, dt {dt:g}",
+            "setting": f"{cell:g} lambda, dt {dt:g}, {rounding} rounding",
             "particles_per_cell": per_cell,
             "command": command,
             "result": result,
@@ -210,18 +213,19 @@ def add(path: str, result_file: str, command: str) -> None:
 
 
 def pooled(data: dict) -> list[Precise]:
-    """The runs of each (cell, dt, per cell), pooled by inverse variance."""
-    groups: dict[tuple[float, float, float], list[dict]] = {}
+    """The runs of each (cell, dt, per cell, rounding), pooled by inverse variance."""
+    groups: dict[tuple[float, float, float, str], list[dict]] = {}
     for run in data["runs"]:
         groups.setdefault(_key(run["result"]), []).append(run["result"])
     out = []
-    for (cell, dt, per_cell), runs in sorted(groups.items()):
+    for (cell, dt, per_cell, rounding), runs in sorted(groups.items()):
         w = np.array([1 / r["eta_eff_stderr"] ** 2 for r in runs])
         eta = float(np.sum(w * [r["eta_eff"] for r in runs]) / w.sum())
         out.append(
             Precise(
                 cell, dt, per_cell, eta, float(1 / math.sqrt(w.sum())),
                 sum(r["seeds"] for r in runs), float(sum(r["particle_steps"] for r in runs)),
+                rounding,
             )
         )  # fmt: skip
     return out
@@ -271,12 +275,12 @@ def precise(path: str, write: bool = False) -> PreciseFit:
         f"{err[2]:.3f}, c = {c / eta0:+.2%} +- {err[3] / eta0:.2%}; chi2 {fit.chi2:.2f} for "
         f"{fit.dof} degrees of freedom"
     )
-    print("| cell / lambda | dt / t_mf | per cell | seeds | eta_eff | vs eta_0 | fit |")
-    print("|---|---|---|---|---|---|---|")
+    print("| cell / lambda | dt / t_mf | per cell | rounding | seeds | eta_eff | vs eta_0 | fit |")
+    print("|---|---|---|---|---|---|---|---|")
     for p in points:
         model = fit.predict(p.cell, p.dt, p.per_cell)
         print(
-            f"| {p.cell:g} | {p.dt:g} | {p.per_cell:g} | {p.seeds} | {p.eta:.4f} +- "
+            f"| {p.cell:g} | {p.dt:g} | {p.per_cell:g} | {p.rounding} | {p.seeds} | {p.eta:.4f} +- "
             f"{p.stderr:.4f} | {p.eta / eta0 - 1:+.2%} | {model / eta0 - 1:+.2%} |"
         )
     bias, bias_err = fit.bias(DEFAULT_CELL, DEFAULT_DT)

@@ -90,12 +90,13 @@ def test_viscosity_add_and_precise(tmp_path: Path, capsys: pytest.CaptureFixture
     first = json.loads(data.read_text())["runs"][0]["result"]
     result = tmp_path / "r.json"
     result.write_text(json.dumps({**first, "eta_eff": first["eta_eff"] + 0.01}))
-    before = {(p.cell, p.dt, p.per_cell): p for p in study.pooled(json.loads(data.read_text()))}
+    before = {(p.cell, p.dt, p.per_cell, p.rounding): p
+              for p in study.pooled(json.loads(data.read_text()))}  # fmt: skip
     study.main(["add", str(data), str(result), "--command", "a test"])
     study.main(["precise", str(data), "--write"])
     stored = json.loads(data.read_text())
-    after = {(p.cell, p.dt, p.per_cell): p for p in study.pooled(stored)}
-    key = (first["cell_size"], first["dt"], 30.0)
+    after = {(p.cell, p.dt, p.per_cell, p.rounding): p for p in study.pooled(stored)}
+    key = (first["cell_size"], first["dt"], 30.0, "carry")  # filed before it was recorded
     assert after[key].seeds == before[key].seeds + first["seeds"]
     assert after[key].eta > before[key].eta
     assert stored["runs"][-1]["command"] == "a test"
@@ -103,6 +104,15 @@ def test_viscosity_add_and_precise(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "cheapest at 0.5%" in capsys.readouterr().out
     with pytest.raises(ValueError, match="already filed"):
         study.main(["add", str(data), str(result), "--command", "a test"])
+    # a run of the other rounding is its own point, beside the carrying one
+    result.write_text(json.dumps({**first, "rounding": "random"}))
+    study.main(["add", str(data), str(result), "--command", "random rounding"])
+    both = {
+        (p.cell, p.dt, p.per_cell, p.rounding): p
+        for p in study.pooled(json.loads(data.read_text()))
+    }
+    assert both[key] == after[key]
+    assert both[(*key[:3], "random")].seeds == first["seeds"]
 
 
 def test_branch_study(tmp_path: Path) -> None:

@@ -89,8 +89,9 @@ NEAREST_WALL_FACTOR = 1.1
 #: Defaults from the viscosity study (``studies/dsmc_viscosity.py precise``, data in
 #: docs/data/viscosity_per_cell.json): of the settings whose viscosity is at +0.5% of
 #: the converged value by the fit eta_eff = eta_0 + a dx^2 + b dt^2, the one of least
-#: work; measured there at 10 per cell: +0.46% +- 0.14%, 1.37 times less work per unit
-#: time than the earlier (0.15 lambda, 0.075 t_mf).
+#: work; measured there at 10 per cell: +0.44% +- 0.14% (random rounding; +0.48% with
+#: the carried remainder), 1.37 times less work per unit time than the earlier (0.15
+#: lambda, 0.075 t_mf).
 DEFAULT_CELL = 0.16
 DEFAULT_DT = 0.09
 #: The mean collision separation is measured every this many steps (a statistical

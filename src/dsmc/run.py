@@ -451,6 +451,7 @@ def run_hcs(
         extra={
             "mcs_over_lambda": mcs,
             "collisions_scheme": config.collisions,
+            "rounding": config.rounding,
             "parallel": config.parallel,
         },
         dlnT_dtau=slope,

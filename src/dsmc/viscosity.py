@@ -173,6 +173,7 @@ def measure_viscosity(
         extra={
             "mcs_over_lambda": float(np.mean(mcs)),
             "collisions_scheme": config.collisions,
+            "rounding": config.rounding,
             "parallel": config.parallel,
         },
         dataset=ds,

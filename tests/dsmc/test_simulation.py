@@ -272,6 +272,7 @@ def test_cli_dsmc_viscosity_defaults(capsys: pytest.CaptureFixture[str]) -> None
     }  # fmt: skip
     assert out["cell_size"] == pytest.approx(DEFAULT_CELL)
     assert out["dt"] == DEFAULT_DT
+    assert out["rounding"] == "random"
     assert out["particles"] == 10 * round(8 / DEFAULT_CELL) ** 2
     assert math.isfinite(out["eta_eff"]) and out["eta_eff"] > 0
 
