@@ -19,14 +19,15 @@ at 10 and 30 per cell, alpha 0.8 and 0.9, in a box of 4 lambda, where 10 per cel
 cool 0.2% faster than MD at alpha 0.8 (README, "The HCS in small cells"); and there,
 at 10 per cell, the two roundings of the cells' candidate numbers (``carry``, which
 those runs used, and ``random``, the DSMC's default since) against the time step, down
-to dt 0.015.  Each setting runs
+to dt 0.015, and random rounding at dt 0.03 in cells of 0.19 lambda (both the HCS and
+the viscosity in budget at 10 per cell).  Each setting runs
 several seeds (more at fewer particles per cell), and the error bars are the
 seed-to-seed scatter over the square root of the number of seeds.
 
 Each finished run is appended to the output file atomically, so an interrupted
 computation resumes where it stopped.
 
-Expected runtime: about 75 minutes (one core; the small cells at 30 per cell take
+Expected runtime: about 80 minutes (one core; the small cells at 30 per cell take
 a third of it).
 
 Commands::
@@ -120,6 +121,10 @@ SETTINGS = (
     *(Setting("cell", 0.8, dt, 10, cell=0.16, box=4.0, min_seeds=4, rounding="random")
       for dt in (0.09, 0.045, 0.03, 0.015)),
     Setting("cell", 0.9, 0.09, 10, cell=0.16, box=4.0, min_seeds=4, rounding="random"),
+    # 10 per cell with the HCS within MD's error and the viscosity within 0.5% (by the
+    # precise fit): a third of the default time step, larger cells
+    *(Setting("cell", a, 0.03, 10, cell=0.19, box=4.0, min_seeds=4, rounding="random")
+      for a in (0.8, 0.9)),
 )  # fmt: skip
 
 
