@@ -420,9 +420,9 @@ def test_hcs_at_the_default_cells_matches_md(alpha: float) -> None:
 def test_hcs_with_random_rounding_converges_in_dt_at_10_per_cell() -> None:
     """With 10 per cell in the default cells, random rounding of the candidate numbers
     lets the HCS converge to MD as dt falls: at dt 0.03 within 3 combined sigma
-    (alpha 0.8, box of 4 lambda, tau 300; about three minutes).  Carrying the fraction
-    instead stays 0.19% +- 0.01% fast there (4.5 sigma here; README, "The HCS in small
-    cells")."""
+    (alpha 0.8, box of 4 lambda, tau 300; about a minute).  Carrying the fraction
+    instead stays 0.20% +- 0.04% fast there (4 seeds), about 4 of this test's combined
+    sigma (README, "The HCS in small cells")."""
     m = round(4.0 / DEFAULT_CELL)
     cfg = DSMCConfig(Scene(0.8, 3, L=m * DEFAULT_CELL), 10 * m**3, dt=0.03, seed=1)
     assert cfg.rounding == "random"
