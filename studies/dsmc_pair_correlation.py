@@ -17,10 +17,9 @@ collisions create no such correlation (for equal masses the gain of
 defaults' small cells (0.16 lambda, dt 0.09; and the earlier 0.15 lambda, dt 0.075)
 at 10 and 30 per cell, alpha 0.8 and 0.9, in a box of 4 lambda, where 10 per cell
 cool 0.2% faster than MD at alpha 0.8 (README, "The HCS in small cells"); and there,
-at 10 per cell, the two roundings of the cells' candidate numbers (``carry``, which
-those runs used, and ``random``, the DSMC's default since) against the time step, down
-to dt 0.015, and random rounding at dt 0.03 in cells of 0.19 lambda (both the HCS and
-the viscosity in budget at 10 per cell).  Each setting runs
+at 10 per cell, the two roundings of the cells' candidate numbers (``carry``, the
+DSMC's default, and ``random``) against the time step, down to dt 0.015, and random
+rounding at dt 0.03 in cells of 0.19 lambda.  Each setting runs
 several seeds (more at fewer particles per cell), and the error bars are the
 seed-to-seed scatter over the square root of the number of seeds.
 
@@ -80,7 +79,7 @@ class Setting:
     #: Fewest seeds: the seed scatter needs a few, however many particles a seed has.
     min_seeds: int = 2
     #: Rounding of the cells' candidate numbers (``DSMCConfig.rounding``): the study's
-    #: first runs carried the fraction, as the DSMC did before random rounding.
+    #: first runs carried the fraction, the DSMC's default.
     rounding: str = LEGACY_ROUNDING
 
     @property
@@ -121,8 +120,8 @@ SETTINGS = (
     *(Setting("cell", 0.8, dt, 10, cell=0.16, box=4.0, min_seeds=4, rounding="random")
       for dt in (0.09, 0.045, 0.03, 0.015)),
     Setting("cell", 0.9, 0.09, 10, cell=0.16, box=4.0, min_seeds=4, rounding="random"),
-    # 10 per cell with the HCS within MD's error and the viscosity within 0.5% (by the
-    # precise fit): a third of the default time step, larger cells
+    # 10 per cell at a third of the default time step in larger cells: the HCS within
+    # MD's error (the viscosity is not: +1.5%, studies/dsmc_viscosity.py)
     *(Setting("cell", a, 0.03, 10, cell=0.19, box=4.0, min_seeds=4, rounding="random")
       for a in (0.8, 0.9)),
 )  # fmt: skip

@@ -54,6 +54,9 @@ BUDGET = 0.005
 #: Particles per cell of the converged value the precise fit reports (the offset
 #: term ``c`` is the difference at 30 per cell).
 FIT_PER_CELL = 10
+#: The rounding of the candidate numbers whose points the precise fit takes (the
+#: default): random rounding raises the viscosity at small dt (about +1% at dt 0.03).
+FIT_ROUNDING = "carry"
 
 
 def compute(cells: list[float], dts: list[float], seeds: int, tau: float, out: str) -> None:
@@ -157,7 +160,7 @@ class Precise:
     seeds: int
     particle_steps: float
     #: Rounding of the cells' candidate numbers (runs filed before it was recorded
-    #: carried the fraction).  The fit takes both roundings as one setting's points.
+    #: carried the fraction).  Only the default's (:data:`FIT_ROUNDING`) are fitted.
     rounding: str = LEGACY_ROUNDING
 
 
@@ -264,10 +267,15 @@ def work(cell: float, dt: float, per_cell: float, dim: int = 2) -> float:
     return per_cell / (cell**dim * dt)
 
 
+def _rounding(point: Precise) -> str:
+    """The table's rounding column: points of another rounding are not fitted."""
+    return point.rounding if point.rounding == FIT_ROUNDING else f"{point.rounding} (not fitted)"
+
+
 def precise(path: str, write: bool = False) -> PreciseFit:
     data = json.loads(Path(path).read_text())
     points = pooled(data)
-    fit = fit_precise(points)
+    fit = fit_precise([p for p in points if p.rounding == FIT_ROUNDING])
     (eta0, a, b, c), err = fit.coef, np.sqrt(np.diag(fit.cov))
     print(
         f"eta = eta_0 + a dx^2 + b dt^2 + c [30 per cell]: eta_0 = {eta0:.4f} +- {err[0]:.4f}"
@@ -280,7 +288,8 @@ def precise(path: str, write: bool = False) -> PreciseFit:
     for p in points:
         model = fit.predict(p.cell, p.dt, p.per_cell)
         print(
-            f"| {p.cell:g} | {p.dt:g} | {p.per_cell:g} | {p.rounding} | {p.seeds} | {p.eta:.4f} +- "
+            f"| {p.cell:g} | {p.dt:g} | {p.per_cell:g} | {_rounding(p)} | {p.seeds} | "
+            f"{p.eta:.4f} +- "
             f"{p.stderr:.4f} | {p.eta / eta0 - 1:+.2%} | {model / eta0 - 1:+.2%} |"
         )
     bias, bias_err = fit.bias(DEFAULT_CELL, DEFAULT_DT)
@@ -294,7 +303,8 @@ def precise(path: str, write: bool = False) -> PreciseFit:
         data["combined"] = [p.__dict__ for p in points]
         data["fit"] = {
             "model": "eta_eff = eta_0 + a dx^2 + b dt^2 + c [30 per cell], weighted least "
-            "squares over the pooled settings (dx in lambda, dt in t_mf); "
+            f"squares over the pooled settings of {FIT_ROUNDING} rounding (dx in lambda, "
+            "dt in t_mf); "
             "python studies/dsmc_viscosity.py precise docs/data/viscosity_per_cell.json",
             "eta_0_10_per_cell": [eta0, err[0]],
             "a": [a, err[1]],

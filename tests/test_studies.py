@@ -100,7 +100,7 @@ def test_viscosity_add_and_precise(tmp_path: Path, capsys: pytest.CaptureFixture
     assert after[key].seeds == before[key].seeds + first["seeds"]
     assert after[key].eta > before[key].eta
     assert stored["runs"][-1]["command"] == "a test"
-    assert stored["fit"]["dof"] == len(after) - 4
+    assert stored["fit"]["dof"] == sum(k[3] == study.FIT_ROUNDING for k in after) - 4
     assert "cheapest at 0.5%" in capsys.readouterr().out
     with pytest.raises(ValueError, match="already filed"):
         study.main(["add", str(data), str(result), "--command", "a test"])

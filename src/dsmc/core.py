@@ -89,9 +89,8 @@ NEAREST_WALL_FACTOR = 1.1
 #: Defaults from the viscosity study (``studies/dsmc_viscosity.py precise``, data in
 #: docs/data/viscosity_per_cell.json): of the settings whose viscosity is at +0.5% of
 #: the converged value by the fit eta_eff = eta_0 + a dx^2 + b dt^2, the one of least
-#: work; measured there at 10 per cell: +0.44% +- 0.14% (random rounding; +0.48% with
-#: the carried remainder), 1.37 times less work per unit time than the earlier (0.15
-#: lambda, 0.075 t_mf).
+#: work; measured there at 10 per cell: +0.46% +- 0.14% (+0.42% with random rounding),
+#: 1.37 times less work per unit time than the earlier (0.15 lambda, 0.075 t_mf).
 DEFAULT_CELL = 0.16
 DEFAULT_DT = 0.09
 #: The mean collision separation is measured every this many steps (a statistical
@@ -146,17 +145,18 @@ def get_collision_scheme(name: str) -> CollisionScheme:
 
 
 #: Roundings of a cell's expected number of NTC candidates (a fraction) by name, to
-#: kernel codes.  ``random`` rounds up with probability equal to the fractional part,
-#: every step (SPARTA's ``collide_modify remain no``); ``carry`` rounds down and carries
-#: the fraction to the cell's next step (Bird's NTC; the only rounding before).  With
-#: about one candidate a cell a step or fewer (10 per cell, small dt), carrying makes
-#: which cells draw candidates depend on their past: the cells that draw hold pairs
-#: that lose more energy per collision than the pairs of all cells (+0.25% at dt
-#: 0.015), and the HCS of hard spheres at alpha 0.8 cools 0.20% faster per collision
-#: than MD at every dt from 0.09 to 0.015.  Random rounding has no memory: its bias
-#: falls with dt, +0.18%, +0.07%, -0.00% +- 0.05% at dt 0.09, 0.03, 0.015
-#: (``studies/dsmc_pair_correlation.py``, ``benchmarks/dsmc_hcs_step.py``).  It costs
-#: one draw per cell and step, about 2% of a step at 10 per cell.
+#: kernel codes.  ``carry`` rounds down and carries the fraction to the cell's next
+#: step (Bird's NTC; the default).  ``random`` rounds up with probability equal to the
+#: fractional part, every step (SPARTA's ``collide_modify remain no``).  They differ
+#: only with about one candidate a cell a step or fewer (10 per cell, small dt), and
+#: there each has a bias (``studies/dsmc_pair_correlation.py``,
+#: ``benchmarks/dsmc_hcs_step.py``, ``studies/dsmc_viscosity.py``): carrying makes
+#: which cells draw depend on their past, and the HCS of hard spheres at alpha 0.8
+#: cools 0.20% faster per collision than MD at every dt from 0.09 to 0.015, where
+#: random rounding converges (+0.18%, +0.07%, -0.00% +- 0.05% at dt 0.09, 0.03,
+#: 0.015); but random rounding raises the shear viscosity at small dt, by +0.7% +-
+#: 0.3% (0.15 lambda, dt 0.0375) and +1.1% +- 0.4% (0.19 lambda, dt 0.03) over
+#: carrying.  At the defaults both agree (viscosity within 0.04%, HCS within 0.02%).
 CANDIDATE_ROUNDINGS: dict[str, int] = {"random": ROUND_RANDOM, "carry": ROUND_CARRY}
 #: Rounding of the checkpoints written before the choice existed.
 LEGACY_ROUNDING = "carry"
@@ -202,7 +202,8 @@ class DSMCConfig(SceneBacked):
         Collision-partner selection, a name in :data:`COLLISION_SCHEMES`.
     rounding
         Rounding of each cell's expected number of candidates, a name in
-        :data:`CANDIDATE_ROUNDINGS` (``carry`` biases the HCS at 10 per cell).
+        :data:`CANDIDATE_ROUNDINGS`: at small dt with 10 per cell, ``carry`` (the
+        default) biases the HCS by +0.2%, ``random`` the viscosity by about +1%.
     parallel
         Run the step on numba's threads (``NUMBA_NUM_THREADS`` or
         :func:`numba.set_num_threads`).  The collisions then run in
@@ -220,7 +221,7 @@ class DSMCConfig(SceneBacked):
     dt: float = DEFAULT_DT
     seed: int = 0
     collisions: str = "cell"
-    rounding: str = "random"
+    rounding: str = "carry"
     parallel: bool = False
 
     def __post_init__(self) -> None:

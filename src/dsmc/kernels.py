@@ -361,7 +361,7 @@ def collide_cells(
     tags: NDArray[np.int64],
     separation: NDArray[np.float64],
     measure: bool = True,
-    rounding: int = ROUND_RANDOM,
+    rounding: int = ROUND_CARRY,
 ) -> int:
     r"""Bird's no-time-counter collisions in every cell; returns the number of collisions.
 
@@ -419,7 +419,7 @@ def collide_blocks(
     tags: NDArray[np.int64],
     separation: NDArray[np.float64],
     measure: bool,
-    rounding: int = ROUND_RANDOM,
+    rounding: int = ROUND_CARRY,
 ) -> int:
     """:func:`collide_cells` on numba's threads, in ``K = len(rngs)`` blocks of
     consecutive cells, block k with its own generator ``rngs[k]``.

@@ -94,7 +94,7 @@ def collide_cells_reference(
     partner: int = 0,
     tags=None,
     separation=None,
-    rounding: int = 0,
+    rounding: int = 1,
 ):
     """NTC collisions, one candidate at a time in python; modifies the arrays in place.
 

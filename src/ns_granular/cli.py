@@ -116,10 +116,11 @@ def _add_rounding_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--rounding",
         choices=ROUNDING_NAMES,
-        default="random",
-        help="rounding of each cell's expected number of collision candidates: random "
-        "every step (default), or carry (Bird: the fraction kept for the next step; it "
-        "cools the HCS about 0.2%% too fast at 10 per cell)",
+        default="carry",
+        help="rounding of each cell's expected number of collision candidates: carry "
+        "(Bird: the fraction kept for the next step; default) or random every step; at "
+        "10 per cell and small dt, carry cools the HCS 0.2%% too fast, random raises "
+        "the viscosity about 1%%",
     )
 
 

@@ -216,16 +216,16 @@ def test_unsafe_settings_warn() -> None:
 
 
 def test_candidate_rounding_choice() -> None:
-    """Random rounding is the default; an unknown name lists the registered ones; a
-    checkpoint's configuration from before the choice existed reads as ``carry``, the
-    rounding its run used, so that it resumes bit for bit."""
-    cfg = DSMCConfig(Scene(0.9, 2, L=10.0), 20000, cell_size=0.5)
-    assert cfg.rounding == "random"
+    """Bird's carried remainder is the default; an unknown name lists the registered
+    ones; a checkpoint's configuration from before the choice existed reads as
+    ``carry``, the rounding its run used, so that it resumes bit for bit."""
+    cfg = DSMCConfig(Scene(0.9, 2, L=10.0), 20000, cell_size=0.5, rounding="random")
     with pytest.raises(ValueError, match=r"registered: \['carry', 'random'\]"):
         dataclasses.replace(cfg, rounding="round")
     legacy = cfg.as_dict()
     del legacy["rounding"]
     assert DSMCConfig.from_dict(legacy).rounding == "carry"
+    assert dataclasses.replace(cfg, rounding="carry") == DSMCConfig(cfg.scene, 20000, cell_size=0.5)
     assert DSMCConfig.from_dict(cfg.as_dict()) == cfg
 
 
@@ -272,7 +272,7 @@ def test_cli_dsmc_viscosity_defaults(capsys: pytest.CaptureFixture[str]) -> None
     }  # fmt: skip
     assert out["cell_size"] == pytest.approx(DEFAULT_CELL)
     assert out["dt"] == DEFAULT_DT
-    assert out["rounding"] == "random"
+    assert out["rounding"] == "carry"
     assert out["particles"] == 10 * round(8 / DEFAULT_CELL) ** 2
     assert math.isfinite(out["eta_eff"]) and out["eta_eff"] > 0
 
@@ -424,7 +424,8 @@ def test_hcs_with_random_rounding_converges_in_dt_at_10_per_cell() -> None:
     instead stays 0.20% +- 0.04% fast there (4 seeds), about 4 of this test's combined
     sigma (README, "The HCS in small cells")."""
     m = round(4.0 / DEFAULT_CELL)
-    cfg = DSMCConfig(Scene(0.8, 3, L=m * DEFAULT_CELL), 10 * m**3, dt=0.03, seed=1)
-    assert cfg.rounding == "random"
+    cfg = DSMCConfig(
+        Scene(0.8, 3, L=m * DEFAULT_CELL), 10 * m**3, dt=0.03, seed=1, rounding="random"
+    )
     res = run_hcs(cfg, 300)
     _assert_matches_md(res, 0.8)
