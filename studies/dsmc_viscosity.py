@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from dsmc.core import DEFAULT_CELL, DEFAULT_DT, LEGACY_ROUNDING, DSMCConfig
+from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DEFAULT_ROUNDING, LEGACY_ROUNDING, DSMCConfig
 from dsmc.viscosity import measure_viscosity
 from ns_granular.io import atomic_write_bytes, read_dataset, write_dataset
 from ns_granular.plotting import save_figure
@@ -56,7 +56,7 @@ BUDGET = 0.005
 FIT_PER_CELL = 10
 #: The rounding of the candidate numbers whose points the precise fit takes (the
 #: default): random rounding raises the viscosity at small dt (about +1% at dt 0.03).
-FIT_ROUNDING = "carry"
+FIT_ROUNDING = DEFAULT_ROUNDING
 
 
 def compute(cells: list[float], dts: list[float], seeds: int, tau: float, out: str) -> None:

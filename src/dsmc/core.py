@@ -89,7 +89,7 @@ NEAREST_WALL_FACTOR = 1.1
 #: Defaults from the viscosity study (``studies/dsmc_viscosity.py precise``, data in
 #: docs/data/viscosity_per_cell.json): of the settings whose viscosity is at +0.5% of
 #: the converged value by the fit eta_eff = eta_0 + a dx^2 + b dt^2, the one of least
-#: work; measured there at 10 per cell: +0.46% +- 0.14% (+0.42% with random rounding),
+#: work; measured there at 10 per cell: +0.47% +- 0.14% (+0.43% with random rounding),
 #: 1.37 times less work per unit time than the earlier (0.15 lambda, 0.075 t_mf).
 DEFAULT_CELL = 0.16
 DEFAULT_DT = 0.09
@@ -158,6 +158,8 @@ def get_collision_scheme(name: str) -> CollisionScheme:
 #: 0.3% (0.15 lambda, dt 0.0375) and +1.1% +- 0.4% (0.19 lambda, dt 0.03) over
 #: carrying.  At the defaults both agree (viscosity within 0.04%, HCS within 0.02%).
 CANDIDATE_ROUNDINGS: dict[str, int] = {"random": ROUND_RANDOM, "carry": ROUND_CARRY}
+#: The rounding of a configuration that names none (the viscosity is calibrated with it).
+DEFAULT_ROUNDING = "carry"
 #: Rounding of the checkpoints written before the choice existed.
 LEGACY_ROUNDING = "carry"
 
@@ -221,7 +223,7 @@ class DSMCConfig(SceneBacked):
     dt: float = DEFAULT_DT
     seed: int = 0
     collisions: str = "cell"
-    rounding: str = "carry"
+    rounding: str = DEFAULT_ROUNDING
     parallel: bool = False
 
     def __post_init__(self) -> None:
