@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import inspect
 import statistics
 import subprocess
 import sys
@@ -58,13 +59,19 @@ def old_kernels(commit: str, folder: str) -> ModuleType:
 
 
 class _OldSampling(HCSSampler):
-    """The old HCS sampling path: apply the rescale, then take the moments."""
+    """The commit's HCS sampling path: up to c7999ac it applied the pending rescale and
+    then took the moments (``speed_moments`` of the velocities alone); later commits
+    take them as today."""
 
     def __init__(self, kernels: ModuleType) -> None:
         super().__init__()
         self.kernels = kernels
+        moments = kernels.speed_moments.py_func
+        self.applies_rescale = len(inspect.signature(moments).parameters) == 1
 
     def measure(self, sim: DSMCSimulation) -> dict[str, Any]:
+        if not self.applies_rescale:
+            return super().measure(sim)
         m2, m4 = self.kernels.speed_moments(sim.state.vel)
         return {"m2": m2, "m4": m4}
 

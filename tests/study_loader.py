@@ -1,4 +1,4 @@
-"""Import a script of ``studies/`` as a module (the studies are scripts, not a package)."""
+"""Import a script of ``studies/`` or ``benchmarks/`` as a module (scripts, not packages)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from pathlib import Path
 from types import ModuleType
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
+BENCHMARKS = STUDIES.parent / "benchmarks"
 
 
 def load_study(name: str) -> ModuleType:
@@ -16,7 +17,16 @@ def load_study(name: str) -> ModuleType:
     It is in ``sys.modules`` only while it executes, where
     dataclasses look their module up; afterwards it is not, so that dask's workers
     receive its functions by value, as when the script runs as ``__main__``."""
-    spec = importlib.util.spec_from_file_location(name, STUDIES / f"{name}.py")
+    return _load(STUDIES / f"{name}.py", name)
+
+
+def load_benchmark(name: str) -> ModuleType:
+    """The module ``benchmarks/<name>.py`` (as :func:`load_study`)."""
+    return _load(BENCHMARKS / f"{name}.py", name)
+
+
+def _load(path: Path, name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module

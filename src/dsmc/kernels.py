@@ -28,6 +28,7 @@ __all__ = [
     "ROUND_CARRY",
     "ROUND_RANDOM",
     "apply_rescale",
+    "candidate_count",
     "collide_blocks",
     "collide_cells",
     "collide_pair",
@@ -43,6 +44,7 @@ __all__ = [
     "scatter_by_cell_parallel",
     "slab_moments",
     "speed_moments",
+    "uniform_partner",
     "velocity_sums",
 ]
 
@@ -490,6 +492,34 @@ def _collide_all(
     return collisions
 
 
+@nb.njit(inline="always", cache=True)
+def candidate_count(
+    expected: float, c: int, remainder: NDArray[np.float64], rounding: int, rng: RNGWords
+) -> tuple[int, RNGWords]:
+    """Whole number of NTC candidates of cell ``c`` from its ``expected`` (fractional)
+    number, rounded as ``rounding`` says (see :func:`collide_cells`); returns it and the
+    advanced generator (one draw for :data:`ROUND_RANDOM`, none for :data:`ROUND_CARRY`,
+    which updates ``remainder[c]``)."""
+    if rounding == ROUND_CARRY:
+        expected += remainder[c]
+        m = int(expected)
+        remainder[c] = expected - m
+        return m, rng
+    u, rng = draw(rng)
+    return int(expected + u), rng
+
+
+@nb.njit(inline="always", cache=True)
+def uniform_partner(i: int, first: int, nc: int, rng: RNGWords) -> tuple[int, RNGWords]:
+    """A uniformly random particle of cell [first, first + nc) other than ``i`` (one
+    draw); returns it and the advanced generator."""
+    u, rng = draw(rng)
+    j = first + int(u * (nc - 1))
+    if j >= i:
+        j += 1
+    return j, rng
+
+
 @nb.njit(cache=True)
 def nearest_partner(
     pos: NDArray[np.float64], tags: NDArray[np.int64], i: int, first: int, nc: int
@@ -539,14 +569,7 @@ def _collide_cell(
     the advanced generator."""
     d = vel.shape[1]
     collisions = 0
-    expected = 0.5 * nc * (nc - 1) * gmax[c] * rate
-    if rounding == ROUND_CARRY:
-        expected += remainder[c]
-        m = int(expected)
-        remainder[c] = expected - m
-    else:
-        u, rng = draw(rng)
-        m = int(expected + u)
+    m, rng = candidate_count(0.5 * nc * (nc - 1) * gmax[c] * rate, c, remainder, rounding, rng)
     g_max = gmax[c]
     for _ in range(m):
         u, rng = draw(rng)
@@ -556,10 +579,7 @@ def _collide_cell(
             if j < 0:
                 continue
         else:
-            u, rng = draw(rng)
-            j = first + int(u * (nc - 1))
-            if j >= i:
-                j += 1
+            j, rng = uniform_partner(i, first, nc, rng)
         gx = vel[i, 0] - vel[j, 0]
         gy = vel[i, 1] - vel[j, 1]
         gz = vel[i, 2] - vel[j, 2] if d == 3 else 0.0
