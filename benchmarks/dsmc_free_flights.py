@@ -25,13 +25,13 @@ Boltzmann gas.  The benchmark measures
 :math:`\Delta t / E[T]`, so 1 for a constant hazard; about 0.5 at k = 0, where on
 average half a step is left), and the share of collisions with the particle's
 previous partner, in an elastic gas of hard disks (2D), cells of 0.15 and 0.16
-lambda with dt 0.0375 and 0.09 mean free times, 10, 30 and 100 per cell, both
+lambda with dt 0.0375 and 0.09 mean free times, 10, 30 and 100 per cell, the
 roundings of the candidate numbers.  Error bars: the scatter of eight stretches of the
 run.
 
 Command::
 
-    python benchmarks/dsmc_free_flights.py            # about 2 minutes
+    python benchmarks/dsmc_free_flights.py            # about 3 minutes
     python benchmarks/dsmc_free_flights.py --quick    # two rows, a short run
 """
 
@@ -58,10 +58,14 @@ from dsmc.rng import RNGWords, draw, load, store
 from ns_granular.scene import Scene
 
 #: (cell / lambda, dt / t_mf, particles per cell, rounding) of the rows.
+PER_CELL_ROUNDINGS = (
+    (10, "carry"), (10, "random"), (10, "poisson"), (30, "carry"), (30, "poisson"),
+    (100, "carry"),
+)  # fmt: skip
 ROWS = tuple(
     (cell, dt, per_cell, rounding)
     for cell, dt in ((0.15, 0.0375), (0.16, 0.09))
-    for per_cell, rounding in ((10, "carry"), (10, "random"), (30, "carry"), (100, "carry"))
+    for per_cell, rounding in PER_CELL_ROUNDINGS
 )
 BOX = 6.0
 #: Run length and the warm-up left out, in mean free times (flights are timed from

@@ -33,6 +33,7 @@ from dsmc.kernels import (
     PARTNER_CELL,
     PARTNER_NEAREST,
     ROUND_CARRY,
+    ROUND_POISSON,
     ROUND_RANDOM,
     apply_rescale,
     collide_blocks,
@@ -157,7 +158,16 @@ def get_collision_scheme(name: str) -> CollisionScheme:
 #: 0.015); but random rounding raises the shear viscosity at small dt, by +0.7% +-
 #: 0.3% (0.15 lambda, dt 0.0375) and +1.1% +- 0.4% (0.19 lambda, dt 0.03) over
 #: carrying.  At the defaults both agree (viscosity within 0.04%, HCS within 0.02%).
-CANDIDATE_ROUNDINGS: dict[str, int] = {"random": ROUND_RANDOM, "carry": ROUND_CARRY}
+#: ``poisson`` draws a Poisson number of that mean every step, so that a cell's
+#: candidates arrive as a Poisson stream, as pair collisions do in continuous time.
+#: With few candidates a cell a step, carrying and random rounding make a particle's
+#: free flights more regular than the Boltzmann gas's, Poisson numbers less so
+#: (``benchmarks/dsmc_free_flights.py``).
+CANDIDATE_ROUNDINGS: dict[str, int] = {
+    "random": ROUND_RANDOM,
+    "carry": ROUND_CARRY,
+    "poisson": ROUND_POISSON,
+}
 #: The rounding of a configuration that names none (the viscosity is calibrated with it).
 DEFAULT_ROUNDING = "carry"
 #: Rounding of the checkpoints written before the choice existed.

@@ -26,6 +26,7 @@ __all__ = [
     "PARTNER_CELL",
     "PARTNER_NEAREST",
     "ROUND_CARRY",
+    "ROUND_POISSON",
     "ROUND_RANDOM",
     "apply_rescale",
     "candidate_count",
@@ -37,6 +38,7 @@ __all__ = [
     "move_and_index_parallel",
     "nearest_partner",
     "plane_moments",
+    "poisson",
     "rescale",
     "rescale_factors",
     "sample_direction",
@@ -346,6 +348,12 @@ PARTNER_NEAREST = 1
 ROUND_RANDOM = 0
 #: Rounding: down, the fractional part carried to the cell's next step (Bird's NTC).
 ROUND_CARRY = 1
+#: Rounding: a Poisson number with the expected number as its mean, every step (the
+#: candidates of a cell then arrive as in continuous time, a Poisson stream).
+ROUND_POISSON = 2
+#: Largest mean drawn in one piece by the Poisson rounding (larger ones are summed from
+#: pieces, as Poisson numbers add), so that exp(-mean) stays far from underflow.
+POISSON_PIECE = 200.0
 
 
 @nb.njit(cache=True)
@@ -371,7 +379,8 @@ def collide_cells(
     \text{rate}` candidate pairs (``rate`` = :math:`S_d\,\Delta t / V_c`), rounded as
     ``rounding`` says: :data:`ROUND_RANDOM` rounds up with probability equal to the
     fractional part (one draw per cell), :data:`ROUND_CARRY` rounds down and carries
-    the fractional part to the cell's next step in ``remainder`` (unused otherwise).  A
+    the fractional part to the cell's next step in ``remainder`` (unused otherwise),
+    :data:`ROUND_POISSON` draws a Poisson number of that mean.  A
     candidate collides with probability :math:`|g|/g_{max}`.  ``gmax`` only grows when
     a larger relative speed is seen, so the acceptance probability never exceeds one
     for the pair that raised it.
@@ -498,15 +507,41 @@ def candidate_count(
 ) -> tuple[int, RNGWords]:
     """Whole number of NTC candidates of cell ``c`` from its ``expected`` (fractional)
     number, rounded as ``rounding`` says (see :func:`collide_cells`); returns it and the
-    advanced generator (one draw for :data:`ROUND_RANDOM`, none for :data:`ROUND_CARRY`,
-    which updates ``remainder[c]``)."""
+    advanced generator (one draw for :data:`ROUND_RANDOM` and for each piece of
+    :data:`ROUND_POISSON`, none for :data:`ROUND_CARRY`, which updates
+    ``remainder[c]``)."""
     if rounding == ROUND_CARRY:
         expected += remainder[c]
         m = int(expected)
         remainder[c] = expected - m
         return m, rng
+    if rounding == ROUND_POISSON:
+        m = 0
+        while expected > 0.0:
+            piece = min(expected, POISSON_PIECE)
+            k, rng = poisson(piece, rng)
+            m += k
+            expected -= piece
+        return m, rng
     u, rng = draw(rng)
     return int(expected + u), rng
+
+
+@nb.njit(inline="always", cache=True)
+def poisson(mean: float, rng: RNGWords) -> tuple[int, RNGWords]:
+    """A Poisson number of the given ``mean`` (at most :data:`POISSON_PIECE`) by
+    inversion of its distribution with one draw; returns it and the advanced
+    generator."""
+    u, rng = draw(rng)
+    p = math.exp(-mean)
+    cumulative = p
+    k = 0
+    # p > 0: ends the search where round-off leaves the sum just below a u near one
+    while u > cumulative and p > 0.0:
+        k += 1
+        p *= mean / k
+        cumulative += p
+    return k, rng
 
 
 @nb.njit(inline="always", cache=True)

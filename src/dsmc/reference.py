@@ -11,6 +11,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from dsmc.kernels import POISSON_PIECE
 from dsmc.rng import uniform
 
 __all__ = [
@@ -20,6 +21,7 @@ __all__ = [
     "move_and_index_reference",
     "nearest_partner_reference",
     "plane_moments_reference",
+    "poisson_reference",
     "rescale_reference",
     "sample_direction_reference",
     "slab_moments_reference",
@@ -82,6 +84,18 @@ def collide_pair_reference(vi, vj, sigma, alpha: float):
     return vi - dv, vj + dv
 
 
+def poisson_reference(mean: float, rng) -> int:
+    """A Poisson number of the given mean, by inversion with one uniform draw."""
+    u = uniform(rng)
+    p = math.exp(-mean)
+    cumulative, k = p, 0
+    while u > cumulative and p > 0:
+        k += 1
+        p *= mean / k
+        cumulative += p
+    return k
+
+
 def collide_cells_reference(
     pos,
     vel,
@@ -101,7 +115,8 @@ def collide_cells_reference(
     ``partner`` 0 draws the second particle uniformly in the cell, 1 takes the nearest
     one that is not the first's last partner (``tags``: id, last partner id).
     ``rounding`` 0 rounds the expected number of candidates up with probability equal
-    to its fractional part, 1 rounds it down and carries the fraction in ``remainder``.
+    to its fractional part, 1 rounds it down and carries the fraction in ``remainder``,
+    2 draws a Poisson number of that mean (in pieces of at most ``POISSON_PIECE``).
     ``separation`` accumulates the summed distance of colliding pairs and their count.
     """
     collisions = 0
@@ -114,6 +129,11 @@ def collide_cells_reference(
         if rounding == 1:
             m = int(expected + remainder[c])
             remainder[c] = expected + remainder[c] - m
+        elif rounding == 2:
+            m = 0
+            while expected > 0:
+                m += poisson_reference(min(expected, POISSON_PIECE), rng)
+                expected -= POISSON_PIECE
         else:
             m = int(expected + uniform(rng))
         for _ in range(m):

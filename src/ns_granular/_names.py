@@ -10,5 +10,5 @@ SOLVER_NAMES = ("euler", "euler-adaptive", "implicit", "rk4", "rk45-adaptive", "
 GEOMETRY_NAMES = ("1d", "2d")
 COEFFICIENT_NAMES = ("elastic", "granular")
 COLLISION_NAMES = ("cell", "nearest")
-ROUNDING_NAMES = ("carry", "random")
+ROUNDING_NAMES = ("carry", "poisson", "random")
 RHEOLOGY_NAMES = ("burnett", "maxwell", "newtonian")

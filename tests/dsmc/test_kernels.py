@@ -133,7 +133,7 @@ def test_parallel_move_and_sort_equal_serial(dim, chunks, rng) -> None:
         np.testing.assert_array_equal(a, b)
 
 
-ROUNDINGS = [K.ROUND_RANDOM, K.ROUND_CARRY]
+ROUNDINGS = [K.ROUND_RANDOM, K.ROUND_CARRY, K.ROUND_POISSON]
 
 
 @pytest.mark.parametrize("rounding", ROUNDINGS)
@@ -191,7 +191,7 @@ def test_collide_cells_matches_reference(dim, partner, rounding, rng) -> None:
     n2 = R.collide_cells_reference(pos, v2, start, g2, r2, *args, s2, partner, t2, sep2, rounding)
     assert n1 == n2 > 0
     np.testing.assert_array_equal(r1, r2)
-    if rounding == K.ROUND_RANDOM:  # the remainders are the carrying rounding's only
+    if rounding != K.ROUND_CARRY:  # the remainders are the carrying rounding's only
         np.testing.assert_array_equal(r1, rem)
     np.testing.assert_allclose(v1, v2, atol=1e-13)
     np.testing.assert_allclose(g1, g2, rtol=1e-14)
@@ -222,9 +222,10 @@ COUNT_SIGMAS = 4.0
 
 @pytest.mark.parametrize("rounding", ROUNDINGS)
 def test_candidate_counts_have_the_expected_mean(rounding) -> None:
-    """Both roundings give each cell its expected number of candidates on average: the
-    random one in every step (a binomial mean), the carrying one exactly over the run
-    (the sum of the fractions, rounded down)."""
+    """Every rounding gives each cell its expected number of candidates on average: the
+    random one in every step (a binomial mean), the Poisson one too (a Poisson mean,
+    with the Poisson variance), the carrying one exactly over the run (the sum of the
+    fractions, rounded down)."""
     n_cells = 50
     # two particles a cell (one pair), g_max far below any relative speed: every
     # candidate collides, so the collisions count the candidates
@@ -247,11 +248,34 @@ def test_candidate_counts_have_the_expected_mean(rounding) -> None:
         assert counts.sum() == n_cells * math.floor(CALLS * EXPECTED_FRACTION + 1e-9)
         np.testing.assert_allclose(rem, rem[0])
     else:
-        se = math.sqrt(n_cells * EXPECTED_FRACTION * (1 - EXPECTED_FRACTION) / CALLS)
+        # fresh draws every step: the counts vary as a binomial (at most one candidate a
+        # cell) or as a Poisson number, not as a fixed pattern
+        spread = 1 - EXPECTED_FRACTION if rounding == K.ROUND_RANDOM else 1.0
+        se = math.sqrt(expected * spread / CALLS)
         assert abs(counts.mean() - expected) < COUNT_SIGMAS * se
-        # fresh draws every step: the counts vary as a binomial, not as a fixed pattern
-        assert counts.var() == pytest.approx(expected * (1 - EXPECTED_FRACTION), rel=0.15)
+        assert counts.var() == pytest.approx(expected * spread, rel=0.15)
         np.testing.assert_array_equal(rem, 0.0)
+
+
+def test_poisson_candidates_of_a_large_mean_come_in_pieces() -> None:
+    """A mean above POISSON_PIECE is drawn as a sum of pieces: still a Poisson number
+    (mean and variance equal), and matching the reference's."""
+    mean, calls = 2.3 * K.POISSON_PIECE, 2000
+    words = tuple(np.uint64(w) for w in make_rng_state(8))
+    state = make_rng_state(8)
+    draws = []
+    for _ in range(calls):
+        m, out = K.candidate_count(mean, 0, np.zeros(1), K.ROUND_POISSON, words)
+        words = tuple(np.uint64(w) for w in out)  # python ints from numba, as words again
+        expected, ref = mean, 0
+        while expected > 0:
+            ref += R.poisson_reference(min(expected, K.POISSON_PIECE), state)
+            expected -= K.POISSON_PIECE
+        assert m == ref
+        draws.append(m)
+    counts = np.array(draws)
+    assert abs(counts.mean() - mean) < COUNT_SIGMAS * math.sqrt(mean / calls)
+    assert counts.var() == pytest.approx(mean, rel=0.15)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
