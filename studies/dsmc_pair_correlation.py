@@ -19,7 +19,8 @@ at 10 and 30 per cell, alpha 0.8 and 0.9, in a box of 4 lambda, where 10 per cel
 cool 0.2% faster than MD at alpha 0.8 (README, "The HCS in small cells"); and there,
 at 10 per cell, the two roundings of the cells' candidate numbers (``carry``, the
 DSMC's default, and ``random``) against the time step, down to dt 0.015, and random
-rounding at dt 0.03 in cells of 0.19 lambda.  Each setting runs
+rounding at dt 0.03 in cells of 0.19 lambda; and Poisson numbers of candidates
+(``poisson``) at dt 0.09 and 0.03.  Each setting runs
 several seeds (more at fewer particles per cell), and the error bars are the
 seed-to-seed scatter over the square root of the number of seeds.
 
@@ -124,6 +125,11 @@ SETTINGS = (
     # MD's error (the viscosity is not: +1.5%, studies/dsmc_viscosity.py)
     *(Setting("cell", a, 0.03, 10, cell=0.19, box=4.0, min_seeds=4, rounding="random")
       for a in (0.8, 0.9)),
+    # Poisson numbers of candidates: the free flights of the Boltzmann gas within
+    # 0.6% at 10 per cell (benchmarks/dsmc_free_flights.py); does the HCS follow?
+    *(Setting("cell", 0.8, dt, 10, cell=0.16, box=4.0, min_seeds=4, rounding="poisson")
+      for dt in (0.09, 0.03)),
+    Setting("cell", 0.9, 0.09, 10, cell=0.16, box=4.0, min_seeds=4, rounding="poisson"),
 )  # fmt: skip
 
 
