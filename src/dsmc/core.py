@@ -89,9 +89,11 @@ RANDOM_PAIR_DISTANCE = {2: 0.5214, 3: 0.6617}
 NEAREST_WALL_FACTOR = 1.1
 #: Defaults from the viscosity study (``studies/dsmc_viscosity.py precise``, data in
 #: docs/data/viscosity_per_cell.json): of the settings whose viscosity is at +0.5% of
-#: the converged value by the fit eta_eff = eta_0 + a dx^2 + b dt^2, the one of least
-#: work; measured there at 10 per cell: +0.47% +- 0.14% (+0.43% with random rounding),
-#: 1.37 times less work per unit time than the earlier (0.15 lambda, 0.075 t_mf).
+#: the converged value by the fit eta_eff = eta_0 + a dx^2 + b dt^2 (+ c at 30 per
+#: cell), the one of least work when chosen (the fit now says +0.52% +- 0.06% there,
+#: and its least work at +0.5% is 5% more); measured there at 10 per cell: +0.50% +-
+#: 0.14% (+0.46% with random rounding), 1.37 times less work per unit time than the
+#: earlier (0.15 lambda, 0.075 t_mf).
 DEFAULT_CELL = 0.16
 DEFAULT_DT = 0.09
 #: The mean collision separation is measured every this many steps (a statistical
@@ -161,8 +163,11 @@ def get_collision_scheme(name: str) -> CollisionScheme:
 #: ``poisson`` draws a Poisson number of that mean every step, so that a cell's
 #: candidates arrive as a Poisson stream, as pair collisions do in continuous time.
 #: With few candidates a cell a step, carrying and random rounding make a particle's
-#: free flights more regular than the Boltzmann gas's, Poisson numbers less so
-#: (``benchmarks/dsmc_free_flights.py``).
+#: free flights more regular than the Boltzmann gas's (-1.9% and -1.1 to -1.7% in
+#: their second moment at 10 per cell), Poisson numbers less so (+0.5 to +0.6%:
+#: the same pair may be drawn twice in a step; ``benchmarks/dsmc_free_flights.py``);
+#: but at 10 per cell the HCS cools 0.12% +- 0.04% slower per collision than MD with
+#: them (alpha 0.8, dt 0.09 and 0.03), so no rounding is clean there.
 CANDIDATE_ROUNDINGS: dict[str, int] = {
     "random": ROUND_RANDOM,
     "carry": ROUND_CARRY,
@@ -215,7 +220,8 @@ class DSMCConfig(SceneBacked):
     rounding
         Rounding of each cell's expected number of candidates, a name in
         :data:`CANDIDATE_ROUNDINGS`: at small dt with 10 per cell, ``carry`` (the
-        default) biases the HCS by +0.2%, ``random`` the viscosity by about +1%.
+        default) biases the HCS by +0.2%, ``random`` the viscosity by about +1%,
+        ``poisson`` the HCS by -0.12%.
     parallel
         Run the step on numba's threads (``NUMBA_NUM_THREADS`` or
         :func:`numba.set_num_threads`).  The collisions then run in

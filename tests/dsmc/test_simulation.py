@@ -220,7 +220,7 @@ def test_candidate_rounding_choice() -> None:
     ones; a checkpoint's configuration from before the choice existed reads as
     ``carry``, the rounding its run used, so that it resumes bit for bit."""
     cfg = DSMCConfig(Scene(0.9, 2, L=10.0), 20000, cell_size=0.5, rounding="random")
-    with pytest.raises(ValueError, match=r"registered: \['carry', 'random'\]"):
+    with pytest.raises(ValueError, match=r"registered: \['carry', 'poisson', 'random'\]"):
         dataclasses.replace(cfg, rounding="round")
     legacy = cfg.as_dict()
     del legacy["rounding"]
