@@ -167,7 +167,9 @@ def get_collision_scheme(name: str) -> CollisionScheme:
 #: their second moment at 10 per cell), Poisson numbers less so (+0.5 to +0.6%:
 #: the same pair may be drawn twice in a step; ``benchmarks/dsmc_free_flights.py``);
 #: but at 10 per cell the HCS cools 0.12% +- 0.04% slower per collision than MD with
-#: them (alpha 0.8, dt 0.09 and 0.03), so no rounding is clean there.
+#: them (alpha 0.8, dt 0.09 and 0.03), and the shear viscosity is 2.9% high (0.15
+#: lambda, dt 0.0375), so no rounding is clean there.  The step costs 1.16 (2D) to
+#: 1.35 (3D) times more with Poisson numbers.
 CANDIDATE_ROUNDINGS: dict[str, int] = {
     "random": ROUND_RANDOM,
     "carry": ROUND_CARRY,
@@ -221,7 +223,7 @@ class DSMCConfig(SceneBacked):
         Rounding of each cell's expected number of candidates, a name in
         :data:`CANDIDATE_ROUNDINGS`: at small dt with 10 per cell, ``carry`` (the
         default) biases the HCS by +0.2%, ``random`` the viscosity by about +1%,
-        ``poisson`` the HCS by -0.12%.
+        ``poisson`` the HCS by -0.12% and the viscosity by +2.9%.
     parallel
         Run the step on numba's threads (``NUMBA_NUM_THREADS`` or
         :func:`numba.set_num_threads`).  The collisions then run in

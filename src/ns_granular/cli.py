@@ -120,7 +120,7 @@ def _add_rounding_arg(parser: argparse.ArgumentParser) -> None:
         help="rounding of each cell's expected number of collision candidates: carry "
         "(Bird: the fraction kept for the next step; default), random every step, or a "
         "Poisson number every step; at 10 per cell and small dt, carry cools the HCS "
-        "0.2%% too fast, random raises the viscosity about 1%%",
+        "0.2%% too fast, random raises the viscosity about 1%%, poisson 2.9%%",
     )
 
 
