@@ -15,9 +15,10 @@ from study_loader import load_benchmark
 
 flights = load_benchmark("dsmc_free_flights")
 
-#: Free flights of a gas with many candidates a cell a step: measured R is 0.41% +-
-#: 0.31% below the Boltzmann gas's at 100 per cell (10 per cell: 2.6% below).
-MANY_PER_CELL_R_TOLERANCE = 0.012
+#: Free flights of a gas with many candidates a cell a step, 60 mean free times: R is
+#: 0.12% +- 0.07% below the Boltzmann gas's at 100 per cell, 2.3% +- 0.14% at 10 per
+#: cell; 0.6% is 7 sigma from the first and far from the second.
+MANY_PER_CELL_R_TOLERANCE = 0.006
 
 
 @pytest.mark.parametrize("rounding", sorted(CANDIDATE_ROUNDINGS))
@@ -73,7 +74,7 @@ def test_boltzmann_ratio_by_quadrature() -> None:
 
 def test_many_per_cell_flights_are_the_boltzmann_gas() -> None:
     """At 100 per cell the flights' R is the Boltzmann gas's; at 10 per cell it is
-    below it by more than the tolerance (the benchmark's finding, about 2.6%)."""
+    below it by more than the tolerance (the benchmark's finding, about 2%)."""
     target = flights.boltzmann_ratio()
     many = flights.flights(0.16, 0.09, 100, "carry", run=60.0)
     few = flights.flights(0.16, 0.09, 10, "carry", run=60.0)
