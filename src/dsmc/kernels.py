@@ -133,7 +133,8 @@ def _move_range(
     top = cells_per_side - 1
     mx, my = mean[0], mean[1]
     mz = mean[2] if d == 3 else 0.0
-    for i in range(lo, hi):
+    for k in range(lo, hi):
+        i = np.uint64(k)  # unsigned: no negative-index checks (see _scatter_range)
         vx = (vel[i, 0] - mx) * factor
         vy = (vel[i, 1] - my) * factor
         vel[i, 0] = vx
@@ -150,7 +151,7 @@ def _move_range(
             pos[i, 2] = z
             c = c * cells_per_side + min(int(z * scale), top)
         cell[i] = c
-        counts[c + 1] += 1
+        counts[np.uint64(c + 1)] += 1
 
 
 @nb.njit(cache=True)
@@ -247,23 +248,67 @@ def _scatter_range(
     tags_out: NDArray[np.int64],
 ) -> None:
     """Particles [lo, hi) to ``fill[cell]``, advancing ``fill`` (see
-    :func:`scatter_by_cell`)."""
-    d = pos.shape[1]
+    :func:`scatter_by_cell`).
+
+    The arrays are read as flat views with unsigned indices: numba then drops its
+    check for negative indices and the row arithmetic of 2D indexing, which makes the
+    scatter 1.2-1.5 times faster (``benchmarks/dsmc_speed.py``); the copy is the same.
+    So they must be C-contiguous (a flat view of any other array would be a copy).
+    """
+    contiguous = (
+        pos.flags.c_contiguous and vel.flags.c_contiguous and pos_out.flags.c_contiguous
+        and vel_out.flags.c_contiguous and tags.flags.c_contiguous
+        and tags_out.flags.c_contiguous
+    )  # fmt: skip
+    if not contiguous:
+        raise ValueError("the scatter needs C-contiguous particle arrays")
     with_tags = tags.shape[0] > 0
+    # copies specialised for the common cases, free of the other cases' branches
+    if pos.shape[1] == 2 and not with_tags:
+        _scatter_flat(cell, pos, vel, pos_out, vel_out, fill, lo, hi, tags, tags_out, 2, False)
+    else:
+        _scatter_flat(
+            cell, pos, vel, pos_out, vel_out, fill, lo, hi, tags, tags_out, pos.shape[1],
+            with_tags,
+        )  # fmt: skip
+
+
+@nb.njit(inline="always", cache=True)
+def _scatter_flat(
+    cell: NDArray[np.int64],
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    pos_out: NDArray[np.float64],
+    vel_out: NDArray[np.float64],
+    fill: NDArray[np.int64],
+    lo: int,
+    hi: int,
+    tags: NDArray[np.int64],
+    tags_out: NDArray[np.int64],
+    dim: int,
+    with_tags: bool,
+) -> None:
+    """The loop of :func:`_scatter_range`, inlined into it once per specialisation."""
+    d = np.uint64(dim)
+    one, two = np.uint64(1), np.uint64(2)
+    p, v, p_out, v_out = pos.ravel(), vel.ravel(), pos_out.ravel(), vel_out.ravel()
+    t, t_out = tags.ravel(), tags_out.ravel()
     for i in range(lo, hi):
-        c = cell[i]
-        j = fill[c]
-        fill[c] = j + 1
-        pos_out[j, 0] = pos[i, 0]
-        pos_out[j, 1] = pos[i, 1]
-        vel_out[j, 0] = vel[i, 0]
-        vel_out[j, 1] = vel[i, 1]
-        if d == 3:
-            pos_out[j, 2] = pos[i, 2]
-            vel_out[j, 2] = vel[i, 2]
+        c = np.uint64(cell[i])
+        j = np.uint64(fill[c])
+        fill[c] = j + one
+        src, dst = d * np.uint64(i), d * j
+        p_out[dst] = p[src]
+        p_out[dst + one] = p[src + one]
+        v_out[dst] = v[src]
+        v_out[dst + one] = v[src + one]
+        if dim == 3:
+            p_out[dst + two] = p[src + two]
+            v_out[dst + two] = v[src + two]
         if with_tags:
-            tags_out[j, 0] = tags[i, 0]
-            tags_out[j, 1] = tags[i, 1]
+            src, dst = two * np.uint64(i), two * j
+            t_out[dst] = t[src]
+            t_out[dst + one] = t[src + one]
 
 
 @nb.njit(inline="always", cache=True)
@@ -315,7 +360,13 @@ def sample_direction(
 
 @nb.njit(inline="always", cache=True)
 def collide_pair(
-    vel: NDArray[np.float64], i: int, j: int, sx: float, sy: float, sz: float, alpha: float
+    vel: NDArray[np.float64],
+    i: int | np.uint64,
+    j: int | np.uint64,
+    sx: float,
+    sy: float,
+    sz: float,
+    alpha: float,
 ) -> None:
     r"""Inelastic collision rule, eqs. (4.1)-(4.2), with :math:`\hat\sigma` from j to i.
 
@@ -484,11 +535,12 @@ def _collide_all(
             )  # fmt: skip
             collisions += k
         for i in range(first, first + nc):
-            x, y = vel[i, 0], vel[i, 1]
+            q = np.uint64(i)  # unsigned: no negative-index check (see _scatter_range)
+            x, y = vel[q, 0], vel[q, 1]
             sx += x
             sy += y
             if d == 3:
-                z = vel[i, 2]
+                z = vel[q, 2]
                 sz += z
                 s2 += x * x + y * y + z * z
             else:
@@ -615,16 +667,17 @@ def _collide_cell(
                 continue
         else:
             j, rng = uniform_partner(i, first, nc, rng)
-        gx = vel[i, 0] - vel[j, 0]
-        gy = vel[i, 1] - vel[j, 1]
-        gz = vel[i, 2] - vel[j, 2] if d == 3 else 0.0
+        ui, uj = np.uint64(i), np.uint64(j)  # unsigned: no negative-index checks
+        gx = vel[ui, 0] - vel[uj, 0]
+        gy = vel[ui, 1] - vel[uj, 1]
+        gz = vel[ui, 2] - vel[uj, 2] if d == 3 else 0.0
         gabs = math.sqrt(gx * gx + gy * gy + gz * gz if d == 3 else gx * gx + gy * gy)
         if gabs > g_max:
             g_max = gabs
         u, rng = draw(rng)
         if u * g_max < gabs:
             ux, uy, uz, rng = sample_direction(gx, gy, gz, gabs, d, rng)
-            collide_pair(vel, i, j, ux, uy, uz, alpha)
+            collide_pair(vel, ui, uj, ux, uy, uz, alpha)
             collisions += 1
             if measure:
                 r2 = 0.0

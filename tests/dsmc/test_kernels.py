@@ -107,6 +107,20 @@ def test_move_and_sort_match_reference(dim, rng) -> None:
     np.testing.assert_array_equal(counts, ref[2])
 
 
+def test_scatter_refuses_arrays_that_are_not_c_contiguous(rng) -> None:
+    """The scatter reads flat views; a strided array would give a copy, and its writes
+    would be lost, so it is refused."""
+    pos, vel = _particles(50, 2, 1.0, rng)
+    cell = np.zeros(50, dtype=np.int64)
+    counts = np.array([0, 50])
+    none = np.zeros((0, 2), np.int64)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        K.scatter_by_cell(
+            cell, pos, np.asfortranarray(vel), np.empty_like(pos), np.empty_like(vel), counts,
+            none, none.copy(),
+        )  # fmt: skip
+
+
 @pytest.mark.parametrize("chunks", [1, 3])
 @pytest.mark.parametrize("dim", [2, 3])
 def test_parallel_move_and_sort_equal_serial(dim, chunks, rng) -> None:
