@@ -251,9 +251,10 @@ def _scatter_range(
     :func:`scatter_by_cell`).
 
     The arrays are read as flat views with unsigned indices: numba then drops its
-    check for negative indices and the row arithmetic of 2D indexing, which makes the
-    scatter 1.2-1.5 times faster (``benchmarks/dsmc_speed.py``); the copy is the same.
-    So they must be C-contiguous (a flat view of any other array would be a copy).
+    check for negative indices and the row arithmetic of 2D indexing (the scatter took
+    6.3 and 8.9 ns a particle at N = 2e5 and 1e6 after, 6.8 and 10.8 before,
+    ``benchmarks/dsmc_speed.py``); the copy is the same.  So they must be C-contiguous
+    (a flat view of any other array would be a copy, and the writes would be lost).
     """
     contiguous = (
         pos.flags.c_contiguous and vel.flags.c_contiguous and pos_out.flags.c_contiguous
