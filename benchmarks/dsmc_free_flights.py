@@ -181,6 +181,7 @@ def flights(
     warmup = round(WARMUP_TMF / dt)
     per_stretch = (steps - warmup) // STRETCHES
     hists = np.zeros((STRETCHES, MAX_STEPS + 2), dtype=np.int64)
+    discarded = np.zeros(MAX_STEPS + 2, dtype=np.int64)  # the warm-up's flights
     still = np.zeros(cfg.dim)
     code = CANDIDATE_ROUNDINGS[rounding]
     for k in range(warmup + STRETCHES * per_stretch):
@@ -188,7 +189,7 @@ def flights(
         scatter_by_cell(cells, pos, vel, pos2, vel2, start, ids, ids2)
         pos, pos2, vel, vel2, ids, ids2 = pos2, pos, vel2, vel, ids2, ids
         b = (k - warmup) // per_stretch
-        hist = hists[b] if b >= 0 else np.zeros(MAX_STEPS + 2, dtype=np.int64)
+        hist = hists[b] if b >= 0 else discarded
         flight_pass(
             vel, start, s.gmax, s.remainder, sim._rate, 1.0, s.rng, code, ids, k, last, hist
         )

@@ -48,8 +48,7 @@ WARM, END, T_CUT, T_TAIL = 2.0, 5.0, 3.0, 1.0
 
 def stress_history(cfg: DSMCConfig, state: DSMCState, gamma: float) -> NDArray[np.float64]:
     """P = <v_x v_y> / <v^2> after each step of a run from ``state`` sheared by gamma."""
-    copy = DSMCState.from_arrays({k: np.copy(v) for k, v in state.arrays().items()})
-    sim = DSMCSimulation(cfg, copy)
+    sim = DSMCSimulation(cfg, DSMCState.from_arrays(state.arrays()))  # a copy
     v = sim.state.vel
     v[:, 0] += gamma * v[:, 1]
     steps = round(END / cfg.dt)

@@ -21,6 +21,7 @@ __all__ = [
     "move_and_index_reference",
     "nearest_partner_reference",
     "plane_moments_reference",
+    "poisson_candidates_reference",
     "poisson_reference",
     "rescale_reference",
     "sample_direction_reference",
@@ -96,6 +97,16 @@ def poisson_reference(mean: float, rng) -> int:
     return k
 
 
+def poisson_candidates_reference(mean: float, rng) -> int:
+    """A Poisson number of candidates of the given mean, summed from pieces of at most
+    ``POISSON_PIECE`` as the kernel draws it."""
+    m = 0
+    while mean > 0:
+        m += poisson_reference(min(mean, POISSON_PIECE), rng)
+        mean -= POISSON_PIECE
+    return m
+
+
 def collide_cells_reference(
     pos,
     vel,
@@ -130,10 +141,7 @@ def collide_cells_reference(
             m = int(expected + remainder[c])
             remainder[c] = expected + remainder[c] - m
         elif rounding == 2:
-            m = 0
-            while expected > 0:
-                m += poisson_reference(min(expected, POISSON_PIECE), rng)
-                expected -= POISSON_PIECE
+            m = poisson_candidates_reference(expected, rng)
         else:
             m = int(expected + uniform(rng))
         for _ in range(m):

@@ -281,11 +281,7 @@ def test_poisson_candidates_of_a_large_mean_come_in_pieces() -> None:
     for _ in range(calls):
         m, out = K.candidate_count(mean, 0, np.zeros(1), K.ROUND_POISSON, words)
         words = tuple(np.uint64(w) for w in out)  # python ints from numba, as words again
-        expected, ref = mean, 0
-        while expected > 0:
-            ref += R.poisson_reference(min(expected, K.POISSON_PIECE), state)
-            expected -= K.POISSON_PIECE
-        assert m == ref
+        assert m == R.poisson_candidates_reference(mean, state)
         draws.append(m)
     counts = np.array(draws)
     assert abs(counts.mean() - mean) < COUNT_SIGMAS * math.sqrt(mean / calls)
