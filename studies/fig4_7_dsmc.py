@@ -14,6 +14,7 @@ Steps (each resumable; ``compute`` skips finished members and resumes started on
     python studies/fig4_7_dsmc.py lc                                        # effective L_c
     python studies/fig4_7_dsmc.py model-error       # src/ns_granular/data/ns_vs_dsmc.json
     python studies/fig4_7_dsmc.py calibrate         # src/ns_granular/data/dsmc_shear.json
+    python studies/fig4_7_dsmc.py speed             # its speeds only, re-measured (~2 min)
 
 Data: ``docs/data/shear_sweep/members/*.nc`` (one small file per DSMC run, committed),
 merged into ``docs/data/shear_sweep.nc``; checkpoints of unfinished runs lie in
@@ -36,6 +37,7 @@ from ns_granular.io import read_dataset, write_dataset
 from ns_granular.plotting import save_figure
 from ns_granular.sweep import SweepConfig, merge, run_sweep
 
+logger = logging.getLogger(__name__)
 DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
 SWEEP_DIR = DATA / "shear_sweep"
 MERGED = DATA / "shear_sweep.nc"
@@ -312,8 +314,80 @@ FIDELITIES = {
 }
 
 
-def calibrate(members: Path, out: Path, bias: dict[str, float] | None = None) -> dict:
-    """Speed, per-seed relative errors and biases of the DSMC for ns_granular.solve."""
+#: The scene of the timed shear runs behind solve's planned DSMC cost (a point of the
+#: sweep: alpha 0.9, hard disks, L/L_c 1.5; 1.96e5 particles at the default cells).
+SPEED_SCENE = {"alpha": 0.9, "dim": 2, "L_over_Lc": 1.5}
+#: Collisions per particle of each timed run (at least the shear protocol's 10 samples),
+#: and the runs per setting (their median).
+SPEED_TAU = 30.0
+SPEED_REPEATS = 3
+
+
+def measure_speed(tau: float = SPEED_TAU, repeats: int = SPEED_REPEATS) -> dict[str, float]:
+    """Particle-steps per second of a serial shear run (the theory start, all of the
+    run's sampling) at each fidelity's discretisation on this machine: the median of
+    ``repeats`` runs of ``tau`` collisions per particle, after one untimed run that
+    compiles the kernels.  Fidelities with the same discretisation share one figure."""
+    import statistics
+
+    from dsmc.core import DSMCConfig
+    from dsmc.shear import ShearConfig, run_shear
+    from ns_granular.scene import Scene
+
+    scene = Scene(SPEED_SCENE["alpha"], SPEED_SCENE["dim"], L_over_Lc=SPEED_SCENE["L_over_Lc"])
+    measured: dict[tuple[float, float, float], float] = {}
+    speeds = {}
+    for name, f in FIDELITIES.items():
+        key = (f["cell_size"], f["dt"], f["per_cell"])
+        if key not in measured:
+            dsmc = DSMCConfig.from_per_cell(
+                scene, f["per_cell"], cell_size=f["cell_size"], dt=f["dt"]
+            )
+            cfg = ShearConfig(dsmc, initial="theory", window=tau, settle=0.0, tau_max=tau)
+            runs = [run_shear(cfg) for _ in range(repeats + 1)][1:]
+            measured[key] = statistics.median(r.cost["particle_steps"] / r.wall_s for r in runs)
+            logger.info("%s: %.3g particle-steps/s", name, measured[key])
+        speeds[name] = measured[key]
+    return speeds
+
+
+def _speed_record(speeds: dict[str, float], tau: float, repeats: int) -> dict:
+    import datetime
+
+    from ns_granular import __version__
+
+    return {
+        "speed_measured": {
+            "scene": SPEED_SCENE,
+            "tau": tau,
+            "repeats": repeats,
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "ns_granular_version": __version__,
+            "script": "python studies/fig4_7_dsmc.py speed",
+        },
+        "fidelity_speeds": speeds,
+    }
+
+
+def _with_speeds(payload: dict, speeds: dict[str, float], tau: float, repeats: int) -> dict:
+    """The calibration with each fidelity's ``particle_steps_per_s`` and its record."""
+    record = _speed_record(speeds, tau, repeats)
+    for name, f in payload["fidelities"].items():
+        f["particle_steps_per_s"] = record["fidelity_speeds"][name]
+    payload["speed_measured"] = record["speed_measured"]
+    return payload
+
+
+def calibrate(
+    members: Path,
+    out: Path,
+    bias: dict[str, float] | None = None,
+    *,
+    speed_tau: float = SPEED_TAU,
+    repeats: int = SPEED_REPEATS,
+) -> dict:
+    """Per-seed relative errors (from the sweep's members), biases, and the speed
+    (:func:`measure_speed`, on this machine) of the DSMC for ns_granular.solve."""
     import datetime
     import json
 
@@ -326,14 +400,6 @@ def calibrate(members: Path, out: Path, bias: dict[str, float] | None = None) ->
     if not rows:
         msg = f"no finished DSMC members in {members}"
         raise SystemExit(msg)
-    speed = float(
-        np.median(
-            [
-                float(r["particles"]) * float(r["tau_final"]) / float(r["dt"]) / float(r["wall_s"])
-                for r in rows
-            ]
-        )
-    )
     per_seed = {
         k: float(max(float(r[f"{k}_stderr"]) / abs(float(r[k])) for r in rows)) for k in KEYS
     }
@@ -342,13 +408,12 @@ def calibrate(members: Path, out: Path, bias: dict[str, float] | None = None) ->
         f["bias"] = dict(bias) if name != "accurate" else {}
     payload = {
         "description": (
-            "DSMC free-shear-state model of ns_granular.solve: the particle-steps per "
-            "second of this machine (median over the sweep's members, one core), each "
-            "observable's largest per-seed relative standard error over the members "
-            "(production setting, 8-relaxation windows), and the discretisation bias per "
-            "fidelity (relative; missing = not calibrated)."
+            "DSMC free-shear-state model of ns_granular.solve: each fidelity's "
+            "particle-steps per second on this machine (serial shear runs, "
+            "speed_measured), each observable's largest per-seed relative standard error "
+            "over the sweep's members (production setting, 8-relaxation windows), and the "
+            "discretisation bias per fidelity (relative; missing = not calibrated)."
         ),
-        "particle_steps_per_s": speed,
         "per_seed_relative_stderr": per_seed,
         "fidelities": fidelities,
         "members": len(rows),
@@ -356,6 +421,21 @@ def calibrate(members: Path, out: Path, bias: dict[str, float] | None = None) ->
         "ns_granular_version": __version__,
         "script": "python studies/fig4_7_dsmc.py calibrate",
     }
+    payload = _with_speeds(payload, measure_speed(speed_tau, repeats), speed_tau, repeats)
+    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    return payload
+
+
+def update_speed(out: Path, *, speed_tau: float = SPEED_TAU, repeats: int = SPEED_REPEATS) -> dict:
+    """Re-measure the speeds of an existing calibration (the rest unchanged): the
+    planned cost of ``solve``'s DSMC follows the machine and the kernels."""
+    import json
+
+    from ns_granular.io import atomic_write_bytes
+
+    payload = json.loads(out.read_text())
+    payload.pop("particle_steps_per_s", None)  # the single figure of older files
+    payload = _with_speeds(payload, measure_speed(speed_tau, repeats), speed_tau, repeats)
     atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
     return payload
 
@@ -450,6 +530,11 @@ def main(argv: list[str] | None = None) -> None:
     cal = sub.add_parser("calibrate", help="write solve's DSMC calibration")
     cal.add_argument("--members", type=Path, default=SWEEP_DIR / "members")
     cal.add_argument("--out", type=Path, default=CALIBRATION_JSON)
+    speed = sub.add_parser("speed", help="re-measure the speeds of solve's DSMC calibration")
+    speed.add_argument("--out", type=Path, default=CALIBRATION_JSON)
+    for q in (cal, speed):
+        q.add_argument("--speed-tau", type=float, default=SPEED_TAU, dest="speed_tau")
+        q.add_argument("--repeats", type=int, default=SPEED_REPEATS)
     lc = sub.add_parser("lc", help="the effective L_c and NS at the shifted L/L_c")
     lc.add_argument("--data", type=Path, default=MERGED)
     lc.add_argument("--fit-max", type=float, default=LC_FIT_MAX, dest="fit_max")
@@ -470,7 +555,12 @@ def main(argv: list[str] | None = None) -> None:
         model_error(read_dataset(args.data), args.out)
         print(f"wrote {args.out}")
     elif args.step == "calibrate":
-        calibrate(args.members, args.out)
+        calibrate(args.members, args.out, speed_tau=args.speed_tau, repeats=args.repeats)
+        print(f"wrote {args.out}")
+    elif args.step == "speed":
+        speeds = update_speed(args.out, speed_tau=args.speed_tau, repeats=args.repeats)
+        for name, f in speeds["fidelities"].items():
+            print(f"{name}: {f['particle_steps_per_s']:.3g} particle-steps/s")
         print(f"wrote {args.out}")
     elif args.step == "lc":
         print("\n".join(effective_lc(read_dataset(args.data), args.fit_max)))

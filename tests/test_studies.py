@@ -159,9 +159,13 @@ def test_model_error_study(tmp_path: Path) -> None:
     assert ds["relative_error"].sel(theory="paper", observable="A_n").notnull().all()
 
 
-def test_fig4_7_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """Compute (a quick DSMC sweep), merge with the NS and theory models, plot, table."""
+def test_fig4_7_dsmc_study(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Compute (a quick DSMC sweep), merge with the NS and theory models, plot, table,
+    calibrate (its speeds timed in the quick sweep's cheap box)."""
     study = _load("fig4_7_dsmc")
+    monkeypatch.setattr(study, "SPEED_SCENE", {"alpha": 0.7, "dim": 2, "L_over_Lc": 1.3})
     d, merged, figs = tmp_path / "sweep", tmp_path / "merged.nc", tmp_path / "figs"
     study.main(["compute", "--quick", "--seeds", "2", "--scheduler", "serial", "--dir", str(d)])
     study.main(["merge", "--dir", str(d), "--out", str(merged)])
@@ -175,8 +179,12 @@ def test_fig4_7_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 
     points = json.loads(me.read_text())["points"]
     cal = tmp_path / "cal.json"
-    study.main(["calibrate", "--members", str(d / "members"), "--out", str(cal)])
-    assert json.loads(cal.read_text())["particle_steps_per_s"] > 1e5
+    timing = ["--speed-tau", "10", "--repeats", "1"]
+    study.main(["calibrate", "--members", str(d / "members"), "--out", str(cal), *timing])
+    fidelities = json.loads(cal.read_text())["fidelities"]
+    assert all(f["particle_steps_per_s"] > 1e5 for f in fidelities.values())
+    study.main(["speed", "--out", str(cal), *timing])
+    assert json.loads(cal.read_text())["fidelities"].keys() == fidelities.keys()
     assert {p["L_over_Lc"] for p in points if p["alpha"] == 0.7} == {1.3, 1.4}
     out = capsys.readouterr().out
     assert "| 0.7 | 1.3 | 2 |" in out

@@ -294,7 +294,7 @@ def dsmc_plan(
     particles = f["per_cell"] * (scene._box() / f["cell_size"]) ** scene.dim
     tau = window + settle
     steps = tau / f["dt"]
-    per_seed_s = particles * steps / float(cal["particle_steps_per_s"])
+    per_seed_s = particles * steps / float(f["particle_steps_per_s"])
     return DSMCPlan(seeds, seeds * per_seed_s, per_seed_s, bias)
 
 
