@@ -393,17 +393,16 @@ def _model_config(
 def evolve_s_max(scene: Scene) -> float:
     r"""Scaled time a time integration from HCS + noise needs to reach the steady state.
 
-    The shear mode grows at :math:`\sigma = \zeta^* - \eta^* k_m^2/2`, and the
-    amplitude relaxes onto the steady state at about :math:`2\sigma`: growing from the
-    noise and settling to the residual tolerance take about
-    :data:`EVOLVE_GROWTH_TIMES` / sigma.  Near threshold that is far longer than the
-    default ``s_max``, which stays the floor.
+    The shear mode grows at :math:`\sigma = \zeta^* - \eta^* k_m^2/2` (the scene's
+    own transport coefficients), and the amplitude relaxes onto the steady state at
+    about :math:`2\sigma`: growing from the noise and settling to the residual
+    tolerance take about :data:`EVOLVE_GROWTH_TIMES` / sigma.  Near threshold that is
+    far longer than the default ``s_max``, which stays the floor.
     """
     from ns_granular.evolve import S_MAX
-    from ns_granular.theory import transverse_growth_rate
 
-    k_m = 2 * math.pi / scene.l_M
-    sigma = float(transverse_growth_rate(k_m, scene.alpha, scene.dim))
+    c = scene.transport
+    sigma = c.zeta_star - c.eta_star * scene.k_m**2 / 2
     return max(S_MAX, EVOLVE_GROWTH_TIMES / sigma) if sigma > 0 else S_MAX
 
 

@@ -259,16 +259,19 @@ def test_auto_never_exceeds_rtol_on_the_three_scenes(name: str) -> None:
     assert answered >= 1
 
 
-def test_time_integration_is_given_time_near_threshold() -> None:
-    """Near threshold the shear mode grows at sigma ~ 2 zeta* (R - 1): solve gives the
-    integration 20 growth times (a floor of the default s_max far above threshold)."""
+@pytest.mark.parametrize("coefficients", ["granular", "elastic"])
+def test_time_integration_is_given_time_near_threshold(coefficients: str) -> None:
+    """Near threshold the shear mode grows at sigma = zeta* (1 - (L_c/L)^2), since
+    eta* k_c^2 / 2 = zeta* defines L_c, with the scene's own coefficients (the elastic
+    set's eta* = 1 moves L_c): solve gives the integration 20 growth times (a floor of
+    the default s_max far above threshold)."""
     from ns_granular.evolve import S_MAX
     from ns_granular.solve import EVOLVE_GROWTH_TIMES, evolve_s_max
-    from ns_granular.theory import transverse_growth_rate
 
-    near = Scene(0.7, 2, L_over_Lc=1.001)
-    sigma = transverse_growth_rate(2 * math.pi / near.l_M, 0.7, 2)
-    assert evolve_s_max(near) == pytest.approx(EVOLVE_GROWTH_TIMES / sigma)
+    R = 1.001
+    near = Scene(0.7, 2, L_over_Lc=R, coefficients=coefficients)
+    sigma = near.transport.zeta_star * (1 - 1 / R**2)
+    assert evolve_s_max(near) == pytest.approx(EVOLVE_GROWTH_TIMES / sigma, rel=1e-9)
     assert evolve_s_max(near) > 5 * S_MAX
     assert evolve_s_max(FIG1) == S_MAX
 
