@@ -12,8 +12,11 @@ speed at :math:`T_0`.  For hard particles, multiplying velocities by c and time 
 maps trajectories onto trajectories, so with :math:`\Lambda = \prod c` (its log is
 ``log_scale``) the physical time advances by :math:`\Lambda\,\Delta t` per step (the
 same path at 1/Lambda of the speed) and the physical temperature is
-:math:`\theta = \theta_{sim}/\Lambda^2`.  ``tau`` counts collisions per particle,
-:math:`2 N_{coll}/N`, exactly.
+:math:`\theta = \theta_{sim}/\Lambda^2`.  A strongly inelastic gas run for thousands
+of collisions per particle takes :math:`\Lambda` past the range of a double (ln
+Lambda > 709): the state keeps the physical time over :math:`\Lambda`, which stays of
+order one, so that its log, and the ratio to Haff's law, stay finite.  ``tau`` counts
+collisions per particle, :math:`2 N_{coll}/N`, exactly.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import sys
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -101,6 +105,8 @@ DEFAULT_DT = 0.09
 MCS_SAMPLE_EVERY = 8
 #: Simulation temperature (energy per particle d T0 / 2).
 T0 = 1.0
+#: Largest log a double's exp can take (ln of the largest double, about 709.78).
+LOG_FLOAT_MAX = math.log(sys.float_info.max)
 #: Blocks of consecutive cells of a ``parallel`` run, each colliding with its own
 #: random stream: enough to balance two to a few dozen threads, and fixed, so that the
 #: result does not depend on the number of threads.
@@ -383,7 +389,8 @@ class DSMCState:
     step: int = 0
     collisions: int = 0
     time: float = 0.0
-    physical_time: float = 0.0
+    #: physical time over Lambda (finite where Lambda overflows; see the module notes)
+    physical_time_over_scale: float = 0.0
     log_scale: float = 0.0
     #: (particle id, last collision partner id), sorted with the particles; (0, 2) when
     #: the collision scheme needs none
@@ -404,7 +411,7 @@ class DSMCState:
             "step": np.array(self.step, dtype=np.int64),
             "collisions": np.array(self.collisions, dtype=np.int64),
             "time": np.array(self.time),
-            "physical_time": np.array(self.physical_time),
+            "physical_time_over_scale": np.array(self.physical_time_over_scale),
             "log_scale": np.array(self.log_scale),
         }
         return {
@@ -429,11 +436,19 @@ class DSMCState:
             step=int(data["step"]),
             collisions=int(data["collisions"]),
             time=float(data["time"]),
-            physical_time=float(data["physical_time"]),
+            physical_time_over_scale=_physical_time_over_scale(data),
             log_scale=float(data["log_scale"]),
             tags=np.array(data["tags"], dtype=np.int64).reshape(-1, 2),
             separation=np.array(data["separation"], dtype=np.float64),
         )
+
+
+def _physical_time_over_scale(data: dict[str, np.ndarray]) -> float:
+    """The state's physical time over Lambda, also from a checkpoint written before it
+    was kept so (those hold the physical time itself)."""
+    if "physical_time_over_scale" in data:
+        return float(data["physical_time_over_scale"])
+    return float(data["physical_time"]) * math.exp(-float(data["log_scale"]))
 
 
 class DSMCSimulation:
@@ -568,8 +583,23 @@ class DSMCSimulation:
 
     @property
     def physical_time(self) -> float:
-        """Physical time of the unrescaled gas, in units of lambda / sqrt(T0)."""
-        return self._state.physical_time
+        """Physical time of the unrescaled gas, in units of lambda / sqrt(T0) (infinite
+        past the range of a double; :attr:`log_physical_time` stays finite)."""
+        log_time = self.log_physical_time
+        return math.exp(log_time) if log_time < LOG_FLOAT_MAX else math.inf
+
+    @property
+    def physical_time_over_scale(self) -> float:
+        """Physical time over the cumulated rescale Lambda (of order one at any Lambda)."""
+        return self._state.physical_time_over_scale
+
+    @property
+    def log_physical_time(self) -> float:
+        """Log of :attr:`physical_time` (minus infinity at the start)."""
+        s = self._state
+        if s.physical_time_over_scale == 0.0:
+            return -math.inf
+        return math.log(s.physical_time_over_scale) + s.log_scale
 
     @property
     def theta(self) -> float:
@@ -609,12 +639,13 @@ class DSMCSimulation:
                 self._sums, self._scheme.partner, s.tags, s.separation,
                 s.step % MCS_SAMPLE_EVERY == 0, self._rounding,
             )  # fmt: skip
-        s.physical_time += dt * math.exp(s.log_scale)
         # gmax is a running maximum in simulation units, where the rescaled velocities
         # keep their scale; scaling it by the factor would compound the per-step
         # restoration of the collisional energy loss into exponential growth
         self._factor = rescale_factors(self._sums, c.particles, self._energy, self._mean)
         self._pending = True
+        # the physical time advances by Lambda dt, and Lambda becomes Lambda * factor
+        s.physical_time_over_scale = (s.physical_time_over_scale + dt) / self._factor
         s.log_scale += math.log(self._factor)
         s.collisions += ncoll
         s.time += dt

@@ -67,14 +67,17 @@ class HCSSampler(Sampler):
         mean_c2, m4 = sim.speed_moments()  # one compiled pass, the state left as it is
         t_sim = mean_c2 / d
         a2 = m4 / (d * (d + 2) * t_sim**2) - 1
-        theta = t_sim * math.exp(-2 * sim.log_scale)
+        theta = t_sim * math.exp(-2 * sim.log_scale)  # underflows to zero in long runs
         nu0 = reference_frequency(T0, d)  # eq. 3.3 at T0, lambda = 1
         zeta0 = float(zeta_star(c.alpha, d)) * nu0
-        t_haff = T0 / (1 + 0.5 * zeta0 * sim.physical_time) ** 2
+        # theta / T_H with T_H = T0 / (1 + zeta0 t / 2)^2, t = Lambda * (t / Lambda):
+        # (theta_sim / T0) (1 / Lambda + zeta0 (t / Lambda) / 2)^2, finite at any Lambda
+        inverse_scale = math.exp(-sim.log_scale)
+        haff = inverse_scale + 0.5 * zeta0 * sim.physical_time_over_scale
         return {
             "theta": theta,
             "log_theta": math.log(t_sim) - 2 * sim.log_scale,
-            "theta_over_TH": theta / t_haff,
+            "theta_over_TH": t_sim / T0 * haff**2,
             "energy_per_particle": 0.5 * mean_c2,
             "v4_moment": m4,
             "a2": a2,

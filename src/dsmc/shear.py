@@ -402,7 +402,7 @@ class ShearSampler(Sampler):
         return {
             "time": s.time,
             "log_scale": s.log_scale,
-            "physical_time": s.physical_time,
+            "physical_time": sim.physical_time,
             "axis": axis,
             "flow": flow,
             "label": label,

@@ -58,6 +58,41 @@ def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
     assert ds.attrs["seed"] == 1
 
 
+#: theta / T_H of a long run against one: the cooling rate per unit physical time
+#: differs from zeta_0 by the Sonine error, which shifts the ratio's limit (zeta_0 /
+#: zeta)^2 (measured: 1.006 at alpha 0.5, disks).
+HAFF_LIMIT_TOL = 0.02
+
+
+@pytest.mark.filterwarnings("ignore:the expected mean collision")
+def test_hcs_past_the_range_of_a_double() -> None:
+    """alpha 0.5 for 4500 collisions per particle: the cumulated rescale Lambda passes
+    the largest double (ln Lambda > 709.8, at tau of about 3700) and theta underflows.
+    The run goes on (it used to stop with an OverflowError), and the HCS is the same
+    on both sides of the crossing: the cooling per collision (slopes of ln theta
+    within the cooling tolerance; 0.15-0.26% apart for two seeds with a shorter second
+    window) and Haff's law in physical time (the late theta / T_H, whose limit is the
+    constant (zeta_0 / zeta)^2, equal within 3 standard errors)."""
+    from dsmc.core import LOG_FLOAT_MAX
+
+    res = run_hcs(_hcs_config(0.5, 2), 4500, sample_every=10.0)
+    ds = res.dataset
+    tau, log_scale = ds["tau"].values, ds["log_scale"].values
+    assert log_scale[-1] > LOG_FLOAT_MAX
+    assert ds["theta"].values[-1] == 0.0  # underflow: ln theta is the observable
+    assert math.isinf(ds["physical_time"].values[-1])
+    log_theta, ratio = ds["log_theta"].values, ds["theta_over_TH"].values
+    assert np.all(np.isfinite(log_theta)) and np.all(np.isfinite(ratio))
+    cross = tau[np.argmax(log_scale > LOG_FLOAT_MAX)]
+    before, after = (tau > 100) & (tau < cross), tau >= cross
+    slopes = [np.polyfit(tau[m], log_theta[m], 1)[0] for m in (before, after)]
+    assert slopes[1] == pytest.approx(slopes[0], rel=COOLING_TOL)
+    means = [ratio[m].mean() for m in (before, after)]
+    errors = [ratio[m].std() / math.sqrt(m.sum()) for m in (before, after)]
+    assert abs(means[1] - means[0]) < 3 * math.hypot(*errors)
+    assert all(abs(m - 1) < HAFF_LIMIT_TOL for m in means)
+
+
 def _relax_from_uniform_speed(
     dim: int, seed: int, collisions: str = "cell", *, parallel: bool = False
 ) -> DSMCSimulation:
@@ -241,6 +276,13 @@ def test_state_roundtrip() -> None:
     back = DSMCState.from_arrays(sim.state.arrays())
     np.testing.assert_array_equal(back.vel, sim.state.vel)
     assert back.collisions == sim.state.collisions
+    assert back.physical_time_over_scale == sim.state.physical_time_over_scale
+    # checkpoints written before the state kept t / Lambda hold the physical time t
+    legacy = sim.state.arrays()
+    del legacy["physical_time_over_scale"]
+    legacy["physical_time"] = np.array(sim.physical_time)
+    old = DSMCState.from_arrays(legacy)
+    assert old.physical_time_over_scale == pytest.approx(sim.physical_time_over_scale, rel=1e-14)
 
 
 def test_cli_dsmc_hcs(capsys: pytest.CaptureFixture[str]) -> None:
