@@ -513,9 +513,17 @@ def run_shear(
         desc="dsmc shear",
         leave=False,
     )
+
+    def chunk_end(tau: float) -> float:
+        return min(config.tau_max, (math.floor(tau / check_every) + 1) * check_every)
+
+    # the stopping rule is evaluated where chunks end, as in an uninterrupted run: a run
+    # resumed from a checkpoint written inside a chunk (at a signal, or a periodic
+    # checkpoint) first completes that chunk
+    at_check = resume is None or runner.sim.tau >= chunk_end(runner.tau_previous)
     while True:
         records = sampler.records
-        if records:
+        if at_check and records:
             labels = np.array([r["label"] for r in records])
             pairs = np.array([(r["axis"], r["flow"]) for r in records], dtype=np.int64)
             first = _shear_run(labels, pairs)
@@ -525,14 +533,12 @@ def run_shear(
                 break
         if runner.sim.tau >= config.tau_max:
             break
-        chunk_end = min(
-            config.tau_max, (math.floor(runner.sim.tau / check_every) + 1) * check_every
-        )
         try:
-            runner.run(chunk_end, final_checkpoint=False, bar=bar)
+            runner.run(chunk_end(runner.sim.tau), final_checkpoint=False, bar=bar)
         except RunInterrupted:
             bar.close()
             raise
+        at_check = True
         # checked after a chunk, so that a stopped run has samples to name its state by
         if wall_budget_s is not None and time.perf_counter() - started > wall_budget_s:
             out_of_time = True

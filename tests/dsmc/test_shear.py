@@ -257,15 +257,22 @@ def test_shear_run_summary_keys(shear_run) -> None:
     assert {"profile_n", "profile_T", "profile_u", "A_n", "state"} <= set(ds.data_vars)
 
 
-def test_shear_run_resumes_bit_for_bit(tmp_path) -> None:
-    """A run stopped at tau_max 40 and resumed with tau_max 400 equals the straight run."""
+@pytest.mark.parametrize("stop", [20.0, 43.5])
+def test_shear_run_resumes_bit_for_bit(tmp_path, stop: float) -> None:
+    """A run stopped at tau_max ``stop`` and resumed with tau_max 400 equals the
+    straight run, which checks its stopping rule every 10 collisions per particle and
+    stops at the check at 50 (settle and window: 40).  Stopped at a check (20), or
+    inside the last chunk (43.5, as a signal can stop a run): the resumed run must
+    complete the chunk before it checks.  It used to check at once and stop at 43.5
+    (the sweep's SIGINT kill test failed so in 3 of 8 runs)."""
     cfg = ShearConfig(
         _config(1.3, seed=4), initial="theory", window=30.0, settle=10.0, slabs=64, tau_max=400.0
     )
     straight = run_shear(cfg)
     ck = tmp_path / "ck.npz"
-    first = run_shear(dataclasses.replace(cfg, tau_max=20.0), checkpoint=ck)
-    assert not first.success and "--tau-max" in first.message
+    first = run_shear(dataclasses.replace(cfg, tau_max=stop), checkpoint=ck)
+    if stop < cfg.settle_tau + cfg.window_tau:
+        assert not first.success and "--tau-max" in first.message
     resumed = run_shear(cfg, checkpoint=ck, resume=ck)
     assert resumed.success
     for key in ("A_n", "A_T", "omega_tilde", "cooling_ratio", "A_Pxx"):
