@@ -314,6 +314,13 @@ FIDELITIES = {
 }
 
 
+CALIBRATION_DESCRIPTION = (
+    "DSMC free-shear-state model of ns_granular.solve: each fidelity's particle-steps "
+    "per second on this machine (serial shear runs, speed_measured), each observable's "
+    "largest per-seed relative standard error over the sweep's members (production "
+    "setting, 8-relaxation windows), and the discretisation bias per fidelity "
+    "(relative; missing = not calibrated)."
+)
 #: The scene of the timed shear runs behind solve's planned DSMC cost (a point of the
 #: sweep: alpha 0.9, hard disks, L/L_c 1.5; 1.96e5 particles at the default cells).
 SPEED_SCENE = {"alpha": 0.9, "dim": 2, "L_over_Lc": 1.5}
@@ -351,30 +358,24 @@ def measure_speed(tau: float = SPEED_TAU, repeats: int = SPEED_REPEATS) -> dict[
     return speeds
 
 
-def _speed_record(speeds: dict[str, float], tau: float, repeats: int) -> dict:
+def _with_speeds(payload: dict, speeds: dict[str, float], tau: float, repeats: int) -> dict:
+    """The calibration with each fidelity's ``particle_steps_per_s`` and how they were
+    measured."""
     import datetime
 
     from ns_granular import __version__
 
-    return {
-        "speed_measured": {
-            "scene": SPEED_SCENE,
-            "tau": tau,
-            "repeats": repeats,
-            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-            "ns_granular_version": __version__,
-            "script": "python studies/fig4_7_dsmc.py speed",
-        },
-        "fidelity_speeds": speeds,
-    }
-
-
-def _with_speeds(payload: dict, speeds: dict[str, float], tau: float, repeats: int) -> dict:
-    """The calibration with each fidelity's ``particle_steps_per_s`` and its record."""
-    record = _speed_record(speeds, tau, repeats)
     for name, f in payload["fidelities"].items():
-        f["particle_steps_per_s"] = record["fidelity_speeds"][name]
-    payload["speed_measured"] = record["speed_measured"]
+        f["particle_steps_per_s"] = speeds[name]
+    payload["description"] = CALIBRATION_DESCRIPTION
+    payload["speed_measured"] = {
+        "scene": SPEED_SCENE,
+        "tau": tau,
+        "repeats": repeats,
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "ns_granular_version": __version__,
+        "script": "python studies/fig4_7_dsmc.py speed",
+    }
     return payload
 
 
@@ -407,13 +408,6 @@ def calibrate(
     for name, f in fidelities.items():
         f["bias"] = dict(bias) if name != "accurate" else {}
     payload = {
-        "description": (
-            "DSMC free-shear-state model of ns_granular.solve: each fidelity's "
-            "particle-steps per second on this machine (serial shear runs, "
-            "speed_measured), each observable's largest per-seed relative standard error "
-            "over the sweep's members (production setting, 8-relaxation windows), and the "
-            "discretisation bias per fidelity (relative; missing = not calibrated)."
-        ),
         "per_seed_relative_stderr": per_seed,
         "fidelities": fidelities,
         "members": len(rows),
