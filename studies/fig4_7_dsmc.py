@@ -14,7 +14,7 @@ Steps (each resumable; ``compute`` skips finished members and resumes started on
     python studies/fig4_7_dsmc.py lc                                        # effective L_c
     python studies/fig4_7_dsmc.py model-error       # src/ns_granular/data/ns_vs_dsmc.json
     python studies/fig4_7_dsmc.py calibrate         # src/ns_granular/data/dsmc_shear.json
-    python studies/fig4_7_dsmc.py speed             # its speeds only, re-measured (~2 min)
+    python studies/fig4_7_dsmc.py speed             # its speeds only, re-measured (~1.5 min)
 
 Data: ``docs/data/shear_sweep/members/*.nc`` (one small file per DSMC run, committed),
 merged into ``docs/data/shear_sweep.nc``; checkpoints of unfinished runs lie in
