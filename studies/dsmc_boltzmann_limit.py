@@ -1,0 +1,203 @@
+r"""The DSMC shear observables at the Boltzmann limit: a designed set of runs and its fit.
+
+At each design point (alpha, L/L_c), hard disks, the production setting of
+``studies/fig4_7_dsmc.py`` (cells lambda/4, dt 0.1 mean free times, 10 particles per
+cell) is varied one or two parameters at a time (:data:`DESIGN`).  Each observable Q is
+fitted, by weighted least squares with the members' standard errors, to
+
+.. math::
+
+    Q(\Delta x, \Delta t, N_c, N) = Q_0 + a\,\Delta x^2 + b\,\Delta t^2
+        + c / N_c + e / N
+
+with :math:`N_c` the particles per cell and :math:`N` the particles in the box; the
+design separates the two particle-number terms (cells lambda/2 at 40 per cell hold the
+production's N at four times its N_c).  :math:`Q_0` is the Boltzmann limit; its error is
+the fit's, scaled by :math:`\sqrt{\chi^2/\nu}` when that exceeds one.  A check setting
+finer than any fitted one (cells lambda/8, 30 per cell) is compared with the fit.
+
+Each setting is a sweep of its own (resumable, checkpointed members) under
+``docs/data/shear_convergence/<setting>``; the production members are the Figs. 4-7
+sweep's (``docs/data/shear_sweep``).
+
+    nice -n 19 python studies/dsmc_boltzmann_limit.py compute   # several CPU hours
+    python studies/dsmc_boltzmann_limit.py table                 # the fit, as Markdown
+
+Runtime per member on one core: 1-10 minutes (0.25 to 2.25 times the production's
+particle-steps); the design at one point and seed, about 20 minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from ns_granular.sweep import SweepConfig, merge, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1] / "docs" / "data" / "shear_convergence"
+PRODUCTION_DIR = ROOT.parent / "shear_sweep"
+PRODUCTION = {"cell_size": 0.25, "dt": 0.1, "per_cell": 10.0}
+#: setting -> what differs from the production setting (cells and dt in mean free paths
+#: and times)
+DESIGN = {
+    "per_cell_5": {"per_cell": 5.0},
+    "cells_0.5": {"cell_size": 0.5},
+    "dt_0.2": {"dt": 0.2},
+    "cells_0.5_per_cell_40": {"cell_size": 0.5, "per_cell": 40.0},
+    "per_cell_20": {"per_cell": 20.0},
+    "cells_0.167": {"cell_size": 1 / 6},
+    "dt_0.05": {"dt": 0.05},
+}
+#: finer than every fitted setting, not fitted
+CHECK = {"check_cells_0.125_per_cell_30": {"cell_size": 0.125, "per_cell": 30.0}}
+#: (alpha, L/L_c) in the order they are run
+POINTS = ((0.95, 1.2), (0.9, 1.2), (0.97, 1.2), (0.95, 1.1))
+KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "a_xx")
+
+
+def settings(name: str) -> dict[str, float]:
+    """The full (cell_size, dt, per_cell) of a named setting."""
+    if name == "production":
+        return dict(PRODUCTION)
+    return {**PRODUCTION, **{**DESIGN, **CHECK}[name]}
+
+
+def compute(seeds: int, points=POINTS, *, check: bool = True, root: Path = ROOT) -> None:
+    """Run the design point by point, seed by seed (cheap settings first), then the check."""
+    for seed in range(seeds):
+        for alpha, ratio in points:
+            for name in DESIGN:
+                cfg = SweepConfig(
+                    "dsmc", (alpha,), (ratio,), seeds=1, first_seed=seed, **settings(name)
+                )
+                logging.info("alpha %g, L/L_c %g, seed %d: %s", alpha, ratio, seed, name)
+                run_sweep(cfg, root / name, scheduler="serial", progress=True)
+    if check:
+        alpha, ratio = points[0]
+        for name in CHECK:
+            cfg = SweepConfig("dsmc", (alpha,), (ratio,), seeds=1, **settings(name))
+            run_sweep(cfg, root / name, scheduler="serial", progress=True)
+
+
+def members(alpha: float, ratio: float, root: Path = ROOT) -> list[dict]:
+    """Every finished member at (alpha, L/L_c): its setting and its attributes."""
+    out = []
+    dirs = {"production": PRODUCTION_DIR, **{n: root / n for n in {**DESIGN, **CHECK}}}
+    for name, d in dirs.items():
+        try:
+            ds = merge(d)
+        except ValueError:
+            continue
+        if alpha not in ds["alpha"].values or ratio not in ds["L_over_Lc"].values:
+            continue
+        point = ds.sel(alpha=alpha, L_over_Lc=ratio)
+        for seed in point["seed"].values:
+            row = point.sel(seed=seed)
+            if not np.isfinite(float(row["A_n"])):
+                continue
+            out.append(
+                {
+                    "setting": name,
+                    **settings(name),
+                    **{k: float(row[k]) for k in KEYS},
+                    **{f"{k}_stderr": float(row[f"{k}_stderr"]) for k in KEYS},
+                }
+            )
+    return out
+
+
+def design_matrix(rows: list[dict]) -> np.ndarray:
+    """Columns 1, dx^2, dt^2, 1/N_c and 1/N in units of the production's 1/N.
+
+    In 2D N = N_c (L/dx)^2, so the last column is (dx/dx_production)^2 / N_c: of order
+    one, and independent of 1/N_c only through the settings that change dx and N_c together.
+    """
+    dx = np.array([r["cell_size"] for r in rows])
+    dt = np.array([r["dt"] for r in rows])
+    nc = np.array([r["per_cell"] for r in rows])
+    return np.column_stack(
+        [np.ones(len(rows)), dx**2, dt**2, 1 / nc, (dx / PRODUCTION["cell_size"]) ** 2 / nc]
+    )
+
+
+def fit(rows: list[dict], key: str) -> dict[str, float]:
+    """Weighted least squares of ``key`` over ``rows``: the limit, its error and chi^2."""
+    X = design_matrix(rows)
+    y = np.array([r[key] for r in rows])
+    s = np.array([r[f"{key}_stderr"] for r in rows])
+    Xw, yw = X / s[:, None], y / s
+    coef, *_ = np.linalg.lstsq(Xw, yw, rcond=None)
+    cov = np.linalg.inv(Xw.T @ Xw)
+    chi2 = float(np.sum((Xw @ coef - yw) ** 2))
+    dof = len(rows) - X.shape[1]
+    inflate = max(1.0, chi2 / dof) if dof > 0 else np.nan
+    err = np.sqrt(np.diag(cov) * inflate)
+    prod = design_matrix([{**PRODUCTION}])[0]
+    shift = float(prod @ coef - coef[0])
+    shift_err = float(np.sqrt((prod - np.eye(5)[0]) @ cov @ (prod - np.eye(5)[0]) * inflate))
+    return {
+        "limit": float(coef[0]),
+        "limit_error": float(err[0]),
+        "chi2": chi2,
+        "dof": dof,
+        "production_bias": shift,
+        "production_bias_error": shift_err,
+        **{f"coef_{n}": float(c) for n, c in zip(("dx2", "dt2", "per_cell", "N"), coef[1:])},
+        **{
+            f"coef_{n}_error": float(e)
+            for n, e in zip(("dx2", "dt2", "per_cell", "N"), err[1:])
+        },
+    }
+
+
+def table(points=POINTS, root: Path = ROOT) -> list[str]:
+    """The Boltzmann limits as a Markdown table."""
+    lines = [
+        "| alpha | L/L_c | Q | limit | error | chi2/dof | production - limit | check - limit |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for alpha, ratio in points:
+        rows = members(alpha, ratio, root)
+        fitted = [r for r in rows if not r["setting"].startswith("check")]
+        checks = [r for r in rows if r["setting"].startswith("check")]
+        if len({r["setting"] for r in fitted}) < 6:
+            continue
+        for k in KEYS:
+            f = fit(fitted, k)
+            check = ""
+            if checks:
+                c = checks[0]
+                d = c[k] - f["limit"]
+                check = f"{d:+.4g} ({d / np.hypot(c[f'{k}_stderr'], f['limit_error']):+.1f} sigma)"
+            lines.append(
+                f"| {alpha:g} | {ratio:g} | {k} | {f['limit']:.5g} | {f['limit_error']:.2g} "
+                f"({100 * f['limit_error'] / abs(f['limit']):.2f}%) | "
+                f"{f['chi2']:.1f}/{f['dof']} | "
+                f"{f['production_bias']:+.3g} +- {f['production_bias_error']:.2g} | {check} |"
+            )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = p.add_subparsers(dest="step", required=True)
+    c = sub.add_parser("compute", help="run the design's members (resumable)")
+    c.add_argument("--seeds", type=int, default=2, help="seeds per setting (default 2)")
+    c.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
+    t = sub.add_parser("table", help="fit and print the limits")
+    t.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    if args.step == "compute":
+        compute(args.seeds, root=args.root)
+    else:
+        print("\n".join(table(root=args.root)))
+
+
+if __name__ == "__main__":
+    main()
