@@ -43,13 +43,13 @@ PRODUCTION = {"cell_size": 0.25, "dt": 0.1, "per_cell": 10.0}
 #: setting -> what differs from the production setting (cells and dt in mean free paths
 #: and times)
 DESIGN = {
-    "per_cell_5": {"per_cell": 5.0},
     "cells_0.5": {"cell_size": 0.5},
     "dt_0.2": {"dt": 0.2},
     "cells_0.5_per_cell_40": {"cell_size": 0.5, "per_cell": 40.0},
     "per_cell_20": {"per_cell": 20.0},
     "cells_0.167": {"cell_size": 1 / 6},
     "dt_0.05": {"dt": 0.05},
+    "per_cell_40": {"per_cell": 40.0},
 }
 #: finer than every fitted setting, not fitted
 CHECK = {"check_cells_0.125_per_cell_30": {"cell_size": 0.125, "per_cell": 30.0}}
@@ -145,10 +145,10 @@ def fit(rows: list[dict], key: str) -> dict[str, float]:
         "dof": dof,
         "production_bias": shift,
         "production_bias_error": shift_err,
-        **{f"coef_{n}": float(c) for n, c in zip(("dx2", "dt2", "per_cell", "N"), coef[1:])},
+        **{f"coef_{n}": float(c) for n, c in zip(("dx2", "dt2", "per_cell", "N"), coef[1:], strict=True)},
         **{
             f"coef_{n}_error": float(e)
-            for n, e in zip(("dx2", "dt2", "per_cell", "N"), err[1:])
+            for n, e in zip(("dx2", "dt2", "per_cell", "N"), err[1:], strict=True)
         },
     }
 
