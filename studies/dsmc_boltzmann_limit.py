@@ -145,7 +145,10 @@ def fit(rows: list[dict], key: str) -> dict[str, float]:
         "dof": dof,
         "production_bias": shift,
         "production_bias_error": shift_err,
-        **{f"coef_{n}": float(c) for n, c in zip(("dx2", "dt2", "per_cell", "N"), coef[1:], strict=True)},
+        **{
+            f"coef_{n}": float(c)
+            for n, c in zip(("dx2", "dt2", "per_cell", "N"), coef[1:], strict=True)
+        },
         **{
             f"coef_{n}_error": float(e)
             for n, e in zip(("dx2", "dt2", "per_cell", "N"), err[1:], strict=True)
