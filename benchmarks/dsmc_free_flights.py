@@ -55,7 +55,7 @@ from dsmc.kernels import (
     uniform_partner,
 )
 from dsmc.rng import RNGWords, draw, load, store
-from ns_granular.scene import Scene
+from ns_granular.core.scene import Scene
 
 #: (cell / lambda, dt / t_mf, particles per cell, rounding) of the rows.
 PER_CELL_ROUNDINGS = (

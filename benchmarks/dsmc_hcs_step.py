@@ -42,7 +42,7 @@ import numpy as np
 from dsmc.core import DEFAULT_CELL, DSMCConfig, DSMCSimulation
 from dsmc.kernels import collide_cells, move_and_index, rescale_factors, scatter_by_cell
 from dsmc.run import HCS_TRANSIENT_TAU, MD_HCS
-from ns_granular.scene import Scene
+from ns_granular.core.scene import Scene
 
 ALPHA, DIM, BOX, PER_CELL = 0.8, 3, 4.0, 10
 #: (rounding, dt in mean free times) of the rows.

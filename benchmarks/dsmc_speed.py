@@ -34,7 +34,7 @@ import numpy as np
 from dsmc.core import COLLISION_SCHEMES, DSMCConfig, DSMCSimulation
 from dsmc.kernels import collide_cells, move_and_index, rescale_factors, scatter_by_cell
 from dsmc.samplers import HCSSampler
-from ns_granular.scene import Scene
+from ns_granular.core.scene import Scene
 
 PPC = 30
 CELL = 0.5

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState
-from ns_granular.scene import Scene
+from ns_granular.core.scene import Scene
 
 #: (particles per cell, rounding) of the rows, at CELL and DT.
 ROWS = ((10, "carry"), (10, "random"), (10, "poisson"), (30, "carry"))

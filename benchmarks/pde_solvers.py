@@ -24,8 +24,8 @@ import statistics
 import time
 from typing import Any
 
-from ns_granular.evolve import EvolveConfig, evolve
-from ns_granular.scene import HCSNoise, Scene
+from ns_granular.core.scene import HCSNoise, Scene
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
 
 SOLVERS_1D = ["rk4", "rk45-adaptive", "euler", "euler-adaptive", "implicit", "scipy-bdf"]
 

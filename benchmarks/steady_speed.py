@@ -23,9 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from ns_granular.evolve import EvolveConfig, evolve
-from ns_granular.scene import Scene
-from ns_granular.steady import BranchConfig, SteadyConfig, continue_branch, solve_steady
+from ns_granular.core.scene import Scene
+from ns_granular.navier_stokes.continuation import BranchConfig, continue_branch
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
 SCENE = Scene(0.95, 2, L_over_Lc=1.2)
 GRIDS = {"fd2": (32, 64, 128, 256, 512), "spectral": (9, 13, 17, 21, 25)}

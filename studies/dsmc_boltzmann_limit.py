@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ns_granular.sweep import SweepConfig, merge, run_sweep
+from ns_granular.app.sweep import SweepConfig, merge, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1] / "docs" / "data" / "shear_convergence"
 PRODUCTION_DIR = ROOT.parent / "shear_sweep"

@@ -36,8 +36,8 @@ import xarray as xr
 from dsmc.core import COLLISION_SCHEMES, DSMCConfig
 from dsmc.run import MD_HCS, run_hcs
 from dsmc.viscosity import measure_viscosity
-from ns_granular.io import append_dataset, read_dataset
-from ns_granular.scene import Scene
+from ns_granular.core.io import append_dataset, read_dataset
+from ns_granular.core.scene import Scene
 
 ALPHA = 0.95
 PPC = 30

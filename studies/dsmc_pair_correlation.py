@@ -52,8 +52,8 @@ import xarray as xr
 from dsmc.core import LEGACY_ROUNDING, DSMCConfig
 from dsmc.run import HCS_TRANSIENT_TAU, MD_HCS, run_hcs
 from dsmc.samplers import PairSampler
-from ns_granular.io import append_dataset, metadata, read_dataset
-from ns_granular.scene import Scene
+from ns_granular.core.io import append_dataset, metadata, read_dataset
+from ns_granular.core.scene import Scene
 
 #: HCS runs: hard spheres in a box of 10 lambda (below L_c for alpha >= 0.8).
 BOX, DIM = 10.0, 3

@@ -17,7 +17,7 @@ import argparse
 import logging
 from pathlib import Path
 
-from ns_granular.sweep import SweepConfig, merge, run_sweep
+from ns_granular.app.sweep import SweepConfig, merge, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1] / "docs" / "data" / "shear_convergence"
 PRODUCTION = {"cell_size": 0.25, "dt": 0.1, "per_cell": 10.0}

@@ -31,11 +31,11 @@ from matplotlib.figure import Figure
 from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DSMCConfig, DSMCSimulation
 from dsmc.run import Runner
 from dsmc.samplers import FieldSampler, HCSSampler, ModeSampler
-from ns_granular.io import read_dataset, write_dataset
-from ns_granular.plotting import save_figure
-from ns_granular.scene import Scene
-from ns_granular.steady import SteadyConfig, solve_steady
-from ns_granular.theory import free_shear_state
+from ns_granular.app.plotting import save_figure
+from ns_granular.core.io import read_dataset, write_dataset
+from ns_granular.core.scene import Scene
+from ns_granular.core.theory import free_shear_state
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
 ALPHA = 0.95
 PAPER_L = 39.0

@@ -42,10 +42,10 @@ import xarray as xr
 
 from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DEFAULT_ROUNDING, LEGACY_ROUNDING, DSMCConfig
 from dsmc.viscosity import measure_viscosity
-from ns_granular.io import atomic_write_bytes, read_dataset, write_dataset
-from ns_granular.plotting import save_figure
-from ns_granular.scene import Scene
-from ns_granular.theory import critical_length
+from ns_granular.app.plotting import save_figure
+from ns_granular.core.io import atomic_write_bytes, read_dataset, write_dataset
+from ns_granular.core.scene import Scene
+from ns_granular.core.theory import critical_length
 
 ALPHA = 0.95
 PPC = 30

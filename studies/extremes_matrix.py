@@ -1,7 +1,7 @@
 """The extremes matrix of ``solve``: every model at the edges of the parameter space.
 
 alpha in {0.99, 0.95, 0.7, 0.5, 0.3}, L/L_c in {0.95, 1.001, 1.01, 1.3, 1.7, 2.5},
-d = 2 and 3, every model of :data:`ns_granular.solve.MODELS` at the ``fast`` fidelity,
+d = 2 and 3, every model of :data:`ns_granular.app.solve.MODELS` at the ``fast`` fidelity,
 each within a wall-time budget.  Every cell must end in one of three ways:
 
 * ``result``: values with a finite numerical error estimate (no NaN value);
@@ -35,10 +35,10 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ns_granular.io import read_dataset, write_dataset
-from ns_granular.scene import Scene
-from ns_granular.solve import MODELS, SolveRefused, solve
-from ns_granular.steady import SteadyConfig, solve_steady
+from ns_granular.app.solve import MODELS, SolveRefused, solve
+from ns_granular.core.io import read_dataset, write_dataset
+from ns_granular.core.scene import Scene
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
 ALPHAS = (0.99, 0.95, 0.7, 0.5, 0.3)
 RATIOS = (0.95, 1.001, 1.01, 1.3, 1.7, 2.5)

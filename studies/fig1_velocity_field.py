@@ -21,11 +21,11 @@ import logging
 
 import numpy as np
 
-from ns_granular.evolve import EvolveConfig, evolve
-from ns_granular.io import read_dataset, write_dataset
-from ns_granular.plotting import plot_velocity_fields, save_figure
-from ns_granular.scene import HCSNoise, Scene
-from ns_granular.units import tau_from_s
+from ns_granular.app.plotting import plot_velocity_fields, save_figure
+from ns_granular.core.io import read_dataset, write_dataset
+from ns_granular.core.scene import HCSNoise, Scene
+from ns_granular.core.units import tau_from_s
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
 
 PAPER_L = 39.0  # lambda
 ALPHA = 0.95

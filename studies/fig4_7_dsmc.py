@@ -33,9 +33,9 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.io import read_dataset, write_dataset
-from ns_granular.plotting import save_figure
-from ns_granular.sweep import SweepConfig, merge, run_sweep
+from ns_granular.app.plotting import save_figure
+from ns_granular.app.sweep import SweepConfig, merge, run_sweep
+from ns_granular.core.io import read_dataset, write_dataset
 
 logger = logging.getLogger(__name__)
 DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
@@ -98,8 +98,8 @@ LC_FIT_MAX = 1.21
 def effective_lc(ds: xr.Dataset, fit_max: float = LC_FIT_MAX) -> list[str]:
     """The DSMC's effective L_c from omega~^2 = s ((L/L_c)^2 - R_c^2) near threshold,
     and Navier-Stokes at the shifted L/L_c against the DSMC."""
-    from ns_granular.scene import Scene
-    from ns_granular.steady import SteadyConfig, solve_steady
+    from ns_granular.core.scene import Scene
+    from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
     obs = ("A_n", "omega_tilde", "cooling_ratio")
     lines = [
@@ -226,12 +226,12 @@ FIG1_POINT = {
 def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None) -> dict:
     """Write Navier-Stokes' model error against the DSMC, per sweep point: the relative
     difference |NS / DSMC - 1| plus two standard errors and the DSMC's bias (an upper
-    bound of the true difference), for ``ns_granular.solve``."""
+    bound of the true difference), for ``ns_granular.app.solve``."""
     import datetime
     import json
 
     from ns_granular import __version__
-    from ns_granular.io import atomic_write_bytes
+    from ns_granular.core.io import atomic_write_bytes
 
     bias = (measured_bias() or DEFAULT_BIAS) if bias is None else bias
     points = []
@@ -280,7 +280,7 @@ def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None)
 
 
 CALIBRATION_JSON = MODEL_ERROR_JSON.with_name("dsmc_shear.json")
-#: Fidelities of the DSMC model of ns_granular.solve: the production discretisation
+#: Fidelities of the DSMC model of ns_granular.app.solve: the production discretisation
 #: (default), the same with short windows and one seed (fast, the main job's column),
 #: and a finer one whose bias is not calibrated (accurate: no rtol answers).
 FIDELITIES = {
@@ -315,7 +315,7 @@ FIDELITIES = {
 
 
 CALIBRATION_DESCRIPTION = (
-    "DSMC free-shear-state model of ns_granular.solve: each fidelity's particle-steps "
+    "DSMC free-shear-state model of ns_granular.app.solve: each fidelity's particle-steps "
     "per second on this machine (serial shear runs, speed_measured), each observable's "
     "largest per-seed relative standard error over the sweep's members (production "
     "setting, 8-relaxation windows), and the discretisation bias per fidelity "
@@ -339,7 +339,7 @@ def measure_speed(tau: float = SPEED_TAU, repeats: int = SPEED_REPEATS) -> dict[
 
     from dsmc.core import DSMCConfig
     from dsmc.shear import ShearConfig, run_shear
-    from ns_granular.scene import Scene
+    from ns_granular.core.scene import Scene
 
     scene = Scene(SPEED_SCENE["alpha"], SPEED_SCENE["dim"], L_over_Lc=SPEED_SCENE["L_over_Lc"])
     measured: dict[tuple[float, float, float], float] = {}
@@ -388,12 +388,12 @@ def calibrate(
     repeats: int = SPEED_REPEATS,
 ) -> dict:
     """Per-seed relative errors (from the sweep's members), biases, and the speed
-    (:func:`measure_speed`, on this machine) of the DSMC for ns_granular.solve."""
+    (:func:`measure_speed`, on this machine) of the DSMC for ns_granular.app.solve."""
     import datetime
     import json
 
     from ns_granular import __version__
-    from ns_granular.io import atomic_write_bytes
+    from ns_granular.core.io import atomic_write_bytes
 
     bias = (measured_bias() or DEFAULT_BIAS) if bias is None else bias
     rows = [read_dataset(p).attrs for p in sorted(members.glob("dsmc_*.nc"))]
@@ -425,7 +425,7 @@ def update_speed(out: Path, *, speed_tau: float = SPEED_TAU, repeats: int = SPEE
     planned cost of ``solve``'s DSMC follows the machine and the kernels."""
     import json
 
-    from ns_granular.io import atomic_write_bytes
+    from ns_granular.core.io import atomic_write_bytes
 
     payload = json.loads(out.read_text())
     payload.pop("particle_steps_per_s", None)  # the single figure of older files
@@ -462,7 +462,7 @@ def table(ds: xr.Dataset) -> list[str]:
 
 
 def plot(ds: xr.Dataset, out: Path) -> list[Path]:
-    from ns_granular.theory import free_shear_state, weakly_nonlinear_shear_state
+    from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
 
     paths = []
     fine = np.linspace(1.0005, max(1.6, float(ds["L_over_Lc"].max()) + 0.05), 120)

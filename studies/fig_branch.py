@@ -22,11 +22,11 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.io import read_dataset, write_dataset
-from ns_granular.plotting import save_figure
-from ns_granular.scene import Scene
-from ns_granular.steady import BranchConfig, continue_branch
-from ns_granular.theory import free_shear_state, weakly_nonlinear_shear_state
+from ns_granular.app.plotting import save_figure
+from ns_granular.core.io import read_dataset, write_dataset
+from ns_granular.core.scene import Scene
+from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
+from ns_granular.navier_stokes.continuation import BranchConfig, continue_branch
 
 ALPHAS = (0.97, 0.95, 0.9)
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "L_over_Lc", "stable")

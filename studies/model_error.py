@@ -1,11 +1,11 @@
-"""Model error of the analytic theories against full Navier-Stokes, for `ns_granular.solve`.
+"""Model error of the analytic theories against full Navier-Stokes, for `ns_granular.app.solve`.
 
 For each alpha, d and L/L_c on a grid, the paper's small-amplitude theory (eqs.
 3.19-3.26) and the consistent weakly nonlinear theory are compared with the Newton
 solution of the full 1D Navier-Stokes equations (spectral, 25 points: numerical error
 below 1e-9, far below every model error here).  The relative error of A_n, A_T, omega~
 and the cooling ratio is stored, with its provenance, in
-``src/ns_granular/data/model_error.nc``, which :mod:`ns_granular.solve` interpolates
+``src/ns_granular/data/model_error.nc``, which :mod:`ns_granular.app.solve` interpolates
 (and calls "unknown" outside the grid).  The grid stops below the clustering threshold
 and where the theory's A reaches 0.3.
 
@@ -27,10 +27,11 @@ import numpy as np
 import xarray as xr
 
 from ns_granular import __version__
-from ns_granular.io import write_dataset
-from ns_granular.scene import Scene
-from ns_granular.steady import NewtonError, SteadyConfig, solve_steady
-from ns_granular.theory import free_shear_state, weakly_nonlinear_shear_state
+from ns_granular.core.io import write_dataset
+from ns_granular.core.scene import Scene
+from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
+from ns_granular.navier_stokes.problem import NewtonError
 
 ALPHAS = (0.99, 0.97, 0.95, 0.9, 0.8, 0.7, 0.5)
 RATIOS = (1.001, 1.005, 1.01, 1.02, 1.05, 1.1, 1.15, 1.2, 1.3, 1.4, 1.5, 1.7, 2.0)

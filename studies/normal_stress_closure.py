@@ -1,6 +1,6 @@
 """Beyond Navier-Stokes: the normal-stress closure against the DSMC (issue 13).
 
-Three evaluations of the closures of :mod:`ns_granular.rheology` (``maxwell``: the
+Three evaluations of the closures of :mod:`ns_granular.navier_stokes.closures` (``maxwell``: the
 shear term; ``burnett``: plus the thermal Burnett terms, Maxwell-molecule coefficients):
 
 * ``branch``: the first-order corrected branch (Newton, spectral, 21 points) for
@@ -32,13 +32,14 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.io import read_dataset, write_dataset
-from ns_granular.plotting import save_figure
-from ns_granular.rheology import get_rheology
-from ns_granular.scene import Scene
-from ns_granular.steady import NewtonError, SteadyConfig, solve_steady
-from ns_granular.transport import eta_star
-from ns_granular.units import l_per_lambda
+from ns_granular.app.plotting import save_figure
+from ns_granular.core.io import read_dataset, write_dataset
+from ns_granular.core.scene import Scene
+from ns_granular.core.transport import eta_star
+from ns_granular.core.units import l_per_lambda
+from ns_granular.navier_stokes.closures import get_rheology
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
+from ns_granular.navier_stokes.problem import NewtonError
 
 DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
 BRANCH = DATA / "normal_stress_branch.nc"

@@ -2,7 +2,7 @@
 
 Three scenes (hard disks): the paper's default (alpha 0.95, L = 39 lambda), alpha 0.9 at
 L/L_c = 1.3, and alpha 0.99 at L/L_c = 1.05.  For each model of
-:data:`ns_granular.solve.MODELS` and each fidelity it records the wall time, the claimed
+:data:`ns_granular.app.solve.MODELS` and each fidelity it records the wall time, the claimed
 error of A_n (numerical plus model, absolute) and the true error, measured against the
 most accurate description available:
 
@@ -33,11 +33,11 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.io import read_dataset, write_dataset
-from ns_granular.plotting import save_figure
-from ns_granular.scene import Scene
-from ns_granular.solve import FIDELITIES, MODELS, solve
-from ns_granular.steady import SteadyConfig, solve_steady
+from ns_granular.app.plotting import save_figure
+from ns_granular.app.solve import FIDELITIES, MODELS, solve
+from ns_granular.core.io import read_dataset, write_dataset
+from ns_granular.core.scene import Scene
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
 SCENES = {
     "fig1": {"alpha": 0.95, "L": 39.0},

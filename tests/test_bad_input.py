@@ -16,9 +16,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ns_granular._validate import check_alpha, check_dim, check_integer, check_positive
-from ns_granular.cli import main
-from ns_granular.scene import HCSNoise, Scene
+from ns_granular.app.cli import main
+from ns_granular.core.scene import HCSNoise, Scene
+from ns_granular.core.validate import check_alpha, check_dim, check_integer, check_positive
 
 E = ["evolve", "--L-over-Lc", "1.2"]
 S = ["steady", "--L-over-Lc", "1.2"]
@@ -202,7 +202,7 @@ def test_out_dir_that_is_a_file(tmp_path, capsys) -> None:
 
 
 def test_files_follow_the_umask(tmp_path) -> None:
-    from ns_granular.io import atomic_write_bytes
+    from ns_granular.core.io import atomic_write_bytes
 
     old = os.umask(0o022)
     try:
@@ -214,9 +214,10 @@ def test_files_follow_the_umask(tmp_path) -> None:
 
 
 def test_every_output_variable_has_cf_attributes(tmp_path) -> None:
-    from ns_granular.evolve import EvolveConfig, evolve
-    from ns_granular.io import annotate, read_dataset, write_dataset
-    from ns_granular.steady import BranchConfig, SteadyConfig, continue_branch, solve_steady
+    from ns_granular.core.io import annotate, read_dataset, write_dataset
+    from ns_granular.navier_stokes.continuation import BranchConfig, continue_branch
+    from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+    from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
     scene = Scene(0.95, 2, L_over_Lc=1.2)
     datasets = [
@@ -239,7 +240,7 @@ def test_object_string_arrays_are_written_as_unicode(tmp_path) -> None:
     import numpy as np
     import xarray as xr
 
-    from ns_granular.io import read_dataset, write_dataset
+    from ns_granular.core.io import read_dataset, write_dataset
 
     kind = np.array(["viscosity", "hcs"], dtype=object)
     ds = xr.Dataset(
@@ -258,7 +259,7 @@ def test_append_dataset_grows_strings_and_keeps_rows(tmp_path) -> None:
     import numpy as np
     import xarray as xr
 
-    from ns_granular.io import append_dataset, read_dataset
+    from ns_granular.core.io import append_dataset, read_dataset
 
     path = tmp_path / "t.nc"
     for i, scheme in enumerate(["cell", "nearest", "cell"]):
@@ -340,27 +341,27 @@ def _interrupt_after(n: int):
 
 
 def test_ctrl_c_in_branch_keeps_the_points(tmp_path, monkeypatch, capsys) -> None:
-    from ns_granular import steady
+    from ns_granular.navier_stokes import problem
 
-    original = steady.SteadyProblem.leading_eigenvalues
+    original = problem.SteadyProblem.leading_eigenvalues
     hook = _interrupt_after(2)
 
     def eig(self, *args, **kwargs):
         hook()
         return original(self, *args, **kwargs)
 
-    monkeypatch.setattr(steady.SteadyProblem, "leading_eigenvalues", eig)
+    monkeypatch.setattr(problem.SteadyProblem, "leading_eigenvalues", eig)
     out = tmp_path / "b.nc"
     assert main(["branch", "--grid", "11", "--to", "1.5", "--out", str(out)]) == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and str(out) in err
-    from ns_granular.io import read_dataset
+    from ns_granular.core.io import read_dataset
 
     assert read_dataset(out).sizes["point"] == 2
 
 
 def test_ctrl_c_in_evolve_keeps_the_state(tmp_path, monkeypatch, capsys) -> None:
-    from ns_granular import evolve as evolve_module
+    from ns_granular.navier_stokes import evolve as evolve_module
 
     hook = _interrupt_after(3)
     original = evolve_module.ObservableRecorder.handle

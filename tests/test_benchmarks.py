@@ -10,7 +10,7 @@ from scipy import integrate
 
 from dsmc import kernels as K
 from dsmc.core import CANDIDATE_ROUNDINGS, DSMCConfig, DSMCSimulation
-from ns_granular.scene import Scene
+from ns_granular.core.scene import Scene
 from study_loader import load_benchmark
 
 flights = load_benchmark("dsmc_free_flights")

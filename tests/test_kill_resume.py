@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ns_granular.io import read_dataset
+from ns_granular.core.io import read_dataset
 
-CLI = [sys.executable, "-m", "ns_granular.cli"]
+CLI = [sys.executable, "-m", "ns_granular.app.cli"]
 #: A cheap shear box (alpha 0.7: L_c about 15 lambda), theory start, a short window.
 SHEAR = [
     "dsmc",
@@ -165,7 +165,7 @@ def test_sweep_killed_and_restarted_gives_the_same_dataset(tmp_path, straight_sw
 def test_local_cluster_equals_serial(tmp_path, straight_sweep) -> None:
     """Members run in dask worker processes give the serial numbers bit for bit (the
     DSMC's random streams depend on the seed only)."""
-    from ns_granular.sweep import SweepConfig, run_sweep
+    from ns_granular.app.sweep import SweepConfig, run_sweep
 
     cfg = SweepConfig("dsmc", (0.7,), (1.3, 1.4), seeds=1, cell_size=0.5, window=100.0, settle=10.0)
     ds = run_sweep(cfg, tmp_path, scheduler="local", workers=2)

@@ -140,7 +140,7 @@ def test_dsmc_collision_schemes_study_resumes(tmp_path: Path, capsys) -> None:
     study = _load("dsmc_collision_schemes")
     nc = tmp_path / "cs.nc"
     study.main(["compute", "--quick", "--out", str(nc)])
-    from ns_granular.io import read_dataset
+    from ns_granular.core.io import read_dataset
 
     first = read_dataset(nc)
     assert sorted(first["scheme"].values) == ["cell", "nearest"]
@@ -153,7 +153,7 @@ def test_model_error_study(tmp_path: Path) -> None:
     study = _load("model_error")
     nc = tmp_path / "me.nc"
     study.main(["compute", "--quick", "--out", str(nc)])
-    from ns_granular.io import read_dataset
+    from ns_granular.core.io import read_dataset
 
     ds = read_dataset(nc)
     assert ds["relative_error"].sel(theory="paper", observable="A_n").notnull().all()
@@ -224,7 +224,7 @@ def test_extremes_matrix_study(tmp_path: Path, capsys: pytest.CaptureFixture[str
     study = _load("extremes_matrix")
     nc = tmp_path / "x.nc"
     study.main(["compute", "--quick", "--out", str(nc)])
-    from ns_granular.io import read_dataset
+    from ns_granular.core.io import read_dataset
 
     ds = read_dataset(nc)
     assert set(ds["outcome"].values.ravel()) <= {"result", "refused", "failed"}
@@ -250,7 +250,7 @@ def test_dsmc_pair_correlation_study_resumes(tmp_path: Path, capsys) -> None:
     study = _load("dsmc_pair_correlation")
     nc = tmp_path / "pc.nc"
     study.main(["compute", "--quick", "--out", str(nc)])
-    from ns_granular.io import read_dataset
+    from ns_granular.core.io import read_dataset
 
     first = read_dataset(nc)
     assert sorted(set(first["scheme"].values)) == ["cell", "nearest"]

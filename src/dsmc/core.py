@@ -52,9 +52,10 @@ from dsmc.kernels import (
     velocity_sums,
 )
 from dsmc.rng import initial_generator, make_rng_state
-from ns_granular._registry import lookup
-from ns_granular._validate import check_integer, check_memory, check_positive
-from ns_granular.scene import Scene, SceneBacked
+from ns_granular.core.names import COLLISION_NAMES, ROUNDING_NAMES
+from ns_granular.core.registry import lookup, registry
+from ns_granular.core.scene import Scene, SceneBacked
+from ns_granular.core.validate import check_integer, check_memory, check_positive
 
 __all__ = [
     "CANDIDATE_ROUNDINGS",
@@ -140,12 +141,18 @@ class CollisionScheme:
 #: Torczynski and Rader): the first particle is drawn at random in the cell, its partner
 #: is the nearest other particle, so the mean collision separation falls well below the
 #: cell size, and with it the transport error of large cells.
-COLLISION_SCHEMES: dict[str, CollisionScheme] = {
-    "cell": CollisionScheme("cell", PARTNER_CELL, False, "uniformly random partner in the cell"),
-    "nearest": CollisionScheme(
-        "nearest", PARTNER_NEAREST, True, "nearest neighbour in the cell, no immediate repeat"
-    ),
-}
+COLLISION_SCHEMES: dict[str, CollisionScheme] = registry(
+    "collision-scheme",
+    COLLISION_NAMES,
+    {
+        "cell": CollisionScheme(
+            "cell", PARTNER_CELL, False, "uniformly random partner in the cell"
+        ),
+        "nearest": CollisionScheme(
+            "nearest", PARTNER_NEAREST, True, "nearest neighbour in the cell, no immediate repeat"
+        ),
+    },
+)
 
 
 def get_collision_scheme(name: str) -> CollisionScheme:
@@ -176,11 +183,15 @@ def get_collision_scheme(name: str) -> CollisionScheme:
 #: them (alpha 0.8, dt 0.09 and 0.03), and the shear viscosity is 2.9% high (0.15
 #: lambda, dt 0.0375), so no rounding is clean there.  The step costs 1.16 (2D) to
 #: 1.35 (3D) times more with Poisson numbers.
-CANDIDATE_ROUNDINGS: dict[str, int] = {
-    "random": ROUND_RANDOM,
-    "carry": ROUND_CARRY,
-    "poisson": ROUND_POISSON,
-}
+CANDIDATE_ROUNDINGS: dict[str, int] = registry(
+    "rounding",
+    ROUNDING_NAMES,
+    {
+        "random": ROUND_RANDOM,
+        "carry": ROUND_CARRY,
+        "poisson": ROUND_POISSON,
+    },
+)
 #: The rounding of a configuration that names none (the viscosity is calibrated with it).
 DEFAULT_ROUNDING = "carry"
 #: Rounding of the checkpoints written before the choice existed.
@@ -210,9 +221,9 @@ class DSMCConfig(SceneBacked):
     Attributes
     ----------
     scene
-        The gas and the box (:class:`ns_granular.scene.Scene`; ``L`` in mean free
+        The gas and the box (:class:`ns_granular.core.scene.Scene`; ``L`` in mean free
         paths).  The default boxes of the HCS runs come from
-        :meth:`~ns_granular.scene.Scene.hcs_box`.
+        :meth:`~ns_granular.core.scene.Scene.hcs_box`.
     particles
         Number of simulated particles.
     cell_size
@@ -364,7 +375,7 @@ class DSMCConfig(SceneBacked):
         """The configuration with ``per_cell`` particles per collision cell on average."""
         check_positive(per_cell, "--per-cell")
         check_positive(cell_size, "--cell-size")
-        cells = max(1, round(scene._box() / cell_size)) ** scene.dim
+        cells = max(1, round(scene.box_length() / cell_size)) ** scene.dim
         return cls(scene, max(2, round(per_cell * cells)), cell_size=cell_size, **options)
 
     @classmethod

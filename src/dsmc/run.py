@@ -28,11 +28,11 @@ from tqdm.auto import tqdm
 
 from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState, get_collision_scheme
 from dsmc.samplers import HCSSampler, Sampler
-from ns_granular._validate import check_positive
-from ns_granular.io import atomic_write_bytes, metadata
-from ns_granular.results import STATUS_SUCCESS, RunResult
-from ns_granular.theory import hcs_cooling_per_collision
-from ns_granular.transport import c_star
+from ns_granular.core.io import atomic_write_bytes, metadata
+from ns_granular.core.results import STATUS_SUCCESS, RunResult
+from ns_granular.core.theory import hcs_cooling_per_collision
+from ns_granular.core.transport import c_star
+from ns_granular.core.validate import check_positive
 
 __all__ = [
     "MD_HCS",
@@ -345,7 +345,7 @@ def _batch_stats(x: np.ndarray, y: np.ndarray | None = None) -> tuple[float, flo
 
 @dataclass(kw_only=True)
 class HCSResult(RunResult):
-    """HCS measurements against theory (the common :class:`~ns_granular.results.RunResult`).
+    """HCS measurements against theory (the common :class:`~ns_granular.core.results.RunResult`).
 
     ``values`` holds ``dlnT_dtau`` and ``a2``, ``errors`` their batch-means standard
     errors; the attributes repeat them with the theory values and the run's cost.

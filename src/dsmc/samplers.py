@@ -13,9 +13,11 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dsmc.core import T0, DSMCSimulation, reference_frequency
-from ns_granular._validate import check_positive
-from ns_granular.observables import shear_observables
-from ns_granular.transport import zeta_star
+from ns_granular.core.names import SAMPLER_NAMES
+from ns_granular.core.observables import shear_observables
+from ns_granular.core.registry import registry
+from ns_granular.core.transport import zeta_star
+from ns_granular.core.validate import check_positive
 
 __all__ = [
     "SAMPLERS",
@@ -301,9 +303,11 @@ class PairSampler(Sampler):
 
 
 #: Registered samplers by name.
-SAMPLERS: dict[str, type[Sampler]] = {
-    cls.name: cls for cls in (HCSSampler, FieldSampler, ModeSampler, PairSampler)
-}
+SAMPLERS: dict[str, type[Sampler]] = registry(
+    "sampler",
+    SAMPLER_NAMES,
+    {cls.name: cls for cls in (HCSSampler, FieldSampler, ModeSampler, PairSampler)},
+)
 
 
 def make_sampler(name: str, **kwargs: Any) -> Sampler:

@@ -9,7 +9,7 @@ Protocol (the paper's, section IV)
    ``slabs`` thin slabs across every axis (:func:`dsmc.kernels.slab_moments`), find the
    shear: the gradient axis ``a`` and flow component ``f`` whose slab profile
    :math:`u_f(x_a)` carries most energy in the fundamental mode; and label the state
-   (:func:`ns_granular.observables.classify_state` on a ``bins`` x ``bins`` grid in the
+   (:func:`ns_granular.core.observables.classify_state` on a ``bins`` x ``bins`` grid in the
    (a, f) plane, its sampling noise removed).
 3. Run until the label has been ``shear``, with the same (a, f), for ``settle + window``
    collisions per particle, or stop at ``tau_max`` and say which state the gas is in.
@@ -70,13 +70,14 @@ from dsmc.rng import initial_generator
 from dsmc.run import CheckpointError, RunInterrupted, Runner, resume_runner
 from dsmc.samplers import Sampler
 from dsmc.statistics import Estimate, ensemble_estimate, estimate
-from ns_granular._validate import check_integer, check_positive
-from ns_granular.io import metadata
-from ns_granular.observables import classify_state
-from ns_granular.results import STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
-from ns_granular.scene import Scene
-from ns_granular.theory import free_shear_state
-from ns_granular.transport import zeta_star
+from ns_granular.core.io import metadata
+from ns_granular.core.names import DSMC_INITIAL_NAMES
+from ns_granular.core.observables import classify_state
+from ns_granular.core.results import STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.core.scene import Scene
+from ns_granular.core.theory import free_shear_state
+from ns_granular.core.transport import zeta_star
+from ns_granular.core.validate import check_integer, check_positive
 
 __all__ = [
     "INITIAL_STATES",
@@ -111,7 +112,7 @@ OBSERVABLES = (
     "A_T_minus_A_n",
 )
 #: Starting states of a shear run.
-INITIAL_STATES = ("homogeneous", "theory")
+INITIAL_STATES = DSMC_INITIAL_NAMES
 #: Relaxation times 1/(2 sigma) of the shear amplitude waited, once the state is
 #: labelled shear, before averaging (the default ``settle``), by starting state.
 SETTLE_RELAXATIONS = {"homogeneous": 6.0, "theory": 4.0}

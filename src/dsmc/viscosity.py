@@ -2,7 +2,7 @@ r"""Effective shear viscosity of the DSMC from the decay of a transverse velocit
 
 A box below the shear critical size is seeded with :math:`u_y = U\sin(k x)`.  In the
 theta-rescaled frame its amplitude over the thermal speed decays as
-:math:`\exp[(\zeta^* - \eta k^2/2) s]` (linear theory, :mod:`ns_granular.theory`), with
+:math:`\exp[(\zeta^* - \eta k^2/2) s]` (linear theory, :mod:`ns_granular.core.theory`), with
 ``k`` in scaled units and ``s`` the scaled time.  The fitted rate gives the DSMC's
 effective reduced viscosity :math:`\eta_{eff} = 2(\zeta^* - \text{rate})/k^2`, to be
 compared with the Navier-Stokes :math:`\eta^*` and followed against cell size and time
@@ -27,10 +27,10 @@ import xarray as xr
 
 from dsmc.core import DSMCConfig, DSMCSimulation, mean_speed
 from dsmc.kernels import rescale, velocity_sums
-from ns_granular.io import metadata
-from ns_granular.results import STATUS_SUCCESS, RunResult
-from ns_granular.transport import eta_star, zeta_star
-from ns_granular.units import l_per_lambda
+from ns_granular.core.io import metadata
+from ns_granular.core.results import STATUS_SUCCESS, RunResult
+from ns_granular.core.transport import eta_star, zeta_star
+from ns_granular.core.units import l_per_lambda
 
 __all__ = ["ViscosityMeasurement", "measure_viscosity"]
 
@@ -42,7 +42,7 @@ SKIP_TAU = 3.0
 class ViscosityMeasurement(RunResult):
     """Decay rate of the seeded shear wave and the effective viscosity, over seeds.
 
-    The common :class:`~ns_granular.results.RunResult`: ``values`` holds ``eta_eff``
+    The common :class:`~ns_granular.core.results.RunResult`: ``values`` holds ``eta_eff``
     and the decay ``rate``, ``errors`` their standard errors over seeds (NaN for one
     seed); ``dataset`` the rate of every seed.
 

@@ -1,44 +1,80 @@
 """ns-granular: the free shear state of freely cooling granular gases.
 
-Subpackages and modules
------------------------
-scene
-    The physical set-up of a run (gas, box, initial condition), derived once.
-transport
-    Navier-Stokes transport coefficients of inelastic hard disks and spheres (Appendix A).
-theory
-    Linear stability of the homogeneous cooling state and the small-amplitude free
-    shear state (section III of Brey, Ruiz-Montero & Dominguez).
-schemes, pde
-    Spatial discretisations and the rescaled Navier-Stokes equations (py-pde).
-evolve, steady
-    Time integration; Newton's method and continuation.
-results
-    The result contract every run returns.
-units
-    Mean free path, the scaled length l and the time scales s, tau, t.
+The package has three layers, importing downwards only (checked by import-linter):
+
+``ns_granular.core``
+    The physics: :class:`Scene`, the transport coefficients, the analytic theory, units,
+    observables, the result contract and netCDF input/output.
+``ns_granular.navier_stokes`` (and the particle simulations, :mod:`dsmc`)
+    The models: time integration and Newton/continuation of the granular Navier-Stokes
+    equations, with their normal-stress closures.
+``ns_granular.app``
+    :func:`solve` (the cheapest model that meets a tolerance), :func:`run_sweep`
+    (dask) and the command line.
+
+The names below are imported on first use, so ``import ns_granular`` stays cheap and
+loads neither numba nor py-pde.
+
+Examples
+--------
+>>> from ns_granular import Scene, free_shear_state
+>>> scene = Scene(0.9, 2, L_over_Lc=1.2)
+>>> round(free_shear_state(0.9, 2, L_over_Lc=1.2).omega_tilde, 4) > 0
+True
 """
 
 from __future__ import annotations
 
-from functools import cache
+import importlib
+from typing import Any
 
-__all__ = ["__version__"]
+#: public name -> the module that defines it
+_EXPORTS = {
+    "Scene": "ns_granular.core.scene",
+    "HCSNoise": "ns_granular.core.scene",
+    "HCSMode": "ns_granular.core.scene",
+    "AnalyticShear": "ns_granular.core.scene",
+    "GivenState": "ns_granular.core.scene",
+    "RunResult": "ns_granular.core.results",
+    "free_shear_state": "ns_granular.core.theory",
+    "weakly_nonlinear_shear_state": "ns_granular.core.theory",
+    "transport_coefficients": "ns_granular.core.transport",
+    "read_dataset": "ns_granular.core.io",
+    "write_dataset": "ns_granular.core.io",
+    "EvolveConfig": "ns_granular.navier_stokes.evolve",
+    "evolve": "ns_granular.navier_stokes.evolve",
+    "SteadyConfig": "ns_granular.navier_stokes.newton",
+    "solve_steady": "ns_granular.navier_stokes.newton",
+    "BranchConfig": "ns_granular.navier_stokes.continuation",
+    "continue_branch": "ns_granular.navier_stokes.continuation",
+    "solve": "ns_granular.app.solve",
+    "SolveRefused": "ns_granular.app.solve",
+    "SweepConfig": "ns_granular.app.sweep",
+    "run_sweep": "ns_granular.app.sweep",
+    "merge": "ns_granular.app.sweep",
+}
+#: public modules, importable as attributes (``ns_granular.core.theory``)
+_MODULES = {
+    "theory": "ns_granular.core.theory",
+    "transport": "ns_granular.core.transport",
+    "units": "ns_granular.core.units",
+}
+
+__all__ = ["__version__", *_EXPORTS, *_MODULES]
 
 
-@cache
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("ns-granular")
-    except PackageNotFoundError:  # pragma: no cover - running from a source tree
-        return "0+unknown"
-
-
-def __getattr__(name: str) -> str:
-    # the version is looked up on first use: importlib.metadata costs 70 ms at start-up
+def __getattr__(name: str) -> Any:
     if name == "__version__":
-        return _version()
+        from ns_granular.core.version import version
+
+        return version()
+    if name in _MODULES:
+        return importlib.import_module(_MODULES[name])
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
     msg = f"module {__name__!r} has no attribute {name!r}"
     raise AttributeError(msg)
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -10,7 +10,7 @@ import pytest
 from dsmc.core import DSMCConfig, DSMCSimulation
 from dsmc.run import run_hcs
 from dsmc.samplers import PairSampler, pair_correlations
-from ns_granular.scene import Scene
+from ns_granular.core.scene import Scene
 
 #: Sampling error bars allowed for a statistical check (fixed seeds).
 Z_MAX = 4.0

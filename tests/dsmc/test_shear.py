@@ -22,9 +22,9 @@ from dsmc.shear import (
     theory_particles,
 )
 from dsmc.statistics import autocorrelation_time, ensemble_estimate, estimate
-from ns_granular.observables import classify_state
-from ns_granular.scene import Scene
-from ns_granular.transport import zeta_star
+from ns_granular.core.observables import classify_state
+from ns_granular.core.scene import Scene
+from ns_granular.core.transport import zeta_star
 
 #: A cheap shear box: alpha = 0.7 has a small L_c (about 15 lambda), so few particles.
 ALPHA = 0.7
@@ -199,7 +199,7 @@ def test_theory_particles_have_the_theory_profiles() -> None:
     pos, vel = theory_particles(cfg)
     sums = R.slab_moments_reference(pos, vel, cfg.L, 32)
     obs = sample_observables(sums, 0, 1, cfg.L)
-    from ns_granular.theory import free_shear_state
+    from ns_granular.core.theory import free_shear_state
 
     th = free_shear_state(ALPHA, 2, cfg.L)
     # sampling noise of 7e4 particles in 32 slabs: about 1% of A and of omega

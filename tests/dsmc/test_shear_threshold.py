@@ -11,8 +11,8 @@ from dsmc.core import DSMCConfig, DSMCSimulation
 from dsmc.run import Runner
 from dsmc.samplers import ModeSampler
 from dsmc.viscosity import measure_viscosity
-from ns_granular.scene import Scene
-from ns_granular.theory import critical_length, fundamental_wavenumber, transverse_growth_rate
+from ns_granular.core.scene import Scene
+from ns_granular.core.theory import critical_length, fundamental_wavenumber, transverse_growth_rate
 
 ALPHA = 0.9
 

@@ -22,9 +22,9 @@ from dsmc.core import (
 )
 from dsmc.run import MD_HCS, HCSResult, RunInterrupted, Runner, load_checkpoint, run_hcs
 from dsmc.samplers import HCSSampler, ModeSampler, make_sampler
-from ns_granular.cli import main
-from ns_granular.scene import Scene
-from ns_granular.theory import critical_length
+from ns_granular.app.cli import main
+from ns_granular.core.scene import Scene
+from ns_granular.core.theory import critical_length
 
 P_MIN = 1e-3
 #: First Sonine approximation vs DSMC for a2: deviations of a few 1e-3 are known for
@@ -323,7 +323,7 @@ def test_field_sampler_dataset(tmp_path) -> None:
     """Binned fields reach the Dataset; the binned density mode agrees with the particle
     Fourier mode (the binning only smooths at the bin scale)."""
     from dsmc.samplers import FieldSampler
-    from ns_granular.io import read_dataset, write_dataset
+    from ns_granular.core.io import read_dataset, write_dataset
 
     cfg = _hcs_config(0.9, 2)
     sim = DSMCSimulation(cfg)
@@ -398,10 +398,13 @@ def test_sigkill_then_resume_equals_straight_run(tmp_path, kill_after: float) ->
 
     args = ["dsmc", "hcs", "--alpha", "0.9", "--particles", "40000", "--tau", "60", "--json"]
     straight = subprocess.run(
-        [sys.executable, "-m", "ns_granular.cli", *args], capture_output=True, text=True, check=True
+        [sys.executable, "-m", "ns_granular.app.cli", *args],
+        capture_output=True,
+        text=True,
+        check=True,
     )
     ck = tmp_path / "k.npz"
-    cmd = [sys.executable, "-m", "ns_granular.cli", *args, "--checkpoint", str(ck)]
+    cmd = [sys.executable, "-m", "ns_granular.app.cli", *args, "--checkpoint", str(ck)]
     proc = subprocess.Popen([*cmd, "--checkpoint-every", "2"], stdout=subprocess.DEVNULL)
     deadline = time.monotonic() + 60
     while not ck.exists() and time.monotonic() < deadline and proc.poll() is None:

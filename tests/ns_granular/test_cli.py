@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from ns_granular.cli import main
+from ns_granular.app.cli import main
 
 THEORY_KEYS = {
     "alpha",
@@ -96,8 +96,8 @@ def test_help_does_not_import_numba() -> None:
     import sys
 
     code = (
-        "import sys; from ns_granular.cli import build_parser; build_parser(); "
-        "import ns_granular.theory; print('numba' in sys.modules, 'pde' in sys.modules)"
+        "import sys; from ns_granular.app.cli import build_parser; build_parser(); "
+        "import ns_granular.core.theory; print('numba' in sys.modules, 'pde' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
@@ -121,11 +121,11 @@ def test_every_module_imports_in_a_fresh_interpreter() -> None:
 
 
 def test_cli_names_match_registries() -> None:
-    from ns_granular import _names
-    from ns_granular.evolve import SOLVERS
-    from ns_granular.pde import GEOMETRIES
-    from ns_granular.schemes import SCHEMES
-    from ns_granular.transport import COEFFICIENT_MODELS
+    from ns_granular.core import names as _names
+    from ns_granular.core.transport import COEFFICIENT_MODELS
+    from ns_granular.navier_stokes.evolve import SOLVERS
+    from ns_granular.navier_stokes.pde import GEOMETRIES
+    from ns_granular.navier_stokes.schemes import SCHEMES
 
     assert set(_names.SCHEME_NAMES) == set(SCHEMES)
     assert set(_names.SOLVER_NAMES) == set(SOLVERS)

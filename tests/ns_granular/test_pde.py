@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from ns_granular import theory
-from ns_granular.evolve import EvolveConfig, evolve
-from ns_granular.initial import _collection, hcs_state, hcs_with_mode, hcs_with_noise
-from ns_granular.pde import GranularNS1D, GranularNS2D, make_grid
-from ns_granular.scene import GivenState, HCSNoise, Scene
-from ns_granular.schemes import SCHEMES
+from ns_granular.core import theory
+from ns_granular.core.initial import _collection, hcs_state, hcs_with_mode, hcs_with_noise
+from ns_granular.core.scene import GivenState, HCSNoise, Scene
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+from ns_granular.navier_stokes.pde import GranularNS1D, GranularNS2D, make_grid
+from ns_granular.navier_stokes.schemes import SCHEMES
 
 #: numpy and numba evaluate the same stencils in a different order: round-off only.
 RHS_AGREEMENT = 1e-12
@@ -194,7 +194,7 @@ def test_conservation(shear_run) -> None:
 
 
 def test_dataset_metadata(shear_run, tmp_path) -> None:
-    from ns_granular.io import read_dataset, write_dataset
+    from ns_granular.core.io import read_dataset, write_dataset
 
     ds = shear_run.dataset
     path = write_dataset(ds, tmp_path / "run.nc")
@@ -276,7 +276,7 @@ def test_euler_limit_matches_the_discrete_spectrum(alpha: float, R: float, grid:
     """The forward-Euler limit is that of the discrete operator's spectrum about the HCS.
     At alpha 0.99 on 11 points it is set by weakly damped sound (2 Gamma / c_s^2, grid
     independent), 2.3 times below the grid-scale estimate that used to be the only one."""
-    from ns_granular.evolve import euler_disc_limit, make_model, stable_time_step
+    from ns_granular.navier_stokes.evolve import euler_disc_limit, make_model, stable_time_step
 
     cfg = _cfg(R, alpha=alpha, grid=grid, scheme="spectral")
     eq = make_model(cfg)
@@ -301,7 +301,7 @@ def test_euler_limit_with_a_flow_matches_the_discrete_spectrum() -> None:
     """A uniform flow along y Doppler-shifts the 2D modes; the Euler limit with
     ``flow`` equals that of the discrete operator's spectrum about the flowing state
     (alpha 0.99, L/L_c 1.3, 9 x 9 spectral points: 0.786 at rest, 0.267 at u = 1)."""
-    from ns_granular.evolve import euler_disc_limit, make_model
+    from ns_granular.navier_stokes.evolve import euler_disc_limit, make_model
 
     cfg = _cfg(1.3, alpha=0.99, grid=9, geometry="2d")
     eq = make_model(cfg)

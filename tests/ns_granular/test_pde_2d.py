@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from ns_granular import theory
-from ns_granular.evolve import EvolveConfig, evolve
-from ns_granular.scene import HCSNoise, Scene
-from ns_granular.trackers import SimulationBlowUp
+from ns_granular.core import theory
+from ns_granular.core.scene import HCSNoise, Scene
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+from ns_granular.navier_stokes.trackers import SimulationBlowUp
 
 FIG1 = Scene(0.95, 2, L=39.0, initial=HCSNoise(1e-2, 1))
 

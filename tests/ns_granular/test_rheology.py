@@ -8,18 +8,19 @@ import math
 import numpy as np
 import pytest
 
-from ns_granular.evolve import EvolveConfig, evolve
-from ns_granular.rheology import (
+from ns_granular.core.scene import Scene
+from ns_granular.core.theory import transverse_growth_rate
+from ns_granular.core.transport import eta_star
+from ns_granular.navier_stokes.closures import (
     RHEOLOGIES,
     Rheology,
     get_rheology,
     normal_stress_correction,
     normal_stress_rate,
 )
-from ns_granular.scene import Scene
-from ns_granular.steady import SteadyConfig, SteadyProblem, _fd_jacobian, solve_steady
-from ns_granular.theory import transverse_growth_rate
-from ns_granular.transport import eta_star
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
+from ns_granular.navier_stokes.problem import SteadyProblem, fd_jacobian
 
 MAXWELL = get_rheology("maxwell")
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
@@ -51,7 +52,7 @@ def test_hcs_spectrum_is_unchanged(dim) -> None:
     prob = SteadyProblem(0.9, dim, 17, scheme="spectral")
     R = 1.3
     hcs = prob.hcs()
-    jc = _fd_jacobian(lambda f: normal_stress_rate(prob, f, R, MAXWELL), hcs)
+    jc = fd_jacobian(lambda f: normal_stress_rate(prob, f, R, MAXWELL), hcs)
     assert np.max(np.abs(jc)) < 1e-9
     jt = prob.time_jacobian(hcs, R) + jc
     ev = np.sort(np.linalg.eigvals(jt).real)[::-1]
@@ -77,7 +78,7 @@ def test_thermal_burnett_terms_are_higher_order_in_k_about_the_hcs() -> None:
         hcs = prob.hcs()
         N = prob.grid
         k = 2 * math.pi / prob.l_M(R)
-        jc = _fd_jacobian(lambda f, prob=prob, R=R: normal_stress_rate(prob, f, R, burnett), hcs)
+        jc = fd_jacobian(lambda f, prob=prob, R=R: normal_stress_rate(prob, f, R, burnett), hcs)
         dT = np.zeros(4 * N)
         dT[3 * N :] = np.cos(k * prob.x(R))
         rate = (jc @ dT)[N : 2 * N]

@@ -10,17 +10,17 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ns_granular.cli import main
-from ns_granular.scene import Scene
-from ns_granular.solve import (
+from ns_granular.app.cli import main
+from ns_granular.app.solve import (
     SolveRefused,
     bound_from_relative,
     ns_model_error,
     solve,
     theory_model_error,
 )
-from ns_granular.steady import SteadyConfig, solve_steady
-from ns_granular.theory import free_shear_state
+from ns_granular.core.scene import Scene
+from ns_granular.core.theory import free_shear_state
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
 FIG1 = Scene(0.95, 2, L=39.0)
 
@@ -99,7 +99,7 @@ def test_cli_solve(capsys) -> None:
 def test_newton_presets_are_calibrated() -> None:
     """The stored error of each Newton preset is what the solver gives (within 2x, or
     below 1e-12) at the calibration scene, and a finer preset is never worse."""
-    from ns_granular.solve import presets
+    from ns_granular.app.solve import presets
 
     scene = Scene(0.95, 2, L_over_Lc=1.2)
     keys = ("A_n", "omega_tilde", "cooling_ratio")
@@ -125,7 +125,7 @@ def test_ns_model_error_between_dsmc_points_is_the_larger_neighbour() -> None:
 def test_dsmc_plan_seeds_bias_and_budget() -> None:
     """Seeds (per-seed error / (rtol - bias))^2, at least 2; a bias above rtol is a
     refusal; a plan over the budget is refused with its cost."""
-    from ns_granular.solve import DSMC_MIN_SEEDS, dsmc_calibration, dsmc_plan
+    from ns_granular.app.solve import DSMC_MIN_SEEDS, dsmc_calibration, dsmc_plan
 
     cal = dsmc_calibration()
     bias = cal["fidelities"]["default"]["bias"]["A_T"]
@@ -213,7 +213,7 @@ def test_no_clustering_length_refuses_the_1d_models(model: str) -> None:
     """At alpha 0.3 (disks) kappa* < mu*: the HCS's longitudinal mode grows at every
     wave number (checked here on the linear spectrum), so no box holds a 1D shear state
     and the 1D models refuse, saying why."""
-    from ns_granular.theory import longitudinal_growth_rates
+    from ns_granular.core.theory import longitudinal_growth_rates
 
     scene = Scene(0.3, 2, L_over_Lc=1.3)
     assert scene.clusters_at_every_length
@@ -265,8 +265,8 @@ def test_time_integration_is_given_time_near_threshold(coefficients: str) -> Non
     eta* k_c^2 / 2 = zeta* defines L_c, with the scene's own coefficients (the elastic
     set's eta* = 1 moves L_c): solve gives the integration 20 growth times (a floor of
     the default s_max far above threshold)."""
-    from ns_granular.evolve import S_MAX
-    from ns_granular.solve import EVOLVE_GROWTH_TIMES, evolve_s_max
+    from ns_granular.app.solve import EVOLVE_GROWTH_TIMES, evolve_s_max
+    from ns_granular.navier_stokes.evolve import S_MAX
 
     R = 1.001
     near = Scene(0.7, 2, L_over_Lc=R, coefficients=coefficients)

@@ -8,19 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from ns_granular import theory
-from ns_granular.cli import main
-from ns_granular.evolve import EvolveConfig, evolve
-from ns_granular.scene import Scene
-from ns_granular.steady import (
-    BranchConfig,
-    NewtonError,
-    SteadyConfig,
-    SteadyProblem,
-    continue_branch,
-    critical_ratio,
-    solve_steady,
-)
+from ns_granular.app.cli import main
+from ns_granular.core import theory
+from ns_granular.core.scene import Scene
+from ns_granular.navier_stokes.continuation import BranchConfig, continue_branch, critical_ratio
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
+from ns_granular.navier_stokes.problem import NewtonError, SteadyProblem
 
 #: Newton vs long-time limit of evolve at matched grids (issue requirement).
 MATCH = 1e-6

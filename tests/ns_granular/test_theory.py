@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ns_granular import theory, units
-from ns_granular import transport as tr
+from ns_granular.core import theory, units
+from ns_granular.core import transport as tr
 
 
 def test_paper_case() -> None:

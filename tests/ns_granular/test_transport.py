@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ns_granular import transport as tr
+from ns_granular.core import transport as tr
 
 FUNCS = [tr.c_star, tr.zeta_star, tr.nu1_star, tr.nu2_star, tr.eta_star, tr.kappa_star, tr.mu_star]
 #: Round-off tolerance for closed-form expressions evaluated at alpha = 1.

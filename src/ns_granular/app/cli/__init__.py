@@ -1,0 +1,102 @@
+"""Command-line interface ``ns-granular``.
+
+Every sub-command prints a readable table by default and one JSON object with
+``--json``.  Exit status: 0 done, 2 bad input or a failed computation, 3 a run that
+stopped before converging, 130 interrupted.  One module per sub-command, each with
+``add_parser(sub)``; :func:`main` is the only place that turns exceptions into exit
+codes.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from collections.abc import Sequence
+
+from ns_granular.app.cli import branch, dsmc, evolve, run, solve, steady, sweep, theory
+from ns_granular.app.cli.common import (
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    HelpFormatter,
+    Parser,
+    VersionAction,
+    as_typed,
+    check_outputs,
+)
+
+__all__ = ["build_parser", "main"]
+
+#: Environment variable that makes the CLI re-raise errors with their traceback.
+TRACEBACK_ENV = "NS_GRANULAR_TRACEBACK"
+#: The sub-command modules, in the order of the help.
+COMMANDS = (run, theory, solve, steady, branch, evolve, dsmc, sweep)
+
+
+def build_parser() -> Parser:
+    """The argument parser of ``ns-granular`` (imports neither numba nor py-pde)."""
+    parser = Parser(
+        prog="ns-granular",
+        description="The free shear state of freely cooling granular gases: analytic "
+        "theory, granular Navier-Stokes (Newton, time integration) and DSMC.",
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument("--version", action=VersionAction)
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)"
+    )
+    parser.add_argument(
+        "--traceback", action="store_true", help="show the full traceback of an error"
+    )
+    sub = parser.add_subparsers(
+        dest="command", required=True, parser_class=Parser, metavar="COMMAND"
+    )
+    for command in COMMANDS:
+        command.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script.
+
+    Every failure is one line on stderr: exit status 2 for bad input and failed runs
+    (with the error's class for a failed computation), 3 for a run that stopped before
+    converging, 130 for Ctrl-C.  ``--traceback`` (or ``NS_GRANULAR_TRACEBACK=1``)
+    re-raises with the full traceback, for developers.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.WARNING - 10 * min(args.verbose, 2),
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    if args.verbose < 2:  # dask's scheduler and workers talk at INFO
+        logging.getLogger("distributed").setLevel(logging.WARNING)
+    debug = args.traceback or os.environ.get(TRACEBACK_ENV, "") not in ("", "0")
+    name = f"ns-granular {args.command}"
+    try:
+        check_outputs(args)
+        return int(args.handler(args))
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print(f"{name}: interrupted (Ctrl-C); nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except ValueError as exc:
+        if debug:
+            raise
+        print(f"{name}: error: {as_typed(str(exc))}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError:
+        if debug:
+            raise
+        print(
+            f"{name}: error: out of memory; use a smaller grid or fewer particles", file=sys.stderr
+        )
+        return EXIT_USAGE
+    except Exception as exc:  # NewtonError, SimulationBlowUp, file errors, solver errors
+        if debug:
+            raise
+        text = " ".join(str(exc).split()) or repr(exc)
+        print(f"{name}: {type(exc).__name__}: {text}", file=sys.stderr)
+        return EXIT_USAGE

@@ -1,0 +1,254 @@
+"""What every sub-command of ``ns-granular`` shares: the scene options, the help
+format, the one way results leave the command line (:func:`emit`) and the exit codes.
+
+Importing this imports neither numba nor py-pde: the parser is built without them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from collections.abc import Sequence
+from typing import Any, NoReturn
+
+from ns_granular.core.names import RHEOLOGY_NAMES, ROUNDING_NAMES, SCHEME_NAMES
+
+#: Observables of the main job's table.
+ERROR_OBSERVABLES = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
+#: The paper's default scene (Fig. 1): alpha = 0.95, hard disks, L = 39 mean free paths.
+DEFAULT_ALPHA = 0.95
+DEFAULT_DIM = 2
+DEFAULT_L = 39.0
+
+#: Bad input, or a computation that failed.
+EXIT_USAGE = 2
+#: A run that stopped before converging (s_max, step or wall-time budget, a fold).
+EXIT_NOT_CONVERGED = 3
+#: Ctrl-C or SIGTERM.
+EXIT_INTERRUPTED = 130
+
+#: API names of options as the command line spells them, for error messages.
+CLI_OPTION_NAMES = {
+    "L_over_Lc": "--L-over-Lc",
+    "L": "--L",
+    "alpha": "--alpha",
+    "dim": "--dim",
+    "grid": "--grid",
+    "s_max": "--s-max",
+    "wall_budget_s": "--wall-budget",
+    "seed": "--seed",
+    "particles": "--particles",
+}
+
+
+def jsonable(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if hasattr(value, "item") and callable(value.item):  # numpy scalars
+        return jsonable(value.item())
+    return value
+
+
+def jsonable_tree(value: Any) -> Any:
+    """:func:`_jsonable` applied through dictionaries and lists."""
+    if isinstance(value, dict):
+        return {k: jsonable_tree(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable_tree(v) for v in value]
+    return jsonable(value)
+
+
+def print_result(result: dict[str, Any], *, as_json: bool, title: str) -> None:
+    """Print a flat dictionary as JSON or as an aligned two-column table."""
+    if as_json:
+        print(json.dumps({k: jsonable(v) for k, v in result.items()}, default=str))
+        return
+    print(title)
+    width = max(len(k) for k in result)
+    for key, value in result.items():
+        shown = f"{value:.6g}" if isinstance(value, float) else str(value)
+        print(f"  {key:<{width}}  {shown}")
+
+
+def emit(result: Any, args: argparse.Namespace, *, title: str, out: str | None = None) -> int:
+    """The one way results leave the CLI: write ``--out``, print, return the exit status.
+
+    A result that did not converge (``success`` false) is printed in full and exits
+    with :data:`EXIT_NOT_CONVERGED`, saying why on stderr.
+    """
+    path = out if out is not None else getattr(args, "out", None)
+    summary = result.summary()
+    write_error = None
+    if path:
+        from ns_granular.core.io import write_dataset
+
+        try:
+            write_dataset(result.dataset, path)
+            summary["netcdf"] = str(path)
+        except OSError as err:  # a full disk: the result is printed all the same
+            write_error = f"could not write {path}: {err}"
+    if args.json:
+        print(json.dumps(jsonable_tree(summary), default=str))
+    elif callable(getattr(result, "table", None)):
+        print("\n".join(result.table()))
+    else:
+        print_result(summary, as_json=False, title=title)
+    if write_error is not None:
+        print(f"ns-granular {args.command}: error: {write_error}", file=sys.stderr)
+        return EXIT_USAGE
+    if getattr(result, "stop_reason", None) == "interrupted":
+        kept = f"; kept the state reached so far in {path}" if path and not write_error else ""
+        print(f"ns-granular {args.command}: interrupted (Ctrl-C){kept}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if not getattr(result, "success", True):
+        print(f"ns-granular {args.command}: not converged: {result.message}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    return 0
+
+
+def add_parallel(parser: argparse.ArgumentParser) -> None:
+    """``--parallel``: one DSMC run on numba's threads (see DSMCConfig.parallel)."""
+    parser.add_argument(
+        "--parallel",
+        action="store_true",
+        help="run the step on numba's threads (NUMBA_NUM_THREADS): 1.3-1.7x on two "
+        "cores; the same result for any thread count, another realisation than serial",
+    )
+
+
+def add_rounding(parser: argparse.ArgumentParser) -> None:
+    """``--rounding``: how a cell's fractional number of NTC candidates is rounded."""
+    parser.add_argument(
+        "--rounding",
+        choices=ROUNDING_NAMES,
+        default="carry",
+        help="rounding of each cell's expected number of collision candidates: carry "
+        "(Bird: the fraction kept for the next step; default), random every step, or a "
+        "Poisson number every step; at 10 per cell and small dt, carry cools the HCS "
+        "0.2%% too fast, random raises the viscosity about 1%%, poisson 2.9%%",
+    )
+
+
+def add_scene_args(p: argparse.ArgumentParser, *, need_length: bool) -> None:
+    p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="restitution coefficient")
+    p.add_argument("--dim", type=int, default=DEFAULT_DIM, help="dimension, 2 or 3")
+    if need_length:
+        g = p.add_mutually_exclusive_group()
+        g.add_argument("--L", type=float, default=None, help="box side in mean free paths")
+        g.add_argument(
+            "--L-over-Lc",
+            type=float,
+            default=None,
+            dest="L_over_Lc",
+            help="box side relative to the shear critical size",
+        )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def scene_from_args(args: argparse.Namespace, *, default_L: float | None = None) -> Any:
+    """The Scene of the command line's physical options (alpha, dim, L or L/L_c, noise)."""
+    from ns_granular.core.scene import HCSNoise, Scene
+
+    L = getattr(args, "L", None)
+    ratio = getattr(args, "L_over_Lc", None)
+    if L is None and ratio is None:
+        L = default_L
+    initial = HCSNoise(args.noise, args.seed) if hasattr(args, "noise") else HCSNoise()
+    return Scene(args.alpha, args.dim, L=L, L_over_Lc=ratio, initial=initial)
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Help that keeps the descriptions' line breaks and shows every option's default
+    (unless it is unset, a switch, or already in the help text)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        shown = action.default not in (None, False, argparse.SUPPRESS) and action.option_strings
+        if shown and "default" not in text:
+            text += " (default: %(default)s)"
+        return text
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``ns-granular <command>: error: <message>``) and
+    :class:`HelpFormatter`."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}; see {self.prog} --help\n")
+
+
+class VersionAction(argparse.Action):
+    """``--version``, looked up only when asked (importlib.metadata is slow to import)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        from ns_granular.core.version import version
+
+        print(f"ns-granular {version()}")
+        parser.exit()
+
+
+def add_rheology(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--rheology",
+        choices=RHEOLOGY_NAMES,
+        default="newtonian",
+        help="normal-stress closure, to first order on the Navier-Stokes state (1D)",
+    )
+
+
+def add_numerics(p: argparse.ArgumentParser, default_scheme: str) -> None:
+    p.add_argument(
+        "--scheme",
+        choices=SCHEME_NAMES,
+        default=default_scheme,
+        help=f"spatial discretisation (default {default_scheme})",
+    )
+    p.add_argument(
+        "--grid",
+        type=int,
+        default=None,
+        help="points per side (default: the scheme's, 21 spectral / 64 fd2)",
+    )
+
+
+def as_typed(message: str) -> str:
+    """Rename an API option name that opens a message to its command-line spelling
+    (``grid = 32 is even`` -> ``--grid 32 is even``, ``s_max must`` -> ``--s-max must``)."""
+
+    def repl(m: re.Match[str]) -> str:
+        flag = CLI_OPTION_NAMES[m.group(1)]
+        return f"{flag} {m.group(2)}" if m.group(2) != "must" else f"{flag} must"
+
+    names = "|".join(sorted(CLI_OPTION_NAMES, key=len, reverse=True))
+    pattern = rf"^({names}) (?:= )?(must|-?[\d.]+(?:e[+-]?\d+)?|nan|inf)(?=[\s,;:)]|$)"
+    return re.sub(pattern, repl, message, count=1)
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Check every output path before any computation starts (a result is never lost)."""
+    from ns_granular.core.io import check_output_path
+
+    for option, attr, is_dir in (
+        ("--out", "out", False),
+        ("--checkpoint", "checkpoint", False),
+        ("--out-dir", "out_dir", True),
+        ("--dir", "dir", True),
+    ):
+        path = getattr(args, attr, None)
+        if path:
+            check_output_path(path, option, directory=is_dir)
+
+
+def shown(error: float) -> str:
+    """An absolute error in a 9-wide column, blank when unknown (NaN)."""
+    return f"{error:>9.1e}" if math.isfinite(error) else f"{'':>9}"

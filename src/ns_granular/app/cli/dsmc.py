@@ -1,0 +1,236 @@
+"""``ns-granular dsmc hcs|viscosity|shear``: the DSMC measurements."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from ns_granular.app.cli.common import (
+    DEFAULT_L,
+    EXIT_INTERRUPTED,
+    Parser,
+    add_parallel,
+    add_rounding,
+    add_scene_args,
+    emit,
+    scene_from_args,
+)
+from ns_granular.core.names import COLLISION_NAMES
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``dsmc`` to the sub-command parsers ``sub``."""
+    p = sub.add_parser("dsmc", help="particle simulations (DSMC)")
+    dsub = p.add_subparsers(dest="scene", required=True, parser_class=Parser)
+    h = dsub.add_parser("hcs", help="homogeneous cooling state: cooling rate and a2")
+    add_scene_args(h, need_length=False)
+    h.add_argument("--particles", type=int, required=True)
+    h.add_argument("--tau", type=float, required=True, help="collisions per particle")
+    h.add_argument(
+        "--L",
+        type=float,
+        default=None,
+        help="box side in lambda (default: 0.8 L_c, below the shear instability)",
+    )
+    h.add_argument("--cell-size", type=float, default=0.5, dest="cell_size")
+    h.add_argument("--dt", type=float, default=0.15, help="time step in mean free times")
+    h.add_argument("--seed", type=int, default=0)
+    h.add_argument("--out", default=None)
+    h.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
+    h.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=50.0,
+        dest="checkpoint_every",
+        help="checkpoint interval in tau (a final checkpoint is always written)",
+    )
+    h.add_argument("--resume", default=None, help="continue from this checkpoint")
+    h.add_argument("--progress", action="store_true")
+    h.add_argument(
+        "--collisions",
+        choices=COLLISION_NAMES,
+        default="cell",
+        help="collision-partner selection (nearest: nearest neighbour, no repeat)",
+    )
+    add_rounding(h)
+    add_parallel(h)
+
+    v = dsub.add_parser("viscosity", help="effective shear viscosity from shear-wave decay")
+    add_scene_args(v, need_length=False)
+    v.add_argument("--L", type=float, default=None, help="box side (default: 0.8 L_c)")
+    v.add_argument(
+        "--cell-size",
+        type=float,
+        default=None,
+        dest="cell_size",
+        help="cell side in lambda (default: the DSMC default, dsmc.core.DEFAULT_CELL)",
+    )
+    v.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        help="time step in mean free times (default: the DSMC default, dsmc.core.DEFAULT_DT)",
+    )
+    v.add_argument("--collisions", choices=COLLISION_NAMES, default="cell")
+    v.add_argument("--particles-per-cell", type=float, default=30.0, dest="particles_per_cell")
+    v.add_argument("--seeds", type=int, default=4)
+    v.add_argument("--seed", type=int, default=11, help="first seed")
+    v.add_argument("--tau", type=float, default=40.0, help="collisions per particle per seed")
+    v.add_argument("--out", default=None)
+    add_rounding(v)
+    add_parallel(v)
+
+    sh = dsub.add_parser("shear", help="the free shear state, with standard errors")
+    add_scene_args(sh, need_length=True)
+    n = sh.add_mutually_exclusive_group()
+    n.add_argument("--particles", type=int, default=None)
+    n.add_argument(
+        "--per-cell",
+        type=float,
+        default=10.0,
+        dest="per_cell",
+        help="particles per collision cell (default 10; or give --particles)",
+    )
+    sh.add_argument("--cell-size", type=float, default=0.25, dest="cell_size")
+    sh.add_argument("--dt", type=float, default=0.1, help="time step in mean free times")
+    sh.add_argument("--seed", type=int, default=0)
+    sh.add_argument("--seeds", type=int, default=1, help="seeds seed, seed+1, ...")
+    sh.add_argument(
+        "--tau-max", type=float, default=5000.0, dest="tau_max", help="give up after this tau"
+    )
+    sh.add_argument(
+        "--window", type=float, default=None, help="tau averaged (default: 8 relaxations)"
+    )
+    sh.add_argument(
+        "--settle",
+        type=float,
+        default=None,
+        help="tau of shear before the window (default: 4-6 relaxations)",
+    )
+    sh.add_argument("--initial", choices=("homogeneous", "theory"), default="homogeneous")
+    sh.add_argument("--slabs", type=int, default=128, help="slabs across the gradient")
+    sh.add_argument("--out", default=None)
+    sh.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
+    sh.add_argument("--checkpoint-every", type=float, default=50.0, dest="checkpoint_every")
+    sh.add_argument("--resume", action="store_true", help="continue from --checkpoint")
+    sh.add_argument("--progress", action="store_true")
+    add_parallel(sh)
+    h.set_defaults(handler=cmd_dsmc_hcs)
+    v.set_defaults(handler=cmd_dsmc_viscosity)
+    sh.set_defaults(handler=cmd_dsmc_shear)
+
+
+def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
+    """``ns-granular dsmc hcs``: DSMC of the homogeneous cooling state against theory."""
+    from dsmc.core import DSMCConfig  # lazy: dsmc may import ns_granular, not the reverse
+    from dsmc.run import RunInterrupted, run_hcs
+    from ns_granular.core.scene import Scene
+
+    if args.L is None:
+        scene = Scene.hcs_box(args.alpha, args.dim, args.cell_size)
+    else:
+        scene = Scene(args.alpha, args.dim, L=args.L)
+    cfg = DSMCConfig(
+        scene,
+        args.particles,
+        cell_size=args.cell_size,
+        dt=args.dt,
+        seed=args.seed,
+        collisions=args.collisions,
+        rounding=args.rounding,
+        parallel=args.parallel,
+    )
+    try:
+        res = run_hcs(
+            cfg,
+            args.tau,
+            checkpoint=args.checkpoint,
+            checkpoint_every=args.checkpoint_every,
+            resume=args.resume,
+            progress=args.progress or sys.stderr.isatty(),
+        )
+    except RunInterrupted as err:
+        print(f"ns-granular dsmc: {err}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    res.extra.update(
+        particles=cfg.particles, particles_per_cell=cfg.particles_per_cell, seed=cfg.seed
+    )
+    return emit(res, args, title="DSMC homogeneous cooling state")
+
+
+def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
+    """``ns-granular dsmc viscosity``: effective shear viscosity from shear-wave decay."""
+    from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DSMCConfig
+    from dsmc.viscosity import measure_viscosity
+    from ns_granular.core.scene import Scene
+    from ns_granular.core.validate import check_integer, check_positive
+
+    check_positive(args.particles_per_cell, "--particles-per-cell")
+    check_integer(args.seeds, "--seeds", minimum=1)
+    check_positive(args.tau, "--tau")
+    cell = DEFAULT_CELL if args.cell_size is None else args.cell_size
+    if args.L is None:
+        scene = Scene.hcs_box(args.alpha, args.dim, cell)
+    else:
+        scene = Scene(args.alpha, args.dim, L=args.L)
+    cfg = DSMCConfig.from_per_cell(
+        scene,
+        args.particles_per_cell,
+        cell_size=cell,
+        dt=DEFAULT_DT if args.dt is None else args.dt,
+        seed=args.seed,
+        collisions=args.collisions,
+        rounding=args.rounding,
+        parallel=args.parallel,
+    )
+    res = measure_viscosity(cfg, seeds=args.seeds, tau_end=args.tau)
+    res.extra.update(particles=cfg.particles, cell_size=cfg.cell_length, dt=cfg.dt)
+    return emit(res, args, title="DSMC effective shear viscosity")
+
+
+def cmd_dsmc_shear(args: argparse.Namespace) -> int:
+    """``ns-granular dsmc shear``: the free shear state measured by DSMC, with errors."""
+    from dsmc.core import DSMCConfig
+    from dsmc.run import RunInterrupted
+    from dsmc.shear import ShearConfig, measure_shear
+    from ns_granular.core.validate import check_integer, check_positive
+
+    check_integer(args.seeds, "--seeds", minimum=1)
+    check_positive(args.cell_size, "--cell-size")
+    if args.resume and args.checkpoint is None:
+        msg = "--resume needs --checkpoint FILE (the file written by the interrupted run)"
+        raise ValueError(msg)
+    scene = scene_from_args(args, default_L=DEFAULT_L)
+    scene.require_shear_box()
+    options = {
+        "cell_size": args.cell_size,
+        "dt": args.dt,
+        "seed": args.seed,
+        "parallel": args.parallel,
+    }
+    if args.particles is None:
+        dsmc = DSMCConfig.from_per_cell(scene, args.per_cell, **options)
+    else:
+        dsmc = DSMCConfig(scene, args.particles, **options)
+    cfg = ShearConfig(
+        dsmc,
+        tau_max=args.tau_max,
+        window=args.window,
+        settle=args.settle,
+        initial=args.initial,
+        slabs=args.slabs,
+    )
+    try:
+        res = measure_shear(
+            cfg,
+            seeds=args.seeds,
+            checkpoint=args.checkpoint,
+            checkpoint_every=args.checkpoint_every,
+            resume=args.resume,
+            progress=args.progress or sys.stderr.isatty(),
+        )
+    except RunInterrupted as err:
+        print(f"ns-granular dsmc shear: {err}; resume with --resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return emit(res, args, title="DSMC free shear state")

@@ -1,0 +1,52 @@
+"""``ns-granular solve``: the cheapest model whose error meets ``--rtol``."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ns_granular.app.cli.common import (
+    DEFAULT_L,
+    add_scene_args,
+    emit,
+    scene_from_args,
+)
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``solve`` to the sub-command parsers ``sub``."""
+    p = sub.add_parser("solve", help="the cheapest model whose error meets --rtol")
+    add_scene_args(p, need_length=True)
+    p.add_argument("--ask", choices=("final", "transient", "field"), default="final")
+    p.add_argument("--rtol", type=float, default=None, help="relative total error wanted")
+    p.add_argument(
+        "--model",
+        choices=("auto", "paper", "wnl", "newton", "evolve-1d", "evolve-2d", "dsmc"),
+        default="auto",
+    )
+    p.add_argument("--fidelity", choices=("fast", "default", "accurate"), default=None)
+    p.add_argument("--budget", type=float, default=None, help="wall-time budget in seconds")
+    p.add_argument(
+        "--observables",
+        nargs="+",
+        default=["A_n", "omega_tilde", "cooling_ratio"],
+        choices=("A_n", "A_T", "omega_tilde", "cooling_ratio"),
+    )
+    p.add_argument("--out", default=None, help="netCDF output file (the model's data)")
+    p.set_defaults(handler=cmd_solve)
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    """``ns-granular solve``: the cheapest model whose error meets ``--rtol``."""
+    from ns_granular.app.solve import solve
+
+    res = solve(
+        scene_from_args(args, default_L=DEFAULT_L),
+        ask=args.ask,
+        rtol=args.rtol,
+        model=args.model,
+        fidelity=args.fidelity,
+        budget_s=args.budget,
+        observables=tuple(args.observables),
+    )
+    return emit(res, args, title=f"Free shear state by {res.model}")

@@ -1,0 +1,102 @@
+"""``ns-granular sweep``: a model over (alpha, L/L_c, seed), members resumable."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from ns_granular.app.cli.common import (
+    DEFAULT_DIM,
+    EXIT_INTERRUPTED,
+    jsonable_tree,
+)
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``sweep`` to the sub-command parsers ``sub``."""
+    p = sub.add_parser("sweep", help="a model over (alpha, L/L_c, seed) on dask.distributed")
+    p.add_argument("--model", choices=("dsmc", "newton", "paper", "wnl"), default="dsmc")
+    p.add_argument("--alpha", type=float, nargs="+", required=True)
+    p.add_argument("--L-over-Lc", type=float, nargs="+", required=True, dest="L_over_Lc")
+    p.add_argument("--dim", type=int, default=DEFAULT_DIM)
+    p.add_argument("--seeds", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0, help="first seed")
+    p.add_argument("--cell-size", type=float, default=0.25, dest="cell_size")
+    p.add_argument("--dt", type=float, default=0.1)
+    p.add_argument("--per-cell", type=float, default=10.0, dest="per_cell")
+    p.add_argument("--initial", choices=("homogeneous", "theory"), default="theory")
+    p.add_argument("--tau-max", type=float, default=6000.0, dest="tau_max")
+    p.add_argument("--window", type=float, default=None)
+    p.add_argument("--settle", type=float, default=None)
+    p.add_argument("--dir", required=True, help="folder of the members (resumable)")
+    p.add_argument(
+        "--scheduler",
+        default="local",
+        help="'local' (a dask LocalCluster), 'serial', or a dask scheduler address",
+    )
+    p.add_argument("--workers", type=int, default=2, help="worker processes of 'local'")
+    p.add_argument("--out", default=None, help="netCDF file of the merged sweep")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``ns-granular sweep``: a model over (alpha, L/L_c, seed), members resumable."""
+    from ns_granular.app.sweep import SweepConfig, run_sweep
+
+    cfg = SweepConfig(
+        args.model,
+        tuple(args.alpha),
+        tuple(args.L_over_Lc),
+        dim=args.dim,
+        seeds=args.seeds,
+        first_seed=args.seed,
+        cell_size=args.cell_size,
+        dt=args.dt,
+        per_cell=args.per_cell,
+        initial=args.initial,
+        tau_max=args.tau_max,
+        window=args.window,
+        settle=args.settle,
+    )
+    from dsmc.run import RunInterrupted
+
+    try:
+        ds = run_sweep(
+            cfg, args.dir, scheduler=args.scheduler, workers=args.workers, progress=not args.json
+        )
+    except (KeyboardInterrupt, RunInterrupted):
+        print(
+            f"ns-granular sweep: interrupted (Ctrl-C); finished members are kept in "
+            f"{args.dir}/members; run the same command to resume",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    if args.out:
+        from ns_granular.core.io import write_dataset
+
+        write_dataset(ds, args.out)
+    rows = []
+    for a in ds["alpha"].values:
+        for r in ds["L_over_Lc"].values:
+            p = ds.sel(alpha=a, L_over_Lc=r)
+            row: dict[str, Any] = {"alpha": float(a), "L_over_Lc": float(r)}
+            for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio"):
+                row[k] = float(p[f"{k}_mean"])
+                row[f"{k}_sem"] = float(p[f"{k}_sem"])
+            row["seeds"] = int(p["A_n_count"])
+            rows.append(row)
+    if args.json:
+        payload = {"model": args.model, "dir": str(args.dir), "points": rows}
+        print(json.dumps(jsonable_tree(payload)))
+        return 0
+    print(f"Sweep of {args.model} in {args.dir} (mean +- sem over seeds)")
+    for row in rows:
+        vals = "  ".join(
+            f"{k} {row[k]:.5g} +- {row[k + '_sem']:.2g}"
+            for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio")
+        )
+        print(f"  alpha {row['alpha']:g}  L/L_c {row['L_over_Lc']:g}  ({row['seeds']})  {vals}")
+    return 0

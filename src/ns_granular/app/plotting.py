@@ -1,0 +1,101 @@
+"""Figures: steady profiles against the theory, and the scaled velocity field (Fig. 1).
+
+Figures are built with :class:`matplotlib.figure.Figure` (no pyplot state, no GUI
+backend) and written atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ns_granular.core.io import atomic_write_bytes
+from ns_granular.core.theory import FreeShearTheory
+
+__all__ = ["plot_profiles", "plot_velocity_fields", "save_figure"]
+
+
+def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 120) -> Path:
+    """Render ``fig`` to PNG in memory and write it atomically."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_profiles(
+    x: np.ndarray,
+    fields: dict[str, np.ndarray],
+    l_M: float,
+    theory: FreeShearTheory | None,
+    *,
+    phase: float = 0.0,
+    title: str = "",
+) -> Figure:
+    """Profiles n~, T~, u~_y along the gradient (scaled units) with the theory's curves.
+
+    ``phase`` shifts the theory so that its velocity node sits where the data's does.
+    """
+    fig = Figure(figsize=(7.5, 6.5))
+    axes = fig.subplots(3, 1, sharex=True)
+    labels = {"n": r"$n/n_H$", "T": r"$T/\theta$", "uy": r"$u_y/\sqrt{\theta/m}$"}
+    xt = np.linspace(0, l_M, 400)
+    prof = theory.profiles(xt - phase) if theory is not None else None
+    for ax, key in zip(axes, ("n", "T", "uy"), strict=True):
+        ax.plot(x, fields[key], "o", ms=3, label="Navier-Stokes (PDE)")
+        if prof is not None:
+            ax.plot(xt, prof[key], "-", lw=1.2, label="theory, eqs. 3.19-3.21")
+        ax.set_ylabel(labels[key])
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("scaled position $l$ (eq. 3.1)")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_velocity_fields(
+    snapshots: list[tuple[float, np.ndarray, np.ndarray]],
+    l_M: float,
+    *,
+    title: str = "",
+    stride: int = 1,
+) -> Figure:
+    """Quiver plots of the scaled velocity u / sqrt(2 theta) at several times (Fig. 1).
+
+    Parameters
+    ----------
+    snapshots
+        ``(label_time, ux, uy)`` triples; velocities in units of sqrt(theta/m).
+    l_M
+        Box side in scaled units.
+    stride
+        Plot every ``stride``-th arrow along each axis.
+    """
+    k = len(snapshots)
+    cols = min(2, k)
+    rows = math.ceil(k / cols)
+    fig = Figure(figsize=(4.2 * cols, 4.2 * rows))
+    axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
+    for ax, (t, ux, uy) in zip(axes, snapshots, strict=False):
+        nx, ny = ux.shape
+        x = (np.arange(nx) + 0.5) * l_M / nx
+        y = (np.arange(ny) + 0.5) * l_M / ny
+        X, Y = np.meshgrid(x, y, indexing="ij")
+        sl = (slice(None, None, stride), slice(None, None, stride))
+        scale: Any = None
+        ax.quiver(X[sl], Y[sl], ux[sl] / math.sqrt(2), uy[sl] / math.sqrt(2), scale=scale)
+        ax.set_title(f"tau ~ {t:.0f}")
+        ax.set_aspect("equal")
+        ax.set_xlim(0, l_M)
+        ax.set_ylim(0, l_M)
+    for ax in axes[k:]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig

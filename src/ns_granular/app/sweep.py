@@ -1,0 +1,349 @@
+r"""Sweeps over (alpha, L/L_c, seed) for every model through one interface.
+
+A sweep is a set of *members*, one (model, alpha, L/L_c, seed) each.  A member's result
+is a small netCDF file of scalars (and, for the DSMC, the mean aligned profiles) in
+``<directory>/members``, written atomically when the member finishes; a DSMC member
+checkpoints while it runs, in ``<directory>/checkpoints``.  Running the same sweep
+again skips the finished members and resumes the started ones, bit for bit, so a sweep
+killed at any point and restarted gives the same Dataset.  :func:`merge` collects the
+members into one Dataset over (alpha, L_over_Lc, seed) with ``<name>_mean`` and
+``<name>_sem`` over the seeds (:func:`dsmc.statistics.ensemble_estimate`).
+
+Members run on a ``dask.distributed`` cluster (a ``LocalCluster`` of one-thread worker
+processes by default, or the scheduler at an address) or serially in this process.
+
+Models: ``dsmc`` (:mod:`dsmc.shear`), ``newton`` (1D Navier-Stokes, Newton, spectral),
+``paper`` (eqs. 3.20-3.26) and ``wnl`` (the consistent weakly nonlinear theory).  Only
+the DSMC has seeds; the others run once per point (seed 0).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from ns_granular.core.io import read_dataset, write_dataset
+from ns_granular.core.names import SWEEP_MODEL_NAMES
+from ns_granular.core.validate import check_alpha, check_dim, check_integer, check_positive
+
+__all__ = ["MODELS", "Member", "SweepConfig", "merge", "run_member", "run_sweep"]
+
+logger = logging.getLogger(__name__)
+
+#: Models a sweep can run.
+MODELS = SWEEP_MODEL_NAMES
+#: Seconds to wait for a dask scheduler at an address before giving up.
+CONNECT_TIMEOUT_S = 5.0
+#: Observables collected from every model (the DSMC adds its pressure-tensor keys).
+VALUE_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A sweep.
+
+    Attributes
+    ----------
+    model
+        One of :data:`MODELS`.
+    alphas, ratios
+        Coefficients of restitution and box sizes L/L_c.
+    dim
+        Dimension.
+    seeds, first_seed
+        DSMC seeds per point: first_seed, first_seed + 1, ...
+    cell_size, dt, per_cell, initial, tau_max, window, settle
+        DSMC options (:class:`dsmc.shear.ShearConfig`, :class:`dsmc.core.DSMCConfig`).
+    """
+
+    model: str
+    alphas: tuple[float, ...]
+    ratios: tuple[float, ...]
+    _: dataclasses.KW_ONLY
+    dim: int = 2
+    seeds: int = 1
+    first_seed: int = 0
+    cell_size: float = 0.25
+    dt: float = 0.1
+    per_cell: float = 10.0
+    initial: str = "theory"
+    tau_max: float = 6000.0
+    window: float | None = None
+    settle: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            msg = f"--model {self.model!r} is not one of {MODELS}"
+            raise ValueError(msg)
+        if not self.alphas or not self.ratios:
+            msg = "a sweep needs at least one --alpha and one --L-over-Lc"
+            raise ValueError(msg)
+        for a in self.alphas:
+            check_alpha(a, inelastic=True)
+        for r in self.ratios:
+            if not (math.isfinite(r) and r > 1):
+                msg = f"--L-over-Lc {r} must exceed 1: the free shear state needs L > L_c"
+                raise ValueError(msg)
+        check_dim(self.dim)
+        check_integer(self.seeds, "--seeds", minimum=1)
+        check_integer(self.first_seed, "--seed", minimum=0)
+        check_positive(self.per_cell, "--per-cell")
+
+    def members(self) -> list[Member]:
+        seeds = (
+            range(self.first_seed, self.first_seed + self.seeds) if self.model == "dsmc" else [0]
+        )
+        return [
+            Member(self.model, float(a), float(r), int(s))
+            for a in self.alphas
+            for r in self.ratios
+            for s in seeds
+        ]
+
+
+@dataclass(frozen=True)
+class Member:
+    """One point of a sweep."""
+
+    model: str
+    alpha: float
+    L_over_Lc: float
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.model}_a{self.alpha:.4f}_R{self.L_over_Lc:.4f}_s{self.seed}"
+
+
+def _dsmc_member(member: Member, config: SweepConfig, checkpoint: Path) -> xr.Dataset:
+    from dsmc.core import DSMCConfig
+    from dsmc.shear import ShearConfig, run_shear
+    from ns_granular.core.scene import Scene
+
+    scene = Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)
+    dsmc = DSMCConfig.from_per_cell(
+        scene, config.per_cell, cell_size=config.cell_size, dt=config.dt, seed=member.seed
+    )
+    shear = ShearConfig(
+        dsmc,
+        tau_max=config.tau_max,
+        window=config.window,
+        settle=config.settle,
+        initial=config.initial,
+    )
+    res = run_shear(
+        shear, checkpoint=checkpoint, resume=checkpoint if checkpoint.exists() else None
+    )
+    out = res.dataset.drop_dims("tau")
+    out.attrs["success"] = int(res.success)
+    out.attrs["message"] = res.message
+    return out
+
+
+def _model_member(member: Member, config: SweepConfig) -> xr.Dataset:
+    from ns_granular.core.scene import Scene
+    from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
+
+    attrs: dict[str, Any] = {}
+    if member.model == "newton":
+        from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
+
+        res = solve_steady(
+            SteadyConfig(Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc))
+        )
+        attrs.update({k: float(res.values[k]) for k in VALUE_KEYS})
+        attrs.update({f"{k}_stderr": res.error(k) for k in VALUE_KEYS})
+        attrs["wall_s"] = res.wall_s
+    else:
+        fn = free_shear_state if member.model == "paper" else weakly_nonlinear_shear_state
+        th = fn(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)
+        attrs.update(
+            A_n=th.A,
+            A_T=th.A,
+            omega_tilde=th.omega_tilde,
+            cooling_ratio=th.cooling_ratio,
+            energy_ratio=th.energy_ratio,
+        )
+        attrs.update({f"{k}_stderr": 0.0 for k in VALUE_KEYS})
+    attrs["success"] = 1
+    return xr.Dataset(attrs=attrs)
+
+
+def run_member(member: Member, config: SweepConfig, directory: str | Path) -> Path:
+    """Run one member (resuming its checkpoint) and write its file atomically."""
+    from ns_granular.core.version import version
+
+    root = Path(directory)
+    target = root / "members" / f"{member.name}.nc"
+    if target.exists():
+        return target
+    if member.model == "dsmc":
+        ckpt = root / "checkpoints" / f"{member.name}.npz"
+        ckpt.parent.mkdir(parents=True, exist_ok=True)
+        ds = _dsmc_member(member, config, ckpt)
+    else:
+        ds = _model_member(member, config)
+    ds.attrs.update(
+        model=member.model,
+        alpha=member.alpha,
+        L_over_Lc=member.L_over_Lc,
+        dim=config.dim,
+        seed=member.seed,
+        sweep_json=json.dumps(dataclasses.asdict(config), default=str),
+        ns_granular_version=version(),
+    )
+    write_dataset(ds, target)
+    if member.model == "dsmc":
+        (root / "checkpoints" / f"{member.name}.npz").unlink(missing_ok=True)
+    return target
+
+
+def check_scheduler(scheduler: str) -> str:
+    """``local``, ``serial`` or a scheduler address (``tcp://host:port`` or ``host:port``)."""
+    if scheduler in ("local", "serial") or "://" in scheduler or ":" in scheduler:
+        return scheduler
+    msg = (
+        f"--scheduler {scheduler!r} is neither 'local', 'serial' nor a scheduler address "
+        f"such as tcp://127.0.0.1:8786"
+    )
+    raise ValueError(msg)
+
+
+def _executor(scheduler: str, workers: int) -> tuple[Callable[..., Iterable[Path]], Any]:
+    """A function mapping run_member over members, and what to close afterwards."""
+    if scheduler == "serial":
+
+        def serial(members: list[Member], config: SweepConfig, directory: Path) -> Iterable[Path]:
+            for m in members:
+                yield run_member(m, config, directory)
+
+        return serial, None
+    from distributed import Client, LocalCluster, as_completed
+
+    if scheduler == "local":
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+        )
+        client = Client(cluster)
+    else:
+        cluster = None
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as err:
+            msg = (
+                f"--scheduler {scheduler}: no dask scheduler answered within "
+                f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__}); start one (dask scheduler) "
+                f"or use --scheduler local or serial"
+            )
+            raise ValueError(msg) from None
+
+    def distributed(members: list[Member], config: SweepConfig, directory: Path) -> Iterable[Path]:
+        futures = [
+            client.submit(run_member, m, config, directory, key=m.name, pure=False) for m in members
+        ]
+        for f in as_completed(futures):
+            yield f.result()
+
+    def close() -> None:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+    return distributed, close
+
+
+def run_sweep(
+    config: SweepConfig,
+    directory: str | Path,
+    *,
+    scheduler: str = "local",
+    workers: int = 2,
+    progress: bool = False,
+) -> xr.Dataset:
+    """Run the sweep's unfinished members and return :func:`merge` of all of them.
+
+    ``scheduler`` is ``"local"`` (a dask LocalCluster of ``workers`` processes),
+    ``"serial"`` (this process) or the address of a dask scheduler.
+    """
+    from tqdm.auto import tqdm
+
+    check_integer(workers, "--workers", minimum=1)
+    check_scheduler(scheduler)
+    root = Path(directory)
+    (root / "members").mkdir(parents=True, exist_ok=True)
+    members = config.members()
+    todo = [m for m in members if not (root / "members" / f"{m.name}.nc").exists()]
+    logger.info("%d of %d members to run", len(todo), len(members))
+    if todo:
+        mapper, close = _executor(scheduler, workers)
+        try:
+            for path in tqdm(mapper(todo, config, root), total=len(todo), disable=not progress):
+                logger.info("finished %s", path.name)
+        finally:
+            if close is not None:
+                close()
+    return merge(root, [m.name for m in members])
+
+
+def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Dataset:
+    """Members of ``directory`` (all, or those named) as one Dataset over
+    (alpha, L_over_Lc, seed), with ``<key>_mean`` and ``<key>_sem`` over the seeds."""
+    from dsmc.statistics import ensemble_estimate
+
+    root = Path(directory) / "members"
+    paths = sorted(root.glob("*.nc")) if names is None else [root / f"{n}.nc" for n in names]
+    paths = [p for p in paths if p.exists()]
+    if not paths:
+        msg = f"no finished members in {root}"
+        raise ValueError(msg)
+    rows = [read_dataset(p).attrs for p in paths]
+    models = {r["model"] for r in rows}
+    if len(models) > 1:
+        msg = f"members of several models in {root}: {sorted(models)}; merge one at a time"
+        raise ValueError(msg)
+    alphas = sorted({float(r["alpha"]) for r in rows})
+    ratios = sorted({float(r["L_over_Lc"]) for r in rows})
+    seeds = sorted({int(r["seed"]) for r in rows})
+    keys = [k for k in rows[0] if f"{k}_stderr" in rows[0]]
+    shape = (len(alphas), len(ratios), len(seeds))
+    data = {k: np.full(shape, np.nan) for k in keys}
+    data.update({f"{k}_stderr": np.full(shape, np.nan) for k in keys})
+    for r in rows:
+        idx = (
+            alphas.index(float(r["alpha"])),
+            ratios.index(float(r["L_over_Lc"])),
+            seeds.index(int(r["seed"])),
+        )
+        if int(r.get("success", 1)):
+            for k in keys:
+                data[k][idx] = float(r[k])
+                data[f"{k}_stderr"][idx] = float(r[f"{k}_stderr"])
+    dims = ("alpha", "L_over_Lc", "seed")
+    ds = xr.Dataset(
+        {k: (dims, v) for k, v in data.items()},
+        coords={"alpha": alphas, "L_over_Lc": ratios, "seed": seeds},
+    )
+    for k in keys:
+        mean = np.full(shape[:2], np.nan)
+        sem = np.full(shape[:2], np.nan)
+        for i in range(shape[0]):
+            for j in range(shape[1]):
+                ok = np.isfinite(data[k][i, j])
+                if ok.any():
+                    mean[i, j], sem[i, j] = ensemble_estimate(
+                        data[k][i, j][ok], data[f"{k}_stderr"][i, j][ok]
+                    )
+        ds[f"{k}_mean"] = (dims[:2], mean)
+        ds[f"{k}_sem"] = (dims[:2], sem)
+        ds[f"{k}_count"] = (dims[:2], np.isfinite(data[k]).sum(axis=2))
+    ds.attrs.update(model=models.pop(), members=len(rows), dim=int(rows[0]["dim"]))
+    return ds

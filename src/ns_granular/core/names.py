@@ -1,0 +1,36 @@
+"""The names of every registry of the project: the one source the registries are built
+from (each checks its entries against its names at import) and the command line reads
+without importing numba or py-pde."""
+
+from __future__ import annotations
+
+#: Spatial discretisations (:data:`ns_granular.navier_stokes.schemes.SCHEMES`).
+SCHEME_NAMES = ("fd2", "spectral")
+#: Time integrators (:data:`ns_granular.navier_stokes.evolve.SOLVERS`).
+SOLVER_NAMES = ("euler", "euler-adaptive", "implicit", "rk4", "rk45-adaptive", "scipy-bdf")
+#: Geometries of the PDE (:data:`ns_granular.navier_stokes.pde.GEOMETRIES`).
+GEOMETRY_NAMES = ("1d", "2d")
+#: Transport-coefficient sets (:data:`ns_granular.core.transport.COEFFICIENT_MODELS`).
+COEFFICIENT_NAMES = ("elastic", "granular")
+#: Normal-stress closures (:data:`ns_granular.navier_stokes.closures.RHEOLOGIES`).
+RHEOLOGY_NAMES = ("burnett", "maxwell", "newtonian")
+#: Initial conditions of a scene (:data:`ns_granular.core.scene.INITIAL_CONDITIONS`).
+INITIAL_CONDITION_NAMES = ("analytic_shear", "given", "hcs_mode", "hcs_noise")
+#: DSMC collision-partner schemes (:data:`dsmc.core.COLLISION_SCHEMES`).
+COLLISION_NAMES = ("cell", "nearest")
+#: DSMC roundings of the candidate numbers (:data:`dsmc.core.CANDIDATE_ROUNDINGS`).
+ROUNDING_NAMES = ("carry", "poisson", "random")
+#: DSMC samplers (:data:`dsmc.samplers.SAMPLERS`).
+SAMPLER_NAMES = ("fields", "hcs", "modes", "pairs")
+#: Starts of a DSMC shear run (:data:`dsmc.shear.INITIAL_STATES`).
+DSMC_INITIAL_NAMES = ("homogeneous", "theory")
+#: Models of :func:`ns_granular.app.solve.solve` (:data:`ns_granular.app.solve.MODELS`).
+SOLVE_MODEL_NAMES = ("paper", "wnl", "newton", "evolve-1d", "evolve-2d", "dsmc")
+#: What :func:`~ns_granular.app.solve.solve` can be asked for.
+ASK_NAMES = ("final", "transient", "field")
+#: Fidelities of a model in :func:`~ns_granular.app.solve.solve`.
+FIDELITY_NAMES = ("fast", "default", "accurate")
+#: Models of a sweep (:data:`ns_granular.app.sweep.MODELS`).
+SWEEP_MODEL_NAMES = ("dsmc", "newton", "paper", "wnl")
+#: Observables with an error bound in every result (:data:`ns_granular.core.results.ERROR_KEYS`).
+ERROR_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")

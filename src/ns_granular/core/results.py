@@ -1,0 +1,103 @@
+"""One result contract for every run, in the manner of scipy's ``OdeResult``.
+
+Every model returns a :class:`RunResult` (or a subclass) with
+
+* ``scene`` and ``config``: what was run;
+* ``success``, ``status`` and ``message``: whether it did what was asked, as a code
+  (:data:`STATUS_SUCCESS`, :data:`STATUS_NOT_CONVERGED`) and in words;
+* ``values`` and ``errors``: the observables and, where the method can give one, an
+  absolute numerical error estimate for each (NaN where it cannot);
+* ``wall_s`` and ``cost``: wall time and the work done (steps, evaluations,
+  particle-steps);
+* ``dataset``: an xarray Dataset with attrs, and :meth:`RunResult.summary`, the flat
+  dictionary the CLI prints (JSON with ``--json``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import xarray as xr
+
+from ns_granular.core import names
+from ns_granular.core.scene import Scene
+
+__all__ = [
+    "ERROR_KEYS",
+    "STATUS_NOT_CONVERGED",
+    "STATUS_SUCCESS",
+    "RunResult",
+]
+
+#: The run did what was asked (converged, finished its schedule).
+STATUS_SUCCESS = 0
+#: The run stopped before converging (time, step or wall-time budget).
+STATUS_NOT_CONVERGED = 1
+
+#: Observables that carry an error estimate, as ``<name>_error`` in summaries.
+ERROR_KEYS = names.ERROR_KEYS
+
+
+@dataclass
+class RunResult:
+    """The common result of every run.
+
+    Attributes
+    ----------
+    scene, config
+        The physical set-up and the run's numerical configuration.
+    success, status, message
+        Outcome: ``status`` is :data:`STATUS_SUCCESS` or :data:`STATUS_NOT_CONVERGED`.
+    values
+        Observables by name (floats, or strings for labels).
+    errors
+        Absolute numerical error estimates by observable name, in the observable's own
+        units; NaN where none is available.
+    wall_s
+        Wall time of the computation in seconds.
+    cost
+        Work done: steps, right-hand-side evaluations, particle-steps, ...
+    dataset
+        The data, with attrs for every parameter.
+    """
+
+    scene: Scene
+    config: Any
+    success: bool
+    status: int
+    message: str
+    values: dict[str, Any]
+    errors: dict[str, float]
+    wall_s: float
+    cost: dict[str, float | int]
+    dataset: xr.Dataset
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def error(self, name: str) -> float:
+        """Numerical error estimate of ``name`` (NaN if unknown)."""
+        return float(self.errors.get(name, math.nan))
+
+    def summary(self) -> dict[str, Any]:
+        """Flat dictionary: the scene, the values with their errors, status and cost."""
+        out: dict[str, Any] = {
+            "alpha": self.scene.alpha,
+            "dim": self.scene.dim,
+            "L": self.scene.L,
+            "L_over_Lc": self.scene.L_over_Lc,
+        }
+        initial = self.scene.initial.as_dict()
+        if hasattr(self.config, "seed"):  # a particle run: its own random stream
+            out["seed"] = self.config.seed
+        elif initial.get("kind") == "hcs_noise":  # echo the inputs of the initial noise
+            out.update(noise=initial["amplitude"], seed=initial["seed"])
+        for key, value in self.values.items():
+            out[key] = value
+            if key in self.errors:
+                out[f"{key}_error"] = self.errors[key]
+        out.update(self.extra)
+        out.update(success=self.success, status=self.status, message=self.message)
+        out.update(self.cost)
+        out["wall_s"] = self.wall_s
+        return out

@@ -1,0 +1,371 @@
+r"""Pseudo-arclength continuation of the free-shear branch of the 1D model in L/L_c.
+
+The continuation starts at the discrete bifurcation point of the HCS, where the
+transverse mode :math:`\tilde u_y \propto \sin k_m x` is neutral; the pitchfork's
+tangent is that eigenvector with :math:`dR = 0`.  Each point gets the leading
+eigenvalues of the time-dependent Jacobian :math:`\partial F/\partial z` (with u_x
+perturbations), the two neutral modes (mass, translation) removed.  The discrete
+problem is :mod:`ns_granular.navier_stokes.problem`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+from scipy.optimize import brentq
+from tqdm.auto import tqdm
+
+from ns_granular.core.io import annotate, metadata
+from ns_granular.core.results import STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.core.scene import Scene
+from ns_granular.core.validate import check_alpha, check_integer, check_positive
+from ns_granular.navier_stokes.problem import (
+    DEFAULT_SCHEME,
+    STABILITY_TOL,
+    NewtonError,
+    SteadyProblem,
+    newton_iterate,
+)
+from ns_granular.navier_stokes.schemes import get_scheme
+
+__all__ = ["BranchConfig", "BranchResult", "continue_branch", "critical_ratio"]
+
+logger = logging.getLogger(__name__)
+
+Array = NDArray[Any]
+
+
+def critical_ratio(problem: SteadyProblem, *, bracket: tuple[float, float] = (0.9, 1.1)) -> float:
+    """L/L_c where the HCS transverse mode sin(k_m x) of the discrete model is neutral.
+
+    At the HCS the u_y block of the time Jacobian decouples; its leading eigenvalue is
+    found numerically and its zero located by Brent's method.
+    """
+    g = problem.grid
+    sl = slice(2 * g, 3 * g)
+    hcs = problem.hcs()
+
+    def lead(R: float) -> float:
+        J = problem.time_jacobian(hcs, R)[sl, sl]
+        return float(np.max(np.linalg.eigvals(J).real))
+
+    return float(brentq(lead, *bracket, xtol=1e-14, rtol=1e-14))
+
+
+@dataclass(frozen=True)
+class BranchConfig:
+    """Pseudo-arclength continuation of the shear branch in L/L_c.
+
+    Attributes
+    ----------
+    scene
+        The gas (alpha, d, coefficients), without a box: the branch spans boxes.
+    R_from, R_to
+        Range of L/L_c that is recorded.  The continuation always starts at the
+        discrete bifurcation (just below one); points below ``R_from`` are computed but
+        not recorded.
+    scheme, grid
+        Spatial discretisation and its number of points (``None``: the default).
+    ds, ds_min, ds_max
+        Initial, smallest and largest arclength step (rms field change), positive.
+    max_points
+        Budget of branch points.
+    eigenvalues
+        Number of leading eigenvalues stored per point.
+    tol
+        Max-norm of the residual at convergence of each point.
+    """
+
+    scene: Scene
+    _: dataclasses.KW_ONLY
+    R_from: float = 1.0
+    R_to: float = 2.0
+    scheme: str = DEFAULT_SCHEME
+    grid: int | None = None
+    ds: float = 0.05
+    ds_min: float = 1e-4
+    ds_max: float = 0.2
+    max_points: int = 200
+    eigenvalues: int = 4
+    tol: float = 1e-11
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.scene, Scene):
+            msg = f"BranchConfig needs a Scene, got {self.scene!r}"
+            raise ValueError(msg)
+        if self.scene.has_box:
+            msg = (
+                f"a branch spans box sizes: give the scene without L or L_over_Lc and "
+                f"set the range with R_from/R_to (--from/--to), got {self.scene.describe()}"
+            )
+            raise ValueError(msg)
+        check_alpha(self.scene.alpha, inelastic=True)
+        check_positive(self.R_from, "--from")
+        check_positive(self.R_to, "--to")
+        if not self.R_to > self.R_from:
+            msg = f"--to must exceed --from, got --from {self.R_from}, --to {self.R_to}"
+            raise ValueError(msg)
+        if self.R_to <= 1:
+            msg = (
+                f"the shear branch exists only above L/L_c = 1 (the bifurcation); "
+                f"got --to {self.R_to}: use --to > 1"
+            )
+            raise ValueError(msg)
+        for name, option in (("ds", "--ds"), ("ds_min", "--ds-min"), ("ds_max", "--ds-max")):
+            check_positive(getattr(self, name), option)
+        if not self.ds_min <= self.ds <= self.ds_max:
+            msg = (
+                f"need ds_min <= ds <= ds_max, got {self.ds_min}, {self.ds}, {self.ds_max}; "
+                f"raise --ds-max"
+            )
+            raise ValueError(msg)
+        check_integer(self.max_points, "max_points", minimum=1)
+        check_integer(self.eigenvalues, "eigenvalues", minimum=1)
+        scheme = get_scheme(self.scheme)
+        grid = scheme.default_grid if self.grid is None else self.grid
+        object.__setattr__(self, "grid", scheme.check_points(grid))
+
+    @property
+    def points(self) -> int:
+        assert self.grid is not None
+        return self.grid
+
+
+@dataclass(kw_only=True)
+class BranchResult(RunResult):
+    """The branch (the common :class:`~ns_granular.core.results.RunResult`).
+
+    ``dataset`` holds, over the point index, L_over_Lc, the observables, beta, the
+    leading eigenvalues and a stability flag; ``values`` holds the last point's
+    observables.
+
+    Attributes
+    ----------
+    critical_ratio
+        The discrete bifurcation point (L/L_c where the HCS shear mode is neutral).
+    fold_at
+        L/L_c of a fold where the continuation stopped, or ``None``.
+    stop_reason
+        ``reached`` (R_to), ``interrupted`` (Ctrl-C: the points so far are kept), or
+        why the continuation ended early.
+    """
+
+    critical_ratio: float
+    fold_at: float | None
+    stop_reason: str = "reached"
+
+    #: Columns of :meth:`table`.
+    TABLE_KEYS = ("L_over_Lc", "A_n", "A_T", "omega_tilde", "cooling_ratio", "leading_eigenvalue")
+
+    def summary(self) -> dict[str, Any]:
+        """The configuration, the outcome and one row per point (``--json``)."""
+        cfg = self.config
+        return {
+            "alpha": self.scene.alpha,
+            "dim": self.scene.dim,
+            "R_from": cfg.R_from,
+            "R_to": cfg.R_to,
+            "scheme": cfg.scheme,
+            "grid": cfg.grid,
+            "critical_ratio": self.critical_ratio,
+            "fold_at": self.fold_at,
+            "success": self.success,
+            "status": self.status,
+            "message": self.message,
+            **self.cost,
+            "wall_s": self.wall_s,
+            "points": self.points(),
+        }
+
+    def table(self) -> list[str]:
+        """The branch as a text table (the CLI without ``--json``)."""
+        cfg = self.config
+        lines = [
+            f"Shear branch, {self.scene.describe()}, {cfg.scheme} on {cfg.grid} points; "
+            f"bifurcation at L/L_c = {self.critical_ratio:.10f} (discrete)",
+            "  " + "".join(f"{k:>19}" for k in [*self.TABLE_KEYS, "stable"]),
+        ]
+        for r in self.points():
+            cells = "".join(f"{r[k]:>19.10g}" for k in self.TABLE_KEYS)
+            lines.append(f"  {cells}{r['stable']!s:>19}")
+        return lines
+
+    def points(self) -> list[dict[str, Any]]:
+        """One dictionary per recorded point (the CLI's JSON rows)."""
+        ds = self.dataset
+        keys = [str(k) for k in ds.data_vars if ds[k].dims == ("point",)]
+        rows = []
+        for i in range(ds.sizes["point"]):
+            row = {k: ds[k].values[i].item() for k in keys}
+            row["leading_eigenvalue"] = float(ds["eig_real"].values[i, 0])
+            rows.append(row)
+        return rows
+
+
+def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchResult:
+    """Follow the free-shear branch from its bifurcation to ``R_to`` (or a fold or end).
+
+    Records the points from ``R_from`` on.  ``success`` is false (status
+    :data:`~ns_granular.core.results.STATUS_NOT_CONVERGED`) when the continuation ended
+    before ``R_to`` (a fold, the point budget or a step below ``ds_min``).
+    """
+    t0 = time.perf_counter()
+    scene = config.scene
+    prob = SteadyProblem(
+        scene.alpha,
+        scene.dim,
+        config.points,
+        coefficients=scene.coefficients,
+        scheme=config.scheme,
+    )
+    nf = prob.size
+    R_c = critical_ratio(prob)
+    # arclength metric: fields weighted 1/N (rms changes), m, c and R weighted one
+    w = np.ones(nf + 3)
+    w[:nf] = 1.0 / prob.grid
+    # pitchfork: tangent along the critical eigenvector sin(k_m x) in u_y, dR = 0
+    v = np.zeros(nf + 3)
+    v[2 * prob.grid : 3 * prob.grid] = math.sqrt(2) * np.sin(
+        2 * math.pi * (np.arange(prob.grid) + 0.5) / prob.grid
+    )
+    v /= math.sqrt(v @ (w * v))
+    Z = np.concatenate([prob.hcs(), [0.0, 0.0, R_c]])
+    tangent = v
+    ds = config.ds
+    points: list[dict[str, Any]] = []
+    computed = 0
+    bar = tqdm(total=config.R_to - R_c, disable=not progress, unit="L/Lc", leave=False)
+    stop = "reached R_to"
+
+    e_R = np.zeros(nf + 3)
+    e_R[-1] = 1.0
+    land = False  # last step: R = R_to instead of the arclength condition
+    fold: float | None = None
+
+    def ext_residual(Zc: Array, Zp: Array, t: Array) -> Array:
+        last = Zc[-1] - config.R_to if land else (w * t) @ (Zc - Zp) - ds
+        return np.concatenate([prob.residual(Zc[:-1], Zc[-1]), [last]])
+
+    def ext_jac(Zc: Array, t: Array) -> Array:
+        row = e_R if land else w * t
+        return np.vstack([prob.jacobian(Zc[:-1], Zc[-1], with_R=True), row[None, :]])
+
+    interrupted = False
+    try:
+        while computed < config.max_points:
+            Zp = Z.copy()
+            pred = Z + ds * tangent
+            land = pred[-1] > config.R_to and computed > 0
+            try:
+                Znew, hist = newton_iterate(
+                    lambda Zc, Zp=Zp, t=tangent: ext_residual(Zc, Zp, t),
+                    lambda Zc, t=tangent: ext_jac(Zc, t),
+                    pred,
+                    tol=config.tol,
+                    max_iter=12,
+                    what=f"continuation step at L/L_c ~ {pred[-1]:.5g}",
+                )
+            except NewtonError:
+                ds /= 2
+                if ds < config.ds_min:
+                    stop = f"step below ds_min at L/L_c = {Z[-1]:.6g}"
+                    logger.warning("continuation stopped: %s", stop)
+                    break
+                continue
+            # new tangent: null vector of [G_z G_R], oriented along the old one
+            Jz = prob.jacobian(Znew[:-1], Znew[-1], with_R=True)
+            t_new = np.linalg.solve(np.vstack([Jz, (w * tangent)[None, :]]), e_R)
+            t_new /= math.sqrt(t_new @ (w * t_new))
+            Z, tangent = Znew, t_new
+            R = float(Z[-1])
+            computed += 1
+            bar.update(max(0.0, min(R, config.R_to) - R_c - bar.n))
+            folded = tangent[-1] < 0 and computed > 1  # dR/ds changed sign: a fold
+            if R < config.R_from and not folded:
+                ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
+                continue
+            fields = Z[:nf]
+            obs, beta = prob.observables(fields, R)
+            ev = prob.leading_eigenvalues(fields, R, config.eigenvalues)
+            points.append(
+                {
+                    "L_over_Lc": R,
+                    **obs.as_dict(),
+                    "beta": beta,
+                    "residual": hist[-1],
+                    "eig_real": ev.real,
+                    "eig_imag": ev.imag,
+                    "stable": bool(ev[0].real < STABILITY_TOL),
+                    "tangent_R": float(tangent[-1]),
+                }
+            )
+            if folded:
+                logger.warning("the branch folds at L/L_c ~ %.6g; continuation stops there", R)
+                fold = R
+                stop = f"fold at L/L_c ~ {R:.6g}"
+                break
+            if land or R >= config.R_to:
+                break
+            ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
+        else:
+            stop = f"point budget max_points = {config.max_points} used up"
+    except KeyboardInterrupt:  # keep the points computed so far
+        interrupted = True
+        stop = f"interrupted (Ctrl-C) after {len(points)} points"
+    bar.close()
+    if interrupted and not points:
+        raise KeyboardInterrupt
+    if not points:
+        msg = (
+            f"continuation recorded no branch point in [{config.R_from}, {config.R_to}] "
+            f"({stop}); reduce --ds-max or widen the range"
+        )
+        raise NewtonError(msg)
+    wall_s = time.perf_counter() - t0
+    ds_out = _branch_dataset(config, points, R_c, wall_s)
+    ds_out.attrs["fold_at"] = "none" if fold is None else fold
+    done = points[-1]["L_over_Lc"] >= config.R_to * (1 - 1e-12)
+    last = {k: points[-1][k] for k in ("L_over_Lc", "A_n", "A_T", "omega_tilde", "cooling_ratio")}
+    return BranchResult(
+        scene=scene,
+        config=config,
+        success=done,
+        status=STATUS_SUCCESS if done else STATUS_NOT_CONVERGED,
+        message=stop,
+        values=last,
+        errors={},
+        wall_s=wall_s,
+        cost={"points": len(points), "computed_points": computed},
+        dataset=ds_out,
+        extra={"critical_ratio": R_c, "fold_at": fold},
+        critical_ratio=R_c,
+        fold_at=fold,
+        stop_reason="interrupted" if interrupted else ("reached" if done else stop),
+    )
+
+
+def _branch_dataset(
+    config: BranchConfig, points: list[dict[str, Any]], R_c: float, wall_s: float
+) -> xr.Dataset:
+    idx = np.arange(len(points))
+    scalar_keys = [
+        k
+        for k, v in points[0].items()
+        if not isinstance(v, np.ndarray) and k not in ("direction", "state")
+    ]
+    data: dict[str, Any] = {k: ("point", np.array([p[k] for p in points])) for k in scalar_keys}
+    data["state"] = ("point", np.array([p["state"] for p in points]))
+    for k in ("eig_real", "eig_imag"):
+        data[k] = (("point", "mode"), np.array([p[k] for p in points]))
+    ds = xr.Dataset(data, coords={"point": idx})
+    ds.attrs.update(metadata(config, critical_ratio=R_c, wall_s=wall_s, points=len(points)))
+    annotate(ds)
+    return ds
