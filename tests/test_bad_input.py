@@ -163,7 +163,7 @@ CLI_CASES: list[tuple[list[str], str]] = [
     (["run", "--L", "10"], "L/L_c"),
     (["run", "--grid", "10"], "grid"),
     # no command, unknown command
-    ([], "command"),
+    ([], "COMMAND"),
     (["bogus"], "bogus"),
 ]
 
