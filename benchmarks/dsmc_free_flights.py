@@ -191,7 +191,18 @@ def flights(
         b = (k - warmup) // per_stretch
         hist = hists[b] if b >= 0 else discarded
         flight_pass(
-            vel, start, s.gmax, s.remainder, sim._rate, 1.0, s.rng, code, ids, k, last, hist
+            vel,
+            start,
+            s.gmax,
+            s.remainder,
+            sim.candidate_rate,
+            1.0,
+            s.rng,
+            code,
+            ids,
+            k,
+            last,
+            hist,
         )
 
     def summary(h: NDArray[np.int64]) -> dict:

@@ -40,7 +40,6 @@ import numba as nb
 import numpy as np
 
 from dsmc.core import DEFAULT_CELL, DSMCConfig, DSMCSimulation
-from dsmc.kernels import collide_cells, move_and_index, rescale_factors, scatter_by_cell
 from dsmc.run import HCS_TRANSIENT_TAU, MD_HCS
 from ns_granular.core.scene import Scene
 
@@ -81,7 +80,7 @@ def decompose(rounding: str, dt: float, tau: float, seed: int = 1) -> dict[str, 
             rounding=rounding,
         )  # fmt: skip
     sim = DSMCSimulation(cfg)
-    n, h = cfg.particles, cfg.time_step
+    n = cfg.particles
     log_loss = lin_loss = 0.0  # sums over the measured steps
     collisions = 0
     pooled_collisions = 0  # over the steps whose pool is evaluated
@@ -92,38 +91,28 @@ def decompose(rounding: str, dt: float, tau: float, seed: int = 1) -> dict[str, 
     by_occupancy = np.zeros((4 * PER_CELL, 2))
     drawing = np.zeros(2)
     while sim.tau < tau:
-        s = sim._state
-        move_and_index(
-            s.pos, s.vel, h, cfg.L, cfg.cells_per_side, sim._cell, sim._mean, sim._factor,
-            sim._start,
-        )  # fmt: skip
-        scatter_by_cell(
-            sim._cell, s.pos, s.vel, sim._pos2, sim._vel2, sim._start, s.tags, sim._tags2
-        )
-        sim._swap_buffers()
-        s = sim._state
+        sim.move_and_sort()
+        s = sim.state
+        start = sim.cell_offsets
         measured = sim.tau >= HCS_TRANSIENT_TAU
         pooled = measured and s.step % POOL_EVERY == 0
         e0 = 0.5 * float(np.sum(s.vel * s.vel))
         if pooled:
-            pool_sums(s.vel, sim._start, cells)
-            occupancy = np.minimum(np.diff(sim._start), by_occupancy.shape[0] - 1)
+            pool_sums(s.vel, start, cells)
+            occupancy = np.minimum(np.diff(start), by_occupancy.shape[0] - 1)
             for col in range(2):
                 by_occupancy[:, col] += np.bincount(
                     occupancy, weights=cells[:, col], minlength=by_occupancy.shape[0]
                 )
             if rounding == "carry":  # the candidates each cell draws, known beforehand
                 pairs = 0.5 * occupancy * (occupancy - 1)
-                draws = np.floor(pairs * s.gmax * sim._rate + s.remainder)
+                draws = np.floor(pairs * s.gmax * sim.candidate_rate + s.remainder)
                 weight = np.divide(draws, pairs * s.gmax, out=np.zeros_like(draws), where=pairs > 0)
                 drawing += weight @ cells
             g1, g3 = cells.sum(axis=0)
             per_collision = (1 - ALPHA**2) / 8 * g3 / g1  # energy the pool promises
-        k = collide_cells(
-            s.pos, s.vel, sim._start, s.gmax, s.remainder, sim._rate, ALPHA, s.rng,
-            sim._sums, sim._scheme.partner, s.tags, s.separation, False, sim._rounding,
-        )  # fmt: skip
-        e1 = 0.5 * float(sim._sums[DIM])
+        k = sim.collide(sample_separation=False)
+        e1 = 0.5 * float(sim.collision_sums[DIM])
         if measured:
             x = 1 - e1 / e0
             log_loss += -math.log1p(-x)
@@ -134,10 +123,7 @@ def decompose(rounding: str, dt: float, tau: float, seed: int = 1) -> dict[str, 
             promised += k * per_collision
             pool_cooling += k * per_collision * n / (2 * e0)  # d ln E / d tau, k times
             pooled_collisions += k
-        sim._factor = rescale_factors(sim._sums, n, sim._energy, sim._mean)
-        s.log_scale += math.log(sim._factor)
-        s.collisions += k
-        s.step += 1
+        sim.finish_step(k)
     md = MD_HCS[ALPHA][0]
     zeta = -log_loss / (2 * collisions / n)
     zeta_pool = -pool_cooling / pooled_collisions

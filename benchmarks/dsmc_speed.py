@@ -32,7 +32,6 @@ import numba
 import numpy as np
 
 from dsmc.core import COLLISION_SCHEMES, DSMCConfig, DSMCSimulation
-from dsmc.kernels import collide_cells, move_and_index, rescale_factors, scatter_by_cell
 from dsmc.samplers import HCSSampler
 from ns_granular.core.scene import Scene
 
@@ -143,26 +142,15 @@ def pass_times(n: int, repeats: int = 15) -> dict[str, float]:
     """ns per particle of each pass of a serial step (the fastest of ``repeats``)."""
     sim = DSMCSimulation(config(n))
     sim.step()
-    c, s = sim.config, sim._state
-    times: dict[str, list[float]] = {"move": [], "sort": [], "collide": []}
+    times: dict[str, list[float]] = {"move and sort": [], "collide": []}
     for _ in range(repeats):
         t0 = time.perf_counter()
-        move_and_index(
-            s.pos, s.vel, c.time_step, c.L, c.cells_per_side, sim._cell, sim._mean,
-            sim._factor, sim._start,
-        )  # fmt: skip
+        sim.move_and_sort()
         t1 = time.perf_counter()
-        scatter_by_cell(sim._cell, s.pos, s.vel, sim._pos2, sim._vel2, sim._start, s.tags, s.tags)
-        s.pos, sim._pos2 = sim._pos2, s.pos
-        s.vel, sim._vel2 = sim._vel2, s.vel
+        k = sim.collide(sample_separation=False)
         t2 = time.perf_counter()
-        collide_cells(
-            s.pos, s.vel, sim._start, s.gmax, s.remainder, sim._rate, c.alpha, s.rng,
-            sim._sums, 0, s.tags, s.separation, False,
-        )  # fmt: skip
-        t3 = time.perf_counter()
-        sim._factor = rescale_factors(sim._sums, c.particles, sim._energy, sim._mean)
-        for key, dt in zip(times, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+        sim.finish_step(k)
+        for key, dt in zip(times, (t1 - t0, t2 - t1), strict=True):
             times[key].append(dt)
     return {k: min(v) / n * 1e9 for k, v in times.items()}
 
@@ -205,10 +193,10 @@ def main() -> None:
             f"{smp['steps_per_s']:>12.3g}{par['steps_per_s']:>14.3g}{npy:>16.3g}"
             f"{nb_['steps_per_s'] / npy:>13.1f}{smp['steps_per_s'] / roof:>10.2f}"
         )
-    print(f"\n{'N':>10}{'move ns':>10}{'sort ns':>10}{'collide ns':>12}  (serial, per particle)")
+    print(f"\n{'N':>10}{'move+sort ns':>14}{'collide ns':>12}  (serial, per particle)")
     for n in (200_000, 1_000_000):
         t = pass_times(n)
-        print(f"{n:>10.0e}{t['move']:>10.2f}{t['sort']:>10.2f}{t['collide']:>12.2f}")
+        print(f"{n:>10.0e}{t['move and sort']:>14.2f}{t['collide']:>12.2f}")
     print(f"\n{'N':>10}{'scheme':>10}{'numba steps/s':>16}{'coll/s':>12}{'cost vs cell':>14}")
     for n in (200_000, 1_000_000):
         steps = 40 if n <= 200_000 else 10

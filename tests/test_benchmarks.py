@@ -35,8 +35,8 @@ def test_free_flight_pass_is_the_library_collision_pass(rounding) -> None:
     none = np.zeros((0, 2), np.int64)
     vel, gmax, remainder, rng = lib
     n_lib = K.collide_cells(
-        s.pos, vel, sim._start, gmax, remainder, sim._rate, cfg.alpha, rng, np.zeros(3),
-        K.PARTNER_CELL, none, np.zeros(2), False, code,
+        s.pos, vel, sim.cell_offsets, gmax, remainder, sim.candidate_rate, cfg.alpha, rng,
+        np.zeros(3), K.PARTNER_CELL, none, np.zeros(2), False, code,
     )  # fmt: skip
     ids = np.repeat(np.arange(cfg.particles), 2).reshape(-1, 2)
     last = np.zeros((cfg.particles, 2), np.int64)  # all collided at step 0, with no one
@@ -44,7 +44,18 @@ def test_free_flight_pass_is_the_library_collision_pass(rounding) -> None:
     hist = np.zeros(flights.MAX_STEPS + 2, np.int64)
     vel, gmax, remainder, rng = bench
     n_bench = flights.flight_pass(
-        vel, sim._start, gmax, remainder, sim._rate, cfg.alpha, rng, code, ids, 7, last, hist
+        vel,
+        sim.cell_offsets,
+        gmax,
+        remainder,
+        sim.candidate_rate,
+        cfg.alpha,
+        rng,
+        code,
+        ids,
+        7,
+        last,
+        hist,
     )
     assert n_bench == n_lib > 100
     for a, b in zip(lib, bench, strict=True):

@@ -629,27 +629,70 @@ class DSMCSimulation:
         """Granular temperature in simulation units (mean square peculiar velocity / d)."""
         return self.speed_moments()[0] / self.config.dim
 
+    @property
+    def candidate_rate(self) -> float:
+        r"""Collision candidates per pair and per unit of g_max in one step,
+        :math:`\sigma\,\Delta t / V_{cell}` (simulation units)."""
+        return self._rate
+
+    @property
+    def cell_offsets(self) -> NDArray[np.int64]:
+        """Index of each cell's first particle in the sorted arrays (``n_cells + 1``
+        entries); valid after :meth:`move_and_sort`."""
+        return self._start
+
+    @property
+    def collision_sums(self) -> NDArray[np.float64]:
+        """Momentum (``d`` entries) and kinetic energy after the collisions of
+        :meth:`collide`."""
+        return self._sums
+
     def step(self) -> int:
         """One DSMC step: move, sort by cell, collide, rescale.  Returns the collisions."""
+        if self.config.parallel:
+            ncoll = self._parallel_passes(self.config.time_step)
+        else:
+            self.move_and_sort()
+            ncoll = self.collide()
+        self.finish_step(ncoll)
+        return ncoll
+
+    def move_and_sort(self) -> None:
+        """First phase of a serial step: stream the particles for one time step (with
+        the last step's velocity rescale) and sort them by cell."""
+        c, s = self.config, self._state
+        move_and_index(
+            s.pos, s.vel, c.time_step, c.L, c.cells_per_side, self._cell, self._mean,
+            self._factor, self._start,
+        )  # fmt: skip
+        # the rescale is applied: the state is exact until the next finish_step
+        self._mean[:] = 0.0
+        self._factor = 1.0
+        self._pending = False
+        scatter_by_cell(
+            self._cell, s.pos, s.vel, self._pos2, self._vel2, self._start, s.tags, self._tags2
+        )
+        self._swap_buffers()
+
+    def collide(self, *, sample_separation: bool | None = None) -> int:
+        """Second phase of a serial step: the collisions of every cell.  Returns their
+        number; :attr:`collision_sums` then holds the momentum and energy.
+
+        ``sample_separation`` overrides the periodic sampling of the mean collision
+        separation.
+        """
+        c, s = self.config, self._state
+        sample = s.step % MCS_SAMPLE_EVERY == 0 if sample_separation is None else sample_separation
+        ncoll = collide_cells(
+            s.pos, s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng,
+            self._sums, self._scheme.partner, s.tags, s.separation, sample, self._rounding,
+        )  # fmt: skip
+        return int(ncoll)
+
+    def finish_step(self, collisions: int) -> None:
+        """Last phase of a step: the energy-restoring rescale and the clocks."""
         c, s = self.config, self._state
         dt = c.time_step
-        if c.parallel:
-            ncoll = self._parallel_passes(dt)
-        else:
-            move_and_index(
-                s.pos, s.vel, dt, c.L, c.cells_per_side, self._cell, self._mean, self._factor,
-                self._start,
-            )  # fmt: skip
-            scatter_by_cell(
-                self._cell, s.pos, s.vel, self._pos2, self._vel2, self._start, s.tags,
-                self._tags2,
-            )  # fmt: skip
-            self._swap_buffers()
-            ncoll = collide_cells(
-                s.pos, s.vel, self._start, s.gmax, s.remainder, self._rate, c.alpha, s.rng,
-                self._sums, self._scheme.partner, s.tags, s.separation,
-                s.step % MCS_SAMPLE_EVERY == 0, self._rounding,
-            )  # fmt: skip
         # gmax is a running maximum in simulation units, where the rescaled velocities
         # keep their scale; scaling it by the factor would compound the per-step
         # restoration of the collisional energy loss into exponential growth
@@ -658,10 +701,9 @@ class DSMCSimulation:
         # the physical time advances by Lambda dt, and Lambda becomes Lambda * factor
         s.physical_time_over_scale = (s.physical_time_over_scale + dt) / self._factor
         s.log_scale += math.log(self._factor)
-        s.collisions += ncoll
+        s.collisions += collisions
         s.time += dt
         s.step += 1
-        return ncoll
 
     def _swap_buffers(self) -> None:
         s = self._state

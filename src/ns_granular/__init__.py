@@ -25,8 +25,9 @@ True
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
+
+from ns_granular.core.exports import lazy_exports
 
 #: public name -> the module that defines it
 _EXPORTS = {
@@ -62,18 +63,15 @@ _MODULES = {
 
 __all__ = ["__version__", *_EXPORTS, *_MODULES]
 
+_lazy_getattr, _lazy_dir = lazy_exports(__name__, _EXPORTS, _MODULES)
+
 
 def __getattr__(name: str) -> Any:
     if name == "__version__":
         from ns_granular.core.version import version
 
         return version()
-    if name in _MODULES:
-        return importlib.import_module(_MODULES[name])
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    msg = f"module {__name__!r} has no attribute {name!r}"
-    raise AttributeError(msg)
+    return _lazy_getattr(name)
 
 
 def __dir__() -> list[str]:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ns_granular.core import theory
-from ns_granular.core.initial import _collection, hcs_state, hcs_with_mode, hcs_with_noise
+from ns_granular.core.initial import fields_from_array, hcs_state, hcs_with_mode, hcs_with_noise
 from ns_granular.core.scene import GivenState, HCSNoise, Scene
 from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
 from ns_granular.navier_stokes.pde import GranularNS1D, GranularNS2D, make_grid
@@ -23,7 +23,7 @@ def _random_state(grid, rng):
     data[0] += 0.2 * rng.uniform(-1, 1, grid.shape)
     data[3] += 0.2 * rng.uniform(-1, 1, grid.shape)
     data[1:3] += 0.5 * rng.standard_normal((2, *grid.shape))
-    return _collection(grid, data)
+    return fields_from_array(grid, data)
 
 
 def _cfg(R: float, *, alpha=0.95, dim=2, noise=1e-3, seed=0, initial=None, **kw):
@@ -130,7 +130,7 @@ def test_longitudinal_mode_linear_rate(scheme: str) -> None:
         data[0] += (v[0] * wave).real
         data[1] += (v[1] * wave).real
         data[3] += (v[2] * wave).real
-        return _collection(g, data)
+        return fields_from_array(g, data)
 
     _, res = _linear_run(R, "n", 60.0, scheme, initial=initial)
     ds = res.dataset
@@ -309,7 +309,7 @@ def test_euler_limit_with_a_flow_matches_the_discrete_spectrum() -> None:
     for flow in (0.0, 1.0):
         data = hcs_state(grid).data.copy()
         data[2] = flow
-        state = _collection(grid, data)
+        state = fields_from_array(grid, data)
         exact = _euler_limit_of_jacobian(eq, state)
         assert euler_disc_limit(eq, state, flow=flow) == pytest.approx(exact, rel=EULER_LIMIT_RTOL)
 

@@ -15,13 +15,20 @@ from ns_granular.core.observables import FIELD_NAMES
 from ns_granular.core.theory import FreeShearTheory
 from ns_granular.core.validate import check_positive
 
-__all__ = ["analytic_shear_state", "hcs_state", "hcs_with_mode", "hcs_with_noise"]
+__all__ = [
+    "analytic_shear_state",
+    "fields_from_array",
+    "hcs_state",
+    "hcs_with_mode",
+    "hcs_with_noise",
+]
 
 #: Default fraction of the resolved wave numbers that seeded noise populates.
 NOISE_BANDWIDTH = 0.25
 
 
-def _collection(grid: CartesianGrid, data: np.ndarray) -> FieldCollection:
+def fields_from_array(grid: CartesianGrid, data: np.ndarray) -> FieldCollection:
+    """The labelled fields (n, u_x, u_y, T) from an array of shape ``(4, *grid.shape)``."""
     return FieldCollection(
         [ScalarField(grid, data[k]) for k in range(len(FIELD_NAMES))], labels=list(FIELD_NAMES)
     )
@@ -41,7 +48,7 @@ def hcs_state(grid: CartesianGrid) -> FieldCollection:
     """The homogeneous cooling state: n = T = 1, u = 0."""
     data = np.zeros((len(FIELD_NAMES), *grid.shape))
     data[0] = data[3] = 1.0
-    return _collection(grid, data)
+    return fields_from_array(grid, data)
 
 
 def hcs_with_noise(
@@ -86,7 +93,7 @@ def hcs_with_noise(
             f"(min {low:.3g}); use a noise amplitude below about {amp / (1 - low):.2g}"
         )
         raise ValueError(msg)
-    return _collection(grid, _enforce_constraints(data))
+    return fields_from_array(grid, _enforce_constraints(data))
 
 
 def hcs_with_mode(
@@ -111,7 +118,7 @@ def hcs_with_mode(
         )
     )
     data[FIELD_NAMES.index(field)] += amplitude * np.sin(phase)
-    return _collection(grid, _enforce_constraints(data))
+    return fields_from_array(grid, _enforce_constraints(data))
 
 
 def analytic_shear_state(grid: CartesianGrid, state: FreeShearTheory) -> FieldCollection:
@@ -123,4 +130,4 @@ def analytic_shear_state(grid: CartesianGrid, state: FreeShearTheory) -> FieldCo
     x = grid.cell_coords[..., 0]
     prof = state.profiles(x)
     data = np.stack([prof[k] for k in FIELD_NAMES])
-    return _collection(grid, _enforce_constraints(data))
+    return fields_from_array(grid, _enforce_constraints(data))

@@ -1,0 +1,66 @@
+"""The shape of the code: one-way imports between layers, and no reaching into privates.
+
+The layer contracts live in ``pyproject.toml`` (``[tool.importlinter]``); this test runs
+them, so that a default test run fails on an upward import.  The privacy check walks the
+syntax trees of the library, the tests, the studies and the benchmarks: what one module
+needs from another goes through that module's public names.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CHECKED = ("src", "tests", "studies", "benchmarks")
+
+
+def _sources() -> list[Path]:
+    return sorted(p for d in CHECKED for p in (ROOT / d).rglob("*.py"))
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def private_uses(source: str) -> list[str]:
+    """Imports of private names from other modules, and private attributes read off
+    anything but ``self`` or ``cls``, each as ``"line: text"``."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom):
+            found += [f"{node.lineno}: import {a.name}" for a in node.names if _is_private(a.name)]
+        elif isinstance(node, ast.Attribute) and _is_private(node.attr):
+            owner = node.value
+            if not (isinstance(owner, ast.Name) and owner.id in ("self", "cls")):
+                found.append(f"{node.lineno}: {ast.unparse(node)}")
+    return found
+
+
+def test_privacy_check_finds_private_uses() -> None:
+    assert private_uses("from m import _a, b\nx = y._z\nself._w = 1\nq.__class__") == [
+        "1: import _a",
+        "2: y._z",
+    ]
+
+
+@pytest.mark.parametrize("path", _sources(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_private_access_across_modules(path: Path) -> None:
+    uses = private_uses(path.read_text())
+    assert not uses, f"{path.relative_to(ROOT)} uses private names: {uses}"
+
+
+def test_import_layers_hold() -> None:
+    lint = Path(sys.executable).with_name("lint-imports")
+    result = subprocess.run(
+        [str(lint), "--config", str(ROOT / "pyproject.toml")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
