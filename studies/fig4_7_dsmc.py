@@ -461,39 +461,56 @@ def table(ds: xr.Dataset) -> list[str]:
     return rows
 
 
-def plot(ds: xr.Dataset, out: Path) -> list[Path]:
+def _panel(ax, ds: xr.Dataset, key: str, label: str, fine: np.ndarray) -> None:
+    """One of Figs. 4-7 on ``ax``: DSMC points, Navier-Stokes, paper and WNL lines."""
     from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
 
+    colours = dict(zip(ds["alpha"].values, ("C0", "C1", "C2", "C3"), strict=False))
+    th_key = "A" if key in ("A_n", "A_T") else key
+    for a in ds["alpha"].values:
+        c = colours[a]
+        p = ds.sel(alpha=a)
+        ax.errorbar(
+            p["L_over_Lc"],
+            p[f"dsmc_{key}_mean"],
+            yerr=p[f"dsmc_{key}_sem"],
+            fmt="o",
+            color=c,
+            label=f"DSMC, alpha {a:g}",
+        )
+        ax.plot(p["L_over_Lc"], p[f"newton_{key}"], "-", color=c, label=f"Navier-Stokes, {a:g}")
+        paper = [getattr(free_shear_state(a, 2, L_over_Lc=r), th_key) for r in fine]
+        wnl = [getattr(weakly_nonlinear_shear_state(a, 2, L_over_Lc=r), th_key) for r in fine]
+        ax.plot(fine, paper, ":", color=c, lw=1)
+        ax.plot(fine, wnl, "--", color=c, lw=1)
+    ax.set_xlabel("L / L_c")
+    ax.set_ylabel(label)
+
+
+def plot(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Figs. 4-7, one file each, and the four as one panel set (``fig4_7_panels.png``)."""
     paths = []
     fine = np.linspace(1.0005, max(1.6, float(ds["L_over_Lc"].max()) + 0.05), 120)
-    colours = dict(zip(ds["alpha"].values, ("C0", "C1", "C2", "C3"), strict=False))
     for key, name, label in FIGURES:
         fig = Figure(figsize=(5, 3.6), layout="constrained")
         ax = fig.subplots()
-        for a in ds["alpha"].values:
-            c = colours[a]
-            p = ds.sel(alpha=a)
-            ax.errorbar(
-                p["L_over_Lc"],
-                p[f"dsmc_{key}_mean"],
-                yerr=p[f"dsmc_{key}_sem"],
-                fmt="o",
-                color=c,
-                label=f"DSMC, alpha {a:g}",
-            )
-            ax.plot(p["L_over_Lc"], p[f"newton_{key}"], "-", color=c, label=f"Navier-Stokes, {a:g}")
-            th_key = "A" if key in ("A_n", "A_T") else key
-            paper = [getattr(free_shear_state(a, 2, L_over_Lc=r), th_key) for r in fine]
-            wnl = [getattr(weakly_nonlinear_shear_state(a, 2, L_over_Lc=r), th_key) for r in fine]
-            ax.plot(fine, paper, ":", color=c, lw=1)
-            ax.plot(fine, wnl, "--", color=c, lw=1)
-        ax.set_xlabel("L / L_c")
-        ax.set_ylabel(label)
+        _panel(ax, ds, key, label, fine)
         ax.set_title(
             f"{label}: DSMC (points), NS (solid), paper (dotted), WNL (dashed)", fontsize=8
         )
         ax.legend(fontsize=6)
         paths.append(save_figure(fig, out / f"{name}.png"))
+    fig = Figure(figsize=(9, 6.5), layout="constrained")
+    axes = fig.subplots(2, 2).ravel()
+    for ax, (key, _, label) in zip(axes, FIGURES, strict=True):
+        _panel(ax, ds, key, label, fine)
+    axes[0].legend(fontsize=6)
+    fig.suptitle(
+        "Hard disks: DSMC (points), Navier-Stokes (solid), paper (dotted), "
+        "weakly nonlinear theory (dashed)",
+        fontsize=9,
+    )
+    paths.append(save_figure(fig, out / "fig4_7_panels.png"))
     return paths
 
 

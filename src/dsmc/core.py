@@ -246,9 +246,16 @@ class DSMCConfig(SceneBacked):
         :func:`numba.set_num_threads`).  The collisions then run in
         :data:`PARALLEL_BLOCKS` blocks of cells, each with its own random stream: the
         result is the same bit for bit for every number of threads, but it is another
-        realisation than the serial run's with the same seed.  It pays for large runs
-        (1.3 to 1.7 times faster on two cores at 2e5 to 1e6 particles,
-        ``benchmarks/dsmc_speed.py``); ensembles are better run one seed per core.
+        realisation than the serial run's with the same seed.  It pays for one large
+        run (the benchmarks page); ensembles are better run one seed per core.
+
+    Examples
+    --------
+    >>> from dsmc import DSMCConfig
+    >>> from ns_granular import Scene
+    >>> cfg = DSMCConfig(Scene(0.9, 2, L=8.0), 40_000, seed=3)
+    >>> cfg.cells_per_side, round(cfg.particles_per_cell, 1)
+    (50, 16.0)
     """
 
     scene: Scene
@@ -618,7 +625,7 @@ class DSMCSimulation:
         return self.temperature_sim() * math.exp(-2.0 * self.log_scale)
 
     def speed_moments(self) -> tuple[float, float]:
-        """Mean of |v|^2 and of |v|^4 of the current velocities, in one pass.
+        """Mean of ``|v|^2`` and of ``|v|^4`` of the current velocities, in one pass.
 
         The last step's rescale enters without being applied to the state (no extra
         pass over the velocities; the values are those :attr:`state` would give).

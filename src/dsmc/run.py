@@ -365,6 +365,7 @@ class HCSResult(RunResult):
         return self.steps * self.config.particles / self.wall_s
 
     def summary(self) -> dict[str, Any]:
+        """The common summary, with the standard errors of the HCS measurement."""
         out = super().summary()
         out.update(
             dlnT_dtau_stderr=self.dlnT_dtau_stderr,

@@ -155,6 +155,15 @@ class ShearConfig:
         Bins per side of the grid the state label is taken from.
     sample_every
         Sampling interval in collisions per particle.
+
+    Examples
+    --------
+    >>> from dsmc import DSMCConfig, ShearConfig
+    >>> from ns_granular import Scene
+    >>> dsmc = DSMCConfig.from_per_cell(Scene(0.9, 2, L_over_Lc=1.2), 10, seed=0)
+    >>> cfg = ShearConfig(dsmc, initial="theory")
+    >>> cfg.dsmc.scene.L_over_Lc, cfg.initial
+    (1.2, 'theory')
     """
 
     dsmc: DSMCConfig
@@ -432,6 +441,7 @@ class ShearResult(RunResult):
     estimates: dict[str, Estimate] = dataclasses.field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
+        """The common summary, with ``<key>_stderr`` (standard errors) for every observable."""
         out = super().summary()
         for k in OBSERVABLES:
             out.pop(f"{k}_error", None)

@@ -68,6 +68,7 @@ class ViscosityMeasurement(RunResult):
     particle_steps: int
 
     def summary(self) -> dict[str, Any]:
+        """The common summary, with the standard errors of the fitted viscosity."""
         out = super().summary()
         out.update(
             eta_eff_stderr=self.eta_stderr,

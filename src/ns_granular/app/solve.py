@@ -160,6 +160,7 @@ class SolveResult(RunResult):
     inner: RunResult | None = field(default=None)
 
     def summary(self) -> dict[str, Any]:
+        """The common summary, with the numerical and model errors apart, the model and why."""
         out = super().summary()
         for key in self.numerical_errors:
             out[f"{key}_numerical_error"] = self.numerical_errors[key]

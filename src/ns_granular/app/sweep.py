@@ -63,6 +63,13 @@ class SweepConfig:
         DSMC seeds per point: first_seed, first_seed + 1, ...
     cell_size, dt, per_cell, initial, tau_max, window, settle
         DSMC options (:class:`dsmc.shear.ShearConfig`, :class:`dsmc.core.DSMCConfig`).
+
+    Examples
+    --------
+    >>> from ns_granular import SweepConfig
+    >>> cfg = SweepConfig("newton", (0.9, 0.95), (1.1, 1.2))
+    >>> len(cfg.members())
+    4
     """
 
     model: str

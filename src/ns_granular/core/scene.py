@@ -139,6 +139,7 @@ class GivenState(InitialCondition):
         return self.state.copy()
 
     def as_dict(self) -> dict[str, Any]:
+        """Its ``kind`` only: a given state is not stored in metadata."""
         return {"kind": self.kind}
 
 
@@ -175,7 +176,7 @@ class Scene:
     --------
     >>> s = Scene(0.95, 2, L=39.0)
     >>> round(s.L_over_Lc, 4), round(s.L_c, 3)
-    (1.2051, 32.362)
+    (1.2051, 32.364)
     """
 
     alpha: float

@@ -82,6 +82,13 @@ class BranchConfig:
         Number of leading eigenvalues stored per point.
     tol
         Max-norm of the residual at convergence of each point.
+
+    Examples
+    --------
+    >>> from ns_granular import BranchConfig, Scene, continue_branch
+    >>> res = continue_branch(BranchConfig(Scene(0.95, 2), R_to=1.3))
+    >>> res.success, float(res.dataset["L_over_Lc"].max()) >= 1.3
+    (True, True)
     """
 
     scene: Scene

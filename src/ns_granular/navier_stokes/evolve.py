@@ -167,6 +167,13 @@ class EvolveConfig(SceneBacked):
         Normal-stress closure (:data:`ns_granular.navier_stokes.closures.RHEOLOGIES`), evaluated to
         first order on the converged Navier-Stokes state (1D only): the integration
         itself is Navier-Stokes, which keeps it well-posed.
+
+    Examples
+    --------
+    >>> from ns_granular import EvolveConfig, Scene
+    >>> cfg = EvolveConfig(Scene(0.95, 2, L_over_Lc=1.2))
+    >>> cfg.geometry, cfg.scheme, cfg.grid
+    ('1d', 'spectral', 21)
     """
 
     scene: Scene

@@ -1,7 +1,7 @@
 r"""Full nonlinear granular Navier-Stokes equations in the theta-rescaled frame (py-pde).
 
-Non-dimensionalisation
-----------------------
+Units and frame
+---------------
 Lengths are in the scaled unit ``l`` of eq. (3.1) (one mean free path is
 :func:`ns_granular.core.units.l_per_lambda` of them), time is the scaled time ``s`` of
 eq. (3.2).  The fields are the density over the mean density, :math:`\tilde n = n/n_H`,

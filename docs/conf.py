@@ -1,0 +1,44 @@
+"""Sphinx configuration of the ns-granular documentation.
+
+Build: ``sphinx-build -W -b html docs docs/_build/html`` (warnings are errors, so a
+broken reference or a malformed docstring fails; ``tests/test_docs.py`` runs it).
+"""
+
+from __future__ import annotations
+
+from ns_granular.core.version import version as _version
+
+project = "ns-granular"
+author = "the ns-granular developers"
+release = _version()
+version = release
+
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.intersphinx",
+    "numpydoc",
+]
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+exclude_patterns = ["_build", "data", "figures/*.txt"]
+myst_enable_extensions = ["dollarmath", "amsmath"]
+myst_heading_anchors = 3
+
+autodoc_typehints = "none"
+autodoc_member_order = "bysource"
+numpydoc_show_class_members = False
+numpydoc_xref_param_type = False
+# the docstrings' cross-references point at the project's own objects; those of other
+# packages resolve through intersphinx where it can be reached, and are not required
+nitpicky = False
+
+intersphinx_mapping: dict[str, tuple[str, None]] = {}
+
+html_theme = "pydata_sphinx_theme"
+html_title = "ns-granular"
+html_theme_options = {"navigation_depth": 2, "show_toc_level": 2}
+
+# every documented object has a docstring (numpydoc's GL08), and a build with -W fails
+# on one without
+numpydoc_validation_checks = {"GL08"}
