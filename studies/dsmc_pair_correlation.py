@@ -49,11 +49,14 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from dsmc.core import LEGACY_ROUNDING, DSMCConfig
+from dsmc.core import DSMCConfig
 from dsmc.run import HCS_TRANSIENT_TAU, MD_HCS, run_hcs
 from dsmc.samplers import PairSampler
 from ns_granular.core.io import append_dataset, metadata, read_dataset
 from ns_granular.core.scene import Scene
+
+#: Rounding of the stored rows that name none (they were run before the choice existed).
+UNLABELLED_ROUNDING = "carry"
 
 #: HCS runs: hard spheres in a box of 10 lambda (below L_c for alpha >= 0.8).
 BOX, DIM = 10.0, 3
@@ -81,7 +84,7 @@ class Setting:
     min_seeds: int = 2
     #: Rounding of the cells' candidate numbers (``DSMCConfig.rounding``): the study's
     #: first runs carried the fraction, the DSMC's default.
-    rounding: str = LEGACY_ROUNDING
+    rounding: str = UNLABELLED_ROUNDING
 
     @property
     def key(self) -> tuple[str, float, float, int, float, float, str]:
@@ -157,8 +160,8 @@ def _boxes(ds: xr.Dataset) -> np.ndarray:
 def _roundings(ds: xr.Dataset) -> np.ndarray:
     """Each run's candidate rounding (runs filed before it was a choice carried)."""
     if "rounding" not in ds:
-        return np.full(ds.sizes["run"], LEGACY_ROUNDING, dtype=object)
-    return np.array([LEGACY_ROUNDING if r in ("", "nan") else r for r in
+        return np.full(ds.sizes["run"], UNLABELLED_ROUNDING, dtype=object)
+    return np.array([UNLABELLED_ROUNDING if r in ("", "nan") else r for r in
                      ds["rounding"].values.astype(str)], dtype=object)  # fmt: skip
 
 

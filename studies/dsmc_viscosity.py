@@ -40,12 +40,15 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DEFAULT_ROUNDING, LEGACY_ROUNDING, DSMCConfig
+from dsmc.core import DEFAULT_CELL, DEFAULT_DT, DEFAULT_ROUNDING, DSMCConfig
 from dsmc.viscosity import measure_viscosity
 from ns_granular.app.plotting import save_figure
 from ns_granular.core.io import atomic_write_bytes, read_dataset, write_dataset
 from ns_granular.core.scene import Scene
 from ns_granular.core.theory import critical_length
+
+#: Rounding of the stored rows that name none (they were run before the choice existed).
+UNLABELLED_ROUNDING = "carry"
 
 ALPHA = 0.95
 PPC = 30
@@ -161,7 +164,7 @@ class Precise:
     particle_steps: float
     #: Rounding of the cells' candidate numbers (runs filed before it was recorded
     #: carried the fraction).  Only the default's (:data:`FIT_ROUNDING`) are fitted.
-    rounding: str = LEGACY_ROUNDING
+    rounding: str = UNLABELLED_ROUNDING
 
 
 @dataclass(frozen=True)
@@ -193,7 +196,7 @@ def _design_row(cell: float, dt: float, per_cell: float) -> np.ndarray:
 def _key(result: dict) -> tuple[float, float, float, str]:
     return (round(result["cell_size"], 6), round(result["dt"], 6), round(
         result["particles"] / (round(result["L"] / result["cell_size"]) ** result["dim"]), 3
-    ), result.get("rounding", LEGACY_ROUNDING))  # fmt: skip
+    ), result.get("rounding", UNLABELLED_ROUNDING))  # fmt: skip
 
 
 def add(path: str, result_file: str, command: str) -> None:

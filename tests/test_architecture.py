@@ -17,6 +17,16 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECKED = ("src", "tests", "studies", "benchmarks")
+#: Private names of other libraries that the project reads on purpose: argparse has no
+#: public walk over its subcommands and options (the help test needs one), and its help
+#: formatter hook is the one way to show defaults.
+THIRD_PARTY_PRIVATES = {
+    "_actions",
+    "_SubParsersAction",
+    "_HelpAction",
+    "_get_formatter",
+    "_get_help_string",
+}
 
 
 def _sources() -> list[Path]:
@@ -34,7 +44,11 @@ def private_uses(source: str) -> list[str]:
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.ImportFrom):
             found += [f"{node.lineno}: import {a.name}" for a in node.names if _is_private(a.name)]
-        elif isinstance(node, ast.Attribute) and _is_private(node.attr):
+        elif (
+            isinstance(node, ast.Attribute)
+            and _is_private(node.attr)
+            and node.attr not in THIRD_PARTY_PRIVATES
+        ):
             owner = node.value
             if not (isinstance(owner, ast.Name) and owner.id in ("self", "cls")):
                 found.append(f"{node.lineno}: {ast.unparse(node)}")

@@ -170,7 +170,7 @@ def test_fig4_7_dsmc_study(
     study.main(["compute", "--quick", "--seeds", "2", "--scheduler", "serial", "--dir", str(d)])
     study.main(["merge", "--dir", str(d), "--out", str(merged)])
     study.main(["plot", "--data", str(merged), "--out", str(figs)])
-    assert len(list(figs.glob("fig*.png"))) == 4
+    assert len(list(figs.glob("fig*.png"))) == 5  # Figs. 4-7 and their panel set
     study.main(["table", "--data", str(merged)])
     study.main(["lc", "--data", str(merged), "--fit-max", "1.5"])
     me = tmp_path / "me.json"

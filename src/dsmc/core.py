@@ -55,7 +55,7 @@ from dsmc.rng import initial_generator, make_rng_state
 from ns_granular.core.names import COLLISION_NAMES, ROUNDING_NAMES
 from ns_granular.core.registry import lookup, registry
 from ns_granular.core.scene import Scene, SceneBacked
-from ns_granular.core.validate import check_integer, check_memory, check_positive
+from ns_granular.core.validate import ParameterError, check_integer, check_memory, check_positive
 
 __all__ = [
     "CANDIDATE_ROUNDINGS",
@@ -93,16 +93,12 @@ RANDOM_PAIR_DISTANCE = {2: 0.5214, 3: 0.6617}
 #: cell walls cut off neighbours): 0.050 / 0.046 in 2D, 30 per cell of lambda/2.
 NEAREST_WALL_FACTOR = 1.1
 #: Defaults from the viscosity study (``studies/dsmc_viscosity.py precise``, data in
-#: docs/data/viscosity_per_cell.json): of the settings whose viscosity is at +0.5% of
-#: the converged value by the fit eta_eff = eta_0 + a dx^2 + b dt^2 (+ c at 30 per
-#: cell), the one of least work when chosen (the fit now says +0.52% +- 0.06% there,
-#: and its least work at +0.5% is 5% more); measured there at 10 per cell: +0.50% +-
-#: 0.14% (+0.46% with random rounding), 1.37 times less work per unit time than the
-#: earlier (0.15 lambda, 0.075 t_mf).
+#: docs/data/viscosity_per_cell.json): the setting of least work per unit time whose
+#: effective viscosity is within 0.5% of the converged value.
 DEFAULT_CELL = 0.16
 DEFAULT_DT = 0.09
-#: The mean collision separation is measured every this many steps (a statistical
-#: figure; measuring it every step costs about 20% of a step out of cache).
+#: The mean collision separation is measured every this many steps: a statistical
+#: figure, and measuring it costs a pass out of cache.
 MCS_SAMPLE_EVERY = 8
 #: Simulation temperature (energy per particle d T0 / 2).
 T0 = 1.0
@@ -162,27 +158,12 @@ def get_collision_scheme(name: str) -> CollisionScheme:
 
 #: Roundings of a cell's expected number of NTC candidates (a fraction) by name, to
 #: kernel codes.  ``carry`` rounds down and carries the fraction to the cell's next
-#: step (Bird's NTC; the default).  ``random`` rounds up with probability equal to the
-#: fractional part, every step (SPARTA's ``collide_modify remain no``).  They differ
-#: only with about one candidate a cell a step or fewer (10 per cell, small dt), and
-#: there each has a bias (``studies/dsmc_pair_correlation.py``,
-#: ``benchmarks/dsmc_hcs_step.py``, ``studies/dsmc_viscosity.py``): carrying makes
-#: which cells draw depend on their past, and the HCS of hard spheres at alpha 0.8
-#: cools 0.20% faster per collision than MD at every dt from 0.09 to 0.015, where
-#: random rounding converges (+0.18%, +0.07%, -0.00% +- 0.05% at dt 0.09, 0.03,
-#: 0.015); but random rounding raises the shear viscosity at small dt, by +0.7% +-
-#: 0.3% (0.15 lambda, dt 0.0375) and +1.1% +- 0.4% (0.19 lambda, dt 0.03) over
-#: carrying.  At the defaults both agree (viscosity within 0.04%, HCS within 0.02%).
-#: ``poisson`` draws a Poisson number of that mean every step, so that a cell's
-#: candidates arrive as a Poisson stream, as pair collisions do in continuous time.
-#: With few candidates a cell a step, carrying and random rounding make a particle's
-#: free flights more regular than the Boltzmann gas's (-1.9% and -1.1 to -1.7% in
-#: their second moment at 10 per cell), Poisson numbers less so (+0.5 to +0.6%:
-#: the same pair may be drawn twice in a step; ``benchmarks/dsmc_free_flights.py``);
-#: but at 10 per cell the HCS cools 0.12% +- 0.04% slower per collision than MD with
-#: them (alpha 0.8, dt 0.09 and 0.03), and the shear viscosity is 2.9% high (0.15
-#: lambda, dt 0.0375), so no rounding is clean there.  The step costs 1.16 (2D) to
-#: 1.35 (3D) times more with Poisson numbers.
+#: step (Bird's NTC; the default, with which the viscosity is calibrated).  ``random``
+#: rounds up with probability equal to the fractional part, every step (SPARTA's
+#: ``collide_modify remain no``).  ``poisson`` draws a Poisson number of that mean, so
+#: that a cell's candidates arrive as a Poisson stream, as pair collisions do in
+#: continuous time.  They differ only with about one candidate a cell a step or fewer,
+#: and there each has its own bias (measured in the validation record).
 CANDIDATE_ROUNDINGS: dict[str, int] = registry(
     "rounding",
     ROUNDING_NAMES,
@@ -194,8 +175,6 @@ CANDIDATE_ROUNDINGS: dict[str, int] = registry(
 )
 #: The rounding of a configuration that names none (the viscosity is calibrated with it).
 DEFAULT_ROUNDING = "carry"
-#: Rounding of the checkpoints written before the choice existed.
-LEGACY_ROUNDING = "carry"
 
 
 def mean_speed(temperature: float, dim: int) -> float:
@@ -238,9 +217,8 @@ class DSMCConfig(SceneBacked):
         Collision-partner selection, a name in :data:`COLLISION_SCHEMES`.
     rounding
         Rounding of each cell's expected number of candidates, a name in
-        :data:`CANDIDATE_ROUNDINGS`: at small dt with 10 per cell, ``carry`` (the
-        default) biases the HCS by +0.2%, ``random`` the viscosity by about +1%,
-        ``poisson`` the HCS by -0.12% and the viscosity by +2.9%.
+        :data:`CANDIDATE_ROUNDINGS` (their biases at few candidates a cell a step are
+        in the validation record).
     parallel
         Run the step on numba's threads (``NUMBA_NUM_THREADS`` or
         :func:`numba.set_num_threads`).  The collisions then run in
@@ -277,33 +255,36 @@ class DSMCConfig(SceneBacked):
         if not self.scene.has_box:
             msg = "the DSMC scene needs a box: give L (mean free paths) or L_over_Lc"
             raise ValueError(msg)
-        check_positive(self.cell_size, "--cell-size")
-        check_positive(self.dt, "--dt")
+        check_positive(self.cell_size, "cell_size")
+        check_positive(self.dt, "dt")
         if not isinstance(self.parallel, bool):
             msg = f"parallel must be True or False, got {self.parallel!r}"
             raise ValueError(msg)
-        check_integer(self.seed, "--seed", minimum=0)
+        check_integer(self.seed, "seed", minimum=0)
         if self.dt > MAX_DT_REFUSE:
-            msg = (
-                f"--dt {self.dt} mean free times is above {MAX_DT_REFUSE}: particles cross "
+            raise ParameterError(
+                f"{{dt}} {self.dt} mean free times is above {MAX_DT_REFUSE}: particles cross "
                 f"more than a mean free path per step and collisions are missed; use "
-                f"--dt <= {MAX_DT_MFT} (0.5% viscosity: {DEFAULT_DT})"
+                f"{{dt}} <= {MAX_DT_MFT} (0.5% viscosity: {DEFAULT_DT})",
+                "dt",
             )
-            raise ValueError(msg)
-        check_integer(self.particles, "--particles", minimum=2)
+        check_integer(self.particles, "particles", minimum=2)
         check_memory(
             self.particles * (16 * self.dim + PARTICLE_WORK_BYTES) + self.n_cells * CELL_WORK_BYTES,
             f"{self.particles} particles in {self.n_cells} cells",
-            "--particles or raise --cell-size",
+            "use fewer {particles} or larger {cell_size}",
+            "particles",
+            "cell_size",
         )
         ppc = self.particles_per_cell
         if ppc < MIN_PARTICLES_PER_CELL:
-            msg = (
+            raise ParameterError(
                 f"{ppc:.3g} particles per cell is too few for NTC (need >= "
-                f"{MIN_PARTICLES_PER_CELL}): use more particles (>= "
-                f"{math.ceil(MIN_PARTICLES_PER_CELL * self.n_cells)}) or larger cells"
+                f"{MIN_PARTICLES_PER_CELL}): use more {{particles}} (>= "
+                f"{math.ceil(MIN_PARTICLES_PER_CELL * self.n_cells)}) or a larger {{cell_size}}",
+                "particles",
+                "cell_size",
             )
-            raise ValueError(msg)
         if self.dt > MAX_DT_MFT:
             warnings.warn(
                 f"dt = {self.dt} mean free times exceeds {MAX_DT_MFT}: the shear viscosity "
@@ -380,8 +361,8 @@ class DSMCConfig(SceneBacked):
         cls, scene: Scene, per_cell: float, *, cell_size: float = DEFAULT_CELL, **options: Any
     ) -> DSMCConfig:
         """The configuration with ``per_cell`` particles per collision cell on average."""
-        check_positive(per_cell, "--per-cell")
-        check_positive(cell_size, "--cell-size")
+        check_positive(per_cell, "per_cell")
+        check_positive(cell_size, "cell_size")
         cells = max(1, round(scene.box_length() / cell_size)) ** scene.dim
         return cls(scene, max(2, round(per_cell * cells)), cell_size=cell_size, **options)
 
@@ -389,7 +370,6 @@ class DSMCConfig(SceneBacked):
     def from_dict(cls, data: dict[str, Any]) -> DSMCConfig:
         """Inverse of :meth:`as_dict` (checkpoints)."""
         params = dict(data)
-        params.setdefault("rounding", LEGACY_ROUNDING)
         scene = Scene.from_dict(params.pop("scene"))
         particles = params.pop("particles")
         return cls(scene, particles, **params)
@@ -454,19 +434,11 @@ class DSMCState:
             step=int(data["step"]),
             collisions=int(data["collisions"]),
             time=float(data["time"]),
-            physical_time_over_scale=_physical_time_over_scale(data),
+            physical_time_over_scale=float(data["physical_time_over_scale"]),
             log_scale=float(data["log_scale"]),
             tags=np.array(data["tags"], dtype=np.int64).reshape(-1, 2),
             separation=np.array(data["separation"], dtype=np.float64),
         )
-
-
-def _physical_time_over_scale(data: dict[str, np.ndarray]) -> float:
-    """The state's physical time over Lambda, also from a checkpoint written before it
-    was kept so (those hold the physical time itself)."""
-    if "physical_time_over_scale" in data:
-        return float(data["physical_time_over_scale"])
-    return float(data["physical_time"]) * math.exp(-float(data["log_scale"]))
 
 
 class DSMCSimulation:

@@ -125,8 +125,8 @@ def _move_range(
 ) -> None:
     """The move of particles [lo, hi), adding to ``counts`` (see :func:`move_and_index`).
 
-    The axes are written out (d is 2 or 3) rather than looped over: numba then keeps
-    the particle in registers, which makes the pass about 15% faster.
+    The axes are written out (d is 2 or 3) rather than looped over, so that numba
+    keeps the particle in registers.
     """
     d = pos.shape[1]
     scale = cells_per_side / box
@@ -447,14 +447,12 @@ def collide_cells(
     partner id) per particle and is updated).  ``separation`` accumulates the sum of
     the distances of colliding pairs and their number (the mean collision separation)
     when ``measure`` is true (the caller samples it every few steps: reading the
-    positions costs about 20% of a step out of cache).
+    positions is a pass out of cache).
 
-    Speed: the cells' loop is inlined, the sums, relative velocity, direction and
-    generator words are scalars (d written out) that numba keeps in registers, and
-    the common case (``cell`` partners, no MCS sample) runs a copy compiled with those
-    choices as constants, free of the branches of the others.  Together that makes
-    the pass 2-3 times faster than the per-cell call with array temporaries it
-    replaced, with the same arithmetic (bit for bit).
+    The cells' loop is inlined, and the sums, relative velocity, direction and
+    generator words are scalars (d written out) that numba keeps in registers; the
+    common case (``cell`` partners, no MCS sample) runs a copy compiled with those
+    choices as constants, free of the branches of the others.
     """
     if partner == PARTNER_CELL and not measure:
         return _collide_all(

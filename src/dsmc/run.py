@@ -32,7 +32,7 @@ from ns_granular.core.io import atomic_write_bytes, metadata
 from ns_granular.core.results import STATUS_SUCCESS, RunResult
 from ns_granular.core.theory import hcs_cooling_per_collision
 from ns_granular.core.transport import c_star
-from ns_granular.core.validate import check_positive
+from ns_granular.core.validate import ParameterError, check_positive
 
 __all__ = [
     "MD_HCS",
@@ -122,7 +122,7 @@ class Runner:
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.checkpoint_every = float(checkpoint_every)
         check_positive(self.sample_every, "sample_every")
-        check_positive(self.checkpoint_every, "--checkpoint-every")
+        check_positive(self.checkpoint_every, "checkpoint_every")
         self.next_sample = 0.0
         self.next_checkpoint = self.checkpoint_every
         self.wall_s = 0.0
@@ -394,7 +394,7 @@ def run_hcs(
     ``samplers`` are further measurements on the same schedule (their records join
     the result's dataset, e.g. :class:`~dsmc.samplers.PairSampler`).
     """
-    check_positive(tau_end, "--tau")
+    check_positive(tau_end, "tau_end")
     if tau_end <= 2 * HCS_TRANSIENT_TAU:
         msg = f"tau_end must exceed {2 * HCS_TRANSIENT_TAU} for HCS statistics, got {tau_end}"
         raise ValueError(msg)
@@ -402,12 +402,12 @@ def run_hcs(
     if resume is not None:
         runner = resume_runner(resume, [sampler, *samplers], config, checkpoint)
         if runner.tau_previous >= tau_end:  # a run to tau_end would have stopped earlier
-            msg = (
-                f"checkpoint {resume} is at tau = {runner.sim.tau:.6g}, past --tau {tau_end:g}: "
-                f"its statistics would not be those of a run to {tau_end:g}; use --tau >= "
-                f"{runner.sim.tau:.6g}"
+            raise ParameterError(
+                f"checkpoint {resume} is at tau = {runner.sim.tau:.6g}, past {{tau_end}} "
+                f"{tau_end:g}: its statistics would not be those of a run to {tau_end:g}; "
+                f"use {{tau_end}} >= {runner.sim.tau:.6g}",
+                "tau_end",
             )
-            raise ValueError(msg)
     else:
         runner = Runner(
             DSMCSimulation(config),

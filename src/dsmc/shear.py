@@ -77,7 +77,7 @@ from ns_granular.core.results import STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunRe
 from ns_granular.core.scene import Scene
 from ns_granular.core.theory import free_shear_state
 from ns_granular.core.transport import zeta_star
-from ns_granular.core.validate import check_integer, check_positive
+from ns_granular.core.validate import ParameterError, check_integer, check_positive
 
 __all__ = [
     "INITIAL_STATES",
@@ -181,39 +181,43 @@ class ShearConfig:
             msg = f"ShearConfig needs a DSMCConfig, got {self.dsmc!r}"
             raise ValueError(msg)
         self.dsmc.scene.require_shear_box()
-        check_positive(self.tau_max, "--tau-max")
-        check_positive(self.sample_every, "--sample-every")
+        check_positive(self.tau_max, "tau_max")
+        check_positive(self.sample_every, "sample_every")
         if self.initial not in INITIAL_STATES:
-            msg = f"--initial {self.initial!r} is not one of {INITIAL_STATES}"
-            raise ValueError(msg)
-        for name, value in (("--window", self.window), ("--settle", self.settle)):
+            raise ParameterError(
+                f"{{initial}} {self.initial!r} is not one of {INITIAL_STATES}", "initial"
+            )
+        for name, value in (("window", self.window), ("settle", self.settle)):
             if value is not None and not (math.isfinite(value) and value >= 0):
-                msg = f"{name} must be a finite number >= 0 of collisions per particle, got {value}"
-                raise ValueError(msg)
-        check_integer(self.slabs, "--slabs", minimum=MIN_SLABS)
-        check_integer(self.bins, "--bins", minimum=4)
+                raise ParameterError(
+                    f"{{{name}}} must be a finite number >= 0 of collisions per particle, "
+                    f"got {value}",
+                    name,
+                )
+        check_integer(self.slabs, "slabs", minimum=MIN_SLABS)
+        check_integer(self.bins, "bins", minimum=4)
         per_slab = self.dsmc.particles / self.slabs
         if per_slab < MIN_PER_SLAB:
-            msg = (
+            raise ParameterError(
                 f"{per_slab:.3g} particles per slab is too few for the profiles (need >= "
-                f"{MIN_PER_SLAB}): use fewer --slabs (<= {self.dsmc.particles // MIN_PER_SLAB}) "
-                f"or more particles"
+                f"{MIN_PER_SLAB}): use fewer {{slabs}} (<= "
+                f"{self.dsmc.particles // MIN_PER_SLAB}) or more particles",
+                "slabs",
             )
-            raise ValueError(msg)
         per_bin = self.dsmc.particles / self.bins**2
         if per_bin < MIN_PER_BIN:
-            msg = (
+            raise ParameterError(
                 f"{per_bin:.3g} particles per label bin is too few (need >= {MIN_PER_BIN}): "
-                f"use fewer --bins or more particles"
+                f"use fewer {{bins}} or more particles",
+                "bins",
             )
-            raise ValueError(msg)
         if self.window_tau < MIN_WINDOW_SAMPLES * self.sample_every:
-            msg = (
-                f"--window {self.window_tau:g} holds fewer than {MIN_WINDOW_SAMPLES} samples "
-                f"(one every {self.sample_every:g} collisions per particle): use --window >= "
-                f"{MIN_WINDOW_SAMPLES * self.sample_every:g}"
+            raise ParameterError(
+                f"{{window}} {self.window_tau:g} holds fewer than {MIN_WINDOW_SAMPLES} samples "
+                f"(one every {self.sample_every:g} collisions per particle): use {{window}} >= "
+                f"{MIN_WINDOW_SAMPLES * self.sample_every:g}",
+                "window",
             )
-            raise ValueError(msg)
 
     @property
     def seed(self) -> int:
@@ -622,7 +626,7 @@ def _shear_result(
             )
     else:
         held = tau[-1] - tau_shear if math.isfinite(tau_shear) else 0.0
-        where = f"at tau {tau[-1]:.6g}, at {stop}," if stop else f"at --tau-max {config.tau_max:g}"
+        where = f"at tau {tau[-1]:.6g}, at {stop}," if stop else f"at tau_max {config.tau_max:g}"
         message = (
             f"stopped {where} in state {state_now!r}"
             + (
@@ -634,7 +638,7 @@ def _shear_result(
             + (
                 "; give it more time, or resume from the checkpoint"
                 if stop
-                else "; raise --tau-max, or resume from the checkpoint with a larger --tau-max"
+                else "; raise tau_max, or resume from the checkpoint with a larger tau_max"
             )
         )
     profiles = {}
@@ -734,7 +738,7 @@ def measure_shear(
     file ``<stem>.seedS<suffix>`` (one seed: the file itself); ``resume`` continues
     from those that exist (one seed: the file must exist).
     """
-    check_integer(seeds, "--seeds", minimum=1)
+    check_integer(seeds, "seeds", minimum=1)
     results = []
     for k in range(seeds):
         cfg = config.with_seed(config.dsmc.seed + k)
@@ -743,7 +747,7 @@ def measure_shear(
             p = Path(checkpoint)
             path = p if seeds == 1 else p.with_name(f"{p.stem}.seed{cfg.dsmc.seed}{p.suffix}")
         if resume and seeds == 1 and path is not None and not path.exists():
-            msg = f"--resume: the checkpoint {path} does not exist (nothing to continue)"
+            msg = f"the checkpoint {path} does not exist: there is nothing to resume"
             raise CheckpointError(msg)
         res = run_shear(
             cfg,

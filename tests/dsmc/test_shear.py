@@ -272,7 +272,7 @@ def test_shear_run_resumes_bit_for_bit(tmp_path, stop: float) -> None:
     ck = tmp_path / "ck.npz"
     first = run_shear(dataclasses.replace(cfg, tau_max=stop), checkpoint=ck)
     if stop < cfg.settle_tau + cfg.window_tau:
-        assert not first.success and "--tau-max" in first.message
+        assert not first.success and "raise tau_max" in first.message
     resumed = run_shear(cfg, checkpoint=ck, resume=ck)
     assert resumed.success
     for key in ("A_n", "A_T", "omega_tilde", "cooling_ratio", "A_Pxx"):
@@ -284,13 +284,13 @@ def test_shear_run_resumes_bit_for_bit(tmp_path, stop: float) -> None:
 def test_shear_config_refuses_bad_input() -> None:
     with pytest.raises(ValueError, match="L/L_c"):
         ShearConfig(DSMCConfig(Scene(ALPHA, 2, L_over_Lc=0.9), 20000, cell_size=CELL))
-    with pytest.raises(ValueError, match="--initial"):
+    with pytest.raises(ValueError, match=r"^initial"):
         ShearConfig(_config(1.3), initial="vortex")
     with pytest.raises(ValueError, match="particles per slab"):
         ShearConfig(_config(1.3), slabs=4096)
-    with pytest.raises(ValueError, match="--window"):
+    with pytest.raises(ValueError, match=r"^window"):
         ShearConfig(_config(1.3), window=float("nan"))
-    with pytest.raises(ValueError, match="--tau-max"):
+    with pytest.raises(ValueError, match=r"^tau_max"):
         ShearConfig(_config(1.3), tau_max=float("inf"))
 
 

@@ -277,12 +277,11 @@ def test_state_roundtrip() -> None:
     np.testing.assert_array_equal(back.vel, sim.state.vel)
     assert back.collisions == sim.state.collisions
     assert back.physical_time_over_scale == sim.state.physical_time_over_scale
-    # checkpoints written before the state kept t / Lambda hold the physical time t
-    legacy = sim.state.arrays()
-    del legacy["physical_time_over_scale"]
-    legacy["physical_time"] = np.array(sim.physical_time)
-    old = DSMCState.from_arrays(legacy)
-    assert old.physical_time_over_scale == pytest.approx(sim.physical_time_over_scale, rel=1e-14)
+    # a state without an entry is refused (load_checkpoint names the file and the entry)
+    partial = sim.state.arrays()
+    del partial["physical_time_over_scale"]
+    with pytest.raises(KeyError, match="physical_time_over_scale"):
+        DSMCState.from_arrays(partial)
 
 
 def test_cli_dsmc_hcs(capsys: pytest.CaptureFixture[str]) -> None:
@@ -372,7 +371,7 @@ def test_resume_checks_and_keeps_statistics(tmp_path) -> None:
     assert resumed.dlnT_dtau == first.dlnT_dtau
     assert resumed.wall_s >= first.wall_s
     assert resumed.particle_steps_per_s == pytest.approx(first.particle_steps_per_s, rel=0.5)
-    with pytest.raises(ValueError, match="past --tau"):
+    with pytest.raises(ValueError, match="past tau_end"):
         run_hcs(cfg, 21, resume=ck)
     data = dict(np.load(ck))
     data["state/pos"] = data["state/pos"][:-1]

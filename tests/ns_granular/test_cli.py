@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
 import pytest
@@ -166,3 +167,38 @@ def test_run_main_job_dsmc_column(tmp_path, capsys: pytest.CaptureFixture[str]) 
     assert d["A_n"] == pytest.approx(res["A_n"], rel=0.1)
     assert d["A_T"] - d["A_n"] > 5 * d["A_T_minus_A_n_stderr"]
     assert (tmp_path / "dsmc.nc").exists()
+
+
+def _options(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):
+    """Every (subcommand path, parser, option) of the command line."""
+    for action in parser._actions:  # argparse offers no public walk
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _options(sub, (*path, name))
+        elif not isinstance(action, argparse._HelpAction):
+            yield path, parser, action
+
+
+def test_every_option_has_help_with_its_default() -> None:
+    from ns_granular.app.cli import build_parser
+
+    missing, no_default = [], []
+    for path, parser, action in _options(build_parser()):
+        name = " ".join((*path, *action.option_strings)) or action.dest
+        if not action.help:
+            missing.append(name)
+            continue
+        shown = parser._get_formatter()._get_help_string(action) or ""
+        if action.default not in (None, False) and "default" not in shown:
+            no_default.append(name)
+    assert not missing, f"options without help: {missing}"
+    assert not no_default, f"options whose help hides the default: {no_default}"
+
+
+def test_library_fields_map_to_real_options() -> None:
+    """The options the error messages name exist (the CLI renders library fields)."""
+    from ns_granular.app.cli import build_parser
+    from ns_granular.app.cli.common import FIELD_OPTIONS
+
+    flags = {f for _, _, a in _options(build_parser()) for f in a.option_strings}
+    assert set(FIELD_OPTIONS.values()) <= flags

@@ -176,5 +176,5 @@ def test_time_integration_and_newton_agree_on_the_closure(corrected) -> None:
 
 
 def test_closure_refuses_the_2d_geometry() -> None:
-    with pytest.raises(ValueError, match="--geometry 1d"):
+    with pytest.raises(ValueError, match="use geometry 1d"):
         EvolveConfig(Scene(0.95, 2, L_over_Lc=1.2), geometry="2d", rheology="maxwell")

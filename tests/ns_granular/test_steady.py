@@ -258,7 +258,7 @@ def test_no_coarser_grid_means_unknown_error() -> None:
 def test_newton_never_hangs_on_a_bad_guess() -> None:
     """At L/L_c = 2.8 the theory has A > 1 (negative density): refused, pointing to the
     branch; a guess with negative temperature is a clear NewtonError, not an endless loop."""
-    with pytest.raises(ValueError, match="branch --to"):
+    with pytest.raises(ValueError, match="follow the branch from threshold"):
         solve_steady(SteadyConfig(Scene(0.95, 2, L_over_Lc=2.8), grid=15))
     cfg = SteadyConfig(Scene(0.95, 2, L_over_Lc=1.2), grid=15)
     bad = SteadyProblem(0.95, 2, 15).theory_guess(1.2)
@@ -268,11 +268,11 @@ def test_newton_never_hangs_on_a_bad_guess() -> None:
 
 
 def test_branch_config_rejects_nonsense() -> None:
-    with pytest.raises(ValueError, match="--to must exceed --from"):
+    with pytest.raises(ValueError, match="R_to must exceed R_from"):
         BranchConfig(Scene(0.95, 2), R_from=1.5, R_to=1.2)
     with pytest.raises(ValueError, match="only above L/L_c = 1"):
         BranchConfig(Scene(0.95, 2), R_from=0.5, R_to=0.9)
-    with pytest.raises(ValueError, match="--ds-max must be positive"):
+    with pytest.raises(ValueError, match="ds_max must be positive"):
         BranchConfig(Scene(0.95, 2), ds_max=0.0)
     with pytest.raises(ValueError, match="spans box sizes"):
         BranchConfig(Scene(0.95, 2, L_over_Lc=1.2))

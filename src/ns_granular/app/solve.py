@@ -57,6 +57,7 @@ from ns_granular.core.names import ASK_NAMES, FIDELITY_NAMES, SOLVE_MODEL_NAMES
 from ns_granular.core.registry import lookup, registry
 from ns_granular.core.results import STATUS_SUCCESS, RunResult
 from ns_granular.core.scene import Scene
+from ns_granular.core.validate import ParameterError
 
 __all__ = [
     "ASKS",
@@ -536,8 +537,7 @@ def solve(
     lookup({a: a for a in ASKS}, ask, "ask")
     fid = lookup({f: f for f in FIDELITIES}, fidelity or "default", "fidelity")
     if rtol is not None and not (math.isfinite(rtol) and rtol > 0):
-        msg = f"--rtol must be positive and finite, got {rtol!r}"
-        raise ValueError(msg)
+        raise ParameterError(f"{{rtol}} must be positive and finite, got {rtol!r}", "rtol")
     _check_options(model, dict(options or {}))
     R = scene.require_shear_box()
     candidates = list(MODELS) if model == "auto" else [lookup(MODELS, model, "model").name]

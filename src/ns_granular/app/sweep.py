@@ -33,7 +33,13 @@ import xarray as xr
 
 from ns_granular.core.io import read_dataset, write_dataset
 from ns_granular.core.names import SWEEP_MODEL_NAMES
-from ns_granular.core.validate import check_alpha, check_dim, check_integer, check_positive
+from ns_granular.core.validate import (
+    ParameterError,
+    check_alpha,
+    check_dim,
+    check_integer,
+    check_positive,
+)
 
 __all__ = ["MODELS", "Member", "SweepConfig", "merge", "run_member", "run_sweep"]
 
@@ -89,21 +95,22 @@ class SweepConfig:
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
-            msg = f"--model {self.model!r} is not one of {MODELS}"
-            raise ValueError(msg)
+            raise ParameterError(f"{{model}} {self.model!r} is not one of {MODELS}", "model")
         if not self.alphas or not self.ratios:
-            msg = "a sweep needs at least one --alpha and one --L-over-Lc"
-            raise ValueError(msg)
+            raise ParameterError(
+                "a sweep needs at least one of {alphas} and one of {ratios}", "alphas", "ratios"
+            )
         for a in self.alphas:
             check_alpha(a, inelastic=True)
         for r in self.ratios:
             if not (math.isfinite(r) and r > 1):
-                msg = f"--L-over-Lc {r} must exceed 1: the free shear state needs L > L_c"
-                raise ValueError(msg)
+                raise ParameterError(
+                    f"{{ratios}} {r} must exceed 1: the free shear state needs L > L_c", "ratios"
+                )
         check_dim(self.dim)
-        check_integer(self.seeds, "--seeds", minimum=1)
-        check_integer(self.first_seed, "--seed", minimum=0)
-        check_positive(self.per_cell, "--per-cell")
+        check_integer(self.seeds, "seeds", minimum=1)
+        check_integer(self.first_seed, "first_seed", minimum=0)
+        check_positive(self.per_cell, "per_cell")
 
     def members(self) -> list[Member]:
         seeds = (
@@ -218,11 +225,11 @@ def check_scheduler(scheduler: str) -> str:
     """``local``, ``serial`` or a scheduler address (``tcp://host:port`` or ``host:port``)."""
     if scheduler in ("local", "serial") or "://" in scheduler or ":" in scheduler:
         return scheduler
-    msg = (
-        f"--scheduler {scheduler!r} is neither 'local', 'serial' nor a scheduler address "
-        f"such as tcp://127.0.0.1:8786"
+    raise ParameterError(
+        f"{{scheduler}} {scheduler!r} is neither 'local', 'serial' nor a scheduler address "
+        f"such as tcp://127.0.0.1:8786",
+        "scheduler",
     )
-    raise ValueError(msg)
 
 
 def _executor(scheduler: str, workers: int) -> tuple[Callable[..., Iterable[Path]], Any]:
@@ -247,9 +254,9 @@ def _executor(scheduler: str, workers: int) -> tuple[Callable[..., Iterable[Path
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError) as err:
             msg = (
-                f"--scheduler {scheduler}: no dask scheduler answered within "
+                f"scheduler {scheduler}: no dask scheduler answered within "
                 f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__}); start one (dask scheduler) "
-                f"or use --scheduler local or serial"
+                f"or run on a local cluster or serially"
             )
             raise ValueError(msg) from None
 
@@ -283,7 +290,7 @@ def run_sweep(
     """
     from tqdm.auto import tqdm
 
-    check_integer(workers, "--workers", minimum=1)
+    check_integer(workers, "workers", minimum=1)
     check_scheduler(scheduler)
     root = Path(directory)
     (root / "members").mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,7 @@ from pde import CartesianGrid, FieldCollection, ScalarField
 
 from ns_granular.core.observables import FIELD_NAMES
 from ns_granular.core.theory import FreeShearTheory
-from ns_granular.core.validate import check_positive
+from ns_granular.core.validate import ParameterError, check_positive
 
 __all__ = [
     "analytic_shear_state",
@@ -88,11 +88,11 @@ def hcs_with_noise(
         data[k] += amp * noise / noise.std()
     low = min(float(data[0].min()), float(data[3].min()))
     if low <= 0:
-        msg = (
-            f"--noise {amplitude} makes the initial density or temperature negative "
-            f"(min {low:.3g}); use a noise amplitude below about {amp / (1 - low):.2g}"
+        raise ParameterError(
+            f"{{amplitude}} {amplitude} makes the initial density or temperature negative "
+            f"(min {low:.3g}); use {{amplitude}} below about {amp / (1 - low):.2g}",
+            "amplitude",
         )
-        raise ValueError(msg)
     return fields_from_array(grid, _enforce_constraints(data))
 
 

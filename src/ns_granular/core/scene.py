@@ -84,8 +84,8 @@ class HCSNoise(InitialCondition):
     seed: int = 0
 
     def __post_init__(self) -> None:
-        check_positive(self.amplitude, "--noise")
-        check_integer(self.seed, "--seed", minimum=0)
+        check_positive(self.amplitude, "amplitude")
+        check_integer(self.seed, "seed", minimum=0)
 
     def make(self, grid: CartesianGrid, scene: Scene) -> FieldCollection:
         from ns_granular.core.initial import hcs_with_noise
@@ -337,7 +337,7 @@ class Scene:
         whole number of cells of ``cell_size`` (lambda); an elastic gas (no L_c) gets
         :data:`ELASTIC_BOX`.  Raises if the rounding would reach L_c.
         """
-        check_positive(cell_size, "--cell-size")
+        check_positive(cell_size, "cell_size")
         gas = cls(alpha, dim, coefficients=coefficients)
         target = ELASTIC_BOX if gas.L_c is None else fraction * gas.L_c
         cells = max(1, round(target / cell_size))
@@ -347,7 +347,7 @@ class Scene:
                 f"cell_size = {cell_size} lambda is too coarse for a homogeneous-cooling "
                 f"box below L_c = {gas.L_c:.4g} lambda: {cells} cell(s) give "
                 f"L/L_c = {scene.L_over_Lc:.3g} >= 1, where the shear instability sets in; "
-                f"use cell_size < {fraction * gas.L_c / 2:.3g} or give --L explicitly"
+                f"use cell_size < {fraction * gas.L_c / 2:.3g} or give L explicitly"
             )
             raise ValueError(msg)
         return scene

@@ -420,8 +420,8 @@ def free_shear_state(
         msg = (
             f"the small-amplitude formulas give A = {A:.3g} >= 1 at L/L_c = {ratio:.6g} "
             f"(alpha = {float(a)}, d = {d}): negative densities, far outside their validity; "
-            f"for the full Navier-Stokes state follow the branch from threshold "
-            f"(ns-granular branch --to {ratio:.4g})"
+            f"for the full Navier-Stokes state follow the branch from threshold to "
+            f"L/L_c = {ratio:.4g} (continuation)"
         )
         raise ValueError(msg)
     if A > LARGE_AMPLITUDE:

@@ -1,13 +1,55 @@
-"""Input validation shared by the package: every error names the value and its range."""
+"""Input validation shared by the package: every error names the value and its range.
+
+A bad parameter raises :class:`ParameterError`, whose message names the parameter by
+its field name (``tau_max``); a caller that spells parameters otherwise (the command
+line: ``--tau-max``) renders the same message with its own names.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 ALLOWED_DIMS = (2, 3)
+
+
+class ParameterError(ValueError):
+    """A bad value of one or more named parameters.
+
+    Parameters
+    ----------
+    template
+        The message, with each parameter as a ``{field}`` placeholder (literal braces
+        doubled).
+    *fields
+        The field names the placeholders stand for.
+
+    Examples
+    --------
+    >>> err = ParameterError("{tau_max} must be positive, got -1", "tau_max")
+    >>> str(err)
+    'tau_max must be positive, got -1'
+    >>> err.render(lambda field: "--" + field.replace("_", "-"))
+    '--tau-max must be positive, got -1'
+    """
+
+    def __init__(self, template: str, *fields: str) -> None:
+        self.template = template
+        self.fields = fields
+        super().__init__(self.render(str))
+
+    def render(self, spell: Callable[[str], str]) -> str:
+        """The message with every parameter spelt by ``spell(field)``."""
+        return self.template.format(**{f: spell(f) for f in self.fields})
+
+
+def _literal(value: object) -> str:
+    """``repr(value)`` safe inside a :class:`ParameterError` template."""
+    return repr(value).replace("{", "{{").replace("}", "}}")
+
 
 #: What the vectorised formulas return: a float for scalar input, an array otherwise.
 FloatOrArray = float | NDArray[np.float64]
@@ -68,8 +110,7 @@ def check_positive(value: float, name: str) -> float:
     """Validate a positive finite scalar."""
     v = float(value)
     if not (np.isfinite(v) and v > 0):
-        msg = f"{name} must be positive and finite, got {value!r}"
-        raise ValueError(msg)
+        raise ParameterError(f"{{{name}}} must be positive and finite, got {_literal(value)}", name)
     return v
 
 
@@ -78,8 +119,8 @@ def check_positive_array(value: ArrayLike, name: str) -> tuple[NDArray[np.float6
     arr = np.asarray(value, dtype=float)
     bad = ~(np.isfinite(arr) & (arr > 0))
     if np.any(bad):
-        msg = f"{name} must be positive and finite, got {arr[bad].ravel()[:5].tolist()}"
-        raise ValueError(msg)
+        got = _literal(arr[bad].ravel()[:5].tolist())
+        raise ParameterError(f"{{{name}}} must be positive and finite, got {got}", name)
     return arr, arr.ndim == 0
 
 
@@ -95,13 +136,11 @@ def check_integer(
     if not ok and isinstance(value, float | np.floating) and float(value).is_integer():
         ok = True
     if not ok:
-        msg = f"{name} must be an integer, got {value!r}"
-        raise ValueError(msg)
+        raise ParameterError(f"{{{name}}} must be an integer, got {_literal(value)}", name)
     v = int(value)  # type: ignore[call-overload]
     if (minimum is not None and v < minimum) or v > maximum:
         lo = "-inf" if minimum is None else str(minimum)
-        msg = f"{name} must lie in [{lo}, {maximum}], got {v}"
-        raise ValueError(msg)
+        raise ParameterError(f"{{{name}}} must lie in [{lo}, {maximum}], got {v}", name)
     return v
 
 
@@ -119,12 +158,16 @@ def physical_memory() -> int:
         return 2**62
 
 
-def check_memory(nbytes: float, what: str, option: str) -> None:
-    """Refuse up front a run whose estimated memory exceeds half the machine's."""
+def check_memory(nbytes: float, what: str, remedy: str, *fields: str) -> None:
+    """Refuse up front a run whose estimated memory exceeds half the machine's.
+
+    ``remedy`` is a :class:`ParameterError` template over ``fields``
+    (``"reduce {grid}"``).
+    """
     limit = MEMORY_FRACTION * physical_memory()
     if nbytes > limit:
-        msg = (
+        raise ParameterError(
             f"{what} needs about {nbytes / 2**30:.3g} GiB, more than {MEMORY_FRACTION:.0%} of "
-            f"this machine's {physical_memory() / 2**30:.3g} GiB; reduce {option}"
+            f"this machine's {physical_memory() / 2**30:.3g} GiB; {remedy}",
+            *fields,
         )
-        raise ValueError(msg)

@@ -26,7 +26,7 @@ from tqdm.auto import tqdm
 from ns_granular.core.io import annotate, metadata
 from ns_granular.core.results import STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
 from ns_granular.core.scene import Scene
-from ns_granular.core.validate import check_alpha, check_integer, check_positive
+from ns_granular.core.validate import ParameterError, check_alpha, check_integer, check_positive
 from ns_granular.navier_stokes.problem import (
     DEFAULT_SCHEME,
     STABILITY_TOL,
@@ -111,29 +111,35 @@ class BranchConfig:
         if self.scene.has_box:
             msg = (
                 f"a branch spans box sizes: give the scene without L or L_over_Lc and "
-                f"set the range with R_from/R_to (--from/--to), got {self.scene.describe()}"
+                f"set the range with R_from and R_to, got {self.scene.describe()}"
             )
             raise ValueError(msg)
         check_alpha(self.scene.alpha, inelastic=True)
-        check_positive(self.R_from, "--from")
-        check_positive(self.R_to, "--to")
+        check_positive(self.R_from, "R_from")
+        check_positive(self.R_to, "R_to")
         if not self.R_to > self.R_from:
-            msg = f"--to must exceed --from, got --from {self.R_from}, --to {self.R_to}"
-            raise ValueError(msg)
+            raise ParameterError(
+                f"{{R_to}} must exceed {{R_from}}, got {{R_from}} {self.R_from}, "
+                f"{{R_to}} {self.R_to}",
+                "R_from",
+                "R_to",
+            )
         if self.R_to <= 1:
-            msg = (
+            raise ParameterError(
                 f"the shear branch exists only above L/L_c = 1 (the bifurcation); "
-                f"got --to {self.R_to}: use --to > 1"
+                f"got {{R_to}} {self.R_to}: use {{R_to}} > 1",
+                "R_to",
             )
-            raise ValueError(msg)
-        for name, option in (("ds", "--ds"), ("ds_min", "--ds-min"), ("ds_max", "--ds-max")):
-            check_positive(getattr(self, name), option)
+        for name in ("ds", "ds_min", "ds_max"):
+            check_positive(getattr(self, name), name)
         if not self.ds_min <= self.ds <= self.ds_max:
-            msg = (
-                f"need ds_min <= ds <= ds_max, got {self.ds_min}, {self.ds}, {self.ds_max}; "
-                f"raise --ds-max"
+            raise ParameterError(
+                f"need {{ds_min}} <= {{ds}} <= {{ds_max}}, got {self.ds_min}, {self.ds}, "
+                f"{self.ds_max}; raise {{ds_max}}",
+                "ds_min",
+                "ds",
+                "ds_max",
             )
-            raise ValueError(msg)
         check_integer(self.max_points, "max_points", minimum=1)
         check_integer(self.eigenvalues, "eigenvalues", minimum=1)
         scheme = get_scheme(self.scheme)
@@ -333,7 +339,7 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
     if not points:
         msg = (
             f"continuation recorded no branch point in [{config.R_from}, {config.R_to}] "
-            f"({stop}); reduce --ds-max or widen the range"
+            f"({stop}); reduce ds_max or widen the range"
         )
         raise NewtonError(msg)
     wall_s = time.perf_counter() - t0

@@ -40,7 +40,7 @@ from ns_granular.core.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SU
 from ns_granular.core.scene import Scene, SceneBacked
 from ns_granular.core.theory import FreeShearTheory
 from ns_granular.core.units import tau_from_s
-from ns_granular.core.validate import check_integer, check_memory, check_positive
+from ns_granular.core.validate import ParameterError, check_integer, check_memory, check_positive
 from ns_granular.navier_stokes.closures import get_rheology
 from ns_granular.navier_stokes.pde import GEOMETRIES, GranularNavierStokes, make_grid
 from ns_granular.navier_stokes.problem import SteadyProblem
@@ -197,11 +197,12 @@ class EvolveConfig(SceneBacked):
             msg = f"EvolveConfig needs a Scene, got {self.scene!r}"
             raise ValueError(msg)
         if not get_rheology(self.rheology).newtonian and self.geometry != "1d":
-            msg = (
-                f"--rheology {self.rheology} is a closure of the one-dimensional shear state: "
-                f"use --geometry 1d"
+            raise ParameterError(
+                f"{{rheology}} {self.rheology} is a closure of the one-dimensional shear "
+                f"state: use {{geometry}} 1d",
+                "rheology",
+                "geometry",
             )
-            raise ValueError(msg)
         self.scene.ratio()  # a box with a defined L/L_c
         lookup(GEOMETRIES, self.geometry, "geometry")
         lookup(SOLVERS, self.solver, "solver")
@@ -222,7 +223,10 @@ class EvolveConfig(SceneBacked):
         check_integer(self.max_steps, "max_steps", minimum=1)
         cells = self.points ** (2 if self.geometry == "2d" else 1)
         check_memory(
-            cells * FIELD_BYTES * WORK_ARRAYS, f"a grid of {self.points} per side", "--grid"
+            cells * FIELD_BYTES * WORK_ARRAYS,
+            f"a grid of {self.points} per side",
+            "reduce {grid}",
+            "grid",
         )
         if self.dt is not None:
             check_positive(self.dt, "dt")

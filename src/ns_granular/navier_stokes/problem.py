@@ -100,7 +100,9 @@ class SteadyProblem:
         self.alpha, self.dim = float(alpha), int(dim)
         self.grid = self.eq.scheme.check_points(grid)
         unknowns = 4 * self.grid + 3
-        check_memory(JACOBIAN_COPIES * 8 * unknowns**2, f"Newton on {grid} points", "--grid")
+        check_memory(
+            JACOBIAN_COPIES * 8 * unknowns**2, f"Newton on {grid} points", "reduce {grid}", "grid"
+        )
         self.params = self.eq.kernel_params()
         self._kernel = self.eq.scheme.kernel
         self.Lc = critical_length_for(self.eq.coefficients)

@@ -31,8 +31,7 @@ Schemes (:data:`SCHEMES`)
     The kernel applies dense differentiation matrices (:func:`_dmatrix`); the numpy
     reference uses FFTs, so the two are independent implementations.  No dealiasing:
     the fields are smooth and viscously damped, so aliasing errors decay as fast as
-    the truncation error (measured: 1e-9 relative at 17 points; a 3/2-rule variant
-    converged no faster in a trial and is not registered).
+    the truncation error (the benchmarks page has the convergence).
 
 The constraint terms (:math:`\beta` from :math:`d\langle\tilde n\tilde T\rangle/ds =
 -r(\langle\tilde n\tilde T\rangle - 1)` and the uniform acceleration that relaxes the
@@ -538,7 +537,7 @@ class Scheme:
                 f"{option} = {points} exceeds the {self.name!r} scheme's {self.max_points} "
                 f"points per side"
                 + (
-                    " (it converges to round-off by about 25; use --scheme fd2 for huge grids)"
+                    " (it converges to round-off by about 25; use the fd2 scheme for huge grids)"
                     if self.odd_points
                     else ""
                 )

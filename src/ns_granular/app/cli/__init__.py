@@ -21,8 +21,8 @@ from ns_granular.app.cli.common import (
     HelpFormatter,
     Parser,
     VersionAction,
-    as_typed,
     check_outputs,
+    error_text,
 )
 
 __all__ = ["build_parser", "main"]
@@ -85,7 +85,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         if debug:
             raise
-        print(f"{name}: error: {as_typed(str(exc))}", file=sys.stderr)
+        print(f"{name}: error: {error_text(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except MemoryError:
         if debug:

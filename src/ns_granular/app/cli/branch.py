@@ -26,7 +26,7 @@ def add_parser(sub: Any) -> None:
         dest="ds_max",
         help="largest arclength step (rms field change)",
     )
-    p.add_argument("--out", default=None)
+    p.add_argument("--out", default=None, help="netCDF file of the branch")
     p.set_defaults(handler=cmd_branch)
 
 

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from ns_granular.core.names import RHEOLOGY_NAMES, ROUNDING_NAMES, SCHEME_NAMES
+from ns_granular.core.validate import ParameterError
 
 #: Observables of the main job's table.
 ERROR_OBSERVABLES = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
@@ -30,18 +31,31 @@ EXIT_NOT_CONVERGED = 3
 #: Ctrl-C or SIGTERM.
 EXIT_INTERRUPTED = 130
 
-#: API names of options as the command line spells them, for error messages.
-CLI_OPTION_NAMES = {
-    "L_over_Lc": "--L-over-Lc",
-    "L": "--L",
-    "alpha": "--alpha",
-    "dim": "--dim",
-    "grid": "--grid",
-    "s_max": "--s-max",
+#: Library field names whose option is not ``--`` and the name with dashes.
+FIELD_OPTIONS = {
+    "R_from": "--from",
+    "R_to": "--to",
+    "amplitude": "--noise",
+    "first_seed": "--seed",
+    "tau_end": "--tau",
     "wall_budget_s": "--wall-budget",
-    "seed": "--seed",
-    "particles": "--particles",
+    "alphas": "--alpha",
+    "ratios": "--L-over-Lc",
 }
+#: Field names that open the library's plain ValueErrors (``grid = 32 is even``).
+OPENING_FIELDS = ("L_over_Lc", "L", "alpha", "dim", "grid", "s_max", "wall_budget_s", "seed")
+
+
+def option_for(field: str) -> str:
+    """The command-line option of a library field (``tau_max`` -> ``--tau-max``)."""
+    return FIELD_OPTIONS.get(field, "--" + field.replace("_", "-"))
+
+
+def error_text(exc: ValueError) -> str:
+    """A library error as the command line says it: its parameters named by option."""
+    if isinstance(exc, ParameterError):
+        return exc.render(option_for)
+    return as_typed(str(exc))
 
 
 def jsonable(value: Any) -> Any:
@@ -114,8 +128,8 @@ def add_parallel(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--parallel",
         action="store_true",
-        help="run the step on numba's threads (NUMBA_NUM_THREADS): 1.3-1.7x on two "
-        "cores; the same result for any thread count, another realisation than serial",
+        help="run the step on numba's threads (NUMBA_NUM_THREADS; for one large run): "
+        "the same result for any thread count, another realisation than serial",
     )
 
 
@@ -126,9 +140,9 @@ def add_rounding(parser: argparse.ArgumentParser) -> None:
         choices=ROUNDING_NAMES,
         default="carry",
         help="rounding of each cell's expected number of collision candidates: carry "
-        "(Bird: the fraction kept for the next step; default), random every step, or a "
-        "Poisson number every step; at 10 per cell and small dt, carry cools the HCS "
-        "0.2%% too fast, random raises the viscosity about 1%%, poisson 2.9%%",
+        "(Bird: the fraction kept for the next step; default: carry), random every "
+        "step, or a Poisson number every step (each biased at few candidates a cell a "
+        "step: see the validation record)",
     )
 
 
@@ -226,10 +240,10 @@ def as_typed(message: str) -> str:
     (``grid = 32 is even`` -> ``--grid 32 is even``, ``s_max must`` -> ``--s-max must``)."""
 
     def repl(m: re.Match[str]) -> str:
-        flag = CLI_OPTION_NAMES[m.group(1)]
+        flag = option_for(m.group(1))
         return f"{flag} {m.group(2)}" if m.group(2) != "must" else f"{flag} must"
 
-    names = "|".join(sorted(CLI_OPTION_NAMES, key=len, reverse=True))
+    names = "|".join(sorted(OPENING_FIELDS, key=len, reverse=True))
     pattern = rf"^({names}) (?:= )?(must|-?[\d.]+(?:e[+-]?\d+)?|nan|inf)(?=[\s,;:)]|$)"
     return re.sub(pattern, repl, message, count=1)
 

@@ -25,7 +25,7 @@ def add_parser(sub: Any) -> None:
     dsub = p.add_subparsers(dest="scene", required=True, parser_class=Parser)
     h = dsub.add_parser("hcs", help="homogeneous cooling state: cooling rate and a2")
     add_scene_args(h, need_length=False)
-    h.add_argument("--particles", type=int, required=True)
+    h.add_argument("--particles", type=int, required=True, help="number of particles")
     h.add_argument("--tau", type=float, required=True, help="collisions per particle")
     h.add_argument(
         "--L",
@@ -33,10 +33,16 @@ def add_parser(sub: Any) -> None:
         default=None,
         help="box side in lambda (default: 0.8 L_c, below the shear instability)",
     )
-    h.add_argument("--cell-size", type=float, default=0.5, dest="cell_size")
+    h.add_argument(
+        "--cell-size",
+        type=float,
+        default=0.5,
+        dest="cell_size",
+        help="collision-cell side in mean free paths",
+    )
     h.add_argument("--dt", type=float, default=0.15, help="time step in mean free times")
-    h.add_argument("--seed", type=int, default=0)
-    h.add_argument("--out", default=None)
+    h.add_argument("--seed", type=int, default=0, help="seed of the (first) run")
+    h.add_argument("--out", default=None, help="netCDF file of the run")
     h.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
     h.add_argument(
         "--checkpoint-every",
@@ -46,7 +52,7 @@ def add_parser(sub: Any) -> None:
         help="checkpoint interval in tau (a final checkpoint is always written)",
     )
     h.add_argument("--resume", default=None, help="continue from this checkpoint")
-    h.add_argument("--progress", action="store_true")
+    h.add_argument("--progress", action="store_true", help="show a progress bar")
     h.add_argument(
         "--collisions",
         choices=COLLISION_NAMES,
@@ -72,19 +78,27 @@ def add_parser(sub: Any) -> None:
         default=None,
         help="time step in mean free times (default: the DSMC default, dsmc.core.DEFAULT_DT)",
     )
-    v.add_argument("--collisions", choices=COLLISION_NAMES, default="cell")
-    v.add_argument("--particles-per-cell", type=float, default=30.0, dest="particles_per_cell")
-    v.add_argument("--seeds", type=int, default=4)
+    v.add_argument(
+        "--collisions", choices=COLLISION_NAMES, default="cell", help="collision partners"
+    )
+    v.add_argument(
+        "--particles-per-cell",
+        type=float,
+        default=30.0,
+        dest="particles_per_cell",
+        help="particles per collision cell",
+    )
+    v.add_argument("--seeds", type=int, default=4, help="independent runs averaged")
     v.add_argument("--seed", type=int, default=11, help="first seed")
     v.add_argument("--tau", type=float, default=40.0, help="collisions per particle per seed")
-    v.add_argument("--out", default=None)
+    v.add_argument("--out", default=None, help="netCDF file of the measurement")
     add_rounding(v)
     add_parallel(v)
 
     sh = dsub.add_parser("shear", help="the free shear state, with standard errors")
     add_scene_args(sh, need_length=True)
     n = sh.add_mutually_exclusive_group()
-    n.add_argument("--particles", type=int, default=None)
+    n.add_argument("--particles", type=int, default=None, help="number of particles")
     n.add_argument(
         "--per-cell",
         type=float,
@@ -92,9 +106,15 @@ def add_parser(sub: Any) -> None:
         dest="per_cell",
         help="particles per collision cell (default 10; or give --particles)",
     )
-    sh.add_argument("--cell-size", type=float, default=0.25, dest="cell_size")
+    sh.add_argument(
+        "--cell-size",
+        type=float,
+        default=0.25,
+        dest="cell_size",
+        help="collision-cell side in mean free paths",
+    )
     sh.add_argument("--dt", type=float, default=0.1, help="time step in mean free times")
-    sh.add_argument("--seed", type=int, default=0)
+    sh.add_argument("--seed", type=int, default=0, help="seed of the (first) run")
     sh.add_argument("--seeds", type=int, default=1, help="seeds seed, seed+1, ...")
     sh.add_argument(
         "--tau-max", type=float, default=5000.0, dest="tau_max", help="give up after this tau"
@@ -108,13 +128,24 @@ def add_parser(sub: Any) -> None:
         default=None,
         help="tau of shear before the window (default: 4-6 relaxations)",
     )
-    sh.add_argument("--initial", choices=("homogeneous", "theory"), default="homogeneous")
+    sh.add_argument(
+        "--initial",
+        choices=("homogeneous", "theory"),
+        default="homogeneous",
+        help="start from a homogeneous gas or from the paper's profiles",
+    )
     sh.add_argument("--slabs", type=int, default=128, help="slabs across the gradient")
-    sh.add_argument("--out", default=None)
+    sh.add_argument("--out", default=None, help="netCDF file of the run")
     sh.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
-    sh.add_argument("--checkpoint-every", type=float, default=50.0, dest="checkpoint_every")
+    sh.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=50.0,
+        dest="checkpoint_every",
+        help="collisions per particle between checkpoints",
+    )
     sh.add_argument("--resume", action="store_true", help="continue from --checkpoint")
-    sh.add_argument("--progress", action="store_true")
+    sh.add_argument("--progress", action="store_true", help="show a progress bar")
     add_parallel(sh)
     h.set_defaults(handler=cmd_dsmc_hcs)
     v.set_defaults(handler=cmd_dsmc_viscosity)

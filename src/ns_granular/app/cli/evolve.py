@@ -19,14 +19,18 @@ def add_parser(sub: Any) -> None:
     """Add ``evolve`` to the sub-command parsers ``sub``."""
     p = sub.add_parser("evolve", help="integrate the rescaled Navier-Stokes equations")
     add_scene_args(p, need_length=False)
-    p.add_argument("--L-over-Lc", type=float, required=True, dest="L_over_Lc")
-    p.add_argument("--geometry", choices=GEOMETRY_NAMES, default="1d")
+    p.add_argument(
+        "--L-over-Lc", type=float, required=True, dest="L_over_Lc", help="box size over L_c"
+    )
+    p.add_argument(
+        "--geometry", choices=GEOMETRY_NAMES, default="1d", help="1D (the shear profile) or 2D"
+    )
     add_numerics(p, "spectral")
     add_rheology(p)
     p.add_argument("--noise", type=float, default=1e-3, help="rms of the initial noise")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--s-max", type=float, default=5000.0, dest="s_max")
-    p.add_argument("--solver", choices=SOLVER_NAMES, default="euler")
+    p.add_argument("--seed", type=int, default=0, help="seed of the initial noise")
+    p.add_argument("--s-max", type=float, default=5000.0, dest="s_max", help="final scaled time s")
+    p.add_argument("--solver", choices=SOLVER_NAMES, default="euler", help="time integrator")
     p.add_argument(
         "--wall-budget",
         type=float,

@@ -25,9 +25,11 @@ def add_parser(sub: Any) -> None:
     add_scene_args(p, need_length=False)
     p.add_argument("--L", type=float, default=DEFAULT_L, help="box side in mean free paths")
     add_numerics(p, "spectral")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the initial noise and the DSMC")
     p.add_argument("--noise", type=float, default=1e-3, help="rms of the initial noise")
-    p.add_argument("--out-dir", default="ns-granular-run", dest="out_dir")
+    p.add_argument(
+        "--out-dir", default="ns-granular-run", dest="out_dir", help="folder of the outputs"
+    )
     p.add_argument(
         "--no-dsmc",
         action="store_true",

@@ -17,20 +17,32 @@ def add_parser(sub: Any) -> None:
     """Add ``solve`` to the sub-command parsers ``sub``."""
     p = sub.add_parser("solve", help="the cheapest model whose error meets --rtol")
     add_scene_args(p, need_length=True)
-    p.add_argument("--ask", choices=("final", "transient", "field"), default="final")
+    p.add_argument(
+        "--ask",
+        choices=("final", "transient", "field"),
+        default="final",
+        help="the steady observables, their time series, or the 2D fields",
+    )
     p.add_argument("--rtol", type=float, default=None, help="relative total error wanted")
     p.add_argument(
         "--model",
         choices=("auto", "paper", "wnl", "newton", "evolve-1d", "evolve-2d", "dsmc"),
         default="auto",
+        help="the description to use; auto: the cheapest that meets --rtol",
     )
-    p.add_argument("--fidelity", choices=("fast", "default", "accurate"), default=None)
+    p.add_argument(
+        "--fidelity",
+        choices=("fast", "default", "accurate"),
+        default=None,
+        help="grid or particle resolution of the model (default: default)",
+    )
     p.add_argument("--budget", type=float, default=None, help="wall-time budget in seconds")
     p.add_argument(
         "--observables",
         nargs="+",
         default=["A_n", "omega_tilde", "cooling_ratio"],
         choices=("A_n", "A_T", "omega_tilde", "cooling_ratio"),
+        help="the observables whose error must meet --rtol",
     )
     p.add_argument("--out", default=None, help="netCDF output file (the model's data)")
     p.set_defaults(handler=cmd_solve)

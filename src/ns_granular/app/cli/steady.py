@@ -18,7 +18,9 @@ def add_parser(sub: Any) -> None:
     """Add ``steady`` to the sub-command parsers ``sub``."""
     p = sub.add_parser("steady", help="Newton solve of the steady free shear state (1D)")
     add_scene_args(p, need_length=False)
-    p.add_argument("--L-over-Lc", type=float, required=True, dest="L_over_Lc")
+    p.add_argument(
+        "--L-over-Lc", type=float, required=True, dest="L_over_Lc", help="box size over L_c (> 1)"
+    )
     add_numerics(p, "spectral")
     add_rheology(p)
     p.add_argument("--out", default=None, help="netCDF output file")

@@ -17,19 +17,67 @@ from ns_granular.app.cli.common import (
 def add_parser(sub: Any) -> None:
     """Add ``sweep`` to the sub-command parsers ``sub``."""
     p = sub.add_parser("sweep", help="a model over (alpha, L/L_c, seed) on dask.distributed")
-    p.add_argument("--model", choices=("dsmc", "newton", "paper", "wnl"), default="dsmc")
-    p.add_argument("--alpha", type=float, nargs="+", required=True)
-    p.add_argument("--L-over-Lc", type=float, nargs="+", required=True, dest="L_over_Lc")
-    p.add_argument("--dim", type=int, default=DEFAULT_DIM)
-    p.add_argument("--seeds", type=int, default=1)
+    p.add_argument(
+        "--model",
+        choices=("dsmc", "newton", "paper", "wnl"),
+        default="dsmc",
+        help="the description run at every point",
+    )
+    p.add_argument("--alpha", type=float, nargs="+", required=True, help="restitution coefficients")
+    p.add_argument(
+        "--L-over-Lc",
+        type=float,
+        nargs="+",
+        required=True,
+        dest="L_over_Lc",
+        help="box sizes over L_c (each > 1)",
+    )
+    p.add_argument(
+        "--dim", type=int, default=DEFAULT_DIM, help="2 (hard disks) or 3 (hard spheres)"
+    )
+    p.add_argument("--seeds", type=int, default=1, help="DSMC seeds per point")
     p.add_argument("--seed", type=int, default=0, help="first seed")
-    p.add_argument("--cell-size", type=float, default=0.25, dest="cell_size")
-    p.add_argument("--dt", type=float, default=0.1)
-    p.add_argument("--per-cell", type=float, default=10.0, dest="per_cell")
-    p.add_argument("--initial", choices=("homogeneous", "theory"), default="theory")
-    p.add_argument("--tau-max", type=float, default=6000.0, dest="tau_max")
-    p.add_argument("--window", type=float, default=None)
-    p.add_argument("--settle", type=float, default=None)
+    p.add_argument(
+        "--cell-size",
+        type=float,
+        default=0.25,
+        dest="cell_size",
+        help="DSMC collision-cell side in mean free paths",
+    )
+    p.add_argument("--dt", type=float, default=0.1, help="DSMC time step in mean free times")
+    p.add_argument(
+        "--per-cell",
+        type=float,
+        default=10.0,
+        dest="per_cell",
+        help="DSMC particles per collision cell",
+    )
+    p.add_argument(
+        "--initial",
+        choices=("homogeneous", "theory"),
+        default="theory",
+        help="DSMC start: a homogeneous gas or the paper's profiles",
+    )
+    p.add_argument(
+        "--tau-max",
+        type=float,
+        default=6000.0,
+        dest="tau_max",
+        help="DSMC: give up after this many collisions per particle",
+    )
+    p.add_argument(
+        "--window",
+        type=float,
+        default=None,
+        help="DSMC: collisions per particle averaged (default: 8 relaxation times)",
+    )
+    p.add_argument(
+        "--settle",
+        type=float,
+        default=None,
+        help="DSMC: collisions per particle of shear before the window "
+        "(default: 4 or 6 relaxation times)",
+    )
     p.add_argument("--dir", required=True, help="folder of the members (resumable)")
     p.add_argument(
         "--scheduler",
@@ -38,7 +86,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--workers", type=int, default=2, help="worker processes of 'local'")
     p.add_argument("--out", default=None, help="netCDF file of the merged sweep")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=cmd_sweep)
 
 
