@@ -171,3 +171,39 @@ def test_local_cluster_equals_serial(tmp_path, straight_sweep) -> None:
     ds = run_sweep(cfg, tmp_path, scheduler="local", workers=2)
     for k, v in straight_sweep.items():
         np.testing.assert_array_equal(ds[k].values, v, err_msg=k)
+
+
+def test_dsmc_shear_interrupted_without_checkpoint_says_how_to_resume(capsys) -> None:
+    """Ctrl-C with no checkpoint file: the message says that none was written and how
+    to ask for one, never to resume from nothing."""
+    import threading
+
+    from ns_granular.app.cli import main
+
+    args = [a if a != "150" else "5000" for a in SHEAR]  # a window that outlasts the timer
+    timer = threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        code = main(args)
+    finally:
+        timer.cancel()
+    err = capsys.readouterr().err
+    assert code == 130, err
+    assert "no checkpoint was written" in err
+    assert "run with --checkpoint FILE" in err
+    assert "--resume" not in err
+
+
+def test_sweep_with_unconverged_members_exits_3_and_says_why(tmp_path, capsys) -> None:
+    """Members that stop at tau_max before their window is full: exit 3, and per
+    point how many converged and why the others stopped."""
+    from ns_granular.app.cli import main
+
+    args = [a if a != "100" else "40" for a in SWEEP[:-1]]  # no --json: the text table
+    code = main([*args, "--tau-max", "20", "--dir", str(tmp_path / "s"), "--scheduler", "serial"])
+    captured = capsys.readouterr()
+    assert code == 3, captured.err
+    for ratio in ("1.3", "1.4"):
+        assert f"alpha 0.7, L/L_c {ratio}: 0 of 1 members converged" in captured.err
+    assert "stopped at tau_max 20" in captured.err
+    assert "(0 of 1)" in captured.out

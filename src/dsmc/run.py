@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState, get_collision_scheme
 from dsmc.samplers import HCSSampler, Sampler
 from ns_granular.core.io import atomic_write_bytes, metadata
-from ns_granular.core.results import STATUS_SUCCESS, RunResult
+from ns_granular.core.results import RunResult
 from ns_granular.core.theory import hcs_cooling_per_collision
 from ns_granular.core.transport import c_star
 from ns_granular.core.validate import ParameterError, check_positive
@@ -70,7 +70,20 @@ RUNNER_KEYS = (
 
 
 class RunInterrupted(RuntimeError):
-    """The run was stopped by SIGINT / SIGTERM (after writing a checkpoint if set)."""
+    """The run was stopped by SIGINT / SIGTERM (after writing a checkpoint if set).
+
+    Attributes
+    ----------
+    checkpoint
+        The checkpoint written before stopping, or ``None`` when the run had none.
+    tau
+        Collisions per particle reached.
+    """
+
+    def __init__(self, message: str, *, checkpoint: Path | None, tau: float) -> None:
+        super().__init__(message)
+        self.checkpoint = checkpoint
+        self.tau = tau
 
 
 @contextmanager
@@ -168,11 +181,13 @@ class Runner:
                     self.wall_s += time.perf_counter() - t0
                     if own_bar:
                         bar.close()
-                    msg = (
-                        f"stopped by signal {flag['signal']} at tau = {self.sim.tau:.4g}; "
-                        f"checkpoint: {self.checkpoint}"
+                    kept = (
+                        f"the state is in the checkpoint {self.checkpoint}"
+                        if self.checkpoint is not None
+                        else "no checkpoint was written (the run had no checkpoint file)"
                     )
-                    raise RunInterrupted(msg)
+                    msg = f"stopped by signal {flag['signal']} at tau = {self.sim.tau:.4g}; {kept}"
+                    raise RunInterrupted(msg, checkpoint=self.checkpoint, tau=float(self.sim.tau))
         self.wall_s += time.perf_counter() - t0
         self._running_since = None
         if own_bar:
@@ -438,7 +453,6 @@ def run_hcs(
         scene=config.scene,
         config=config,
         success=True,
-        status=STATUS_SUCCESS,
         message=f"ran to tau = {runner.sim.tau:.6g}",
         values={"dlnT_dtau": slope, "a2": a2},
         errors={"dlnT_dtau": slope_err, "a2": a2_err},

@@ -73,7 +73,7 @@ from dsmc.statistics import Estimate, ensemble_estimate, estimate
 from ns_granular.core.io import metadata
 from ns_granular.core.names import DSMC_INITIAL_NAMES
 from ns_granular.core.observables import classify_state
-from ns_granular.core.results import STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.theory import free_shear_state
 from ns_granular.core.transport import zeta_star
@@ -674,7 +674,6 @@ def _shear_result(
         scene=c.scene,
         config=config,
         success=done,
-        status=STATUS_SUCCESS if done else STATUS_NOT_CONVERGED,
         message=message,
         values=values,
         errors=errors,
@@ -811,7 +810,6 @@ def combine_seeds(config: ShearConfig, results: list[ShearResult]) -> ShearResul
         scene=config.dsmc.scene,
         config=config,
         success=not failed,
-        status=STATUS_SUCCESS if not failed else STATUS_NOT_CONVERGED,
         message=(
             f"{len(results)} seeds, mean and ensemble error"
             if not failed

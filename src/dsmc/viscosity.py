@@ -28,7 +28,7 @@ import xarray as xr
 from dsmc.core import DSMCConfig, DSMCSimulation, mean_speed
 from dsmc.kernels import rescale, velocity_sums
 from ns_granular.core.io import metadata
-from ns_granular.core.results import STATUS_SUCCESS, RunResult
+from ns_granular.core.results import RunResult
 from ns_granular.core.transport import eta_star, zeta_star
 from ns_granular.core.units import l_per_lambda
 
@@ -161,7 +161,6 @@ def measure_viscosity(
         scene=config.scene,
         config=config,
         success=True,
-        status=STATUS_SUCCESS,
         message=f"{seeds} seed(s) to tau = {tau_end:g}",
         values={
             "eta_eff": eta,

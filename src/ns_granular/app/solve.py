@@ -55,7 +55,7 @@ import xarray as xr
 from ns_granular.core.io import metadata
 from ns_granular.core.names import ASK_NAMES, FIDELITY_NAMES, SOLVE_MODEL_NAMES
 from ns_granular.core.registry import lookup, registry
-from ns_granular.core.results import STATUS_SUCCESS, RunResult
+from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.validate import ParameterError
 
@@ -634,7 +634,6 @@ def solve(
             scene=scene,
             config=request,
             success=True,
-            status=STATUS_SUCCESS,
             message=why[-1],
             values=values,
             errors={k: numeric[k] + modelled[k] for k in observables},

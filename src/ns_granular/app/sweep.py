@@ -310,7 +310,12 @@ def run_sweep(
 
 def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Dataset:
     """Members of ``directory`` (all, or those named) as one Dataset over
-    (alpha, L_over_Lc, seed), with ``<key>_mean`` and ``<key>_sem`` over the seeds."""
+    (alpha, L_over_Lc, seed), with ``<key>_mean`` and ``<key>_sem`` over the seeds.
+
+    Unconverged members do not enter the means; the attribute ``unconverged`` lists
+    them (JSON: alpha, L_over_Lc, seed and the member's message), and
+    ``members_count`` counts every member of a point.
+    """
     from dsmc.statistics import ensemble_estimate
 
     root = Path(directory) / "members"
@@ -329,6 +334,8 @@ def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Datas
     seeds = sorted({int(r["seed"]) for r in rows})
     keys = [k for k in rows[0] if f"{k}_stderr" in rows[0]]
     shape = (len(alphas), len(ratios), len(seeds))
+    members = np.zeros(shape[:2], dtype=np.int64)
+    unconverged = []
     data = {k: np.full(shape, np.nan) for k in keys}
     data.update({f"{k}_stderr": np.full(shape, np.nan) for k in keys})
     for r in rows:
@@ -337,10 +344,20 @@ def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Datas
             ratios.index(float(r["L_over_Lc"])),
             seeds.index(int(r["seed"])),
         )
+        members[idx[:2]] += 1
         if int(r.get("success", 1)):
             for k in keys:
                 data[k][idx] = float(r[k])
                 data[f"{k}_stderr"][idx] = float(r[f"{k}_stderr"])
+        else:
+            unconverged.append(
+                {
+                    "alpha": float(r["alpha"]),
+                    "L_over_Lc": float(r["L_over_Lc"]),
+                    "seed": int(r["seed"]),
+                    "message": str(r.get("message", "")),
+                }
+            )
     dims = ("alpha", "L_over_Lc", "seed")
     ds = xr.Dataset(
         {k: (dims, v) for k, v in data.items()},
@@ -359,5 +376,11 @@ def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Datas
         ds[f"{k}_mean"] = (dims[:2], mean)
         ds[f"{k}_sem"] = (dims[:2], sem)
         ds[f"{k}_count"] = (dims[:2], np.isfinite(data[k]).sum(axis=2))
-    ds.attrs.update(model=models.pop(), members=len(rows), dim=int(rows[0]["dim"]))
+    ds["members_count"] = (dims[:2], members)
+    ds.attrs.update(
+        model=models.pop(),
+        members=len(rows),
+        dim=int(rows[0]["dim"]),
+        unconverged=json.dumps(unconverged),
+    )
     return ds

@@ -48,13 +48,14 @@ class RunResult:
     ----------
     scene, config
         The physical set-up and the run's numerical configuration.
-    success, status, message
-        Outcome: ``status`` is :data:`STATUS_SUCCESS` or :data:`STATUS_NOT_CONVERGED`.
+    success, message
+        Outcome, in words too; :attr:`status` follows from ``success``.
     values
         Observables by name (floats, or strings for labels).
     errors
         Absolute numerical error estimates by observable name, in the observable's own
-        units; NaN where none is available.
+        units.  A model fills in those it can give; every observable of
+        :data:`ERROR_KEYS` among the values that it leaves out is NaN (unknown).
     wall_s
         Wall time of the computation in seconds.
     cost
@@ -66,7 +67,6 @@ class RunResult:
     scene: Scene
     config: Any
     success: bool
-    status: int
     message: str
     values: dict[str, Any]
     errors: dict[str, float]
@@ -74,6 +74,17 @@ class RunResult:
     cost: dict[str, float | int]
     dataset: xr.Dataset
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for key in ERROR_KEYS:
+            if key in self.values:
+                self.errors.setdefault(key, math.nan)
+
+    @property
+    def status(self) -> int:
+        """:data:`STATUS_SUCCESS`, or :data:`STATUS_NOT_CONVERGED` for a run that stopped
+        before doing what was asked."""
+        return STATUS_SUCCESS if self.success else STATUS_NOT_CONVERGED
 
     def error(self, name: str) -> float:
         """Numerical error estimate of ``name`` (NaN if unknown)."""

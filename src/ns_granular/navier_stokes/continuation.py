@@ -24,7 +24,7 @@ from scipy.optimize import brentq
 from tqdm.auto import tqdm
 
 from ns_granular.core.io import annotate, metadata
-from ns_granular.core.results import STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.validate import ParameterError, check_alpha, check_integer, check_positive
 from ns_granular.navier_stokes.problem import (
@@ -351,7 +351,6 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
         scene=scene,
         config=config,
         success=done,
-        status=STATUS_SUCCESS if done else STATUS_NOT_CONVERGED,
         message=stop,
         values=last,
         errors={},

@@ -36,7 +36,7 @@ from ns_granular.core.io import annotate, metadata
 from ns_granular.core.names import SOLVER_NAMES
 from ns_granular.core.observables import ShearObservables, shear_observables
 from ns_granular.core.registry import lookup, registry
-from ns_granular.core.results import ERROR_KEYS, STATUS_NOT_CONVERGED, STATUS_SUCCESS, RunResult
+from ns_granular.core.results import ERROR_KEYS, RunResult
 from ns_granular.core.scene import Scene, SceneBacked
 from ns_granular.core.theory import FreeShearTheory
 from ns_granular.core.units import tau_from_s
@@ -616,7 +616,6 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
         scene=scene,
         config=config,
         success=converged,
-        status=STATUS_SUCCESS if converged else STATUS_NOT_CONVERGED,
         message=message,
         values=values,
         errors=errors,

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from ns_granular.core.io import annotate, metadata
 from ns_granular.core.observables import ShearObservables
-from ns_granular.core.results import STATUS_SUCCESS, RunResult
+from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.theory import FreeShearTheory, free_shear_state
 from ns_granular.core.validate import check_alpha, check_integer, check_positive
@@ -198,7 +198,6 @@ def solve_steady(
         scene=scene,
         config=config,
         success=True,
-        status=STATUS_SUCCESS,
         message=f"converged in {len(hist) - 1} Newton iterations",
         values=report.values,
         errors=report.errors,

@@ -182,7 +182,12 @@ def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
             progress=args.progress or sys.stderr.isatty(),
         )
     except RunInterrupted as err:
-        print(f"ns-granular dsmc: {err}", file=sys.stderr)
+        advice = (
+            f"continue with the same command and --resume {err.checkpoint}"
+            if err.checkpoint is not None
+            else "to be able to resume, run with --checkpoint FILE"
+        )
+        print(f"ns-granular dsmc hcs: {err}; {advice}", file=sys.stderr)
         return EXIT_INTERRUPTED
     res.extra.update(
         particles=cfg.particles, particles_per_cell=cfg.particles_per_cell, seed=cfg.seed
@@ -197,9 +202,9 @@ def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
     from ns_granular.core.scene import Scene
     from ns_granular.core.validate import check_integer, check_positive
 
-    check_positive(args.particles_per_cell, "--particles-per-cell")
-    check_integer(args.seeds, "--seeds", minimum=1)
-    check_positive(args.tau, "--tau")
+    check_positive(args.particles_per_cell, "particles_per_cell")
+    check_integer(args.seeds, "seeds", minimum=1)
+    check_positive(args.tau, "tau")
     cell = DEFAULT_CELL if args.cell_size is None else args.cell_size
     if args.L is None:
         scene = Scene.hcs_box(args.alpha, args.dim, cell)
@@ -227,8 +232,8 @@ def cmd_dsmc_shear(args: argparse.Namespace) -> int:
     from dsmc.shear import ShearConfig, measure_shear
     from ns_granular.core.validate import check_integer, check_positive
 
-    check_integer(args.seeds, "--seeds", minimum=1)
-    check_positive(args.cell_size, "--cell-size")
+    check_integer(args.seeds, "seeds", minimum=1)
+    check_positive(args.cell_size, "cell_size")
     if args.resume and args.checkpoint is None:
         msg = "--resume needs --checkpoint FILE (the file written by the interrupted run)"
         raise ValueError(msg)
@@ -262,6 +267,11 @@ def cmd_dsmc_shear(args: argparse.Namespace) -> int:
             progress=args.progress or sys.stderr.isatty(),
         )
     except RunInterrupted as err:
-        print(f"ns-granular dsmc shear: {err}; resume with --resume", file=sys.stderr)
+        advice = (
+            "continue with the same command and --resume"
+            if err.checkpoint is not None
+            else "to be able to resume, run with --checkpoint FILE"
+        )
+        print(f"ns-granular dsmc shear: {err}; {advice}", file=sys.stderr)
         return EXIT_INTERRUPTED
     return emit(res, args, title="DSMC free shear state")

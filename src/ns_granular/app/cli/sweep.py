@@ -10,6 +10,7 @@ from typing import Any
 from ns_granular.app.cli.common import (
     DEFAULT_DIM,
     EXIT_INTERRUPTED,
+    EXIT_NOT_CONVERGED,
     jsonable_tree,
 )
 
@@ -126,6 +127,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from ns_granular.core.io import write_dataset
 
         write_dataset(ds, args.out)
+    unconverged = json.loads(ds.attrs["unconverged"])
     rows = []
     for a in ds["alpha"].values:
         for r in ds["L_over_Lc"].values:
@@ -134,17 +136,34 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio"):
                 row[k] = float(p[f"{k}_mean"])
                 row[f"{k}_sem"] = float(p[f"{k}_sem"])
-            row["seeds"] = int(p["A_n_count"])
+            row["members"] = int(p["members_count"])
+            row["converged"] = int(p["A_n_count"])
+            row["stopped"] = [
+                f"seed {u['seed']}: {u['message']}"
+                for u in unconverged
+                if (u["alpha"], u["L_over_Lc"]) == (row["alpha"], row["L_over_Lc"])
+            ]
             rows.append(row)
+    code = EXIT_NOT_CONVERGED if unconverged else 0
     if args.json:
         payload = {"model": args.model, "dir": str(args.dir), "points": rows}
         print(json.dumps(jsonable_tree(payload)))
-        return 0
-    print(f"Sweep of {args.model} in {args.dir} (mean +- sem over seeds)")
+    else:
+        over = "mean +- sem over the converged seeds" if args.model == "dsmc" else "one member"
+        print(f"Sweep of {args.model} in {args.dir} ({over} per point)")
+        for row in rows:
+            vals = "  ".join(
+                f"{k} {row[k]:.5g} +- {row[k + '_sem']:.2g}"
+                for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio")
+            )
+            count = f"{row['converged']} of {row['members']}"
+            print(f"  alpha {row['alpha']:g}  L/L_c {row['L_over_Lc']:g}  ({count})  {vals}")
     for row in rows:
-        vals = "  ".join(
-            f"{k} {row[k]:.5g} +- {row[k + '_sem']:.2g}"
-            for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio")
-        )
-        print(f"  alpha {row['alpha']:g}  L/L_c {row['L_over_Lc']:g}  ({row['seeds']})  {vals}")
-    return 0
+        if row["stopped"]:
+            print(
+                f"ns-granular sweep: alpha {row['alpha']:g}, L/L_c {row['L_over_Lc']:g}: "
+                f"{row['converged']} of {row['members']} members converged; "
+                + "; ".join(row["stopped"]),
+                file=sys.stderr,
+            )
+    return code
