@@ -36,6 +36,7 @@ from ns_granular.core.validate import ParameterError, check_positive
 
 __all__ = [
     "MD_HCS",
+    "TAU_BAR",
     "CheckpointError",
     "HCSResult",
     "Runner",
@@ -66,6 +67,12 @@ RUNNER_KEYS = (
     "checkpoint_every",
     "wall_s",
     "tau_previous",
+)
+
+
+#: tqdm format of the runs' bars, in collisions per particle (tau).
+TAU_BAR = (
+    "{desc}: {n:.0f}/{total:.0f} collisions per particle |{bar}| {elapsed}<{remaining}{postfix}"
 )
 
 
@@ -158,7 +165,12 @@ class Runner:
         own_bar = bar is None
         if own_bar:
             bar = tqdm(
-                total=tau_end, initial=self.sim.tau, disable=not progress, unit="tau", leave=False
+                total=tau_end,
+                initial=self.sim.tau,
+                disable=not progress,
+                desc="dsmc",
+                leave=False,
+                bar_format=TAU_BAR,
             )
         t0 = time.perf_counter()
         self._running_since = t0

@@ -67,7 +67,7 @@ from tqdm.auto import tqdm
 from dsmc.core import T0, DSMCConfig, DSMCSimulation, reference_frequency
 from dsmc.kernels import plane_moments, slab_moments
 from dsmc.rng import initial_generator
-from dsmc.run import CheckpointError, RunInterrupted, Runner, resume_runner
+from dsmc.run import TAU_BAR, CheckpointError, RunInterrupted, Runner, resume_runner
 from dsmc.samplers import Sampler
 from dsmc.statistics import Estimate, ensemble_estimate, estimate
 from ns_granular.core.io import metadata
@@ -524,9 +524,9 @@ def run_shear(
         total=config.tau_max,
         initial=runner.sim.tau,
         disable=not progress,
-        unit="tau",
         desc="dsmc shear",
         leave=False,
+        bar_format=TAU_BAR,
     )
 
     def chunk_end(tau: float) -> float:
@@ -546,6 +546,11 @@ def run_shear(
             if first < len(records) and tau_now - float(records[first]["tau"]) >= need:
                 done = True
                 break
+            # the run ends when the current shear state has lasted settle + window:
+            # the bar's total follows that end, or tau_max while there is no shear
+            end = float(records[first]["tau"]) + need if first < len(records) else config.tau_max
+            bar.total = min(config.tau_max, end)
+            bar.set_postfix_str("shear" if first < len(records) else "no shear yet")
         if runner.sim.tau >= config.tau_max:
             break
         try:

@@ -335,7 +335,7 @@ def _dsmc_window(scene: Scene, fidelity: dict[str, Any]) -> tuple[float, float, 
 
 
 def _run_dsmc(
-    scene: Scene, fidelity: str, plan: DSMCPlan, budget_s: float
+    scene: Scene, fidelity: str, plan: DSMCPlan, budget_s: float, progress: bool = False
 ) -> tuple[dict, dict, Any]:
     from dsmc.core import DSMCConfig
     from dsmc.shear import ShearConfig, measure_shear
@@ -347,7 +347,9 @@ def _run_dsmc(
     tau_max = (window + settle) * max(1.0, budget_s / plan.cost_s)
     cfg = ShearConfig(dsmc, initial=start, window=window, settle=settle, tau_max=tau_max)
     # and no seed runs past its share of the budget, whatever the machine's speed
-    res = measure_shear(cfg, seeds=plan.seeds, wall_budget_s=budget_s / plan.seeds)
+    res = measure_shear(
+        cfg, seeds=plan.seeds, wall_budget_s=budget_s / plan.seeds, progress=progress
+    )
     if not res.success:
         raise RuntimeError(res.message)
     values = {k: v for k, v in res.values.items() if isinstance(v, float)}
@@ -526,7 +528,7 @@ def solve(
         Configuration fields of an explicitly named model over its fidelity preset
         (``{"scheme": "fd2", "grid": 64}``; :data:`MODEL_OPTIONS` lists them).
     progress
-        Show a progress bar during a time integration.
+        Show a progress bar during a time integration or a DSMC run.
 
     Raises
     ------
@@ -593,7 +595,7 @@ def solve(
         config = _model_config(name, scene, fid, budget_s, options) if navier_stokes else None
         try:
             if plan is not None:
-                values, numerical, inner = _run_dsmc(scene, fid, plan, budget)
+                values, numerical, inner = _run_dsmc(scene, fid, plan, budget, progress)
             else:
                 values, numerical, inner = _run(name, scene, config, progress)
         except (ValueError, RuntimeError) as err:

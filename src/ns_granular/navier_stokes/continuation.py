@@ -255,7 +255,13 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
     ds = config.ds
     points: list[dict[str, Any]] = []
     computed = 0
-    bar = tqdm(total=config.R_to - R_c, disable=not progress, unit="L/Lc", leave=False)
+    bar = tqdm(
+        total=config.R_to - R_c,
+        disable=not progress,
+        desc="branch",
+        leave=False,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}{postfix}",
+    )
     stop = "reached R_to"
 
     e_R = np.zeros(nf + 3)
@@ -301,6 +307,7 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
             R = float(Z[-1])
             computed += 1
             bar.update(max(0.0, min(R, config.R_to) - R_c - bar.n))
+            bar.set_postfix_str(f"L/L_c {R:.4f} of {config.R_to:g}, {computed} points")
             folded = tangent[-1] < 0 and computed > 1  # dR/ds changed sign: a fold
             if R < config.R_from and not folded:
                 ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))

@@ -93,10 +93,17 @@ class ResidualTracker(TrackerBase):
         res = max(self.residual, self.tol)
         if self._bar is None:
             self._start = max(res, self.tol * 10)
-            self._bar = tqdm(total=100, unit="%", desc="to steady", leave=False)
+            self._bar = tqdm(
+                total=100,
+                desc="to steady",
+                leave=False,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}{postfix}",
+            )
         assert self._start is not None
+        # the share of the decades of residual from the start to tol; never falls back
+        # (the residual grows while the shear mode grows from noise)
         frac = math.log(self._start / res) / math.log(self._start / self.tol)
-        self._bar.n = round(100 * min(max(frac, 0.0), 1.0))
+        self._bar.n = max(self._bar.n, round(100 * min(max(frac, 0.0), 1.0)))
         self._bar.set_postfix_str(f"s={t:.4g} residual={self.residual:.2e}", refresh=True)
 
     def finalize(self, info: dict | None = None) -> None:

@@ -48,6 +48,9 @@ def build_parser() -> Parser:
     parser.add_argument(
         "--traceback", action="store_true", help="show the full traceback of an error"
     )
+    parser.add_argument(
+        "-q", "--quiet", action="store_true", help="no progress bars (warnings and errors only)"
+    )
     sub = parser.add_subparsers(
         dest="command", required=True, parser_class=Parser, metavar="COMMAND"
     )

@@ -9,6 +9,7 @@ from ns_granular.app.cli.common import (
     add_numerics,
     add_scene_args,
     emit,
+    show_progress,
 )
 
 
@@ -43,5 +44,5 @@ def cmd_branch(args: argparse.Namespace) -> int:
         grid=args.grid,
         ds_max=args.ds_max,
     )
-    res = continue_branch(cfg, progress=not args.json)
+    res = continue_branch(cfg, progress=show_progress(args))
     return emit(res, args, title="Shear branch")

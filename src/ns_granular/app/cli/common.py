@@ -46,6 +46,17 @@ FIELD_OPTIONS = {
 OPENING_FIELDS = ("L_over_Lc", "L", "alpha", "dim", "grid", "s_max", "wall_budget_s", "seed")
 
 
+def show_progress(args: argparse.Namespace) -> bool:
+    """Progress bars: on a terminal's stderr, unless ``--quiet``, or ``--json`` whose
+    output goes to a pipe (a script reads it), or an explicit ``--progress``."""
+    if getattr(args, "quiet", False):
+        return False
+    if getattr(args, "progress", False):
+        return True
+    piped_json = getattr(args, "json", False) and not sys.stdout.isatty()
+    return sys.stderr.isatty() and not piped_json
+
+
 def option_for(field: str) -> str:
     """The command-line option of a library field (``tau_max`` -> ``--tau-max``)."""
     return FIELD_OPTIONS.get(field, "--" + field.replace("_", "-"))

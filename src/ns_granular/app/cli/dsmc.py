@@ -15,6 +15,7 @@ from ns_granular.app.cli.common import (
     add_scene_args,
     emit,
     scene_from_args,
+    show_progress,
 )
 from ns_granular.core.names import COLLISION_NAMES
 
@@ -179,7 +180,7 @@ def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
             checkpoint=args.checkpoint,
             checkpoint_every=args.checkpoint_every,
             resume=args.resume,
-            progress=args.progress or sys.stderr.isatty(),
+            progress=show_progress(args),
         )
     except RunInterrupted as err:
         advice = (
@@ -264,7 +265,7 @@ def cmd_dsmc_shear(args: argparse.Namespace) -> int:
             checkpoint=args.checkpoint,
             checkpoint_every=args.checkpoint_every,
             resume=args.resume,
-            progress=args.progress or sys.stderr.isatty(),
+            progress=show_progress(args),
         )
     except RunInterrupted as err:
         advice = (

@@ -11,6 +11,7 @@ from ns_granular.app.cli.common import (
     add_scene_args,
     emit,
     scene_from_args,
+    show_progress,
 )
 from ns_granular.core.names import GEOMETRY_NAMES, SOLVER_NAMES
 
@@ -62,5 +63,5 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     """``ns-granular evolve``: integrate the rescaled Navier-Stokes equations."""
     from ns_granular.navier_stokes.evolve import evolve
 
-    result = evolve(evolve_config(args), progress=args.progress)
+    result = evolve(evolve_config(args), progress=show_progress(args))
     return emit(result, args, title="Navier-Stokes time integration")

@@ -15,6 +15,7 @@ from ns_granular.app.cli.common import (
     add_scene_args,
     jsonable_tree,
     scene_from_args,
+    show_progress,
     shown,
 )
 
@@ -66,7 +67,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             model="evolve-1d",
             observables=ERROR_OBSERVABLES,
             options=options,
-            progress=not args.json,
+            progress=show_progress(args),
         )
     except SolveRefused as err:
         print(f"ns-granular run: {err}", file=sys.stderr)
@@ -152,7 +153,13 @@ def dsmc_column(scene: Any, args: argparse.Namespace, out: Any) -> Any:
     from ns_granular.app.solve import solve
     from ns_granular.core.io import write_dataset
 
-    inner = solve(scene, model="dsmc", fidelity="fast", observables=ERROR_OBSERVABLES).inner
+    inner = solve(
+        scene,
+        model="dsmc",
+        fidelity="fast",
+        observables=ERROR_OBSERVABLES,
+        progress=show_progress(args),
+    ).inner
     assert inner is not None  # the DSMC model always keeps its run
     write_dataset(inner.dataset, out / "dsmc.nc")
     return inner

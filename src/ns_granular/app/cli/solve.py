@@ -10,6 +10,7 @@ from ns_granular.app.cli.common import (
     add_scene_args,
     emit,
     scene_from_args,
+    show_progress,
 )
 
 
@@ -60,5 +61,6 @@ def cmd_solve(args: argparse.Namespace) -> int:
         fidelity=args.fidelity,
         budget_s=args.budget,
         observables=tuple(args.observables),
+        progress=show_progress(args),
     )
     return emit(res, args, title=f"Free shear state by {res.model}")

@@ -12,6 +12,7 @@ from ns_granular.app.cli.common import (
     EXIT_INTERRUPTED,
     EXIT_NOT_CONVERGED,
     jsonable_tree,
+    show_progress,
 )
 
 
@@ -114,7 +115,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     try:
         ds = run_sweep(
-            cfg, args.dir, scheduler=args.scheduler, workers=args.workers, progress=not args.json
+            cfg,
+            args.dir,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            progress=show_progress(args),
         )
     except (KeyboardInterrupt, RunInterrupted):
         print(
