@@ -216,6 +216,13 @@ def shear_run():
     return run_shear(cfg)
 
 
+def test_shear_run_records_its_own_start(shear_run) -> None:
+    """A DSMC file records the DSMC's start, not the scene's PDE initial condition."""
+    attrs = shear_run.dataset.attrs
+    assert attrs["initial"] == "theory"
+    assert "initial_kind" not in attrs and "amplitude" not in attrs
+
+
 def test_shear_run_forms_and_balances_momentum(shear_run) -> None:
     """The protocol ends in the shear state, and the DSMC's own x-momentum balance holds:
     n T_xx is uniform (A_Pxx = A_T - A_n + a_xx to first order) within 3 sigma plus 5%

@@ -154,12 +154,21 @@ def test_run_main_job(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     assert "dsmc" not in res
 
 
+def test_run_text_names_the_grid_it_ran(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    """What ``run`` says of itself comes from the run: its scheme's default grid."""
+    from ns_granular.navier_stokes.schemes import get_scheme
+
+    assert main(["run", "--out-dir", str(tmp_path), "--no-dsmc"]) == 0
+    out = capsys.readouterr().out
+    assert f"spectral scheme on {get_scheme('spectral').default_grid} points" in out
+
+
 @pytest.mark.slow
 def test_run_main_job_dsmc_column(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     """The main job's DSMC column (about a minute): a shear state with error bars whose
     A_n lies within 10% of Navier-Stokes (the DSMC at the Fig. 1 box: +0.5-2%, plus the
-    column's discretisation bias of 2-3%) and A_T above A_n by many sigma, as in the
-    paper's DSMC."""
+    column's discretisation bias, bounded by 10% on A_n) and A_T above A_n by many
+    sigma, as in the paper's DSMC."""
     assert main(["run", "--out-dir", str(tmp_path), "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     d = res["dsmc"]

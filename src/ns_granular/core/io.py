@@ -133,14 +133,17 @@ def metadata(config: Any, **extra: Any) -> dict[str, str | int | float]:
 
     netCDF attributes must be scalars or strings, so ``None`` becomes ``"none"``,
     booleans become integers and nested values JSON strings.  A configuration's Scene
-    is also flattened (``alpha``, ``dim``, ``L``, ``L_over_Lc``, ...), and every output
-    records when and by which command line it was made.
+    is also flattened (``alpha``, ``dim``, ``L``, ``L_over_Lc``, ...), with its initial
+    condition only for a run that starts from it (a configuration whose class sets
+    ``starts_from_scene_initial``: time integration; Newton and the DSMC have starts of
+    their own), and every output records when and by which command line it was made.
     """
     params = _config_params(config)
     scene = params.get("scene")
     flat = dict(scene) if isinstance(scene, dict) else {}
-    initial = flat.get("initial")
-    if isinstance(initial, dict):  # e.g. the seed and amplitude of the initial noise
+    initial = flat.pop("initial", None)
+    if isinstance(initial, dict) and getattr(config, "starts_from_scene_initial", False):
+        # e.g. the seed and amplitude of the initial noise
         flat.update({f"initial_{k}" if k == "kind" else k: v for k, v in initial.items()})
     attrs: dict[str, str | int | float] = {
         "ns_granular_version": version(),

@@ -15,7 +15,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import xarray as xr
@@ -175,6 +175,9 @@ class EvolveConfig(SceneBacked):
     >>> cfg.geometry, cfg.scheme, cfg.grid
     ('1d', 'spectral', 21)
     """
+
+    #: the run starts from the scene's initial condition (recorded in its metadata)
+    starts_from_scene_initial: ClassVar[bool] = True
 
     scene: Scene
     _: dataclasses.KW_ONLY

@@ -60,7 +60,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scene = scene_from_args(args, default_L=DEFAULT_L)
     th = free_shear_state(scene.alpha, scene.dim, L_over_Lc=scene.require_shear_box())
-    options = {"scheme": args.scheme} | ({} if args.grid is None else {"grid": args.grid})
+    from ns_granular.navier_stokes.schemes import get_scheme
+
+    # the grid --grid's help names (the scheme's default), not solve's fidelity preset
+    grid = get_scheme(args.scheme).default_grid if args.grid is None else args.grid
+    options = {"scheme": args.scheme, "grid": grid}
     try:
         ns = solve(
             scene,
