@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -323,3 +324,19 @@ def test_2d_euler_run_survives_its_own_shear_flow() -> None:
     assert two_d.success, two_d.message
     one_d = evolve(_cfg(1.3, alpha=0.99, grid=15))
     assert two_d.values["A_n"] == pytest.approx(one_d.values["A_n"], rel=1e-6)
+
+
+#: Tracker time of a 21-point 1D run to steady (about 0.2 s: 100 samples of the
+#: observables, residual and guard), with room for a loaded machine.
+TRACKER_BUDGET_S = 0.5
+
+
+def test_integration_dominates_the_trackers(caplog: pytest.LogCaptureFixture) -> None:
+    """The trackers cost less than the integration, so py-pde has nothing to warn about:
+    the right-hand side is compiled once, for a float time, before the run (a second
+    compilation for an int time took 0.65 s of tracker time here)."""
+    with caplog.at_level(logging.WARNING, logger="pde"):
+        res = evolve(EvolveConfig(Scene(0.95, 2, L=39.0), error_estimate=False))
+    assert res.success
+    assert not [r for r in caplog.records if "trackers" in r.getMessage()]
+    assert res.cost["tracker_s"] < max(res.cost["solver_s"], TRACKER_BUDGET_S)

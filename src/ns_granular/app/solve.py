@@ -492,6 +492,65 @@ def _model_error(name: str, scene: Scene, key: str, value: float) -> float:
     return bound_from_relative(ns_model_error(scene, key), value)
 
 
+def _inapplicable(spec: ModelSpec, scene: Scene, ask: str) -> str | None:
+    """Why a model cannot answer ``ask`` about ``scene`` at all (None: it can)."""
+    if ask not in spec.asks:
+        return f"cannot answer '{ask}' (it answers {', '.join(spec.asks)})"
+    if spec.one_dimensional and scene.clusters_at_every_length:
+        c = scene.transport
+        return (
+            f"kappa* = {c.kappa_star:.4g} <= mu* = {c.mu_star:.4g} at alpha "
+            f"{scene.alpha:g}, d {scene.dim}: the HCS clusters at every length (no "
+            f"clustering length), so the 1D shear ansatz fails"
+        )
+    R, clustering = scene.ratio(), scene.clustering_ratio
+    if spec.one_dimensional and clustering is not None and R > clustering:
+        return (
+            f"L/L_c = {R:.4g} exceeds the longitudinal threshold "
+            f"{clustering:.4g}: the 1D shear ansatz fails"
+        )
+    return None
+
+
+def _verdict(
+    scene: Scene,
+    values: dict[str, Any],
+    numerical: dict[str, float],
+    modelled: dict[str, float],
+    rtol: float,
+) -> tuple[bool, str, bool]:
+    """Whether the total errors meet ``rtol``, the verdict in words, and whether the
+    model error alone rules the description out."""
+    total = {k: numerical[k] + modelled[k] for k in numerical}
+    unknown = [k for k in total if not math.isfinite(total[k])]
+    if unknown:
+        return (
+            False,
+            f"the error of {', '.join(unknown)} is unknown here (not measured at alpha "
+            f"{scene.alpha:g}, d {scene.dim}, L/L_c {scene.ratio():.4g})",
+            any(not math.isfinite(modelled[k]) for k in unknown),
+        )
+    worst = max(total, key=lambda k: total[k] / abs(values[k]))
+    rel = total[worst] / abs(values[worst])
+    if rel > rtol:
+        model_fails = modelled[worst] / abs(values[worst]) > rtol
+        return False, f"{worst} error {rel:.2g} > rtol {rtol:g}", model_fails
+    return True, f"{worst} error {rel:.2g} <= rtol {rtol:g}: chosen", False
+
+
+def _answer_dataset(
+    inner: RunResult | None, request: SolveRequest, name: str, why: list[str]
+) -> xr.Dataset:
+    """The chosen model's data with the request's metadata (the model's own
+    configuration kept beside it as ``model_config_json``)."""
+    ds = inner.dataset.copy() if inner is not None else xr.Dataset()
+    for key in ("config_json", "config_type"):
+        if key in ds.attrs:
+            ds.attrs[f"model_{key}"] = ds.attrs.pop(key)
+    ds.attrs.update(metadata(request, model_used=name, why=json.dumps(why)))
+    return ds
+
+
 def solve(
     scene: Scene,
     *,
@@ -541,10 +600,9 @@ def solve(
     if rtol is not None and not (math.isfinite(rtol) and rtol > 0):
         raise ParameterError(f"{{rtol}} must be positive and finite, got {rtol!r}", "rtol")
     _check_options(model, dict(options or {}))
-    R = scene.require_shear_box()
+    scene.require_shear_box()
     candidates = list(MODELS) if model == "auto" else [lookup(MODELS, model, "model").name]
     why: list[str] = []
-    clustering = scene.clustering_ratio
     ns_model_failed: str | None = None  # the Navier-Stokes models share one model error
     for name in candidates:
         spec = MODELS[name]
@@ -553,22 +611,9 @@ def solve(
         if ns_model_failed is not None and navier_stokes:
             why.append(f"{name}: the same Navier-Stokes model error as {ns_model_failed}")
             continue
-        if ask not in spec.asks:
-            why.append(f"{name}: cannot answer '{ask}' (it answers {', '.join(spec.asks)})")
-            continue
-        if spec.one_dimensional and scene.clusters_at_every_length:
-            c = scene.transport
-            why.append(
-                f"{name}: kappa* = {c.kappa_star:.4g} <= mu* = {c.mu_star:.4g} at alpha "
-                f"{scene.alpha:g}, d {scene.dim}: the HCS clusters at every length (no "
-                f"clustering length), so the 1D shear ansatz fails"
-            )
-            continue
-        if spec.one_dimensional and clustering is not None and R > clustering:
-            why.append(
-                f"{name}: L/L_c = {R:.4g} exceeds the longitudinal threshold "
-                f"{clustering:.4g}: the 1D shear ansatz fails"
-            )
+        refusal = _inapplicable(spec, scene, ask)
+        if refusal is not None:
+            why.append(f"{name}: {refusal}")
             continue
         plan = None
         if name == "dsmc":
@@ -604,34 +649,16 @@ def solve(
         modelled = {k: _model_error(name, scene, k, values[k]) for k in observables}
         numeric = {k: float(numerical.get(k, math.nan)) for k in observables}
         if rtol is not None:
-            total = {k: numeric[k] + modelled[k] for k in observables}
-            unknown = [k for k in observables if not math.isfinite(total[k])]
-            if any(not math.isfinite(modelled[k]) for k in unknown) and navier_stokes:
+            meets, verdict, model_fails = _verdict(scene, values, numeric, modelled, rtol)
+            if model_fails and navier_stokes:
                 ns_model_failed = name
-            if unknown:
-                why.append(
-                    f"{name}: the error of {', '.join(unknown)} is unknown here "
-                    f"(not measured at alpha {scene.alpha:g}, d {scene.dim}, L/L_c {R:.4g})"
-                )
+            why.append(f"{name}: {verdict}")
+            if not meets:
                 continue
-            worst = max(observables, key=lambda k: total[k] / abs(values[k]))
-            rel = total[worst] / abs(values[worst])
-            if rel > rtol:
-                why.append(f"{name}: {worst} error {rel:.2g} > rtol {rtol:g}")
-                if navier_stokes and modelled[worst] / abs(values[worst]) > rtol:
-                    ns_model_failed = name
-                continue
-            why.append(f"{name}: {worst} error {rel:.2g} <= rtol {rtol:g}: chosen")
         else:
             why.append(f"{name}: chosen (no rtol requested)" if model == "auto" else name)
-        ds = inner.dataset.copy() if inner is not None else xr.Dataset()
         chosen = tuple(sorted((options or {}).items()))
         request = SolveRequest(ask, rtol, model, fid, budget_s, tuple(observables), chosen)
-        # the chosen model's own configuration stays beside the request's
-        for key in ("config_json", "config_type"):
-            if key in ds.attrs:
-                ds.attrs[f"model_{key}"] = ds.attrs.pop(key)
-        ds.attrs.update(metadata(request, model_used=name, why=json.dumps(why)))
         return SolveResult(
             scene=scene,
             config=request,
@@ -641,7 +668,7 @@ def solve(
             errors={k: numeric[k] + modelled[k] for k in observables},
             wall_s=time.perf_counter() - t0,
             cost={"expected_cost_s": cost},
-            dataset=ds,
+            dataset=_answer_dataset(inner, request, name, why),
             model=name,
             why=why,
             numerical_errors=numeric,

@@ -623,7 +623,14 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
         values=values,
         errors=errors,
         wall_s=wall_s,
-        cost={"steps": steps, "s_final": s_final, "compile_s": compile_s},
+        cost={
+            "steps": steps,
+            "s_final": s_final,
+            "compile_s": compile_s,
+            # py-pde's own split of the run: stepping, and the trackers' handling
+            "solver_s": float(info.get("profiler", {}).get("solver", math.nan)),
+            "tracker_s": float(info.get("profiler", {}).get("tracker", math.nan)),
+        },
         dataset=ds,
         extra=extra,
         state=final,

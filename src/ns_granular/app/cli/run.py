@@ -57,11 +57,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ns_granular.core.io import write_dataset
     from ns_granular.core.theory import free_shear_state
     from ns_granular.navier_stokes.evolve import EvolveResult
+    from ns_granular.navier_stokes.schemes import get_scheme
 
     scene = scene_from_args(args, default_L=DEFAULT_L)
     th = free_shear_state(scene.alpha, scene.dim, L_over_Lc=scene.require_shear_box())
-    from ns_granular.navier_stokes.schemes import get_scheme
-
     # the grid --grid's help names (the scheme's default), not solve's fidelity preset
     grid = get_scheme(args.scheme).default_grid if args.grid is None else args.grid
     options = {"scheme": args.scheme, "grid": grid}
@@ -92,14 +91,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"L/L_c = {th.L_over_Lc:.4g}",
     )
     png = save_figure(fig, out / "profiles.png")
-    o = res.observables
-    rows = [
-        ("A_n", o.A_n, th.A),
-        ("A_T", o.A_T, th.A),
-        ("omega_tilde", o.omega_tilde, th.omega_tilde),
-        ("cooling_ratio", o.cooling_ratio, th.cooling_ratio),
-        ("energy_ratio", o.energy_ratio, th.energy_ratio),
-    ]
     dsmc = None if args.no_dsmc else dsmc_column(scene, args, out)
     ok = dsmc is None or dsmc.success
     if args.json:
@@ -113,11 +104,29 @@ def cmd_run(args: argparse.Namespace) -> int:
         if dsmc is not None:
             payload["dsmc"] = {**dsmc.summary(), "fidelity": dsmc_fidelity_description("fast")}
         print(json.dumps(jsonable_tree(payload), default=float))
-        return 0 if ok else EXIT_NOT_CONVERGED
-    grid = res.config.grid
+    else:
+        print_run_table(scene, ns, th, dsmc)
+        print(f"  wrote {nc} and {png}" + ("" if dsmc is None else f" and {out / 'dsmc.nc'}"))
+    return 0 if ok else EXIT_NOT_CONVERGED
+
+
+def print_run_table(scene: Any, ns: Any, th: Any, dsmc: Any) -> None:
+    """The main job's text table: Navier-Stokes (``solve``'s answer ``ns``) with its
+    numerical and model errors, the theory ``th`` and the DSMC column, if any."""
+    from ns_granular.app.solve import dsmc_fidelity_description
+
+    res = ns.inner
+    o = res.observables
+    rows = [
+        ("A_n", o.A_n, th.A),
+        ("A_T", o.A_T, th.A),
+        ("omega_tilde", o.omega_tilde, th.omega_tilde),
+        ("cooling_ratio", o.cooling_ratio, th.cooling_ratio),
+        ("energy_ratio", o.energy_ratio, th.energy_ratio),
+    ]
     print(
-        f"Free shear state: {scene.describe()}, 1D Navier-Stokes, {args.scheme} scheme on "
-        f"{grid} points"
+        f"Free shear state: {scene.describe()}, 1D Navier-Stokes, {res.config.scheme} scheme "
+        f"on {res.config.grid} points"
     )
     head = (
         f"  {'quantity':<14} {'Navier-Stokes':>14} {'numerical':>9} {'model':>9} "
@@ -148,8 +157,6 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"  DSMC ({dsmc_fidelity_description('fast')}), not included in +-, the standard "
             f"error; {dsmc.message}; {dsmc.wall_s:.0f} s"
         )
-    print(f"  wrote {nc} and {png}" + ("" if dsmc is None else f" and {out / 'dsmc.nc'}"))
-    return 0 if ok else EXIT_NOT_CONVERGED
 
 
 def dsmc_column(scene: Any, args: argparse.Namespace, out: Any) -> Any:
