@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 
 from dsmc.core import DSMCConfig, DSMCSimulation, DSMCState, get_collision_scheme
 from dsmc.samplers import HCSSampler, Sampler
+from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.io import atomic_write_bytes, metadata
 from ns_granular.core.results import RunResult
 from ns_granular.core.theory import hcs_cooling_per_collision
@@ -74,23 +75,6 @@ RUNNER_KEYS = (
 TAU_BAR = (
     "{desc}: {n:.0f}/{total:.0f} collisions per particle |{bar}| {elapsed}<{remaining}{postfix}"
 )
-
-
-class RunInterrupted(RuntimeError):
-    """The run was stopped by SIGINT / SIGTERM (after writing a checkpoint if set).
-
-    Attributes
-    ----------
-    checkpoint
-        The checkpoint written before stopping, or ``None`` when the run had none.
-    tau
-        Collisions per particle reached.
-    """
-
-    def __init__(self, message: str, *, checkpoint: Path | None, tau: float) -> None:
-        super().__init__(message)
-        self.checkpoint = checkpoint
-        self.tau = tau
 
 
 @contextmanager

@@ -23,7 +23,9 @@ from ns_granular.app.cli.common import (
     VersionAction,
     check_outputs,
     error_text,
+    interrupt_message,
 )
+from ns_granular.core.interrupts import RunInterrupted
 
 __all__ = ["build_parser", "main"]
 
@@ -80,10 +82,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         check_outputs(args)
         return int(args.handler(args))
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, RunInterrupted) as exc:
         if debug:
             raise
-        print(f"{name}: interrupted (Ctrl-C); nothing was written", file=sys.stderr)
+        print(f"{name}: {interrupt_message(args, exc)}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except ValueError as exc:
         if debug:

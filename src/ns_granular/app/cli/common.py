@@ -14,6 +14,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.names import RHEOLOGY_NAMES, ROUNDING_NAMES, SCHEME_NAMES
 from ns_granular.core.validate import ParameterError
 
@@ -44,6 +45,22 @@ FIELD_OPTIONS = {
 }
 #: Field names that open the library's plain ValueErrors (``grid = 32 is even``).
 OPENING_FIELDS = ("L_over_Lc", "L", "alpha", "dim", "grid", "s_max", "wall_budget_s", "seed")
+
+
+def interrupt_message(args: argparse.Namespace, exc: BaseException) -> str:
+    """What a stopped command kept, and what the user can do next (only what works)."""
+    if args.command == "sweep":
+        return (
+            f"interrupted (Ctrl-C); finished members are kept in {args.dir}/members; "
+            f"run the same command to resume"
+        )
+    if not isinstance(exc, RunInterrupted):
+        return "interrupted (Ctrl-C); nothing was written"
+    if exc.checkpoint is None:
+        return f"{exc}; to be able to resume, run with --checkpoint FILE"
+    if getattr(args, "scene", None) == "hcs":  # dsmc hcs resumes from a named file
+        return f"{exc}; continue with the same command and --resume {exc.checkpoint}"
+    return f"{exc}; continue with the same command and --resume"
 
 
 def show_progress(args: argparse.Namespace) -> bool:

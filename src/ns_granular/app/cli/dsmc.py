@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 from ns_granular.app.cli.common import (
     DEFAULT_L,
-    EXIT_INTERRUPTED,
     Parser,
     add_parallel,
     add_rounding,
@@ -156,7 +154,7 @@ def add_parser(sub: Any) -> None:
 def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
     """``ns-granular dsmc hcs``: DSMC of the homogeneous cooling state against theory."""
     from dsmc.core import DSMCConfig  # lazy: dsmc may import ns_granular, not the reverse
-    from dsmc.run import RunInterrupted, run_hcs
+    from dsmc.run import run_hcs
     from ns_granular.core.scene import Scene
 
     if args.L is None:
@@ -173,23 +171,14 @@ def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
         rounding=args.rounding,
         parallel=args.parallel,
     )
-    try:
-        res = run_hcs(
-            cfg,
-            args.tau,
-            checkpoint=args.checkpoint,
-            checkpoint_every=args.checkpoint_every,
-            resume=args.resume,
-            progress=show_progress(args),
-        )
-    except RunInterrupted as err:
-        advice = (
-            f"continue with the same command and --resume {err.checkpoint}"
-            if err.checkpoint is not None
-            else "to be able to resume, run with --checkpoint FILE"
-        )
-        print(f"ns-granular dsmc hcs: {err}; {advice}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    res = run_hcs(
+        cfg,
+        args.tau,
+        checkpoint=args.checkpoint,
+        checkpoint_every=args.checkpoint_every,
+        resume=args.resume,
+        progress=show_progress(args),
+    )
     res.extra.update(
         particles=cfg.particles, particles_per_cell=cfg.particles_per_cell, seed=cfg.seed
     )
@@ -229,7 +218,6 @@ def cmd_dsmc_viscosity(args: argparse.Namespace) -> int:
 def cmd_dsmc_shear(args: argparse.Namespace) -> int:
     """``ns-granular dsmc shear``: the free shear state measured by DSMC, with errors."""
     from dsmc.core import DSMCConfig
-    from dsmc.run import RunInterrupted
     from dsmc.shear import ShearConfig, measure_shear
     from ns_granular.core.validate import check_integer, check_positive
 
@@ -258,21 +246,12 @@ def cmd_dsmc_shear(args: argparse.Namespace) -> int:
         initial=args.initial,
         slabs=args.slabs,
     )
-    try:
-        res = measure_shear(
-            cfg,
-            seeds=args.seeds,
-            checkpoint=args.checkpoint,
-            checkpoint_every=args.checkpoint_every,
-            resume=args.resume,
-            progress=show_progress(args),
-        )
-    except RunInterrupted as err:
-        advice = (
-            "continue with the same command and --resume"
-            if err.checkpoint is not None
-            else "to be able to resume, run with --checkpoint FILE"
-        )
-        print(f"ns-granular dsmc shear: {err}; {advice}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    res = measure_shear(
+        cfg,
+        seeds=args.seeds,
+        checkpoint=args.checkpoint,
+        checkpoint_every=args.checkpoint_every,
+        resume=args.resume,
+        progress=show_progress(args),
+    )
     return emit(res, args, title="DSMC free shear state")

@@ -9,7 +9,6 @@ from typing import Any
 
 from ns_granular.app.cli.common import (
     DEFAULT_DIM,
-    EXIT_INTERRUPTED,
     EXIT_NOT_CONVERGED,
     jsonable_tree,
     show_progress,
@@ -111,23 +110,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         window=args.window,
         settle=args.settle,
     )
-    from dsmc.run import RunInterrupted
-
-    try:
-        ds = run_sweep(
-            cfg,
-            args.dir,
-            scheduler=args.scheduler,
-            workers=args.workers,
-            progress=show_progress(args),
-        )
-    except (KeyboardInterrupt, RunInterrupted):
-        print(
-            f"ns-granular sweep: interrupted (Ctrl-C); finished members are kept in "
-            f"{args.dir}/members; run the same command to resume",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
+    ds = run_sweep(
+        cfg, args.dir, scheduler=args.scheduler, workers=args.workers, progress=show_progress(args)
+    )
     if args.out:
         from ns_granular.core.io import write_dataset
 

@@ -1,0 +1,26 @@
+"""The stop of a run by a signal: light, so that the command line can catch it
+without importing the models."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["RunInterrupted"]
+
+
+class RunInterrupted(RuntimeError):
+    """The run was stopped by SIGINT / SIGTERM, after writing its checkpoint if it had
+    one.
+
+    Attributes
+    ----------
+    checkpoint
+        The checkpoint written before stopping, or ``None`` when the run had none.
+    tau
+        How far the run got, in collisions per particle.
+    """
+
+    def __init__(self, message: str, *, checkpoint: Path | None, tau: float) -> None:
+        super().__init__(message)
+        self.checkpoint = checkpoint
+        self.tau = tau
