@@ -33,7 +33,7 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.app.plotting import save_figure
+from ns_granular.app.plotting import alpha_colour, draw_dsmc_points, save_figure
 from ns_granular.app.sweep import SweepConfig, merge, run_sweep
 from ns_granular.core.io import read_dataset, write_dataset
 
@@ -465,19 +465,11 @@ def _panel(ax, ds: xr.Dataset, key: str, label: str, fine: np.ndarray) -> None:
     """One of Figs. 4-7 on ``ax``: DSMC points, Navier-Stokes, paper and WNL lines."""
     from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
 
-    colours = dict(zip(ds["alpha"].values, ("C0", "C1", "C2", "C3"), strict=False))
     th_key = "A" if key in ("A_n", "A_T") else key
     for a in ds["alpha"].values:
-        c = colours[a]
+        c = alpha_colour(a)
         p = ds.sel(alpha=a)
-        ax.errorbar(
-            p["L_over_Lc"],
-            p[f"dsmc_{key}_mean"],
-            yerr=p[f"dsmc_{key}_sem"],
-            fmt="o",
-            color=c,
-            label=f"DSMC, alpha {a:g}",
-        )
+        draw_dsmc_points(ax, p, key, a)
         ax.plot(p["L_over_Lc"], p[f"newton_{key}"], "-", color=c, label=f"Navier-Stokes, {a:g}")
         paper = [getattr(free_shear_state(a, 2, L_over_Lc=r), th_key) for r in fine]
         wnl = [getattr(weakly_nonlinear_shear_state(a, 2, L_over_Lc=r), th_key) for r in fine]

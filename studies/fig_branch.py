@@ -22,7 +22,7 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.app.plotting import save_figure
+from ns_granular.app.plotting import alpha_colour, save_figure
 from ns_granular.core.io import read_dataset, write_dataset
 from ns_granular.core.scene import Scene
 from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
@@ -67,7 +67,9 @@ def plot(path: str, png: str) -> None:
         paper = [free_shear_state(float(a), 2, L_over_Lc=r) for r in Rt]
         wnl = [weakly_nonlinear_shear_state(float(a), 2, L_over_Lc=r) for r in Rt]
         for ax, key in zip(axes[:3], labels, strict=False):
-            line = ax.plot(R, b[key].values, "o", ms=3, label=f"NS, alpha = {a}")[0]
+            line = ax.plot(
+                R, b[key].values, "o", ms=3, color=alpha_colour(a), label=f"NS, alpha = {a}"
+            )[0]
             ax.plot(
                 Rt,
                 [getattr(p, "A" if key == "A_n" else key) for p in paper],
@@ -83,7 +85,9 @@ def plot(path: str, png: str) -> None:
                 lw=1,
             )
             ax.set_title(labels[key])
-        axes[3].plot(R, b["lead_eig"].values, "o-", ms=3, label=f"alpha = {a}")
+        axes[3].plot(
+            R, b["lead_eig"].values, "o-", ms=3, color=alpha_colour(a), label=f"alpha = {a}"
+        )
     axes[3].axhline(0, color="k", lw=0.5)
     axes[3].set_title("leading eigenvalue (1D, u_x included)")
     axes[0].legend(fontsize=7, title="solid: paper, dashed: WNL", title_fontsize=7)

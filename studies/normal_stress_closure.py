@@ -32,7 +32,7 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.app.plotting import save_figure
+from ns_granular.app.plotting import alpha_colour, draw_dsmc_points, save_figure
 from ns_granular.core.io import read_dataset, write_dataset
 from ns_granular.core.scene import Scene
 from ns_granular.core.transport import eta_star
@@ -209,7 +209,6 @@ def plot(branch_ds: xr.Dataset, dsmc_path: Path, out: Path) -> list[Path]:
     sweep = read_dataset(dsmc_path) if dsmc_path.exists() else None
     paths = []
     styles = {"newtonian": "-", "maxwell": "--", "burnett": ":"}
-    colours = dict(zip(branch_ds["alpha"].values, ("C0", "C1", "C2"), strict=False))
     for key, label in (
         ("A_n", "A_n"),
         ("A_T", "A_T"),
@@ -220,7 +219,7 @@ def plot(branch_ds: xr.Dataset, dsmc_path: Path, out: Path) -> list[Path]:
         fig = Figure(figsize=(5.2, 3.8), layout="constrained")
         ax = fig.subplots()
         for a in branch_ds["alpha"].values:
-            c = colours[a]
+            c = alpha_colour(a)
             for rh in RHEOLOGIES:
                 p = branch_ds.sel(rheology=rh, alpha=a)
                 ax.plot(
@@ -242,16 +241,7 @@ def plot(branch_ds: xr.Dataset, dsmc_path: Path, out: Path) -> list[Path]:
                     label="maxwell, pressure only" if a == branch_ds["alpha"].values[0] else None,
                 )
             if sweep is not None and a in sweep["alpha"].values:
-                s = sweep.sel(alpha=a)
-                ax.errorbar(
-                    s["L_over_Lc"],
-                    s[f"dsmc_{key}_mean"],
-                    yerr=s[f"dsmc_{key}_sem"],
-                    fmt="o",
-                    color=c,
-                    ms=4,
-                    label=f"DSMC, alpha {a:g}",
-                )
+                draw_dsmc_points(ax, sweep.sel(alpha=a), key, a, ms=4)
         ax.set_xlabel("L / L_c")
         ax.set_ylabel(label)
         ax.set_title(f"{label}: closures (lines) and DSMC (points)", fontsize=8)

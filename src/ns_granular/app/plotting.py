@@ -18,7 +18,40 @@ from matplotlib.figure import Figure
 from ns_granular.core.io import atomic_write_bytes
 from ns_granular.core.theory import FreeShearTheory
 
-__all__ = ["plot_profiles", "plot_velocity_fields", "save_figure"]
+__all__ = [
+    "alpha_colour",
+    "draw_dsmc_points",
+    "plot_profiles",
+    "plot_velocity_fields",
+    "save_figure",
+]
+
+#: One colour per restitution coefficient in every figure of the project.
+ALPHA_COLOURS = {0.99: "C4", 0.97: "C2", 0.95: "C1", 0.9: "C0", 0.8: "C3", 0.7: "C5"}
+#: Colours of the other alphas, in order of first use.
+OTHER_COLOURS = ("C6", "C7", "C8", "C9")
+
+
+def alpha_colour(alpha: float) -> str:
+    """The colour of restitution coefficient ``alpha``: the same in every figure."""
+    a = round(float(alpha), 4)
+    if a in ALPHA_COLOURS:
+        return ALPHA_COLOURS[a]
+    return OTHER_COLOURS[round(a * 1e4) % len(OTHER_COLOURS)]
+
+
+def draw_dsmc_points(ax: Any, points: Any, key: str, alpha: float, **style: Any) -> None:
+    """The DSMC's ``<key>_mean`` +- ``<key>_sem`` of a merged sweep at one alpha against
+    L/L_c (``points``: the sweep at that alpha, variables ``dsmc_<key>_mean``, ...)."""
+    ax.errorbar(
+        points["L_over_Lc"],
+        points[f"dsmc_{key}_mean"],
+        yerr=points[f"dsmc_{key}_sem"],
+        fmt="o",
+        color=alpha_colour(alpha),
+        label=f"DSMC, alpha {alpha:g}",
+        **style,
+    )
 
 
 def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 120) -> Path:

@@ -161,6 +161,18 @@ def add_parallel(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_cells(parser: argparse.ArgumentParser, cell_size: float, dt: float) -> None:
+    """``--cell-size`` and ``--dt`` of a DSMC command, with its defaults."""
+    parser.add_argument(
+        "--cell-size",
+        type=float,
+        default=cell_size,
+        dest="cell_size",
+        help="DSMC collision-cell side in mean free paths",
+    )
+    parser.add_argument("--dt", type=float, default=dt, help="DSMC time step in mean free times")
+
+
 def add_rounding(parser: argparse.ArgumentParser) -> None:
     """``--rounding``: how a cell's fractional number of NTC candidates is rounded."""
     parser.add_argument(

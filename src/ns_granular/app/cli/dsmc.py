@@ -8,6 +8,7 @@ from typing import Any
 from ns_granular.app.cli.common import (
     DEFAULT_L,
     Parser,
+    add_cells,
     add_parallel,
     add_rounding,
     add_scene_args,
@@ -32,14 +33,7 @@ def add_parser(sub: Any) -> None:
         default=None,
         help="box side in lambda (default: 0.8 L_c, below the shear instability)",
     )
-    h.add_argument(
-        "--cell-size",
-        type=float,
-        default=0.5,
-        dest="cell_size",
-        help="collision-cell side in mean free paths",
-    )
-    h.add_argument("--dt", type=float, default=0.15, help="time step in mean free times")
+    add_cells(h, 0.5, 0.15)
     h.add_argument("--seed", type=int, default=0, help="seed of the (first) run")
     h.add_argument("--out", default=None, help="netCDF file of the run")
     h.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
@@ -105,14 +99,7 @@ def add_parser(sub: Any) -> None:
         dest="per_cell",
         help="particles per collision cell (default 10; or give --particles)",
     )
-    sh.add_argument(
-        "--cell-size",
-        type=float,
-        default=0.25,
-        dest="cell_size",
-        help="collision-cell side in mean free paths",
-    )
-    sh.add_argument("--dt", type=float, default=0.1, help="time step in mean free times")
+    add_cells(sh, 0.25, 0.1)
     sh.add_argument("--seed", type=int, default=0, help="seed of the (first) run")
     sh.add_argument("--seeds", type=int, default=1, help="seeds seed, seed+1, ...")
     sh.add_argument(

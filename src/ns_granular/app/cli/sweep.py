@@ -10,6 +10,7 @@ from typing import Any
 from ns_granular.app.cli.common import (
     DEFAULT_DIM,
     EXIT_NOT_CONVERGED,
+    add_cells,
     jsonable_tree,
     show_progress,
 )
@@ -38,14 +39,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--seeds", type=int, default=1, help="DSMC seeds per point")
     p.add_argument("--seed", type=int, default=0, help="first seed")
-    p.add_argument(
-        "--cell-size",
-        type=float,
-        default=0.25,
-        dest="cell_size",
-        help="DSMC collision-cell side in mean free paths",
-    )
-    p.add_argument("--dt", type=float, default=0.1, help="DSMC time step in mean free times")
+    add_cells(p, 0.25, 0.1)
     p.add_argument(
         "--per-cell",
         type=float,
