@@ -211,3 +211,37 @@ def test_library_fields_map_to_real_options() -> None:
 
     flags = {f for _, _, a in _options(build_parser()) for f in a.option_strings}
     assert set(FIELD_OPTIONS.values()) <= flags
+
+
+def test_branch_plot(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    png = tmp_path / "branch.png"
+    assert main(["branch", "--to", "1.3", "--grid", "15", "--plot", str(png), "--json"]) == 0
+    assert png.stat().st_size > 10_000
+    assert json.loads(capsys.readouterr().out)["success"] is True
+
+
+def test_run_places_the_dsmc_profiles_at_the_pde_phase() -> None:
+    """The DSMC's aligned profiles (u ~ sin k x, x in mean free paths) land on the
+    PDE's convention u ~ sin k_m (l - l0) in the scaled length, across the wrap."""
+    from types import SimpleNamespace
+
+    import numpy as np
+    import xarray as xr
+
+    from ns_granular.app.cli.run import dsmc_profiles
+    from ns_granular.core.scene import Scene
+
+    scene = Scene(0.95, 2, L=39.0)
+    slabs = 64
+    x_lambda = (np.arange(slabs) + 0.5) * scene.L / slabs
+    u = np.sin(2 * np.pi * x_lambda / scene.L)
+    ds = xr.Dataset(
+        {"profile_u": ("x_slab", u), "profile_n": ("x_slab", 1 - 0.1 * u**2)}
+        | {"profile_T": ("x_slab", 1 + 0.1 * u**2)},
+        coords={"x_slab": x_lambda},
+    )
+    phase = 0.37 * scene.l_M
+    ns = SimpleNamespace(observables=SimpleNamespace(phase=phase))
+    x, fields = dsmc_profiles(SimpleNamespace(dataset=ds), scene, ns)
+    assert np.all(np.diff(x) > 0) and 0 <= x[0] and x[-1] < scene.l_M
+    np.testing.assert_allclose(fields["uy"], np.sin(scene.k_m * (x - phase)), atol=1e-12)

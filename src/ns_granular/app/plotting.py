@@ -13,17 +13,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import xarray as xr
 from matplotlib.figure import Figure
 
 from ns_granular.core.io import atomic_write_bytes
 from ns_granular.core.theory import FreeShearTheory
 
 __all__ = [
+    "BRANCH_KEYS",
     "alpha_colour",
     "draw_dsmc_points",
+    "plot_branches",
     "plot_profiles",
     "plot_velocity_fields",
     "save_figure",
+    "stack_branches",
 ]
 
 #: One colour per restitution coefficient in every figure of the project.
@@ -69,10 +73,13 @@ def plot_profiles(
     *,
     phase: float = 0.0,
     title: str = "",
+    others: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]] | None = None,
 ) -> Figure:
     """Profiles n~, T~, u~_y along the gradient (scaled units) with the theory's curves.
 
-    ``phase`` shifts the theory so that its velocity node sits where the data's does.
+    ``phase`` shifts the theory so that its velocity node sits where the data's does;
+    ``others`` adds profiles by label (a DSMC's: positions and fields ``n``, ``T``,
+    ``uy`` at the same phase).
     """
     fig = Figure(figsize=(7.5, 6.5))
     axes = fig.subplots(3, 1, sharex=True)
@@ -81,6 +88,8 @@ def plot_profiles(
     prof = theory.profiles(xt - phase) if theory is not None else None
     for ax, key in zip(axes, ("n", "T", "uy"), strict=True):
         ax.plot(x, fields[key], "o", ms=3, label="Navier-Stokes (PDE)")
+        for label, (xo, fo) in (others or {}).items():
+            ax.plot(xo, fo[key], "-", lw=0.8, alpha=0.8, label=label)
         if prof is not None:
             ax.plot(xt, prof[key], "-", lw=1.2, label="theory, eqs. 3.19-3.21")
         ax.set_ylabel(labels[key])
@@ -131,4 +140,70 @@ def plot_velocity_fields(
         ax.set_visible(False)
     if title:
         fig.suptitle(title)
+    return fig
+
+
+#: The variables of a branch that :func:`plot_branches` draws.
+BRANCH_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "L_over_Lc", "stable")
+
+
+def stack_branches(branches: dict[float, xr.Dataset]) -> xr.Dataset:
+    """Branch datasets (:class:`~ns_granular.navier_stokes.continuation.BranchResult`'s)
+    by alpha as one over ``(alpha, point)``, with the leading eigenvalue ``lead_eig``."""
+    parts = []
+    for a, ds in branches.items():
+        part = ds[list(BRANCH_KEYS)].assign(lead_eig=ds["eig_real"].isel(mode=0))
+        parts.append(
+            part.expand_dims(alpha=[a]).assign_coords(point=np.arange(part.sizes["point"]))
+        )
+    return xr.concat(parts, dim="alpha", join="outer")
+
+
+def plot_branches(ds: xr.Dataset) -> Figure:
+    """Figs. 4, 6 and 7 of full Navier-Stokes: branches over ``(alpha, point)``
+    (:func:`stack_branches`) against the paper's and the weakly nonlinear theory, and
+    the leading eigenvalue along each branch."""
+    from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
+
+    fig = Figure(figsize=(10, 7), layout="constrained")
+    axes = fig.subplots(2, 2).ravel()
+    labels = {
+        "A_n": "A_n (Fig. 4)",
+        "omega_tilde": "omega~ (Fig. 6)",
+        "cooling_ratio": "zeta*_S / zeta* (Fig. 7)",
+    }
+    for a in ds["alpha"].values:
+        b = ds.sel(alpha=a).dropna("point", subset=["L_over_Lc"])
+        R = b["L_over_Lc"].values
+        Rt = np.linspace(1.0005, float(R.max()), 200)
+        paper = [free_shear_state(float(a), 2, L_over_Lc=r) for r in Rt]
+        wnl = [weakly_nonlinear_shear_state(float(a), 2, L_over_Lc=r) for r in Rt]
+        for ax, key in zip(axes[:3], labels, strict=False):
+            line = ax.plot(
+                R, b[key].values, "o", ms=3, color=alpha_colour(a), label=f"NS, alpha = {a}"
+            )[0]
+            ax.plot(
+                Rt,
+                [getattr(p, "A" if key == "A_n" else key) for p in paper],
+                "-",
+                color=line.get_color(),
+                lw=1,
+            )
+            ax.plot(
+                Rt,
+                [getattr(w, "A" if key == "A_n" else key) for w in wnl],
+                "--",
+                color=line.get_color(),
+                lw=1,
+            )
+            ax.set_title(labels[key])
+        axes[3].plot(
+            R, b["lead_eig"].values, "o-", ms=3, color=alpha_colour(a), label=f"alpha = {a}"
+        )
+    axes[3].axhline(0, color="k", lw=0.5)
+    axes[3].set_title("leading eigenvalue (1D, u_x included)")
+    axes[0].legend(fontsize=7, title="solid: paper, dashed: WNL", title_fontsize=7)
+    for ax in axes:
+        ax.set_xlabel("L / L_c")
+        ax.grid(alpha=0.3)
     return fig

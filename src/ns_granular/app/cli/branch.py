@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from ns_granular.app.cli.common import (
@@ -28,6 +29,11 @@ def add_parser(sub: Any) -> None:
         help="largest arclength step (rms field change)",
     )
     p.add_argument("--out", default=None, help="netCDF file of the branch")
+    p.add_argument(
+        "--plot",
+        default=None,
+        help="PNG of the branch against the theories, with its stability (Figs. 4, 6, 7)",
+    )
     p.set_defaults(handler=cmd_branch)
 
 
@@ -45,4 +51,9 @@ def cmd_branch(args: argparse.Namespace) -> int:
         ds_max=args.ds_max,
     )
     res = continue_branch(cfg, progress=show_progress(args))
+    if args.plot is not None:
+        from ns_granular.app.plotting import plot_branches, save_figure, stack_branches
+
+        fig = plot_branches(stack_branches({args.alpha: res.dataset}))
+        print(f"wrote {save_figure(fig, args.plot)}", file=sys.stderr)
     return emit(res, args, title="Shear branch")

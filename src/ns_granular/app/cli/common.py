@@ -294,6 +294,7 @@ def check_outputs(args: argparse.Namespace) -> None:
 
     for option, attr, is_dir in (
         ("--out", "out", False),
+        ("--plot", "plot", False),
         ("--checkpoint", "checkpoint", False),
         ("--out-dir", "out_dir", True),
         ("--dir", "dir", True),

@@ -79,6 +79,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     assert isinstance(res, EvolveResult)  # time integration always keeps its run
     out = Path(args.out_dir)
     nc = write_dataset(ns.dataset, out / "run.nc")
+    dsmc = None if args.no_dsmc else dsmc_column(scene, args, out)
     x = np.asarray(res.state.grid.axes_coords[0])
     n, _, uy, T = res.state.data
     fig = plot_profiles(
@@ -89,9 +90,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         phase=res.observables.phase,
         title=f"alpha = {scene.alpha}, d = {scene.dim}, L = {th.L:.4g} lambda, "
         f"L/L_c = {th.L_over_Lc:.4g}",
+        others=None if dsmc is None else {"DSMC (fast)": dsmc_profiles(dsmc, scene, res)},
     )
     png = save_figure(fig, out / "profiles.png")
-    dsmc = None if args.no_dsmc else dsmc_column(scene, args, out)
     ok = dsmc is None or dsmc.success
     if args.json:
         payload = {
@@ -157,6 +158,19 @@ def print_run_table(scene: Any, ns: Any, th: Any, dsmc: Any) -> None:
             f"  DSMC ({dsmc_fidelity_description('fast')}), not included in +-, the standard "
             f"error; {dsmc.message}; {dsmc.wall_s:.0f} s"
         )
+
+
+def dsmc_profiles(dsmc: Any, scene: Any, ns: Any) -> tuple[Any, dict[str, Any]]:
+    """The DSMC's aligned mean profiles in the PDE's scaled length, at its phase."""
+    import numpy as np
+
+    from ns_granular.core.units import l_per_lambda
+
+    ds = dsmc.dataset
+    x = (ds["x_slab"].values * l_per_lambda(scene.dim) + ns.observables.phase) % scene.l_M
+    order = np.argsort(x)  # the shift wraps around the periodic box
+    names = {"n": "profile_n", "T": "profile_T", "uy": "profile_u"}
+    return x[order], {k: ds[v].values[order] for k, v in names.items()}
 
 
 def dsmc_column(scene: Any, args: argparse.Namespace, out: Any) -> Any:
