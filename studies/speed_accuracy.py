@@ -147,7 +147,9 @@ def honesty(ds: xr.Dataset) -> tuple[int, int]:
 
 def plot(ds: xr.Dataset, png: Path) -> Path:
     fig = Figure(figsize=(9, 3.4), layout="constrained")
-    axes = fig.subplots(1, 3, sharey=True)
+    # one time axis for all scenes: comparable panels, and decade ticks even where a
+    # scene's times span less than a decade
+    axes = fig.subplots(1, 3, sharex=True, sharey=True)
     markers = dict(zip(MODELS, "osD^v*", strict=False))
     for ax, name in zip(axes, SCENES, strict=True):
         sel = ds["scene"].values == name
