@@ -94,6 +94,8 @@ VARIABLE_ATTRS: dict[str, tuple[str, str]] = {
     "ux": ("1", "flow velocity u_x over sqrt(T0 / m)"),
     "uy": ("1", "flow velocity u_y over sqrt(T0 / m)"),
     "T": ("1", "temperature over T0"),
+    "txx": ("1", "local P_xx/(n T): the normal stress along the gradient"),
+    "tyy": ("1", "local P_yy/(n T): the normal stress along the flow"),
 }
 
 

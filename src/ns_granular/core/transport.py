@@ -35,12 +35,14 @@ from ns_granular.core.validate import (
 
 __all__ = [
     "COEFFICIENT_MODELS",
+    "KineticRates",
     "TransportCoefficients",
     "c_star",
     "eta0",
     "eta_star",
     "kappa0",
     "kappa_star",
+    "kinetic_rates",
     "mu_star",
     "nu1_star",
     "nu2_star",
@@ -237,6 +239,70 @@ def _elastic(alpha: float, dim: int) -> TransportCoefficients:
     )
 
 
+@dataclass(frozen=True)
+class KineticRates:
+    r"""The reduced rates of a BGK-type kinetic model, chosen from Appendix A.
+
+    The model (``ns_granular.kinetic``) relaxes at :math:`\nu = \nu^* nT/\eta_0(T)` to
+    a target whose heat flux is :math:`(1 - \mathrm{Pr})\,q` and cools through a drag
+    at :math:`\zeta = \zeta^* nT/\eta_0(T)`.  Its Chapman-Enskog expansion gives
+
+    .. math::
+        \eta^*_K = \frac{1}{\nu^* + \zeta^*/2}, \quad
+        \kappa^*_K = \frac{d-1}{d\,(\mathrm{Pr}\,\nu^* - \zeta^*/2)}, \quad
+        \mu^*_K = \frac{\zeta^* \kappa^*_K}{\mathrm{Pr}\,\nu^*},
+
+    so :math:`\nu^* = 1/\eta^* - \zeta^*/2` makes :math:`\eta^*_K = \eta^*` exactly,
+    and the Shakhov model's Pr makes :math:`\kappa^*_K = \kappa^*` too.
+
+    Attributes
+    ----------
+    nu_star
+        Reduced relaxation rate.
+    prandtl
+        Prandtl factor of the heat-flux relaxation (1: BGK).
+    """
+
+    nu_star: float
+    prandtl: float
+
+    def coefficients(self, alpha: float, dim: int, model: str) -> TransportCoefficients:
+        """The model's own Navier-Stokes coefficients (its Chapman-Enskog limit)."""
+        z = float(zeta_star(alpha, dim))
+        kappa = (dim - 1) / (dim * (self.prandtl * self.nu_star - z / 2))
+        return TransportCoefficients(
+            alpha=alpha,
+            dim=dim,
+            c_star=0.0,  # the model's homogeneous cooling state is a Maxwellian
+            zeta_star=z,
+            eta_star=1 / (self.nu_star + z / 2),
+            kappa_star=kappa,
+            mu_star=z * kappa / (self.prandtl * self.nu_star),
+            model=model,
+        )
+
+
+def kinetic_rates(alpha: float, dim: int, *, prandtl_corrected: bool) -> KineticRates:
+    """The rates that give the model Appendix A's eta* (and kappa* if Pr-corrected)."""
+    z = float(zeta_star(alpha, dim))
+    nu = 1 / float(eta_star(alpha, dim)) - z / 2
+    if not prandtl_corrected:
+        return KineticRates(nu_star=nu, prandtl=1.0)
+    pr = ((dim - 1) / (dim * float(kappa_star(alpha, dim))) + z / 2) / nu
+    return KineticRates(nu_star=nu, prandtl=pr)
+
+
+def _bgk(alpha: float, dim: int) -> TransportCoefficients:
+    """The Navier-Stokes limit of the inelastic BGK model (Pr = 1)."""
+    return kinetic_rates(alpha, dim, prandtl_corrected=False).coefficients(alpha, dim, "bgk")
+
+
+def _shakhov(alpha: float, dim: int) -> TransportCoefficients:
+    """The Navier-Stokes limit of the inelastic Shakhov model (eta*, kappa* exact)."""
+    rates = kinetic_rates(alpha, dim, prandtl_corrected=True)
+    return rates.coefficients(alpha, dim, "shakhov")
+
+
 #: Registry of coefficient sets, looked up by name in :func:`transport_coefficients`.
 COEFFICIENT_MODELS: dict[str, Callable[[float, int], TransportCoefficients]] = registry(
     "coefficient",
@@ -244,6 +310,8 @@ COEFFICIENT_MODELS: dict[str, Callable[[float, int], TransportCoefficients]] = r
     {
         "granular": _granular,
         "elastic": _elastic,
+        "bgk": _bgk,
+        "shakhov": _shakhov,
     },
 )
 
@@ -262,7 +330,8 @@ def transport_coefficients(
     model
         ``"granular"``: Appendix A of the paper.  ``"elastic"``: the paper's comparison
         case of section IV, with eta* = kappa* = 1 and mu* = 0 but the inelastic cooling
-        rate zeta*(alpha).
+        rate zeta*(alpha).  ``"bgk"``, ``"shakhov"``: the Navier-Stokes limits of the
+        kinetic models (:class:`KineticRates`).
     """
     try:
         factory = COEFFICIENT_MODELS[model]

@@ -1,0 +1,7 @@
+"""Kinetic models of the free shear state: BGK-type equations solved deterministically.
+
+``model`` (the models, their registry, the phase-space grid and the numpy operator),
+``steady`` (the steady shear state, its error and its dataset).  Built on
+:mod:`ns_granular.core` only; independent of :mod:`ns_granular.navier_stokes` and
+:mod:`dsmc`.
+"""

@@ -1,0 +1,431 @@
+r"""BGK-type kinetic models of a dilute granular gas in the theta-rescaled frame.
+
+Units and frame are those of the Navier-Stokes side (the project's physics notes): the
+scaled length :math:`l` of eq. (3.1), the scaled time :math:`s` of eq. (3.2), the
+velocity :math:`c = v/\sqrt{\theta/m}` and the distribution
+:math:`\tilde f(l, c, s) = f\,\theta^{d/2}/n_H`, whose moments are
+:math:`\tilde n`, :math:`\tilde u` and :math:`\tilde T` of the Navier-Stokes fields.
+The physical model
+
+.. math::
+    \partial_t f + v\,\partial_x f = -\nu\,(f - f_K) + \frac{\zeta}{2}\,
+        \nabla_v\cdot\big((v - u) f\big), \qquad
+    \nu = \nu^*\frac{nT}{\eta_0(T)}, \quad \zeta = \zeta^*\frac{nT}{\eta_0(T)},
+
+becomes, with :math:`\beta = d\ln\theta/ds`,
+
+.. math::
+    \partial_s \tilde f + c_x\,\partial_l \tilde f =
+        \frac{\beta}{2}\nabla_c\cdot(c\tilde f)
+        + \zeta^*\tilde n\sqrt{\tilde T}\,\nabla_c\cdot\big((c - \tilde u)\tilde f\big)
+        - 2\nu^*\tilde n\sqrt{\tilde T}\,(\tilde f - \tilde f_K).
+
+The drag cools every state at exactly :math:`\zeta`, so the homogeneous cooling state is
+the Maxwellian with :math:`\beta = -2\zeta^*`.  The target :math:`f_K` is the local
+Maxwellian (BGK) or Shakhov's
+
+.. math::
+    f_K = f_M\Big[1 + (1-\mathrm{Pr})\frac{q\cdot V}{nT^2}
+          \Big(\frac{V^2}{(d+2)T} - 1\Big)\Big], \qquad V = c - u,
+
+whose heat flux is :math:`(1-\mathrm{Pr})\,q`.  The rates :math:`\nu^*, \mathrm{Pr}`
+come from :func:`ns_granular.core.transport.kinetic_rates`: the model's own
+Navier-Stokes limit has Appendix A's :math:`\eta^*` (and, for Shakhov, :math:`\kappa^*`);
+the coefficient sets ``"bgk"`` and ``"shakhov"`` of
+:data:`~ns_granular.core.transport.COEFFICIENT_MODELS` are that limit.
+
+For spheres the third velocity component is reduced out: the state holds
+:math:`g = \int f\,dc_z` and :math:`h = \int c_z^2 f\,dc_z`, which the equation maps onto
+themselves exactly (the drag and the frame's dilation give :math:`h` an extra
+:math:`-2 a h`).  A state is an array of shape ``(d - 1, nx, nv, nv)``: component,
+position, :math:`c_x`, :math:`c_y`.
+
+The discretisation is spectral in :math:`l` (an odd number of points, so that no
+Nyquist mode lacks its streaming) and a uniform velocity grid, with central differences
+for the velocity-space drift: by summation by parts its discrete mass, momentum and
+energy moments are those of the continuous operator, so the discrete drag conserves
+mass and momentum and removes exactly :math:`d\,nT\,\zeta` of energy.  The target is the
+sampled :math:`f_K` corrected by a Maxwellian times :math:`(1, V, V^2)` so that its
+discrete mass, momentum and energy are those of :math:`f`, to round-off.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ns_granular.core.names import KINETIC_MODEL_NAMES
+from ns_granular.core.registry import lookup, registry
+from ns_granular.core.transport import (
+    KineticRates,
+    TransportCoefficients,
+    kinetic_rates,
+    transport_coefficients,
+    zeta_star,
+)
+from ns_granular.core.validate import ParameterError, check_alpha, check_dim
+
+__all__ = [
+    "KINETIC_MODELS",
+    "KineticModel",
+    "Moments",
+    "PhaseGrid",
+    "kinetic_model",
+]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class KineticModel:
+    """One kinetic model at one ``alpha`` and ``dim`` (see the module docstring).
+
+    Attributes
+    ----------
+    name
+        Its name in :data:`KINETIC_MODELS`.
+    alpha, dim
+        Coefficient of restitution and dimension.
+    nu_star, prandtl, zeta_star
+        Reduced relaxation rate, Prandtl factor of the target, reduced cooling rate.
+    """
+
+    name: str
+    alpha: float
+    dim: int
+    nu_star: float
+    prandtl: float
+    zeta_star: float
+
+    @property
+    def coefficients(self) -> TransportCoefficients:
+        """The model's own Navier-Stokes coefficients (its Chapman-Enskog limit)."""
+        return transport_coefficients(self.alpha, self.dim, model=self.name)
+
+    def as_dict(self) -> dict[str, float | int | str]:
+        """Plain dictionary of the attributes (for output metadata)."""
+        return dict(asdict(self))
+
+
+def _variant(prandtl_corrected: bool) -> Callable[[float, int], KineticRates]:
+    def rates(alpha: float, dim: int) -> KineticRates:
+        return kinetic_rates(alpha, dim, prandtl_corrected=prandtl_corrected)
+
+    return rates
+
+
+#: The kinetic models by name: BGK (Pr = 1) and Shakhov (Pr from Appendix A's kappa*).
+KINETIC_MODELS: dict[str, Callable[[float, int], KineticRates]] = registry(
+    "kinetic model",
+    KINETIC_MODEL_NAMES,
+    {"bgk": _variant(False), "shakhov": _variant(True)},
+)
+
+
+def kinetic_model(name: str, alpha: float, dim: int) -> KineticModel:
+    """The model ``name`` of :data:`KINETIC_MODELS` at ``alpha`` and ``dim``."""
+    factory = lookup(KINETIC_MODELS, name, "kinetic model")
+    a, scalar = check_alpha(alpha)
+    if not scalar or not 0 < float(a) < 1:
+        msg = f"{{alpha}} = {alpha!r}: the kinetic model needs a scalar in (0, 1)"
+        raise ParameterError(msg, "alpha")
+    d = check_dim(dim)
+    rates = factory(float(a), d)
+    return KineticModel(
+        name=name,
+        alpha=float(a),
+        dim=d,
+        nu_star=rates.nu_star,
+        prandtl=rates.prandtl,
+        zeta_star=float(zeta_star(float(a), d)),
+    )
+
+
+@dataclass(frozen=True)
+class PhaseGrid:
+    """The phase-space grid: ``nx`` points on the periodic box, ``nv`` per velocity axis.
+
+    Parameters
+    ----------
+    dim
+        Dimension of the gas, 2 or 3 (3: the reduced pair ``g``, ``h``).
+    l_M
+        Box side in the scaled length of eq. (3.1).
+    nx
+        Points in space; odd.
+    nv
+        Velocity points per axis, covering ``[-c_max, c_max]`` uniformly.
+    c_max
+        Largest velocity in units of :math:`\\sqrt{\\theta/m}`.
+    """
+
+    dim: int
+    l_M: float
+    nx: int
+    nv: int
+    c_max: float
+    c: Array = field(init=False, repr=False, compare=False)
+    h: float = field(init=False, repr=False, compare=False)
+    k: Array = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        check_dim(self.dim)
+        if self.nx < 3 or self.nx % 2 == 0:
+            msg = f"{{nx}} = {self.nx}: the spectral grid needs an odd number of points >= 3"
+            raise ParameterError(msg, "nx")
+        if self.nv < 8:
+            msg = f"{{nv}} = {self.nv}: at least 8 velocity points per axis"
+            raise ParameterError(msg, "nv")
+        if not self.c_max > 0 or not self.l_M > 0:
+            msg = f"{{c_max}} = {self.c_max}, l_M = {self.l_M}: both must be positive"
+            raise ParameterError(msg, "c_max")
+        c = np.linspace(-self.c_max, self.c_max, self.nv)
+        object.__setattr__(self, "c", c)
+        object.__setattr__(self, "h", float(c[1] - c[0]))
+        k = 2 * math.pi * np.fft.rfftfreq(self.nx, d=self.l_M / self.nx)
+        object.__setattr__(self, "k", k)
+
+    @property
+    def shape(self) -> tuple[int, int, int, int]:
+        """Shape of a state: (component, position, c_x, c_y)."""
+        return (self.dim - 1, self.nx, self.nv, self.nv)
+
+    @property
+    def x(self) -> Array:
+        """Cell-centred positions in the scaled length."""
+        return (np.arange(self.nx) + 0.5) * self.l_M / self.nx
+
+    @property
+    def weight(self) -> float:
+        """Quadrature weight of one velocity cell."""
+        return self.h**2
+
+    def maxwellian(self, n: Array, u: Array, T: Array) -> Array:
+        """The local (in-plane) Maxwellian of each position, shape (nx, nv, nv)."""
+        vx = self.c[None, :, None] - u[:, 0, None, None]
+        vy = self.c[None, None, :] - u[:, 1, None, None]
+        T3 = T[:, None, None]
+        return n[:, None, None] / (2 * math.pi * T3) * np.exp(-(vx**2 + vy**2) / (2 * T3))
+
+    def state(self, n: Array, u: Array, T: Array) -> Array:
+        """The local-equilibrium state of given fields (``u`` of shape (nx, 2))."""
+        m = self.maxwellian(np.asarray(n), np.asarray(u), np.asarray(T))
+        parts = [m] if self.dim == 2 else [m, np.asarray(T)[:, None, None] * m]
+        return np.stack(parts)
+
+
+@dataclass(frozen=True)
+class Moments:
+    """The hydrodynamic moments of a state, per position.
+
+    Attributes
+    ----------
+    n, u, T
+        Density, flow velocity (shape (nx, 2)) and temperature.
+    P
+        In-plane pressure tensor, shape (nx, 2, 2).
+    q
+        In-plane heat flux, shape (nx, 2).
+    """
+
+    n: Array
+    u: Array
+    T: Array
+    P: Array
+    q: Array
+
+    @classmethod
+    def of(cls, f: Array, grid: PhaseGrid) -> Moments:
+        """The moments of the state ``f`` on ``grid``."""
+        w, c = grid.weight, grid.c
+        g = f[0]
+        n = w * g.sum(axis=(1, 2))
+        mx = w * np.einsum("xab,a->x", g, c)
+        my = w * np.einsum("xab,b->x", g, c)
+        u = np.stack([mx / n, my / n], axis=1)
+        vx = c[None, :, None] - u[:, 0, None, None]
+        vy = c[None, None, :] - u[:, 1, None, None]
+        P = np.empty((grid.nx, 2, 2))
+        P[:, 0, 0] = w * np.sum(vx * vx * g, axis=(1, 2))
+        P[:, 0, 1] = P[:, 1, 0] = w * np.sum(vx * vy * g, axis=(1, 2))
+        P[:, 1, 1] = w * np.sum(vy * vy * g, axis=(1, 2))
+        v2 = (vx**2 + vy**2) / 2
+        qx = w * np.sum(vx * v2 * g, axis=(1, 2))
+        qy = w * np.sum(vy * v2 * g, axis=(1, 2))
+        trace = P[:, 0, 0] + P[:, 1, 1]
+        if grid.dim == 3:
+            hz = f[1]
+            trace = trace + w * hz.sum(axis=(1, 2))
+            qx = qx + w * np.sum(vx * hz, axis=(1, 2)) / 2
+            qy = qy + w * np.sum(vy * hz, axis=(1, 2)) / 2
+        T = trace / (grid.dim * n)
+        return cls(n=n, u=u, T=T, P=P, q=np.stack([qx, qy], axis=1))
+
+
+def conserved(f: Array, grid: PhaseGrid) -> Array:
+    """Mass, momentum (x, y) and energy density at each position, shape (4, nx)."""
+    w, c = grid.weight, grid.c
+    g = f[0]
+    c2 = c[:, None] ** 2 + c[None, :] ** 2
+    e = w * np.einsum("xab,ab->x", g, c2) / 2
+    if grid.dim == 3:
+        e = e + w * f[1].sum(axis=(1, 2)) / 2
+    return np.stack(
+        [
+            w * g.sum(axis=(1, 2)),
+            w * np.einsum("xab,a->x", g, c),
+            w * np.einsum("xab,b->x", g, c),
+            e,
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class LocalFrame:
+    """Per-position quantities of the local terms: moments, peculiar velocities, the
+    local Maxwellian and the Gram matrix of its moment-matching basis."""
+
+    mom: Moments
+    vx: Array
+    vy: Array
+    maxwellian: Array
+    basis: Array
+    gram: Array
+
+    @classmethod
+    def of(cls, f: Array, grid: PhaseGrid) -> LocalFrame:
+        mom = Moments.of(f, grid)
+        c = grid.c
+        vx = c[None, :, None] - mom.u[:, 0, None, None]
+        vy = c[None, None, :] - mom.u[:, 1, None, None]
+        v2 = vx**2 + vy**2
+        m = grid.maxwellian(mom.n, mom.u, mom.T)
+        basis = np.stack(np.broadcast_arrays(np.ones_like(v2), vx, vy, v2))
+        gram = grid.weight * np.einsum("kxab,lxab,xab->xkl", basis, basis, m)
+        return cls(mom, vx, vy, m, basis, gram)
+
+    def moments(self, f: Array, grid: PhaseGrid) -> Array:
+        r"""Mass, peculiar momentum and :math:`\sum V^2 g (+ \sum h)`, shape (nx, 4)."""
+        out = grid.weight * np.einsum("kxab,xab->xk", self.basis, f[0])
+        if grid.dim == 3:
+            out[:, 3] += grid.weight * f[1].sum(axis=(1, 2))
+        return out
+
+    def match(self, f: Array, want: Array, grid: PhaseGrid) -> Array:
+        """``f`` plus the Maxwellian times (1, V, V^2) that gives it the moments ``want``."""
+        a = np.linalg.solve(self.gram, (want - self.moments(f, grid))[..., None])[..., 0]
+        out = f.copy()
+        out[0] += self.maxwellian * np.einsum("xk,kxab->xab", a, self.basis)
+        return out
+
+
+def target(frame: LocalFrame, f: Array, model: KineticModel, grid: PhaseGrid) -> Array:
+    """The relaxation target :math:`f_K`, with the conserved moments of ``f`` exactly."""
+    d, mom = grid.dim, frame.mom
+    v2 = frame.vx**2 + frame.vy**2
+    T3 = mom.T[:, None, None]
+    qv = mom.q[:, 0, None, None] * frame.vx + mom.q[:, 1, None, None] * frame.vy
+    b = (1 - model.prandtl) * qv / (mom.n[:, None, None] * T3**2)
+    m = frame.maxwellian
+    parts = [m * (1 + b * ((v2 + (d - 2) * T3) / ((d + 2) * T3) - 1))]
+    if d == 3:
+        parts.append(T3 * m * (1 + b * ((v2 + 3 * T3) / ((d + 2) * T3) - 1)))
+    return frame.match(np.stack(parts), frame.moments(f, grid), grid)
+
+
+def velocity_drift(frame: LocalFrame, f: Array, A: Array, B: Array, grid: PhaseGrid) -> Array:
+    r"""The velocity-space drift :math:`\nabla_c\cdot((A c - B) f)` with the reduced
+    :math:`-2Ah` of spheres; ``A`` of shape (nx,), ``B`` of shape (nx, 2).
+
+    Central differences, with the Maxwellian moment match restoring the moments that
+    the finite velocity grid truncates: no mass, momentum :math:`-\sum a f` and
+    :math:`\sum V^2` moment :math:`-2\sum (V\cdot a) f - 2A\sum h`, to round-off.
+    """
+    c, h, w = grid.c, grid.h, grid.weight
+    ax = A[:, None, None] * c[None, :, None] - B[:, 0, None, None]
+    ay = A[:, None, None] * c[None, None, :] - B[:, 1, None, None]
+    out = np.empty_like(f)
+    for i in range(f.shape[0]):
+        fx = np.pad(ax * f[i], ((0, 0), (1, 1), (0, 0)))
+        fy = np.pad(ay * f[i], ((0, 0), (0, 0), (1, 1)))
+        out[i] = (fx[:, 2:, :] - fx[:, :-2, :] + fy[:, :, 2:] - fy[:, :, :-2]) / (2 * h)
+    want = np.zeros((grid.nx, 4))
+    want[:, 1] = -w * np.sum(ax * f[0], axis=(1, 2))
+    want[:, 2] = -w * np.sum(ay * f[0], axis=(1, 2))
+    want[:, 3] = -2 * w * np.sum((frame.vx * ax + frame.vy * ay) * f[0], axis=(1, 2))
+    if grid.dim == 3:
+        out[1] -= 2 * A[:, None, None] * f[1]
+        want[:, 3] -= 2 * A * w * f[1].sum(axis=(1, 2))
+    return frame.match(out, want, grid)
+
+
+def streaming(f: Array, grid: PhaseGrid) -> Array:
+    r""":math:`-c_x\,\partial_l f`, spectral in :math:`l`."""
+    fk = np.fft.rfft(f, axis=1)
+    dfdx = np.fft.irfft(1j * grid.k[None, :, None, None] * fk, n=grid.nx, axis=1)
+    return -grid.c[None, None, :, None] * dfdx
+
+
+def collision(f: Array, model: KineticModel, grid: PhaseGrid) -> tuple[Array, Array]:
+    """The local terms at beta = 0 (drag and relaxation) and the beta derivative.
+
+    Returns ``(local, dilation)`` with the right-hand side
+    ``streaming(f) + local + beta * dilation``.
+    """
+    frame = LocalFrame.of(f, grid)
+    mom = frame.mom
+    rate = mom.n * np.sqrt(mom.T)
+    z = model.zeta_star * rate
+    local = velocity_drift(frame, f, z, z[:, None] * mom.u, grid)
+    local -= 2 * model.nu_star * rate[:, None, None] * (f - target(frame, f, model, grid))
+    half = np.full(grid.nx, 0.5)
+    dilation = velocity_drift(frame, f, half, np.zeros((grid.nx, 2)), grid)
+    return local, dilation
+
+
+def thermal_rate(f: Array, df: Array, grid: PhaseGrid) -> float:
+    r"""The rate of change of :math:`\langle \tilde n \tilde T\rangle` along ``df``."""
+    q = conserved(f, grid)
+    dq = conserved(df, grid)
+    n, mx, my = q[0], q[1], q[2]
+    de = dq[3] - (mx * dq[1] + my * dq[2]) / n + (mx**2 + my**2) / (2 * n**2) * dq[0]
+    return float(2 / grid.dim * np.mean(de))
+
+
+def rhs(f: Array, model: KineticModel, grid: PhaseGrid) -> tuple[Array, float]:
+    r"""The right-hand side and the :math:`\beta` that holds :math:`\langle nT\rangle`.
+
+    Returns ``(dfds, beta)``: with this :math:`\beta` the mean thermal energy is
+    stationary, so a drift of :math:`\langle \tilde n\tilde T\rangle` is neutral.
+    """
+    local, dilation = collision(f, model, grid)
+    r0 = streaming(f, grid) + local
+    beta = -thermal_rate(f, r0, grid) / thermal_rate(f, dilation, grid)
+    return r0 + beta * dilation, beta
+
+
+def theta_of(f: Array, grid: PhaseGrid) -> float:
+    r"""The mean temperature :math:`\langle nT\rangle/\langle n\rangle` of a state."""
+    mom = Moments.of(f, grid)
+    return float(np.mean(mom.n * mom.T) / np.mean(mom.n))
+
+
+def fields(f: Array, grid: PhaseGrid) -> dict[str, Any]:
+    """The Navier-Stokes fields of a state, in the frame of its own theta."""
+    mom = Moments.of(f, grid)
+    n0 = float(np.mean(mom.n))
+    theta = float(np.mean(mom.n * mom.T)) / n0
+    return {
+        "n": mom.n / n0,
+        "ux": mom.u[:, 0] / math.sqrt(theta),
+        "uy": mom.u[:, 1] / math.sqrt(theta),
+        "T": mom.T / theta,
+        "Txx": mom.P[:, 0, 0] / (mom.n * theta),
+        "Tyy": mom.P[:, 1, 1] / (mom.n * theta),
+        "theta": theta,
+    }
