@@ -41,10 +41,11 @@ themselves exactly (the drag and the frame's dilation give :math:`h` an extra
 position, :math:`c_x`, :math:`c_y`.
 
 The discretisation is spectral in :math:`l` (an odd number of points, so that no
-Nyquist mode lacks its streaming) and a uniform velocity grid, with central differences
-for the velocity-space drift: by summation by parts its discrete mass, momentum and
-energy moments are those of the continuous operator, so the discrete drag conserves
-mass and momentum and removes exactly :math:`d\,nT\,\zeta` of energy.  The target is the
+Nyquist mode lacks its streaming) and in velocity: a uniform grid on which the
+distribution vanishes at the cut-off, with spectral derivatives for the velocity-space
+drift, whose mass, momentum and energy moments are then restored to those of the
+continuous operator by a Maxwellian times :math:`(1, V, V^2)`: the discrete drag
+conserves mass and momentum and removes exactly :math:`d\,nT\,\zeta` of energy.  The target is the
 sampled :math:`f_K` corrected by a Maxwellian times :math:`(1, V, V^2)` so that its
 discrete mass, momentum and energy are those of :math:`f`, to round-off.
 """
@@ -195,6 +196,16 @@ class PhaseGrid:
         """Shape of a state: (component, position, c_x, c_y)."""
         return (self.dim - 1, self.nx, self.nv, self.nv)
 
+    def velocity_derivative(self, F: Array, axis: int) -> Array:
+        """The spectral derivative of ``F`` along a velocity axis of a state."""
+        kv = 2 * math.pi * np.fft.rfftfreq(self.nv, d=self.h)
+        if self.nv % 2 == 0:
+            kv[-1] = 0.0  # the Nyquist mode has no derivative
+        shape = [1] * F.ndim
+        shape[axis] = kv.size
+        Fk = np.fft.rfft(F, axis=axis)
+        return np.fft.irfft(1j * kv.reshape(shape) * Fk, n=self.nv, axis=axis)
+
     @property
     def x(self) -> Array:
         """Cell-centred positions in the scaled length."""
@@ -342,18 +353,15 @@ def velocity_drift(frame: LocalFrame, f: Array, A: Array, B: Array, grid: PhaseG
     r"""The velocity-space drift :math:`\nabla_c\cdot((A c - B) f)` with the reduced
     :math:`-2Ah` of spheres; ``A`` of shape (nx,), ``B`` of shape (nx, 2).
 
-    Central differences, with the Maxwellian moment match restoring the moments that
-    the finite velocity grid truncates: no mass, momentum :math:`-\sum a f` and
+    Spectral differences (the distribution vanishes at the cut-off to round-off, so its
+    periodic extension is smooth), with the Maxwellian moment match restoring the
+    moments that the finite, periodic velocity grid does not keep: no mass, momentum :math:`-\sum a f` and
     :math:`\sum V^2` moment :math:`-2\sum (V\cdot a) f - 2A\sum h`, to round-off.
     """
-    c, h, w = grid.c, grid.h, grid.weight
+    c, w = grid.c, grid.weight
     ax = A[:, None, None] * c[None, :, None] - B[:, 0, None, None]
     ay = A[:, None, None] * c[None, None, :] - B[:, 1, None, None]
-    out = np.empty_like(f)
-    for i in range(f.shape[0]):
-        fx = np.pad(ax * f[i], ((0, 0), (1, 1), (0, 0)))
-        fy = np.pad(ay * f[i], ((0, 0), (0, 0), (1, 1)))
-        out[i] = (fx[:, 2:, :] - fx[:, :-2, :] + fy[:, :, 2:] - fy[:, :, :-2]) / (2 * h)
+    out = grid.velocity_derivative(ax * f, axis=2) + grid.velocity_derivative(ay * f, axis=3)
     want = np.zeros((grid.nx, 4))
     want[:, 1] = -w * np.sum(ax * f[0], axis=(1, 2))
     want[:, 2] = -w * np.sum(ay * f[0], axis=(1, 2))
@@ -429,3 +437,68 @@ def fields(f: Array, grid: PhaseGrid) -> dict[str, Any]:
         "Tyy": mom.P[:, 1, 1] / (mom.n * theta),
         "theta": theta,
     }
+
+
+@dataclass(frozen=True)
+class LinearRates:
+    """The hydrodynamic rates (per unit s) of the model's HCS at one wave number.
+
+    Attributes
+    ----------
+    k
+        Wave number in 1/l.
+    transverse
+        The shear mode's rate (real; positive: unstable).
+    longitudinal
+        The d = 2 + 1 density, temperature and longitudinal-velocity modes' rates,
+        largest real part first.
+    """
+
+    k: float
+    transverse: float
+    longitudinal: NDArray[np.complexfloating]
+
+
+def hcs_linear_operator(model: KineticModel, k: float, *, nv: int = 24, c_max: float = 7.0) -> Any:
+    """The linearised right-hand side about the HCS for a perturbation ``g(c) e^{ikl}``.
+
+    A perturbation of one wave number leaves the spatial mean, and so beta, unchanged at
+    linear order: the operator is :math:`-ikc_x` plus the Jacobian of the local terms at
+    the HCS (central differences) plus the HCS's :math:`\\beta\\,\\mathcal D`.  Returns a
+    complex matrix over the flattened velocity grid (both components for spheres).
+    """
+    grid = PhaseGrid(model.dim, 2 * math.pi / max(k, 1e-12), 3, nv, c_max)
+    ones = np.ones(grid.nx)
+    f0 = grid.state(ones, np.zeros((grid.nx, 2)), ones)
+    _, beta = rhs(f0, model, grid)
+    size = f0[:, 0].size
+    jac = np.empty((size, size))
+    eps = 1e-6 * float(np.max(f0))
+    for j in range(size):
+        df = np.zeros(size)
+        df[j] = eps
+        dfx = np.repeat(df.reshape(f0.shape[0], 1, nv, nv), grid.nx, axis=1)
+        up, dil_up = collision(f0 + dfx, model, grid)
+        dn, dil_dn = collision(f0 - dfx, model, grid)
+        col = (up - dn + beta * (dil_up - dil_dn)) / (2 * eps)
+        jac[:, j] = col[:, 0].ravel()
+    cx = np.broadcast_to(grid.c[None, :, None], (f0.shape[0], nv, nv)).ravel()
+    return jac - 1j * k * np.diag(cx)
+
+
+def hydrodynamic_rates(model: KineticModel, k: float, **grid: Any) -> LinearRates:
+    """The slowest transverse and longitudinal rates of the HCS at wave number ``k``.
+
+    The shear mode is odd in :math:`c_y`, the longitudinal modes even: each eigenvector
+    is classified by its parity, and the largest real parts of each class are returned.
+    """
+    op = hcs_linear_operator(model, k, **grid)
+    ev, vec = np.linalg.eig(op)
+    comps = model.dim - 1
+    nv = round(math.sqrt(op.shape[0] / comps))
+    flipped = vec.reshape(comps, nv, nv, -1)[:, :, ::-1, :].reshape(vec.shape)
+    parity = np.real(np.sum(np.conj(vec) * flipped, axis=0)) / np.sum(np.abs(vec) ** 2, axis=0)
+    odd, even = ev[parity < -0.5], ev[parity > 0.5]
+    odd = odd[np.argsort(-odd.real)]
+    even = even[np.argsort(-even.real)]
+    return LinearRates(k=k, transverse=float(odd[0].real), longitudinal=even[:3])
