@@ -355,7 +355,8 @@ def velocity_drift(frame: LocalFrame, f: Array, A: Array, B: Array, grid: PhaseG
 
     Spectral differences (the distribution vanishes at the cut-off to round-off, so its
     periodic extension is smooth), with the Maxwellian moment match restoring the
-    moments that the finite, periodic velocity grid does not keep: no mass, momentum :math:`-\sum a f` and
+    moments that the finite, periodic velocity grid does not keep: no mass,
+    momentum :math:`-\sum a f` and
     :math:`\sum V^2` moment :math:`-2\sum (V\cdot a) f - 2A\sum h`, to round-off.
     """
     c, w = grid.c, grid.weight
@@ -459,46 +460,72 @@ class LinearRates:
     longitudinal: NDArray[np.complexfloating]
 
 
-def hcs_linear_operator(model: KineticModel, k: float, *, nv: int = 24, c_max: float = 7.0) -> Any:
-    """The linearised right-hand side about the HCS for a perturbation ``g(c) e^{ikl}``.
+class HCSLinearisation:
+    """The model's equation linearised about its HCS, for perturbations ``g(c) e^{ikl}``.
 
     A perturbation of one wave number leaves the spatial mean, and so beta, unchanged at
     linear order: the operator is :math:`-ikc_x` plus the Jacobian of the local terms at
-    the HCS (central differences) plus the HCS's :math:`\\beta\\,\\mathcal D`.  Returns a
-    complex matrix over the flattened velocity grid (both components for spheres).
+    the HCS (central differences of the numpy operator) plus the HCS's
+    :math:`\beta\\,\\mathcal D`.  The Jacobian does not depend on ``k`` and is built once.
+
+    Parameters
+    ----------
+    model
+        The kinetic model.
+    nv, c_max
+        Velocity grid (points per axis, cut-off in units of the thermal speed).
     """
-    grid = PhaseGrid(model.dim, 2 * math.pi / max(k, 1e-12), 3, nv, c_max)
-    ones = np.ones(grid.nx)
-    f0 = grid.state(ones, np.zeros((grid.nx, 2)), ones)
-    _, beta = rhs(f0, model, grid)
-    size = f0[:, 0].size
-    jac = np.empty((size, size))
-    eps = 1e-6 * float(np.max(f0))
-    for j in range(size):
-        df = np.zeros(size)
-        df[j] = eps
-        dfx = np.repeat(df.reshape(f0.shape[0], 1, nv, nv), grid.nx, axis=1)
-        up, dil_up = collision(f0 + dfx, model, grid)
-        dn, dil_dn = collision(f0 - dfx, model, grid)
-        col = (up - dn + beta * (dil_up - dil_dn)) / (2 * eps)
-        jac[:, j] = col[:, 0].ravel()
-    cx = np.broadcast_to(grid.c[None, :, None], (f0.shape[0], nv, nv)).ravel()
-    return jac - 1j * k * np.diag(cx)
 
+    def __init__(self, model: KineticModel, *, nv: int = 24, c_max: float = 7.0) -> None:
+        self.model = model
+        grid = PhaseGrid(model.dim, 1.0, 3, nv, c_max)
+        ones = np.ones(grid.nx)
+        f0 = grid.state(ones, np.zeros((grid.nx, 2)), ones)
+        _, beta = rhs(f0, model, grid)
+        size = f0[:, 0].size
+        jac = np.empty((size, size))
+        eps = 1e-6 * float(np.max(f0))
+        for j in range(size):
+            df = np.zeros(size)
+            df[j] = eps
+            dfx = np.repeat(df.reshape(f0.shape[0], 1, nv, nv), grid.nx, axis=1)
+            up, dil_up = collision(f0 + dfx, model, grid)
+            dn, dil_dn = collision(f0 - dfx, model, grid)
+            col = (up - dn + beta * (dil_up - dil_dn)) / (2 * eps)
+            jac[:, j] = col[:, 0].ravel()
+        self.jacobian = jac
+        self.cx = np.broadcast_to(grid.c[None, :, None], (f0.shape[0], nv, nv)).ravel()
+        self.shape = (f0.shape[0], nv, nv)
 
-def hydrodynamic_rates(model: KineticModel, k: float, **grid: Any) -> LinearRates:
-    """The slowest transverse and longitudinal rates of the HCS at wave number ``k``.
+    def operator(self, k: float) -> NDArray[np.complexfloating]:
+        """The complex matrix of the linearised right-hand side at wave number ``k``."""
+        return self.jacobian - 1j * k * np.diag(self.cx)
 
-    The shear mode is odd in :math:`c_y`, the longitudinal modes even: each eigenvector
-    is classified by its parity, and the largest real parts of each class are returned.
-    """
-    op = hcs_linear_operator(model, k, **grid)
-    ev, vec = np.linalg.eig(op)
-    comps = model.dim - 1
-    nv = round(math.sqrt(op.shape[0] / comps))
-    flipped = vec.reshape(comps, nv, nv, -1)[:, :, ::-1, :].reshape(vec.shape)
-    parity = np.real(np.sum(np.conj(vec) * flipped, axis=0)) / np.sum(np.abs(vec) ** 2, axis=0)
-    odd, even = ev[parity < -0.5], ev[parity > 0.5]
-    odd = odd[np.argsort(-odd.real)]
-    even = even[np.argsort(-even.real)]
-    return LinearRates(k=k, transverse=float(odd[0].real), longitudinal=even[:3])
+    def rates(self, k: float) -> LinearRates:
+        """The slowest transverse and longitudinal rates at wave number ``k`` (1/l).
+
+        The shear mode is odd in :math:`c_y`, the longitudinal modes even: each
+        eigenvector is classified by its parity, and the largest real parts of each
+        class are returned.
+        """
+        ev, vec = np.linalg.eig(self.operator(k))
+        flipped = vec.reshape(*self.shape, -1)[:, :, ::-1, :].reshape(vec.shape)
+        overlap = np.real(np.sum(np.conj(vec) * flipped, axis=0))
+        parity = overlap / np.sum(np.abs(vec) ** 2, axis=0)
+        odd, even = ev[parity < -0.5], ev[parity > 0.5]
+        odd = odd[np.argsort(-odd.real)]
+        even = even[np.argsort(-even.real)]
+        return LinearRates(k=k, transverse=float(odd[0].real), longitudinal=even[:3])
+
+    def critical_wavenumber(self) -> float:
+        r"""The wave number (1/l) at which the shear mode turns stable.
+
+        The Navier-Stokes value :math:`\sqrt{2\zeta^*/\eta^*}` is the start; the
+        model's own differs from it at the next order in :math:`k_c^2`.
+        """
+        from scipy.optimize import brentq
+
+        c = self.model.coefficients
+        k_ns = math.sqrt(2 * c.zeta_star / c.eta_star)
+        root = brentq(lambda k: self.rates(k).transverse, 0.7 * k_ns, 1.4 * k_ns, xtol=1e-12)
+        return float(root)

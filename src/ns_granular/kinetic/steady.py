@@ -38,11 +38,11 @@ from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.theory import free_shear_state
 from ns_granular.core.validate import ParameterError
+from ns_granular.kinetic.kernels import derivative_matrix, local_terms
 from ns_granular.kinetic.model import (
     KineticModel,
     Moments,
     PhaseGrid,
-    collision,
     conserved,
     fields,
     kinetic_model,
@@ -99,8 +99,8 @@ class KineticConfig:
     scene: Scene
     model: str = "shakhov"
     nx: int = 15
-    nv: int = 32
-    c_max: float = 8.0
+    nv: int = 40
+    c_max: float = 9.0
     dt: float = 4.0
     tol: float = 1e-11
     max_iter: int = 20_000
@@ -129,7 +129,9 @@ class KineticConfig:
     def coarser(self) -> tuple[KineticConfig, KineticConfig]:
         """The configurations of the error estimate: coarser in x, coarser in v."""
         nx = max(3, (self.nx * 2 // 3) | 1)
-        nv = max(8, round(self.nv / math.sqrt(2)))
+        # the velocity error falls like exp(-(pi/h)^2 / 2): six points fewer make it
+        # hundreds of times larger, so the difference bounds the finer grid's error
+        nv = max(8, self.nv - 6)
         return (
             replace(self, nx=nx, estimate_error=False),
             replace(self, nv=nv, estimate_error=False),
@@ -163,10 +165,10 @@ def initial_state(config: KineticConfig) -> Array:
     return grid.state(p["n"], np.stack([p["ux"], p["uy"]], axis=1), p["T"])
 
 
-def thermal_energy(f: Array, grid: PhaseGrid) -> float:
-    r""":math:`\langle \tilde n\tilde T\rangle` of a state."""
-    q = conserved(f, grid)
-    return float(2 / grid.dim * np.mean(q[3] - (q[1] ** 2 + q[2] ** 2) / (2 * q[0])))
+def thermal_energy(q: Array, dim: int) -> float:
+    r""":math:`\langle \tilde n\tilde T\rangle` from the conserved densities ``q``
+    (:func:`~ns_granular.kinetic.model.conserved`)."""
+    return float(2 / dim * np.mean(q[3] - (q[1] ** 2 + q[2] ** 2) / (2 * q[0])))
 
 
 class _Iteration:
@@ -177,6 +179,9 @@ class _Iteration:
         self.grid = config.grid
         self.dt = config.dt
         g = self.grid
+        self.derivative = derivative_matrix(g.nv, g.h)
+        self.local = np.empty(g.shape)
+        self.dilation = np.empty(g.shape)
         self.kc = g.k[None, :, None, None] * g.c[None, None, :, None]
         w = np.exp(-(g.c[:, None] ** 2 + g.c[None, :] ** 2) / 2)
         cx, cy = np.meshgrid(g.c, g.c, indexing="ij")
@@ -186,8 +191,11 @@ class _Iteration:
 
     def step(self, f: Array) -> tuple[Array, float, float]:
         """One step: the new state, the step's beta and the residual at ``f``."""
-        g, dt = self.grid, self.dt
-        local, dilation = collision(f, self.model, g)
+        g, dt, m = self.grid, self.dt, self.model
+        local, dilation = self.local, self.dilation
+        local_terms(
+            f, g.c, self.derivative, m.nu_star, m.zeta_star, m.prandtl, g.dim, local, dilation
+        )
         r0 = streaming(f, g) + local
         mom = Moments.of(f, g)
         rbar = 2 * self.model.nu_star * float(np.max(mom.n * np.sqrt(mom.T)))
@@ -206,47 +214,63 @@ class _Iteration:
         return new, beta, residual
 
     def _beta(self, f0: Array, df: Array) -> float:
-        """The beta with <n T>(f0 + beta df) = 1 (Newton on a smooth scalar function)."""
+        """The beta with <n T>(f0 + beta df) = 1: the moments are linear in beta, so
+        Newton runs on their sums (a smooth scalar function, a few steps)."""
         g = self.grid
+        q0, dq = conserved(f0, g), conserved(df, g)
         beta = -2 * self.model.zeta_star
         for _ in range(20):
-            w0 = thermal_energy(f0 + beta * df, g) - 1
-            slope = (thermal_energy(f0 + (beta + 1e-4) * df, g) - 1 - w0) / 1e-4
+            w0 = thermal_energy(q0 + beta * dq, g.dim) - 1
+            slope = (thermal_energy(q0 + (beta + 1e-4) * dq, g.dim) - 1 - w0) / 1e-4
             beta -= w0 / slope
             if abs(w0) < 1e-15:
                 break
         return beta
 
 
-def _anderson(xs: list[Array], gs: list[Array]) -> Array:
-    """Anderson's mixing of iterates ``xs`` with images ``gs`` (least squares on the
-    differences of the residuals g - x)."""
-    res = [(gi - xi).ravel() for xi, gi in zip(xs, gs, strict=True)]
-    dR = np.stack([res[i + 1] - res[i] for i in range(len(res) - 1)], axis=1)
-    dG = np.stack([(gs[i + 1] - gs[i]).ravel() for i in range(len(gs) - 1)], axis=1)
-    gamma, *_ = np.linalg.lstsq(dR, res[-1], rcond=None)
-    return (gs[-1].ravel() - dG @ gamma).reshape(gs[-1].shape)
+class _Anderson:
+    """Anderson's mixing of the last ``depth + 1`` iterates x with their images g:
+    the combination of the images whose residuals g - x combine to the least norm."""
+
+    def __init__(self, depth: int) -> None:
+        self.depth = depth
+        self.xs: list[Array] = []
+        self.gs: list[Array] = []
+
+    def clear(self) -> None:
+        self.xs.clear()
+        self.gs.clear()
+
+    def mix(self, x: Array, g: Array) -> Array:
+        self.xs.append(x.ravel())
+        self.gs.append(g.ravel())
+        del self.xs[: -self.depth - 1], self.gs[: -self.depth - 1]
+        if len(self.xs) < 2:
+            return g
+        G = np.array(self.gs)
+        F = G - np.array(self.xs)
+        dF, dG = np.diff(F, axis=0), np.diff(G, axis=0)
+        gram = dF @ dF.T
+        # a small ridge keeps the normal equations regular when iterates align
+        gram += 1e-12 * np.trace(gram) * np.eye(len(gram))
+        gamma = np.linalg.solve(gram, dF @ F[-1])
+        return (G[-1] - gamma @ dG).reshape(g.shape)
 
 
 def _iterate(config: KineticConfig) -> tuple[Array, float, float, int, bool]:
     """Iterate from the theory's state; return (f, beta, residual, steps, converged)."""
     it = _Iteration(config)
     f = initial_state(config)
-    xs: list[Array] = []
-    gs: list[Array] = []
+    mixer = _Anderson(config.anderson)
     beta, residual = math.nan, math.inf
     for n in range(1, config.max_iter + 1):
         new, beta, residual = it.step(f)
         if residual < config.tol:
             return f, beta, residual, n, True
         if config.anderson:
-            xs.append(f)
-            gs.append(new)
-            del xs[: -config.anderson - 1], gs[: -config.anderson - 1]
-            new = _anderson(xs, gs) if len(xs) > 1 else new
+            new = mixer.mix(f, new)
             if np.min(new[0]) < -1e-3 * np.max(new[0]):  # mixing left the physical set
-                xs.clear()
-                gs.clear()
+                mixer.clear()
                 new = it.step(f)[0]
         f = new
     return f, beta, residual, config.max_iter, False
