@@ -517,6 +517,50 @@ class HCSLinearisation:
         even = even[np.argsort(-even.real)]
         return LinearRates(k=k, transverse=float(odd[0].real), longitudinal=even[:3])
 
+    def measured_coefficients(self, k: float = 0.01) -> dict[str, float]:
+        r"""The model's Navier-Stokes coefficients read off its hydrodynamic modes.
+
+        At small ``k`` each hydrodynamic eigenvector carries the fluxes of Navier-Stokes,
+        :math:`\delta P_{xy} = -ik\,(\eta^*/2)\,\delta u_y` (the shear mode) and
+        :math:`\delta\tilde q = -ik\,(\kappa^*\delta T + \mu^*\delta n)` (the density
+        and temperature modes), with
+        :math:`\tilde q = 4(d-1)q/(d(d+2))` the heat flux in the units of the rescaled
+        equations.  The corrections are of relative order :math:`k^2`.
+        """
+        d = self.model.dim
+        ev, vec = np.linalg.eig(self.operator(k))
+        comps, nv, _ = self.shape
+        c = self.cx.reshape(self.shape)[0, :, 0]
+        cx, cy = np.meshgrid(c, c, indexing="ij")
+        w = (c[1] - c[0]) ** 2
+        order = np.argsort(-ev.real)
+        # the shear mode and the three longitudinal ones (spheres: no z-shear, reduced out)
+        modes = vec[:, order[:4]].reshape(comps, nv, nv, -1)
+        g = modes[0]
+        hz = modes[1].sum(axis=(0, 1)) * w if comps == 2 else 0.0
+        c2 = cx**2 + cy**2
+        dn = w * np.einsum("abm->m", g)
+        dux = w * np.einsum("ab,abm->m", cx, g)
+        duy = w * np.einsum("ab,abm->m", cy, g)
+        dT = (w * np.einsum("ab,abm->m", c2, g) + hz - d * dn) / d
+        hq = modes[1].sum(axis=(1,)) if comps == 2 else None
+        dq = w * np.einsum("ab,abm->m", cx * c2 / 2, g) - (d + 2) / 2 * dux
+        if hq is not None:
+            dq = dq + w * np.einsum("a,am->m", c / 2, hq)
+        dpxy = w * np.einsum("ab,abm->m", cx * cy, g)
+        shear = int(np.argmax(np.abs(duy) / (np.abs(dn) + np.abs(dux) + np.abs(dT) + 1e-300)))
+        eta = float(np.real(dpxy[shear] / (-1j * k * duy[shear] / 2)))
+        # the momentum mode carries u_x ~ zeta* dn / k, whose Burnett flux ~ k^2 u_x is
+        # of the Navier-Stokes order: the fit uses the density and temperature modes
+        weight = np.abs(dux) / (np.abs(dn) + np.abs(dT) + 1e-300)
+        longitudinal = [m for m in np.argsort(weight) if m != shear][:2]
+        q_ns = 4 * (d - 1) / (d * (d + 2)) * dq[longitudinal] / (-1j * k)
+        A = np.stack([dT[longitudinal], dn[longitudinal]], axis=1)
+        A_real = np.concatenate([A.real, A.imag])
+        b_real = np.concatenate([q_ns.real, q_ns.imag])
+        (kappa, mu), *_ = np.linalg.lstsq(A_real, b_real, rcond=None)
+        return {"eta_star": eta, "kappa_star": float(kappa), "mu_star": float(mu)}
+
     def critical_wavenumber(self) -> float:
         r"""The wave number (1/l) at which the shear mode turns stable.
 

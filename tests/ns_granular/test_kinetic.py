@@ -1,0 +1,208 @@
+"""The kinetic models against physics: conservation, the HCS's exact cooling, the linear
+rates of their own Navier-Stokes limits, the steady shear state and its error bound."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ns_granular.core.scene import Scene
+from ns_granular.core.validate import ParameterError
+from ns_granular.kinetic.kernels import derivative_matrix, local_terms
+from ns_granular.kinetic.model import (
+    HCSLinearisation,
+    LocalFrame,
+    Moments,
+    PhaseGrid,
+    collision,
+    conserved,
+    kinetic_model,
+    rhs,
+    target,
+)
+from ns_granular.kinetic.steady import KineticConfig, solve_kinetic
+
+MODELS = ("bgk", "shakhov")
+#: Round-off of sums over about 10^4 velocity cells of order-one terms.
+ROUND_OFF = 1e-13
+
+
+def _random_state(
+    dim: int, rng: np.random.Generator, *, nx: int = 9
+) -> tuple[PhaseGrid, np.ndarray]:
+    """A positive, non-equilibrium state with density, flow and temperature waves."""
+    grid = PhaseGrid(dim, 20.0, nx, 24, 7.0)
+    x = 2 * np.pi * grid.x / grid.l_M
+    n, T = 1 + 0.1 * np.cos(x), 1 - 0.1 * np.cos(2 * x)
+    u = np.stack([0.2 * np.sin(x), 0.5 * np.cos(x)], axis=1)
+    f = grid.state(n, u, T) * (1 + 0.05 * rng.standard_normal(grid.shape))
+    return grid, f
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("name", MODELS)
+def test_local_terms_conserve_mass_and_momentum_and_cool_at_exactly_zeta(
+    name: str, dim: int, rng: np.random.Generator
+) -> None:
+    """The drag and the relaxation keep every position's mass and momentum, and remove
+    energy at d n T zeta exactly (zeta = zeta* n sqrt(T)), for any distribution."""
+    model = kinetic_model(name, 0.9, dim)
+    grid, f = _random_state(dim, rng)
+    local, _ = collision(f, model, grid)
+    mom = Moments.of(f, grid)
+    dq = conserved(local, grid)
+    scale = float(np.max(mom.n))
+    assert np.max(np.abs(dq[:3])) < ROUND_OFF * scale
+    loss = model.zeta_star * mom.n * np.sqrt(mom.T) * dim * mom.n * mom.T
+    np.testing.assert_allclose(dq[3], -loss, rtol=1e-12)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("name", MODELS)
+def test_kernel_matches_numpy_reference(name: str, dim: int, rng: np.random.Generator) -> None:
+    """The compiled local terms are the numpy operator's, to round-off."""
+    model = kinetic_model(name, 0.9, dim)
+    grid, f = _random_state(dim, rng)
+    local, dilation = collision(f, model, grid)
+    got_local, got_dilation = np.empty_like(f), np.empty_like(f)
+    D = derivative_matrix(grid.nv, grid.h)
+    args = (model.nu_star, model.zeta_star, model.prandtl, dim)
+    local_terms(f, grid.c, D, *args, got_local, got_dilation)
+    np.testing.assert_allclose(got_local, local, atol=1e-12 * np.max(np.abs(local)))
+    np.testing.assert_allclose(got_dilation, dilation, atol=1e-12 * np.max(np.abs(dilation)))
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_homogeneous_state_cools_at_its_exact_rate(name: str, rng: np.random.Generator) -> None:
+    """A homogeneous state, Maxwellian or not, has beta = -2 zeta* n sqrt(T) in the
+    frame; the Maxwellian is the steady HCS (right-hand side zero)."""
+    model = kinetic_model(name, 0.9, 2)
+    grid = PhaseGrid(2, 10.0, 3, 24, 7.0)
+    ones = np.ones(grid.nx)
+    hcs = grid.state(ones, np.zeros((grid.nx, 2)), ones)
+    dfds, beta = rhs(hcs, model, grid)
+    mom = Moments.of(hcs, grid)
+    assert beta == pytest.approx(-2 * model.zeta_star * mom.n[0] * math.sqrt(mom.T[0]), rel=1e-12)
+    assert np.max(np.abs(dfds)) < ROUND_OFF
+    bumpy = hcs * (1 + 0.2 * np.cos(grid.c)[None, None, :, None] * np.ones(grid.shape))
+    _, beta = rhs(bumpy, model, grid)
+    mom = Moments.of(bumpy, grid)
+    expected = -2 * model.zeta_star * mom.n[0] * math.sqrt(mom.T[0])
+    assert beta == pytest.approx(expected, rel=1e-12)
+
+
+def test_shakhov_target_relaxes_the_heat_flux_at_pr(rng: np.random.Generator) -> None:
+    """Shakhov's target has the pressure tensor of the Maxwellian and (1 - Pr) q."""
+    model = kinetic_model("shakhov", 0.9, 2)
+    grid, f = _random_state(2, rng)
+    frame = LocalFrame.of(f, grid)
+    t = Moments.of(target(frame, f, model, grid), grid)
+    mom = frame.mom
+    np.testing.assert_allclose(t.q, (1 - model.prandtl) * mom.q, atol=1e-9)
+    np.testing.assert_allclose(t.P[:, 0, 0], mom.n * mom.T, rtol=1e-9)
+    np.testing.assert_allclose(t.P[:, 0, 1], 0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_shear_mode_rate_is_navier_stokes_to_order_k2(name: str) -> None:
+    """At small k the HCS's shear-mode rate differs from zeta* - eta* k^2 / 2 only at
+    order k^4: the k^2 part of the difference, fitted from two wave numbers, is below
+    1e-4 (a 1% error in eta* gives 5e-3)."""
+    model = kinetic_model(name, 0.9, 2)
+    coef = model.coefficients
+    lin = HCSLinearisation(model, nv=24)
+    (k1, k2) = ks = (0.0125, 0.025)
+    d1, d2 = (lin.rates(k).transverse - (coef.zeta_star - coef.eta_star * k**2 / 2) for k in ks)
+    assert abs((d1 / k1**4 - d2 / k2**4) / (1 / k1**2 - 1 / k2**2)) < 1e-4
+
+
+@pytest.mark.parametrize("dim", [2, pytest.param(3, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("name", MODELS)
+def test_measured_transport_is_the_chapman_enskog_limit(name: str, dim: int) -> None:
+    """The fluxes of the HCS's hydrodynamic modes give eta*, kappa* and mu* of the
+    model's own Navier-Stokes limit (:class:`KineticRates`) up to O(k^2): extrapolated
+    from k = 0.02 and 0.01, within 2e-4 relative (a 1% error in a coefficient is 1e-2)."""
+    model = kinetic_model(name, 0.9, dim)
+    coef = model.coefficients
+    lin = HCSLinearisation(model, nv=24)
+    coarse, fine = lin.measured_coefficients(0.02), lin.measured_coefficients(0.01)
+    for key, value in fine.items():
+        extrapolated = (4 * value - coarse[key]) / 3
+        assert extrapolated == pytest.approx(getattr(coef, key), rel=2e-4), key
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", MODELS)
+def test_critical_length_shifts_at_order_kc2(name: str) -> None:
+    """The model's own L_c differs from its Navier-Stokes limit's by a relative amount
+    proportional to k_c^2 (a Burnett-order effect): the ratio of the shifts at alpha 0.99
+    and 0.95 is that of k_c^2 within a quarter."""
+    shifts, kc2 = [], []
+    for alpha in (0.99, 0.95):
+        model = kinetic_model(name, alpha, 2)
+        c = model.coefficients
+        k_ns = math.sqrt(2 * c.zeta_star / c.eta_star)
+        k_kin = HCSLinearisation(model, nv=20).critical_wavenumber()
+        shifts.append(k_ns / k_kin - 1)
+        kc2.append(k_ns**2)
+    assert shifts[0] < 0 and shifts[1] < 0
+    assert shifts[0] / shifts[1] == pytest.approx(kc2[0] / kc2[1], rel=0.25)
+
+
+@pytest.fixture(scope="module")
+def shakhov_fig1() -> object:
+    """The Shakhov model's shear state at alpha 0.95, L/L_c 1.2, default grid."""
+    return solve_kinetic(KineticConfig(Scene(0.95, 2, L_over_Lc=1.2)))
+
+
+def test_shear_state_has_uniform_pxx(shakhov_fig1) -> None:
+    """Steady momentum balance along the gradient: P_xx is uniform (u_x = 0)."""
+    res = shakhov_fig1
+    assert res.success
+    mom = Moments.of(res.f, res.grid)
+    pxx = mom.P[:, 0, 0]
+    assert np.ptp(pxx) / np.mean(pxx) < 1e-8
+    assert np.max(np.abs(mom.u[:, 0])) < 1e-9
+    assert res.values["A_T"] > res.values["A_n"]  # beyond Navier-Stokes, as in the DSMC
+
+
+def test_error_estimate_bounds_distance_from_finer_grid(shakhov_fig1) -> None:
+    """Every claimed error is at least the distance from a grid finer in x and in v
+    with a larger cut-off, and below the goal of 1e-4."""
+    res = shakhov_fig1
+    fine = solve_kinetic(KineticConfig(res.scene, nx=21, nv=52, c_max=10.5, estimate_error=False))
+    for key, claim in res.errors.items():
+        assert abs(res.values[key] - fine.values[key]) <= claim, key
+        assert claim < 1e-4, key
+
+
+@pytest.mark.slow
+def test_quasi_elastic_limit_is_the_models_navier_stokes() -> None:
+    """At fixed L over the model's own L_c, the kinetic shear state differs from that of
+    Navier-Stokes with the model's coefficients by O(k_c^2): the differences at alpha
+    0.99 are those at 0.95 scaled by the ratio of k_c^2 (0.2), within a factor 2."""
+    from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
+
+    diffs = {}
+    for alpha in (0.99, 0.95):
+        model = kinetic_model("shakhov", alpha, 2)
+        c = model.coefficients
+        k_ns = math.sqrt(2 * c.zeta_star / c.eta_star)
+        own = k_ns / HCSLinearisation(model, nv=20).critical_wavenumber()
+        R = 1.1
+        kin = solve_kinetic(KineticConfig(Scene(alpha, 2, L_over_Lc=R * own), estimate_error=False))
+        ns = solve_steady(SteadyConfig(Scene(alpha, 2, L_over_Lc=R, coefficients="shakhov")))
+        diffs[alpha] = {k: kin.values[k] / ns.values[k] - 1 for k in ("A_n", "A_T", "omega_tilde")}
+        diffs[alpha]["kc2"] = k_ns**2
+    scale = diffs[0.99]["kc2"] / diffs[0.95]["kc2"]
+    for key in ("A_n", "A_T", "omega_tilde"):
+        assert 0.5 * scale < diffs[0.99][key] / diffs[0.95][key] < 2 * scale, key
+
+
+def test_bad_grid_and_unknown_model_are_named() -> None:
+    with pytest.raises(ParameterError, match="nx"):
+        KineticConfig(Scene(0.95, 2, L_over_Lc=1.2), nx=16)
+    with pytest.raises(ValueError, match="registered: \\['bgk', 'shakhov'\\]"):
+        KineticConfig(Scene(0.95, 2, L_over_Lc=1.2), model="es")
