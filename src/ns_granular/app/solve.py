@@ -11,6 +11,7 @@ model          what                                        cost (this machine)
 ``newton``     full 1D Navier-Stokes, Newton (spectral)    0.03-0.06 s
 ``evolve-1d``  1D time integration from HCS + noise        about 4 s
 ``evolve-2d``  2D time integration                         about 10 s
+``kinetic``    the Shakhov kinetic model, deterministic    about 5-40 s
 ``dsmc``       the DSMC shear-state measurement            minutes (planned)
 =============  ==========================================  =======================
 
@@ -27,8 +28,9 @@ observable's units):
   ``data/model_error.nc`` (``studies/model_error.py``), the largest value of the
   surrounding grid cell, plus Navier-Stokes' own error where the DSMC measured it; for
   Navier-Stokes, the DSMC, from ``data/ns_vs_dsmc.json``, known only where the DSMC
-  measured it (between two measured L/L_c of one alpha, the larger); for the DSMC,
-  zero (it is the most complete description here).  Where it was not measured it is NaN
+  measured it (between two measured L/L_c of one alpha, the larger); for the kinetic
+  model the same from ``data/kinetic_vs_dsmc.json`` (``studies/kinetic_vs_dsmc.py``);
+  for the DSMC, zero (it is the most complete description here).  Where it was not measured it is NaN
   ("unknown") and no claim is made: a model with an unknown error is never chosen for
   an ``rtol`` request.  The data hold errors relative to the more complete description,
   :math:`e = |x/x_{ref} - 1|`; the absolute bound reported is
@@ -107,6 +109,7 @@ MODELS: dict[str, ModelSpec] = registry(
             ModelSpec("newton", 0.05, ("final",), True),
             ModelSpec("evolve-1d", 4.0, ("final", "transient"), True),
             ModelSpec("evolve-2d", 10.0, ("final", "transient", "field"), False),
+            ModelSpec("kinetic", 20.0, ("final",), True),
             # the cost depends on the box and the seeds: dsmc_plan estimates it
             ModelSpec("dsmc", math.nan, ("final",), False),
         )
@@ -192,8 +195,9 @@ def model_cost(name: str, fidelity: str) -> float:
 
 
 @cache
-def _dsmc_points() -> list[dict[str, Any]]:
-    path = resources.files("ns_granular") / "data" / "ns_vs_dsmc.json"
+def _dsmc_points(name: str = "ns_vs_dsmc.json") -> list[dict[str, Any]]:
+    """The measured model errors against the DSMC in ``data/<name>``."""
+    path = resources.files("ns_granular") / "data" / name
     return list(json.loads(path.read_text())["points"])
 
 
@@ -233,10 +237,20 @@ def ns_model_error(scene: Scene, observable: str) -> float:
     At a measured point (within its L/L_c tolerance) its value; between two measured
     points of the same alpha and d, the larger of the two; elsewhere unknown.
     """
+    return _measured_error("ns_vs_dsmc.json", scene, observable)
+
+
+def kinetic_model_error(scene: Scene, observable: str) -> float:
+    """Relative model error of the kinetic model against the DSMC, as
+    :func:`ns_model_error` does it (NaN: not measured here)."""
+    return _measured_error("kinetic_vs_dsmc.json", scene, observable)
+
+
+def _measured_error(name: str, scene: Scene, observable: str) -> float:
     R = scene.ratio()
     same = [
         p
-        for p in _dsmc_points()
+        for p in _dsmc_points(name)
         if math.isclose(p["alpha"], scene.alpha, abs_tol=1e-9)
         and p["dim"] == scene.dim
         and observable in p["relative_error"]
@@ -367,6 +381,7 @@ MODEL_OPTIONS: dict[str, tuple[str, ...]] = {
     "newton": ("scheme", "grid", "tol", "max_iter", "rheology"),
     "evolve-1d": ("scheme", "grid", "s_max", "solver", "dt", "steady_tol", "rheology"),
     "evolve-2d": ("scheme", "grid", "s_max", "solver", "dt", "steady_tol"),
+    "kinetic": ("model", "nx", "nv", "c_max", "tol", "max_iter"),
 }
 
 
@@ -396,6 +411,10 @@ def _model_config(
 ) -> Any:
     """The configuration of a Navier-Stokes model: the fidelity preset's grid, the
     budget's share, then ``options`` (raises ValueError on a bad option value)."""
+    if name == "kinetic":
+        from ns_granular.kinetic.steady import KineticConfig
+
+        return KineticConfig(scene, **(options or {}))
     fields = {"grid": int(presets()[name][fidelity]["grid"]), **(options or {})}
     if name == "newton":
         from ns_granular.navier_stokes.newton import SteadyConfig
@@ -453,6 +472,12 @@ def _run(
         from ns_granular.navier_stokes.newton import solve_steady
 
         res = solve_steady(config)
+    elif name == "kinetic":
+        from ns_granular.kinetic.steady import solve_kinetic
+
+        res = solve_kinetic(config)
+        if not res.success:
+            raise RuntimeError(f"no kinetic shear state: {res.message}")
     else:
         from ns_granular.navier_stokes.evolve import evolve
 
@@ -489,6 +514,8 @@ def _model_error(name: str, scene: Scene, key: str, value: float) -> float:
         return to_ns + bound_from_relative(ns, abs(value) + to_ns)
     if name == "dsmc":
         return 0.0  # the most complete description here: its error is all numerical
+    if name == "kinetic":
+        return bound_from_relative(kinetic_model_error(scene, key), value)
     return bound_from_relative(ns_model_error(scene, key), value)
 
 
@@ -607,7 +634,7 @@ def solve(
     for name in candidates:
         spec = MODELS[name]
         theory = name in ("paper", "wnl")
-        navier_stokes = not theory and name != "dsmc"
+        navier_stokes = not theory and name not in ("dsmc", "kinetic")
         if ns_model_failed is not None and navier_stokes:
             why.append(f"{name}: the same Navier-Stokes model error as {ns_model_failed}")
             continue
@@ -637,7 +664,11 @@ def solve(
                 why.append(f"{name}: needs about {cost:g} s, over the {budget_s:g} s budget")
                 continue
         # a bad option value is the caller's error, not a refusal: it is raised here
-        config = _model_config(name, scene, fid, budget_s, options) if navier_stokes else None
+        config = (
+            _model_config(name, scene, fid, budget_s, options)
+            if navier_stokes or name == "kinetic"
+            else None
+        )
         try:
             if plan is not None:
                 values, numerical, inner = _run_dsmc(scene, fid, plan, budget, progress)

@@ -27,7 +27,7 @@ SAMPLER_NAMES = ("fields", "hcs", "modes", "pairs")
 #: Starts of a DSMC shear run (:data:`dsmc.shear.INITIAL_STATES`).
 DSMC_INITIAL_NAMES = ("homogeneous", "theory")
 #: Models of :func:`ns_granular.app.solve.solve` (:data:`ns_granular.app.solve.MODELS`).
-SOLVE_MODEL_NAMES = ("paper", "wnl", "newton", "evolve-1d", "evolve-2d", "dsmc")
+SOLVE_MODEL_NAMES = ("paper", "wnl", "newton", "evolve-1d", "evolve-2d", "kinetic", "dsmc")
 #: What :func:`~ns_granular.app.solve.solve` can be asked for.
 ASK_NAMES = ("final", "transient", "field")
 #: Fidelities of a model in :func:`~ns_granular.app.solve.solve`.

@@ -49,11 +49,28 @@ from ns_granular.kinetic.model import (
     streaming,
 )
 
-__all__ = ["KineticConfig", "KineticResult", "solve_kinetic"]
+__all__ = ["KineticBranch", "KineticConfig", "KineticResult", "continue_kinetic", "solve_kinetic"]
 
 logger = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
+#: Default velocity spacing: the velocity error falls like exp(-(pi/h)^2/2), about 1e-8
+#: at this spacing (benchmarks/kinetic_convergence.py).
+VELOCITY_SPACING = 0.46
+#: Thermal speeds between the largest flow velocity and the default cut-off.
+THERMAL_WIDTHS = 7.0
+#: The shear state's flow exceeds the small-amplitude theory's by up to this factor.
+FLOW_MARGIN = 1.2
+#: Smallest default cut-off, in thermal speeds.
+MIN_CUTOFF = 9.0
+#: Largest difference of two points' phases (fractions of the box) that the secant
+#: predictor combines.
+PHASE_AGREEMENT = 1e-3
+#: Safety factor on the preconditioner's rate that keeps the explicit drift damped.
+DRIFT_MARGIN = 1.2
+#: Largest value, relative to its peak, of a converged state's Maxwellian envelope at the
+#: cut-off (6.8 thermal speeds).
+CUTOFF_TOLERANCE = 1e-10
 #: Cos(2 k_m x) amplitudes and means of the normal stresses, beside the shear observables.
 STRESS_KEYS = ("a_xx", "a_yy", "Txx_over_T", "Tyy_over_T")
 #: Observables a kinetic result reports, each with an error.
@@ -74,9 +91,10 @@ class KineticConfig:
     nx
         Spatial points (odd).
     nv
-        Velocity points per axis.
+        Velocity points per axis; None: a spacing of :data:`VELOCITY_SPACING`.
     c_max
-        Velocity cut-off in units of :math:`\\sqrt{\\theta/m}`.
+        Velocity cut-off in units of :math:`\\sqrt{\\theta/m}`; None: the theory's
+        flow amplitude plus :data:`THERMAL_WIDTHS` thermal speeds (at least 9).
     dt
         Pseudo-time step of the iteration (changes the path, not the fixed point).
     tol
@@ -99,8 +117,8 @@ class KineticConfig:
     scene: Scene
     model: str = "shakhov"
     nx: int = 15
-    nv: int = 40
-    c_max: float = 9.0
+    nv: int | None = None
+    c_max: float | None = None
     dt: float = 4.0
     tol: float = 1e-11
     max_iter: int = 20_000
@@ -112,6 +130,16 @@ class KineticConfig:
         object.__setattr__(
             self, "kinetic", kinetic_model(self.model, self.scene.alpha, self.scene.dim)
         )
+        if self.c_max is None:
+            th = free_shear_state(
+                self.scene.alpha, self.scene.dim, L=self.scene.L, model=self.model
+            )
+            flow = FLOW_MARGIN * math.sqrt(2) * th.omega_tilde
+            c_max = max(MIN_CUTOFF, flow + THERMAL_WIDTHS * math.sqrt(1 + th.A))
+            object.__setattr__(self, "c_max", round(c_max, 1))
+        if self.nv is None:
+            nv = math.ceil(2 * float(self.c_max) / VELOCITY_SPACING) + 1  # type: ignore[arg-type]
+            object.__setattr__(self, "nv", nv)
         if not self.dt > 0:
             raise ParameterError(f"{{dt}} = {self.dt}: must be positive", "dt")
         if not 0 < self.tol < 1:
@@ -119,11 +147,12 @@ class KineticConfig:
         if self.max_iter < 1 or self.anderson < 0:
             msg = f"{{max_iter}} = {self.max_iter}, {{anderson}} = {self.anderson}: need >= 1, >= 0"
             raise ParameterError(msg, "max_iter", "anderson")
-        PhaseGrid(self.scene.dim, self.scene.l_M, self.nx, self.nv, self.c_max)  # validates
+        _ = self.grid  # validates nx, nv and c_max
 
     @property
     def grid(self) -> PhaseGrid:
         """The phase-space grid of this configuration."""
+        assert self.nv is not None and self.c_max is not None  # resolved in __post_init__
         return PhaseGrid(self.scene.dim, self.scene.l_M, self.nx, self.nv, self.c_max)
 
     def coarser(self) -> tuple[KineticConfig, KineticConfig]:
@@ -131,7 +160,7 @@ class KineticConfig:
         nx = max(3, (self.nx * 2 // 3) | 1)
         # the velocity error falls like exp(-(pi/h)^2 / 2): six points fewer make it
         # hundreds of times larger, so the difference bounds the finer grid's error
-        nv = max(8, self.nv - 6)
+        nv = max(8, self.grid.nv - 6)
         return (
             replace(self, nx=nx, estimate_error=False),
             replace(self, nv=nv, estimate_error=False),
@@ -157,6 +186,18 @@ class KineticResult(RunResult):
     beta: float = math.nan
 
 
+def cutoff_fraction(f: Array, grid: PhaseGrid) -> float:
+    """The local Maxwellians' value at the velocity cut-off over their peak, at worst.
+
+    The envelope of the distribution, from its moments: the grid-scale ringing that the
+    spectral drift leaves at the 1e-8 level (without effect on the moments, see the
+    convergence benchmark) does not count.
+    """
+    mom = Moments.of(f, grid)
+    gap = grid.c_max - np.max(np.abs(mom.u), axis=1)
+    return float(np.max(np.exp(-(np.maximum(gap, 0) ** 2) / (2 * mom.T))))
+
+
 def initial_state(config: KineticConfig) -> Array:
     """Local Maxwellians of the small-amplitude theory with the model's coefficients."""
     scene, grid = config.scene, config.grid
@@ -180,6 +221,7 @@ class _Iteration:
         self.dt = config.dt
         g = self.grid
         self.derivative = derivative_matrix(g.nv, g.h)
+        self.beta = -2 * self.model.zeta_star  # the HCS's, until the first step
         self.local = np.empty(g.shape)
         self.dilation = np.empty(g.shape)
         self.kc = g.k[None, :, None, None] * g.c[None, None, :, None]
@@ -197,21 +239,38 @@ class _Iteration:
             f, g.c, self.derivative, m.nu_star, m.zeta_star, m.prandtl, g.dim, local, dilation
         )
         r0 = streaming(f, g) + local
-        mom = Moments.of(f, g)
-        rbar = 2 * self.model.nu_star * float(np.max(mom.n * np.sqrt(mom.T)))
+        rbar = self._relaxation(f)
         inverse = 1 / (1 + dt * (1j * self.kc + rbar))
 
         def precondition(F: Array) -> Array:
             return np.fft.irfft(inverse * np.fft.rfft(F, axis=1), n=g.nx, axis=1)
 
         d0, d1 = precondition(r0), precondition(dilation)
-        beta = self._beta(f + dt * d0, dt * d1)
+        beta = self.beta = self._beta(f + dt * d0, dt * d1)
         residual = float(np.max(np.abs(r0 + beta * dilation)) / np.max(np.abs(f)))
         new = f + dt * (d0 + beta * d1)
         total = conserved(new, g)[1:3].mean(axis=1)
         for shape, p in zip(self.momentum_shapes, total, strict=True):
             new[0] -= p * shape
         return new, beta, residual
+
+    def _relaxation(self, f: Array) -> float:
+        r"""The preconditioner's rate :math:`\bar R`: the largest local relaxation rate,
+        raised where the explicit drift needs it.
+
+        A drift mode of rate :math:`i\lambda` on top of a local rate :math:`R` is damped
+        by the step for every :math:`\Delta s` when
+        :math:`\bar R > (\lambda^2 + R^2)/(2R)`; the spectral drift reaches
+        :math:`\lambda = (\pi/h)\max(|a_x| + |a_y|)` with :math:`a = Ac - B`.
+        """
+        g, m = self.grid, self.model
+        mom = Moments.of(f, g)
+        rate = mom.n * np.sqrt(mom.T)
+        A = np.abs(self.beta / 2 + m.zeta_star * rate)
+        B = m.zeta_star * rate[:, None] * np.abs(mom.u)
+        drift = math.pi / g.h * float(np.max(2 * A * g.c_max + B.sum(axis=1)))
+        low, high = 2 * m.nu_star * float(np.min(rate)), 2 * m.nu_star * float(np.max(rate))
+        return max(high, DRIFT_MARGIN * (drift**2 + low**2) / (2 * low))
 
     def _beta(self, f0: Array, df: Array) -> float:
         """The beta with <n T>(f0 + beta df) = 1: the moments are linear in beta, so
@@ -257,16 +316,19 @@ class _Anderson:
         return (G[-1] - gamma @ dG).reshape(g.shape)
 
 
-def _iterate(config: KineticConfig) -> tuple[Array, float, float, int, bool]:
-    """Iterate from the theory's state; return (f, beta, residual, steps, converged)."""
+def _iterate(config: KineticConfig, initial: Array | None) -> tuple[Array, float, float, int, bool]:
+    """Iterate from ``initial`` (None: the theory's state); return
+    (f, beta, residual, steps, converged)."""
     it = _Iteration(config)
-    f = initial_state(config)
+    f = initial_state(config) if initial is None else initial.copy()
     mixer = _Anderson(config.anderson)
     beta, residual = math.nan, math.inf
     for n in range(1, config.max_iter + 1):
         new, beta, residual = it.step(f)
         if residual < config.tol:
             return f, beta, residual, n, True
+        if not np.isfinite(residual):
+            return f, beta, residual, n, False
         if config.anderson:
             new = mixer.mix(f, new)
             if np.min(new[0]) < -1e-3 * np.max(new[0]):  # mixing left the physical set
@@ -299,8 +361,13 @@ def _values(f: Array, grid: PhaseGrid, beta: float, model: KineticModel) -> dict
     return values
 
 
-def solve_kinetic(config: KineticConfig) -> KineticResult:
+def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> KineticResult:
     """The kinetic model's free shear state, with its numerical error.
+
+    ``initial`` is a state on ``config.grid`` to start from (a neighbour on a branch);
+    None starts from the small-amplitude theory with the model's coefficients.  A
+    distribution that reaches the velocity cut-off (more than :data:`CUTOFF_TOLERANCE`
+    of its peak there) is reported as a failure that names ``c_max``.
 
     The error of each value is the sum of its differences from the solves on a grid
     coarser in x and on one coarser in v (:meth:`KineticConfig.coarser`), plus the
@@ -308,7 +375,10 @@ def solve_kinetic(config: KineticConfig) -> KineticResult:
     """
     t0 = time.perf_counter()
     try:
-        f, beta, residual, steps, ok = _iterate(config)
+        if initial is not None and initial.shape != config.grid.shape:
+            msg = f"initial state of shape {initial.shape}, the grid's is {config.grid.shape}"
+            raise ValueError(msg)
+        f, beta, residual, steps, ok = _iterate(config, initial)
     except KeyboardInterrupt:
         msg = "kinetic solve interrupted; nothing was kept"
         raise RunInterrupted(msg, checkpoint=None, tau=math.nan) from None
@@ -323,12 +393,24 @@ def solve_kinetic(config: KineticConfig) -> KineticResult:
         }
         cost["coarse_iterations"] = [c.cost["iterations"] for c in coarse]
     state = values["state"]
-    success = ok and state == "shear"
+    edge = cutoff_fraction(f, config.grid)
+    success = ok and state == "shear" and edge <= CUTOFF_TOLERANCE
     message = (
         f"steady after {steps} iterations (residual {residual:.1e}), state {state!r}"
         if ok
         else f"not steady after {steps} iterations (residual {residual:.1e} > {config.tol})"
     )
+    if not np.isfinite(residual):
+        message = (
+            f"the iteration diverged at step {steps} (non-finite residual): raise c_max "
+            f"and nv, or lower dt (now {config.dt:g})"
+        )
+    if edge > CUTOFF_TOLERANCE:
+        message += (
+            f"; the distribution reaches the velocity cut-off (its Maxwellian envelope is "
+            f"{edge:.1e} of its peak at c_max = {config.c_max:g}): raise c_max (and nv "
+            f"with it)"
+        )
     flat = {k: values[k] for k in (*VALUE_KEYS, "state", "phase")}
     flat.update({f"{k}_error": v for k, v in errors.items()})
     res = KineticResult(
@@ -359,3 +441,75 @@ def _dataset(config: KineticConfig, f: Array, beta: float, flat: dict[str, Any])
     ds = xr.Dataset(data, coords={"x": grid.x}, attrs=metadata(config, beta=beta, **flat))
     annotate(ds)
     return ds
+
+
+def _predict(done: list[KineticResult], R: float) -> Array | None:
+    """The secant predictor from the last two converged points (None: start from the
+    theory, which predicts the amplitude better than a single neighbour does)."""
+    good = [r for r in done if r.success and r.f is not None][-2:]
+    if len(good) < 2:
+        return None
+    (r0, r1) = good
+    R0, R1 = r0.scene.ratio(), r1.scene.ratio()
+    assert r0.f is not None and r1.f is not None
+    guess = r1.f + (R - R1) / (R1 - R0) * (r1.f - r0.f)
+    # the phases of the two points may differ: align only when they agree
+    shift = [r.dataset.attrs["phase"] / r.scene.l_M for r in good]
+    return guess if abs(shift[0] - shift[1]) < PHASE_AGREEMENT else None
+
+
+@dataclass
+class KineticBranch:
+    """A branch of kinetic shear states in L/L_c (continuation).
+
+    Attributes
+    ----------
+    results
+        One :class:`KineticResult` per ratio, in the order asked.
+    dataset
+        The values and errors over ``L_over_Lc``, with the configuration's metadata.
+    """
+
+    results: list[KineticResult]
+    dataset: xr.Dataset
+
+    @property
+    def success(self) -> bool:
+        """Whether every point converged to a shear state."""
+        return all(r.success for r in self.results)
+
+
+def continue_kinetic(
+    config: KineticConfig, ratios: Any, *, progress: bool = False
+) -> KineticBranch:
+    """The branch at ``ratios`` of L/L_c, each point started from the previous one.
+
+    The previous point's distribution, on the same number of grid points, is a stretched
+    version of the next one's start: the box changes, the profiles barely do.
+    """
+    from tqdm.auto import tqdm
+
+    ratios = [float(R) for R in ratios]
+    # one grid for the branch, wide enough for its largest flow at no coarser spacing
+    top = KineticConfig(config.scene.with_box(L_over_Lc=max(ratios)), model=config.model)
+    c_max = max(float(config.c_max), float(top.c_max))  # type: ignore[arg-type]
+    nv = max(config.grid.nv, math.ceil(2 * c_max / config.grid.h) + 1)
+    config = replace(config, c_max=c_max, nv=nv)
+    results: list[KineticResult] = []
+    t0 = time.perf_counter()
+    for R in tqdm(ratios, desc="kinetic branch", unit="point", disable=not progress):
+        cfg = replace(config, scene=config.scene.with_box(L_over_Lc=R))
+        res = solve_kinetic(cfg, initial=_predict(results, R))
+        results.append(res)
+        logger.info("L/L_c %.4g: %s", R, res.message)
+    keys = [k for k in VALUE_KEYS]
+    data = {k: ("L_over_Lc", [r.values[k] for r in results]) for k in keys}
+    data.update({f"{k}_error": ("L_over_Lc", [r.errors[k] for r in results]) for k in keys})
+    data["success"] = ("L_over_Lc", [int(r.success) for r in results])
+    ds = xr.Dataset(
+        data,
+        coords={"L_over_Lc": [float(R) for R in ratios]},
+        attrs=metadata(config, wall_s=time.perf_counter() - t0, points=len(results)),
+    )
+    annotate(ds)
+    return KineticBranch(results, ds)

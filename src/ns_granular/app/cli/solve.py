@@ -12,6 +12,7 @@ from ns_granular.app.cli.common import (
     scene_from_args,
     show_progress,
 )
+from ns_granular.core.names import SOLVE_MODEL_NAMES
 
 
 def add_parser(sub: Any) -> None:
@@ -27,7 +28,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--rtol", type=float, default=None, help="relative total error wanted")
     p.add_argument(
         "--model",
-        choices=("auto", "paper", "wnl", "newton", "evolve-1d", "evolve-2d", "dsmc"),
+        choices=("auto", *SOLVE_MODEL_NAMES),
         default="auto",
         help="the description to use; auto: the cheapest that meets --rtol",
     )

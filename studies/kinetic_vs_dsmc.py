@@ -1,0 +1,246 @@
+"""The kinetic models beside Navier-Stokes and the DSMC: Figs. 4-7 and the 15-point table.
+
+The Shakhov and BGK models (:mod:`ns_granular.kinetic`) along branches in L/L_c at
+alpha 0.9, 0.95 and 0.97 (hard disks), each point with its numerical error; Figs. 4-7
+with the DSMC's points (``docs/data/shear_sweep.nc``, ``studies/fig4_7_dsmc.py``) and
+Navier-Stokes; the table of the kinetic models against the DSMC at the 15 sweep points
+(A_n, A_T, omega~, the cooling ratio; a_xx from ``docs/data/normal_stress_dsmc.nc``), in
+percent and in the DSMC's standard errors; and ``solve``'s model error of the kinetic
+model (``src/ns_granular/data/kinetic_vs_dsmc.json``).
+
+Steps (``compute`` writes one file per model and alpha and skips those that exist)::
+
+    python studies/kinetic_vs_dsmc.py compute        # about 30 minutes on one core
+    python studies/kinetic_vs_dsmc.py plot --out docs/figures     # fig4_7_kinetic.png
+    python studies/kinetic_vs_dsmc.py table                       # Markdown, to stdout
+    python studies/kinetic_vs_dsmc.py model-error                 # solve's data file
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+from matplotlib.figure import Figure
+
+from ns_granular.app.plotting import alpha_colour, draw_dsmc_points, save_figure
+from ns_granular.core.io import atomic_write_bytes, read_dataset, write_dataset
+from ns_granular.core.scene import Scene
+from ns_granular.core.version import version
+from ns_granular.kinetic.steady import KineticConfig, continue_kinetic
+
+logger = logging.getLogger(__name__)
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "docs" / "data"
+OUT_DIR = DATA / "kinetic"
+SWEEP = DATA / "shear_sweep.nc"
+NORMAL_STRESS = DATA / "normal_stress_dsmc.nc"
+MODEL_ERROR = ROOT / "src" / "ns_granular" / "data" / "kinetic_vs_dsmc.json"
+ALPHAS = (0.9, 0.95, 0.97)
+MODELS = ("shakhov", "bgk")
+RATIOS = (1.02, 1.05, 1.1, 1.15, 1.2, 1.275, 1.35, 1.425, 1.5)
+SWEEP_RATIOS = (1.05, 1.1, 1.2, 1.35, 1.5)
+KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
+#: The DSMC's discretisation-bias bound of its production setting, relative
+#: (``src/ns_granular/data/ns_vs_dsmc.json``, from the convergence study).
+BIAS_SOURCE = ROOT / "src" / "ns_granular" / "data" / "ns_vs_dsmc.json"
+
+
+def branch_path(model: str, alpha: float, out_dir: Path = OUT_DIR) -> Path:
+    return out_dir / f"{model}_alpha{alpha:g}.nc"
+
+
+def compute(models=MODELS, alphas=ALPHAS, ratios=RATIOS, out_dir: Path = OUT_DIR) -> None:
+    """Every (model, alpha) branch not yet on disk."""
+    for model in models:
+        for alpha in alphas:
+            path = branch_path(model, alpha, out_dir)
+            if path.exists():
+                logger.info("%s exists: skipped", path)
+                continue
+            config = KineticConfig(Scene(alpha, 2, L_over_Lc=ratios[0]), model=model)
+            branch = continue_kinetic(config, ratios, progress=True)
+            ds = branch.dataset.assign_attrs(alpha=alpha, kinetic_model=model)
+            write_dataset(ds, path)
+            logger.info("wrote %s (%s)", path, "all converged" if branch.success else "failures")
+
+
+def load(out_dir: Path = OUT_DIR) -> dict[tuple[str, float], xr.Dataset]:
+    """The computed branches by (model, alpha)."""
+    return {
+        (m, a): read_dataset(branch_path(m, a, out_dir))
+        for m in MODELS
+        for a in ALPHAS
+        if branch_path(m, a, out_dir).exists()
+    }
+
+
+def dsmc_a_xx() -> dict[tuple[float, float], tuple[float, float]]:
+    """The DSMC's a_xx by (alpha, L/L_c): mean over seeds and its standard error."""
+    if not NORMAL_STRESS.exists():
+        return {}
+    ds = read_dataset(NORMAL_STRESS)
+    out = {}
+    for a in np.unique(ds["alpha"].values):
+        for r in np.unique(ds["L_over_Lc"].values):
+            m = (ds["alpha"].values == a) & (ds["L_over_Lc"].values == r)
+            x = ds["a_xx"].values[m]
+            if x.size:
+                sem = float(np.std(x, ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
+                out[(round(float(a), 4), round(float(r), 4))] = (float(np.mean(x)), sem)
+    return out
+
+
+def comparison(branches: dict, model: str) -> list[dict]:
+    """Kinetic against DSMC at the sweep points: relative differences and sigmas."""
+    sweep = read_dataset(SWEEP)
+    axx = dsmc_a_xx()
+    rows = []
+    for alpha in ALPHAS:
+        kin = branches.get((model, alpha))
+        if kin is None or alpha not in sweep["alpha"].values:
+            continue
+        for R in SWEEP_RATIOS:
+            p = sweep.sel(alpha=alpha, L_over_Lc=R)
+            k = kin.sel(L_over_Lc=R)
+            row: dict = {"alpha": alpha, "L_over_Lc": R, "seeds": int(p["dsmc_A_n_count"])}
+            pairs = {
+                key: (float(p[f"dsmc_{key}_mean"]), float(p[f"dsmc_{key}_sem"])) for key in KEYS
+            }
+            if (round(alpha, 4), round(R, 4)) in axx:
+                pairs["a_xx"] = axx[(round(alpha, 4), round(R, 4))]
+            for key, (mean, sem) in pairs.items():
+                value = float(k[key])
+                row[key] = {
+                    "kinetic": value,
+                    "kinetic_error": float(k[f"{key}_error"]),
+                    "dsmc": mean,
+                    "dsmc_sem": sem,
+                    "percent": 100 * (value / mean - 1),
+                    "sigma": (value - mean) / sem if sem > 0 else math.nan,
+                }
+            rows.append(row)
+    return rows
+
+
+def table(branches: dict) -> list[str]:
+    """Markdown: each model against the DSMC, in percent and in sigma."""
+    lines = []
+    for model in MODELS:
+        rows = comparison(branches, model)
+        if not rows:
+            continue
+        lines += [
+            f"\n{model} against the DSMC (kinetic / DSMC - 1 in percent; in DSMC sigma)\n",
+            "| alpha | L/L_c | " + " | ".join(KEYS) + " | a_xx |",
+            "|---|---|" + "---|" * (len(KEYS) + 1),
+        ]
+        for r in rows:
+            cells = []
+            for key in (*KEYS, "a_xx"):
+                c = r.get(key)
+                cells.append("" if c is None else f"{c['percent']:+.1f}% ({c['sigma']:+.1f})")
+            lines.append(f"| {r['alpha']:g} | {r['L_over_Lc']:g} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov") -> dict:
+    """``solve``'s model error of the kinetic model: |kinetic/DSMC - 1| + 2 sem/|DSMC| +
+    the DSMC's bias bound, per sweep point."""
+    bias = json.loads(BIAS_SOURCE.read_text())["bias"]
+    points = []
+    for r in comparison(branches, model):
+        rel = {
+            key: abs(r[key]["percent"]) / 100 + 2 * r[key]["dsmc_sem"] / abs(r[key]["dsmc"])
+            + bias[key]
+            for key in KEYS
+        }  # fmt: skip
+        points.append(
+            {
+                "alpha": r["alpha"],
+                "dim": 2,
+                "L_over_Lc": r["L_over_Lc"],
+                "L_over_Lc_tolerance": 0.005,
+                "relative_error": rel,
+                "relative_difference": {key: r[key]["percent"] / 100 for key in KEYS},
+                "seeds": r["seeds"],
+                "source": "studies/kinetic_vs_dsmc.py model-error",
+            }
+        )
+    payload = {
+        "description": (
+            f"Model error of the kinetic model ({model}, default grid) against the DSMC "
+            "free shear state of the sweep (cells lambda/4, dt 0.1, 10 per cell): "
+            "relative_error = |kinetic/DSMC - 1| + 2 sem/|DSMC| + the DSMC's "
+            "discretisation-bias bound; relative_difference = kinetic/DSMC - 1."
+        ),
+        "bias": bias,
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "ns_granular_version": version(),
+        "script": "python studies/kinetic_vs_dsmc.py model-error",
+        "points": points,
+    }
+    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    return payload
+
+
+def plot(branches: dict, out: Path) -> Path:
+    """Figs. 4-7 with the kinetic models' branches (Shakhov solid, BGK dashed), Navier-
+    Stokes (dotted) and the DSMC's points."""
+    sweep = read_dataset(SWEEP)
+    fig = Figure(figsize=(9, 7), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    labels = ("A_n", "A_T", "omega~", "zeta*_S / zeta*")
+    for ax, key, label in zip(axes, KEYS, labels, strict=True):
+        for alpha in ALPHAS:
+            colour = alpha_colour(alpha)
+            for model, style in (("shakhov", "-"), ("bgk", "--")):
+                b = branches.get((model, alpha))
+                if b is not None:
+                    ax.plot(b["L_over_Lc"], b[key], style, color=colour, lw=1.2)
+            if alpha in sweep["alpha"].values:
+                s = sweep.sel(alpha=alpha)
+                ax.plot(s["L_over_Lc"], s[f"newton_{key}"], ":", color=colour, lw=1.2)
+                draw_dsmc_points(ax, s, key, alpha)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    for ax in axes[2:]:
+        ax.set_xlabel("L / L_c")
+    axes[0].legend(fontsize=7, title="DSMC; Shakhov -, BGK --, NS :", title_fontsize=7)
+    return save_figure(fig, out / "fig4_7_kinetic.png")
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = p.add_subparsers(dest="step", required=True)
+    c = sub.add_parser("compute", help="the branches not yet computed")
+    c.add_argument("--out-dir", type=Path, default=OUT_DIR, help="where the branches go")
+    c.add_argument("--alpha", type=float, nargs="+", default=list(ALPHAS), help="alphas")
+    c.add_argument("--models", nargs="+", default=list(MODELS), help="kinetic models")
+    c.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS), help="L/L_c")
+    pl = sub.add_parser("plot", help="Figs. 4-7 with the kinetic branches")
+    pl.add_argument("--out", type=Path, default=ROOT / "docs" / "figures", help="folder")
+    sub.add_parser("table", help="the 15-point table, Markdown")
+    sub.add_parser("model-error", help="write solve's kinetic-vs-DSMC data")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    if args.step == "compute":
+        compute(args.models, args.alpha, args.ratios, args.out_dir)
+    elif args.step == "plot":
+        logger.info("wrote %s", plot(load(), args.out))
+    elif args.step == "table":
+        print("\n".join(table(load())))
+    else:
+        logger.info("wrote %s", model_error(load()))
+
+
+if __name__ == "__main__":
+    main()
