@@ -44,7 +44,7 @@ NORMAL_STRESS = DATA / "normal_stress_dsmc.nc"
 MODEL_ERROR = ROOT / "src" / "ns_granular" / "data" / "kinetic_vs_dsmc.json"
 ALPHAS = (0.9, 0.95, 0.97)
 MODELS = ("shakhov", "bgk")
-RATIOS = (1.02, 1.05, 1.1, 1.15, 1.2, 1.275, 1.35, 1.425, 1.5)
+RATIOS = (1.05, 1.1, 1.15, 1.2, 1.275, 1.35, 1.425, 1.5)
 SWEEP_RATIOS = (1.05, 1.1, 1.2, 1.35, 1.5)
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
 #: The DSMC's discretisation-bias bound of its production setting, relative
@@ -107,6 +107,8 @@ def comparison(branches: dict, model: str) -> list[dict]:
         if kin is None or alpha not in sweep["alpha"].values:
             continue
         for R in SWEEP_RATIOS:
+            if not np.any(np.isclose(kin["L_over_Lc"].values, R)):
+                continue
             p = sweep.sel(alpha=alpha, L_over_Lc=R)
             k = kin.sel(L_over_Lc=R)
             row: dict = {"alpha": alpha, "L_over_Lc": R, "seeds": int(p["dsmc_A_n_count"])}
@@ -228,18 +230,21 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS), help="L/L_c")
     pl = sub.add_parser("plot", help="Figs. 4-7 with the kinetic branches")
     pl.add_argument("--out", type=Path, default=ROOT / "docs" / "figures", help="folder")
-    sub.add_parser("table", help="the 15-point table, Markdown")
-    sub.add_parser("model-error", help="write solve's kinetic-vs-DSMC data")
+    tb = sub.add_parser("table", help="the 15-point table, Markdown")
+    me = sub.add_parser("model-error", help="write solve's kinetic-vs-DSMC data")
+    me.add_argument("--out", type=Path, default=MODEL_ERROR, help="the JSON file")
+    for q in (pl, tb, me):
+        q.add_argument("--data", type=Path, default=OUT_DIR, help="the branches' folder")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if args.step == "compute":
         compute(args.models, args.alpha, args.ratios, args.out_dir)
     elif args.step == "plot":
-        logger.info("wrote %s", plot(load(), args.out))
+        logger.info("wrote %s", plot(load(args.data), args.out))
     elif args.step == "table":
-        print("\n".join(table(load())))
+        print("\n".join(table(load(args.data))))
     else:
-        logger.info("wrote %s", model_error(load()))
+        logger.info("wrote %s", model_error(load(args.data), args.out))
 
 
 if __name__ == "__main__":

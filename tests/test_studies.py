@@ -258,3 +258,20 @@ def test_dsmc_pair_correlation_study_resumes(tmp_path: Path, capsys) -> None:
     study.main(["compute", "--quick", "--out", str(nc)])
     assert read_dataset(nc).sizes["run"] == first.sizes["run"]
     assert "| nearest | carry | 0.80 | 0.15 | 1.00 | 10 | 30 | 2 |" in capsys.readouterr().out
+
+
+def test_kinetic_vs_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """One short branch of one model against the committed DSMC sweep: plot, table and
+    solve's model-error file."""
+    study = _load("kinetic_vs_dsmc")
+    d = tmp_path / "kinetic"
+    study.main(["compute", "--out-dir", str(d), "--alpha", "0.9", "--models", "shakhov",
+                "--ratios", "1.05", "1.1"])  # fmt: skip
+    study.main(["compute", "--out-dir", str(d), "--alpha", "0.9", "--models", "shakhov"])
+    study.main(["plot", "--data", str(d), "--out", str(tmp_path)])
+    assert (tmp_path / "fig4_7_kinetic.png").stat().st_size > 10_000
+    study.main(["table", "--data", str(d)])
+    assert "| 0.9 | 1.05 |" in capsys.readouterr().out
+    me = tmp_path / "me.json"
+    study.main(["model-error", "--data", str(d), "--out", str(me)])
+    assert {p["L_over_Lc"] for p in json.loads(me.read_text())["points"]} == {1.05, 1.1}

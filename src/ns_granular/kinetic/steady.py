@@ -281,6 +281,8 @@ class _Iteration:
         for _ in range(20):
             w0 = thermal_energy(q0 + beta * dq, g.dim) - 1
             slope = (thermal_energy(q0 + (beta + 1e-4) * dq, g.dim) - 1 - w0) / 1e-4
+            if not slope or not math.isfinite(slope):  # a degenerate state: no correction
+                break
             beta -= w0 / slope
             if abs(w0) < 1e-15:
                 break
@@ -379,6 +381,17 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
             msg = f"initial state of shape {initial.shape}, the grid's is {config.grid.shape}"
             raise ValueError(msg)
         f, beta, residual, steps, ok = _iterate(config, initial)
+        if (
+            ok
+            and config.anderson
+            and _values(f, config.grid, beta, config.kinetic)["state"] == "hcs"
+        ):
+            # mixing converges to any fixed point, the unstable HCS too; the plain
+            # iteration follows the instability out of it
+            logger.info("mixing reached the HCS; plain iteration from the theory's state")
+            plain = replace(config, anderson=0, estimate_error=False)
+            f, beta, residual, more, ok = _iterate(plain, None)
+            steps += more
     except KeyboardInterrupt:
         msg = "kinetic solve interrupted; nothing was kept"
         raise RunInterrupted(msg, checkpoint=None, tau=math.nan) from None
@@ -386,7 +399,7 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
     values = _values(f, grid, beta, model)
     errors = {k: math.nan for k in VALUE_KEYS}
     cost: dict[str, Any] = {"iterations": steps, "residual": residual}
-    if ok and config.estimate_error:
+    if ok and config.estimate_error and values["state"] == "shear":
         coarse = [solve_kinetic(c) for c in config.coarser()]
         errors = {
             k: sum(abs(values[k] - c.values[k]) for c in coarse) + residual for k in VALUE_KEYS
