@@ -31,8 +31,9 @@ observable's units):
   measured it (between two measured L/L_c of one alpha, the larger); for the kinetic
   model the same from ``data/kinetic_vs_dsmc.json`` (``studies/kinetic_vs_dsmc.py``);
   for the DSMC, zero (it is the most complete description here).  Where it was not
-  measured it is NaN ("unknown") and no claim is made: a model with an unknown error is never chosen for
-  an ``rtol`` request.  The data hold errors relative to the more complete description,
+  measured it is NaN ("unknown") and no claim is made: a model with an unknown error
+  is never chosen for an ``rtol`` request.  The data hold errors relative to the more
+  complete description,
   :math:`e = |x/x_{ref} - 1|`; the absolute bound reported is
   :math:`e|x|/(1 - e)` (:func:`bound_from_relative`).
 
