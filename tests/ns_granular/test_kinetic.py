@@ -206,3 +206,61 @@ def test_bad_grid_and_unknown_model_are_named() -> None:
         KineticConfig(Scene(0.95, 2, L_over_Lc=1.2), nx=16)
     with pytest.raises(ValueError, match="registered: \\['bgk', 'shakhov'\\]"):
         KineticConfig(Scene(0.95, 2, L_over_Lc=1.2), model="es")
+
+
+def _usf_exact(model, shear_rate: float, n: float, T: float) -> tuple[float, float, float]:
+    """The BGK-type model's uniform shear flow in the frame, from its closed second
+    moments: P_yy = nu p / L, P_xy = -a P_yy / L, P_xx = (nu p - 2 a P_xy) / L with
+    L = nu + zeta + beta and beta from the energy balance (rates per unit s)."""
+    from scipy.optimize import brentq
+
+    nu = 2 * model.nu_star * n * math.sqrt(T)
+    z = 2 * model.zeta_star * n * math.sqrt(T)
+    d, a, p = model.dim, shear_rate, n * T
+
+    def balance(b: float) -> float:
+        return b - (2 * a * a * nu / (d * (nu + z + b) ** 2) - z)
+
+    beta = brentq(balance, -z - 0.5 * nu, 10.0)
+    L = nu + z + beta
+    pyy = nu * p / L
+    pxy = -a * pyy / L
+    return (nu * p - 2 * a * pxy) / L / p, pyy / p, pxy / p
+
+
+@pytest.mark.parametrize(
+    ("name", "dim", "shear_rate"),
+    [("bgk", 2, 0.3), ("bgk", 2, 0.5), pytest.param("shakhov", 3, 0.4, marks=pytest.mark.slow)],
+)
+def test_uniform_shear_flow_rheology_is_the_models_exact_one(
+    name: str, dim: int, shear_rate: float
+) -> None:
+    """Homogeneous shear in the Lagrangian frame (the term a c_y d f / d c_x) relaxes to
+    the model's exact uniform shear flow: shear thinning and normal-stress differences
+    (the heat flux vanishes, so Shakhov's is BGK's), to 1e-5.  Stronger shear grows the
+    model's algebraic high-velocity tails, which a cut-off of 8 thermal speeds truncates
+    (1e-3 at a = 0.9)."""
+    model = kinetic_model(name, 0.9, dim)
+    grid = PhaseGrid(dim, 1.0, 3, 32, 8.0)
+    ones = np.ones(grid.nx)
+    f = grid.state(ones, np.zeros((grid.nx, 2)), ones)
+    a = shear_rate
+
+    def dfds(f: np.ndarray) -> np.ndarray:
+        local, dilation = collision(f, model, grid)
+        r0 = local + a * grid.c[None, None, None, :] * grid.velocity_derivative(f, axis=2)
+        from ns_granular.kinetic.model import thermal_rate
+
+        beta = -thermal_rate(f, r0, grid) / thermal_rate(f, dilation, grid)
+        return r0 + beta * dilation
+
+    dt = 0.06  # RK4 stable for the explicit shear term, a c_max pi / h < 2.8 / dt
+    for _ in range(700):  # s = 42: twenty relaxation times of the slowest moment
+        k1 = dfds(f)
+        k2 = dfds(f + dt / 2 * k1)
+        k3 = dfds(f + dt / 2 * k2)
+        f = f + dt / 6 * (k1 + 2 * k2 + 2 * k3 + dfds(f + dt * k3))
+    mom = Moments.of(f, grid)
+    p = mom.n[0] * mom.T[0]
+    got = (mom.P[0, 0, 0] / p, mom.P[0, 1, 1] / p, mom.P[0, 0, 1] / p)
+    np.testing.assert_allclose(got, _usf_exact(model, a, mom.n[0], mom.T[0]), rtol=1e-5)
