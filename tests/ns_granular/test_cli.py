@@ -245,3 +245,18 @@ def test_run_places_the_dsmc_profiles_at_the_pde_phase() -> None:
     x, fields = dsmc_profiles(SimpleNamespace(dataset=ds), scene, ns)
     assert np.all(np.diff(x) > 0) and 0 <= x[0] and x[-1] < scene.l_M
     np.testing.assert_allclose(fields["uy"], np.sin(scene.k_m * (x - phase)), atol=1e-12)
+
+
+def test_kinetic_point_and_branch(capsys: pytest.CaptureFixture[str]) -> None:
+    """One kinetic state with its errors, a branch, and a cut-off too small for the flow,
+    which exits 3 and says to raise --c-max."""
+    assert main(["kinetic", "--alpha", "0.95", "--L-over-Lc", "1.2", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["A_T"] > res["A_n"] > 0 and 0 < res["A_n_error"] < 1e-4
+    argv = ["kinetic", "--alpha", "0.95", "--L-over-Lc", "1.1", "--to", "1.2", "--points", "2"]
+    assert main([*argv, "--no-errors", "--json"]) == 0
+    branch = json.loads(capsys.readouterr().out)
+    assert branch["L_over_Lc"] == [1.1, 1.2] and branch["success"] is True
+    small = ["kinetic", "--alpha", "0.95", "--L-over-Lc", "1.2", "--c-max", "6", "--nv", "27"]
+    assert main([*small, "--no-errors", "--json"]) == 3
+    assert "raise c_max" in capsys.readouterr().err

@@ -101,7 +101,9 @@ class RunResult:
         initial = self.scene.initial.as_dict()
         if hasattr(self.config, "seed"):  # a particle run: its own random stream
             out["seed"] = self.config.seed
-        elif initial.get("kind") == "hcs_noise":  # echo the inputs of the initial noise
+        elif initial.get("kind") == "hcs_noise" and getattr(
+            self.config, "starts_from_scene_initial", False
+        ):  # a run that starts from the scene's noise: echo its inputs
             out.update(noise=initial["amplitude"], seed=initial["seed"])
         for key, value in self.values.items():
             out[key] = value

@@ -491,6 +491,22 @@ class KineticBranch:
         """Whether every point converged to a shear state."""
         return all(r.success for r in self.results)
 
+    @property
+    def message(self) -> str:
+        """What failed, point by point (empty when every point converged)."""
+        return "; ".join(
+            f"L/L_c {r.scene.ratio():.4g}: {r.message}" for r in self.results if not r.success
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """The branch as lists over L/L_c (JSON friendly), with its outcome."""
+        ds = self.dataset
+        out: dict[str, Any] = {"L_over_Lc": [float(x) for x in ds["L_over_Lc"].values]}
+        for name in ds.data_vars:
+            out[str(name)] = [v.item() for v in ds[name].values]
+        out.update(success=self.success, message=self.message or "every point converged")
+        return out
+
 
 def continue_kinetic(
     config: KineticConfig, ratios: Any, *, progress: bool = False

@@ -14,7 +14,17 @@ import os
 import sys
 from collections.abc import Sequence
 
-from ns_granular.app.cli import branch, dsmc, evolve, run, solve, steady, sweep, theory
+from ns_granular.app.cli import (
+    branch,
+    dsmc,
+    evolve,
+    kinetic,
+    run,
+    solve,
+    steady,
+    sweep,
+    theory,
+)
 from ns_granular.app.cli.common import (
     EXIT_INTERRUPTED,
     EXIT_USAGE,
@@ -32,7 +42,7 @@ __all__ = ["build_parser", "main"]
 #: Environment variable that makes the CLI re-raise errors with their traceback.
 TRACEBACK_ENV = "NS_GRANULAR_TRACEBACK"
 #: The sub-command modules, in the order of the help.
-COMMANDS = (run, theory, solve, steady, branch, evolve, dsmc, sweep)
+COMMANDS = (run, theory, solve, steady, branch, evolve, kinetic, dsmc, sweep)
 
 
 def build_parser() -> Parser:
