@@ -1,6 +1,6 @@
 """The kinetic models beside Navier-Stokes and the DSMC: Figs. 4-7 and the 15-point table.
 
-The Shakhov and BGK models (:mod:`ns_granular.kinetic`) along branches in L/L_c at
+The Shakhov and BGK models (:mod:`ns_granular.kinetic`) at points in L/L_c at
 alpha 0.9, 0.95 and 0.97 (hard disks), each point with its numerical error; Figs. 4-7
 with the DSMC's points (``docs/data/shear_sweep.nc``, ``studies/fig4_7_dsmc.py``) and
 Navier-Stokes; the table of the kinetic models against the DSMC at the 15 sweep points
@@ -8,9 +8,9 @@ Navier-Stokes; the table of the kinetic models against the DSMC at the 15 sweep 
 percent and in the DSMC's standard errors; and ``solve``'s model error of the kinetic
 model (``src/ns_granular/data/kinetic_vs_dsmc.json``).
 
-Steps (``compute`` writes one file per model and alpha and skips those that exist)::
+Steps (``compute`` writes one file per point and skips those that exist)::
 
-    python studies/kinetic_vs_dsmc.py compute        # about 30 minutes on one core
+    python studies/kinetic_vs_dsmc.py compute        # 1-3 CPU hours (1.5: 10-30 min)
     python studies/kinetic_vs_dsmc.py plot --out docs/figures     # fig4_7_kinetic.png
     python studies/kinetic_vs_dsmc.py table                       # Markdown, to stdout
     python studies/kinetic_vs_dsmc.py model-error                 # solve's data file
@@ -33,7 +33,7 @@ from ns_granular.app.plotting import alpha_colour, draw_dsmc_points, save_figure
 from ns_granular.core.io import atomic_write_bytes, read_dataset, write_dataset
 from ns_granular.core.scene import Scene
 from ns_granular.core.version import version
-from ns_granular.kinetic.steady import KineticConfig, continue_kinetic
+from ns_granular.kinetic.steady import VALUE_KEYS, KineticConfig, solve_kinetic
 
 logger = logging.getLogger(__name__)
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,7 +44,7 @@ NORMAL_STRESS = DATA / "normal_stress_dsmc.nc"
 MODEL_ERROR = ROOT / "src" / "ns_granular" / "data" / "kinetic_vs_dsmc.json"
 ALPHAS = (0.9, 0.95, 0.97)
 MODELS = ("shakhov", "bgk")
-RATIOS = (1.05, 1.1, 1.15, 1.2, 1.275, 1.35, 1.425, 1.5)
+RATIOS = (1.05, 1.1, 1.15, 1.2, 1.275, 1.35, 1.5)
 SWEEP_RATIOS = (1.05, 1.1, 1.2, 1.35, 1.5)
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
 #: The DSMC's discretisation-bias bound of its production setting, relative
@@ -52,33 +52,44 @@ KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
 BIAS_SOURCE = ROOT / "src" / "ns_granular" / "data" / "ns_vs_dsmc.json"
 
 
-def branch_path(model: str, alpha: float, out_dir: Path = OUT_DIR) -> Path:
-    return out_dir / f"{model}_alpha{alpha:g}.nc"
+def point_path(model: str, alpha: float, ratio: float, out_dir: Path = OUT_DIR) -> Path:
+    return out_dir / "points" / f"{model}_alpha{alpha:g}_R{ratio:g}.nc"
 
 
 def compute(models=MODELS, alphas=ALPHAS, ratios=RATIOS, out_dir: Path = OUT_DIR) -> None:
-    """Every (model, alpha) branch not yet on disk."""
+    """Every (model, alpha, L/L_c) point not yet on disk, each with its numerical error.
+
+    One file per point, written when the point is done, so that a stopped run loses at
+    most the point in progress; the sweep's own ratios first, the ones between after.
+    Each point starts from the theory (measured: as fast as the branch's secant
+    predictor, see the validation record).
+    """
+    order = sorted(ratios, key=lambda R: (R not in SWEEP_RATIOS, R))
     for model in models:
-        for alpha in alphas:
-            path = branch_path(model, alpha, out_dir)
-            if path.exists():
-                logger.info("%s exists: skipped", path)
-                continue
-            config = KineticConfig(Scene(alpha, 2, L_over_Lc=ratios[0]), model=model)
-            branch = continue_kinetic(config, ratios, progress=True)
-            ds = branch.dataset.assign_attrs(alpha=alpha, kinetic_model=model)
-            write_dataset(ds, path)
-            logger.info("wrote %s (%s)", path, "all converged" if branch.success else "failures")
+        for R in order:
+            for alpha in alphas:
+                path = point_path(model, alpha, R, out_dir)
+                if path.exists():
+                    continue
+                res = solve_kinetic(KineticConfig(Scene(alpha, 2, L_over_Lc=R), model=model))
+                logger.info("%s alpha %g L/L_c %g: %s", model, alpha, R, res.message)
+                row = {k: ("L_over_Lc", [res.values[k]]) for k in VALUE_KEYS}
+                row.update({f"{k}_error": ("L_over_Lc", [res.errors[k]]) for k in VALUE_KEYS})
+                row["success"] = ("L_over_Lc", [int(res.success)])
+                ds = xr.Dataset(row, coords={"L_over_Lc": [R]}, attrs=res.dataset.attrs)
+                write_dataset(ds.assign_attrs(alpha=alpha, kinetic_model=model), path)
 
 
 def load(out_dir: Path = OUT_DIR) -> dict[tuple[str, float], xr.Dataset]:
-    """The computed branches by (model, alpha)."""
-    return {
-        (m, a): read_dataset(branch_path(m, a, out_dir))
-        for m in MODELS
-        for a in ALPHAS
-        if branch_path(m, a, out_dir).exists()
-    }
+    """The computed points by (model, alpha), concatenated along L/L_c."""
+    out = {}
+    for m in MODELS:
+        for a in ALPHAS:
+            files = sorted((out_dir / "points").glob(f"{m}_alpha{a:g}_R*.nc"))
+            if files:
+                parts = [read_dataset(f) for f in files]
+                out[(m, a)] = xr.concat(parts, dim="L_over_Lc").sortby("L_over_Lc")
+    return out
 
 
 def dsmc_a_xx() -> dict[tuple[float, float], tuple[float, float]]:
@@ -223,8 +234,8 @@ def main(argv: list[str] | None = None) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     sub = p.add_subparsers(dest="step", required=True)
-    c = sub.add_parser("compute", help="the branches not yet computed")
-    c.add_argument("--out-dir", type=Path, default=OUT_DIR, help="where the branches go")
+    c = sub.add_parser("compute", help="the points not yet computed")
+    c.add_argument("--out-dir", type=Path, default=OUT_DIR, help="where the points go")
     c.add_argument("--alpha", type=float, nargs="+", default=list(ALPHAS), help="alphas")
     c.add_argument("--models", nargs="+", default=list(MODELS), help="kinetic models")
     c.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS), help="L/L_c")
@@ -234,7 +245,7 @@ def main(argv: list[str] | None = None) -> None:
     me = sub.add_parser("model-error", help="write solve's kinetic-vs-DSMC data")
     me.add_argument("--out", type=Path, default=MODEL_ERROR, help="the JSON file")
     for q in (pl, tb, me):
-        q.add_argument("--data", type=Path, default=OUT_DIR, help="the branches' folder")
+        q.add_argument("--data", type=Path, default=OUT_DIR, help="the points' folder")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if args.step == "compute":

@@ -267,7 +267,6 @@ def test_kinetic_vs_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str
     d = tmp_path / "kinetic"
     study.main(["compute", "--out-dir", str(d), "--alpha", "0.9", "--models", "shakhov",
                 "--ratios", "1.05", "1.1"])  # fmt: skip
-    study.main(["compute", "--out-dir", str(d), "--alpha", "0.9", "--models", "shakhov"])
     study.main(["plot", "--data", str(d), "--out", str(tmp_path)])
     assert (tmp_path / "fig4_7_kinetic.png").stat().st_size > 10_000
     study.main(["table", "--data", str(d)])
