@@ -163,6 +163,48 @@ def table(branches: dict) -> list[str]:
     return lines
 
 
+def boltzmann_limits() -> dict[tuple[float, float], dict[str, dict[str, float]]]:
+    """The DSMC's Boltzmann-limit values (``studies/dsmc_boltzmann_limit.py``) where its
+    design is complete: {(alpha, L/L_c): {key: fit}}."""
+    import importlib.util
+
+    path = Path(__file__).with_name("dsmc_boltzmann_limit.py")
+    spec = importlib.util.spec_from_file_location("dsmc_boltzmann_limit", path)
+    assert spec is not None and spec.loader is not None
+    limit = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(limit)
+    out = {}
+    for alpha, ratio in limit.POINTS:
+        rows = [r for r in limit.members(alpha, ratio) if not r["setting"].startswith("check")]
+        if len({r["setting"] for r in rows}) >= 6:
+            out[(alpha, ratio)] = {k: limit.fit(rows, k) for k in limit.KEYS}
+    return out
+
+
+def limit_table(branches: dict) -> list[str]:
+    """Markdown: each model against the DSMC's Boltzmann limits (percent; sigma of the
+    limit's total error)."""
+    limits = boltzmann_limits()
+    lines = [
+        "\nagainst the DSMC's Boltzmann limits (kinetic / limit - 1; in the limit's errors)\n",
+        "| model | alpha | L/L_c | " + " | ".join((*KEYS, "a_xx")) + " |",
+        "|---|---|---|" + "---|" * (len(KEYS) + 1),
+    ]
+    for model in MODELS:
+        for (alpha, ratio), fits in sorted(limits.items()):
+            kin = branches.get((model, alpha))
+            if kin is None or not np.any(np.isclose(kin["L_over_Lc"].values, ratio)):
+                continue
+            k = kin.sel(L_over_Lc=ratio)
+            cells = []
+            for key in (*KEYS, "a_xx"):
+                f, v = fits[key], float(k[key])
+                pct = 100 * (v / f["limit"] - 1)
+                cells.append(f"{pct:+.1f}% ({(v - f['limit']) / f['limit_error']:+.1f})")
+            lines.append(f"| {model} | {alpha:g} | {ratio:g} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov") -> dict:
     """``solve``'s model error of the kinetic model: |kinetic/DSMC - 1| + 2 sem/|DSMC| +
     the DSMC's bias bound, per sweep point."""
@@ -253,7 +295,8 @@ def main(argv: list[str] | None = None) -> None:
     elif args.step == "plot":
         logger.info("wrote %s", plot(load(args.data), args.out))
     elif args.step == "table":
-        print("\n".join(table(load(args.data))))
+        branches = load(args.data)
+        print("\n".join([*table(branches), *limit_table(branches)]))
     else:
         logger.info("wrote %s", model_error(load(args.data), args.out))
 
