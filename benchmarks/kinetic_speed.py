@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> None:
             its = (res.cost["iterations"], *res.cost.get("coarse_iterations", []))
             print(
                 f"{model:8s} {alpha:5g}  {R:5g}  {cfg.nv:2d}  {cfg.c_max:5.1f}  "
-                f"{str(its):36s}  {statistics.median(walls):6.1f}"
+                f"{its!s:36s}  {statistics.median(walls):6.1f}"
             )
 
 
