@@ -36,7 +36,10 @@ def main(argv: list[str] | None = None) -> None:
                 t0 = time.perf_counter()
                 res = solve_kinetic(cfg)
                 walls.append(time.perf_counter() - t0)
-            its = (res.cost["iterations"], *res.cost.get("coarse_iterations", []))
+            its = tuple(
+                res.cost.get(k)
+                for k in ("iterations", "coarse_x_iterations", "coarse_v_iterations")
+            )
             print(
                 f"{model:8s} {alpha:5g}  {R:5g}  {cfg.nv:2d}  {cfg.c_max:5.1f}  "
                 f"{its!s:36s}  {statistics.median(walls):6.1f}"

@@ -404,7 +404,8 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
         errors = {
             k: sum(abs(values[k] - c.values[k]) for c in coarse) + residual for k in VALUE_KEYS
         }
-        cost["coarse_iterations"] = [c.cost["iterations"] for c in coarse]
+        cost["coarse_x_iterations"] = coarse[0].cost["iterations"]
+        cost["coarse_v_iterations"] = coarse[1].cost["iterations"]
     state = values["state"]
     edge = cutoff_fraction(f, config.grid)
     success = ok and state == "shear" and edge <= CUTOFF_TOLERANCE
