@@ -264,3 +264,18 @@ def test_uniform_shear_flow_rheology_is_the_models_exact_one(
     p = mom.n[0] * mom.T[0]
     got = (mom.P[0, 0, 0] / p, mom.P[0, 1, 1] / p, mom.P[0, 0, 1] / p)
     np.testing.assert_allclose(got, _usf_exact(model, a, mom.n[0], mom.T[0]), rtol=1e-5)
+
+
+def test_solve_and_sweep_answer_with_the_kinetic_model(tmp_path, shakhov_fig1) -> None:
+    """``solve(model="kinetic")`` and a kinetic sweep give the kinetic state, with its
+    numerical errors."""
+    from ns_granular.app.solve import solve
+    from ns_granular.app.sweep import SweepConfig, run_sweep
+
+    ans = solve(shakhov_fig1.scene, model="kinetic")
+    assert ans.model == "kinetic"
+    assert ans.values["A_T"] == pytest.approx(shakhov_fig1.values["A_T"], rel=1e-9)
+    assert ans.numerical_errors["A_n"] == pytest.approx(shakhov_fig1.errors["A_n"])
+    merged = run_sweep(SweepConfig("kinetic", (0.95,), (1.2,)), tmp_path, scheduler="serial")
+    point = merged.sel(alpha=0.95, L_over_Lc=1.2)
+    assert float(point["A_n_mean"]) == pytest.approx(shakhov_fig1.values["A_n"], rel=1e-9)

@@ -12,8 +12,9 @@ members into one Dataset over (alpha, L_over_Lc, seed) with ``<name>_mean`` and
 Members run on a ``dask.distributed`` cluster (a ``LocalCluster`` of one-thread worker
 processes by default, or the scheduler at an address) or serially in this process.
 
-Models: ``dsmc`` (:mod:`dsmc.shear`), ``newton`` (1D Navier-Stokes, Newton, spectral),
-``paper`` (eqs. 3.20-3.26) and ``wnl`` (the consistent weakly nonlinear theory).  Only
+Models: ``dsmc`` (:mod:`dsmc.shear`), ``kinetic`` (the Shakhov model, default grid),
+``newton`` (1D Navier-Stokes, Newton, spectral), ``paper`` (eqs. 3.20-3.26) and ``wnl``
+(the consistent weakly nonlinear theory).  Only
 the DSMC has seeds; the others run once per point (seed 0).
 """
 
@@ -168,15 +169,25 @@ def _model_member(member: Member, config: SweepConfig) -> xr.Dataset:
     from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
 
     attrs: dict[str, Any] = {}
+    scene = Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)
     if member.model == "newton":
         from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
-        res = solve_steady(
-            SteadyConfig(Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc))
-        )
+        res = solve_steady(SteadyConfig(scene))
         attrs.update({k: float(res.values[k]) for k in VALUE_KEYS})
         attrs.update({f"{k}_stderr": res.error(k) for k in VALUE_KEYS})
         attrs["wall_s"] = res.wall_s
+    elif member.model == "kinetic":
+        from ns_granular.kinetic.steady import KineticConfig, solve_kinetic
+
+        kin = solve_kinetic(
+            KineticConfig(Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc))
+        )
+        attrs.update({k: float(kin.values[k]) for k in VALUE_KEYS})
+        attrs.update({f"{k}_stderr": kin.error(k) for k in VALUE_KEYS})
+        attrs.update(wall_s=kin.wall_s, message=kin.message)
+        attrs["success"] = int(kin.success)
+        return xr.Dataset(attrs=attrs)
     else:
         fn = free_shear_state if member.model == "paper" else weakly_nonlinear_shear_state
         th = fn(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)

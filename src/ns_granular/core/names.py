@@ -33,6 +33,6 @@ ASK_NAMES = ("final", "transient", "field")
 #: Fidelities of a model in :func:`~ns_granular.app.solve.solve`.
 FIDELITY_NAMES = ("fast", "default", "accurate")
 #: Models of a sweep (:data:`ns_granular.app.sweep.MODELS`).
-SWEEP_MODEL_NAMES = ("dsmc", "newton", "paper", "wnl")
+SWEEP_MODEL_NAMES = ("dsmc", "kinetic", "newton", "paper", "wnl")
 #: Observables with an error bound in every result (:data:`ns_granular.core.results.ERROR_KEYS`).
 ERROR_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")

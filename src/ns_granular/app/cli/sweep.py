@@ -14,6 +14,7 @@ from ns_granular.app.cli.common import (
     jsonable_tree,
     show_progress,
 )
+from ns_granular.core.names import DSMC_INITIAL_NAMES, SWEEP_MODEL_NAMES
 
 
 def add_parser(sub: Any) -> None:
@@ -21,7 +22,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("sweep", help="a model over (alpha, L/L_c, seed) on dask.distributed")
     p.add_argument(
         "--model",
-        choices=("dsmc", "newton", "paper", "wnl"),
+        choices=SWEEP_MODEL_NAMES,
         default="dsmc",
         help="the description run at every point",
     )
@@ -49,7 +50,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument(
         "--initial",
-        choices=("homogeneous", "theory"),
+        choices=DSMC_INITIAL_NAMES,
         default="theory",
         help="DSMC start: a homogeneous gas or the paper's profiles",
     )
