@@ -165,6 +165,7 @@ def test_shear_state_has_uniform_pxx(shakhov_fig1) -> None:
     pxx = mom.P[:, 0, 0]
     assert np.ptp(pxx) / np.mean(pxx) < 1e-8
     assert np.max(np.abs(mom.u[:, 0])) < 1e-9
+    assert np.mean(mom.n) == pytest.approx(1, abs=1e-12)  # the iteration keeps the mass
     assert res.values["A_T"] > res.values["A_n"]  # beyond Navier-Stokes, as in the DSMC
 
 

@@ -212,6 +212,11 @@ def thermal_energy(q: Array, dim: int) -> float:
     return float(2 / dim * np.mean(q[3] - (q[1] ** 2 + q[2] ** 2) / (2 * q[0])))
 
 
+def grid_mass(f: Array, grid: PhaseGrid) -> float:
+    """The mean mass density of a state (or of an update)."""
+    return float(grid.weight * np.sum(f[0]) / grid.nx)
+
+
 class _Iteration:
     """The preconditioned pseudo-time map of the module docstring."""
 
@@ -227,7 +232,11 @@ class _Iteration:
         self.kc = g.k[None, :, None, None] * g.c[None, None, :, None]
         w = np.exp(-(g.c[:, None] ** 2 + g.c[None, :] ** 2) / 2)
         cx, cy = np.meshgrid(g.c, g.c, indexing="ij")
-        # shapes that carry unit momentum and no mass or energy (the grid is symmetric)
+        # a shape of unit mass, no momentum and no energy, and shapes of unit momentum
+        # and no mass or energy (the grid is symmetric)
+        c2 = cx**2 + cy**2
+        m0, m2, m4 = (g.weight * np.sum(c2**p * w) for p in (0, 1, 2))
+        self.mass_shape = (m4 - m2 * c2) * w / (m0 * m4 - m2**2)
         self.momentum_shapes = [cx * w / (g.weight * np.sum(cx**2 * w)), cy * w]
         self.momentum_shapes[1] = cy * w / (g.weight * np.sum(cy**2 * w))
 
@@ -246,6 +255,8 @@ class _Iteration:
             return np.fft.irfft(inverse * np.fft.rfft(F, axis=1), n=g.nx, axis=1)
 
         d0, d1 = precondition(r0), precondition(dilation)
+        for d in (d0, d1):  # a velocity-dependent rate does not keep the mass by itself
+            d[0] -= grid_mass(d, g) * self.mass_shape
         beta = self.beta = self._beta(f + dt * d0, dt * d1)
         residual = float(np.max(np.abs(r0 + beta * dilation)) / np.max(np.abs(f)))
         new = f + dt * (d0 + beta * d1)
@@ -254,7 +265,7 @@ class _Iteration:
             new[0] -= p * shape
         return new, beta, residual
 
-    def _relaxation(self, f: Array) -> float:
+    def _relaxation(self, f: Array) -> Array:
         r"""The preconditioner's rate :math:`\bar R`: the largest local relaxation rate,
         raised where the explicit drift needs it.
 
@@ -266,11 +277,12 @@ class _Iteration:
         g, m = self.grid, self.model
         mom = Moments.of(f, g)
         rate = mom.n * np.sqrt(mom.T)
-        A = np.abs(self.beta / 2 + m.zeta_star * rate)
-        B = m.zeta_star * rate[:, None] * np.abs(mom.u)
-        drift = math.pi / g.h * float(np.max(2 * A * g.c_max + B.sum(axis=1)))
+        A = float(np.max(np.abs(self.beta / 2 + m.zeta_star * rate)))
+        B = float(np.max((m.zeta_star * rate[:, None] * np.abs(mom.u)).sum(axis=1)))
+        speed = np.abs(g.c)[:, None] + np.abs(g.c)[None, :]
+        drift = math.pi / g.h * (A * speed + B)  # the drift's rate where a packet sits
         low, high = 2 * m.nu_star * float(np.min(rate)), 2 * m.nu_star * float(np.max(rate))
-        return max(high, DRIFT_MARGIN * (drift**2 + low**2) / (2 * low))
+        return np.maximum(high, DRIFT_MARGIN * (drift**2 + low**2) / (2 * low))[None, None]
 
     def _beta(self, f0: Array, df: Array) -> float:
         """The beta with <n T>(f0 + beta df) = 1: the moments are linear in beta, so
