@@ -78,7 +78,9 @@ def test_registry() -> None:
     c = tr.transport_coefficients(0.9, 3, model="elastic")
     assert (c.eta_star, c.kappa_star, c.mu_star) == (1.0, 1.0, 0.0)
     assert c.zeta_star == tr.zeta_star(0.9, 3)
-    with pytest.raises(ValueError, match=r"registered: \['elastic', 'granular'\]"):
+    with pytest.raises(
+        ValueError, match=r"registered: \['bgk', 'elastic', 'granular', 'shakhov'\]"
+    ):
         tr.transport_coefficients(0.9, 3, model="nope")
 
 
