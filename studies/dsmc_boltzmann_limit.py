@@ -22,6 +22,7 @@ sweep's (``docs/data/shear_sweep``).
 
     nice -n 19 python studies/dsmc_boltzmann_limit.py compute   # several CPU hours
     python studies/dsmc_boltzmann_limit.py table                 # the fit, as Markdown
+    python studies/dsmc_boltzmann_limit.py summary               # biases, terms, NS
 
 Runtime per member on one core: 1-10 minutes (0.25 to 2.25 times the production's
 particle-steps); the design at one point and seed, about 20 minutes.
@@ -184,6 +185,37 @@ def table(points=POINTS, root: Path = ROOT) -> list[str]:
     return lines
 
 
+def summary(points=POINTS, root: Path = ROOT) -> list[str]:
+    """Per point and observable, relative to the limit: the limit's total error, the
+    production setting's bias, the per-cell (c / N_c) and total-number (e / N) terms at
+    the production setting, and Navier-Stokes (the sweep's Newton values) - limit."""
+    import xarray as xr
+
+    sweep = xr.open_dataset(PRODUCTION_DIR.parent / "shear_sweep.nc")
+    per_cell = PRODUCTION["per_cell"]
+    lines = []
+    for alpha, ratio in points:
+        rows = [r for r in members(alpha, ratio, root) if not r["setting"].startswith("check")]
+        if len({r["setting"] for r in rows}) < 6:
+            continue
+        lines.append(f"alpha {alpha:g}, L/L_c {ratio:g}: {len(rows)} members")
+        for k in KEYS:
+            f = fit(rows, k)
+            q = abs(f["limit"]) / 100
+            parts = [
+                f"error {f['limit_error'] / q:.2f}%",
+                f"bias {f['production_bias'] / q:+.1f} +- {f['production_bias_error'] / q:.1f}%",
+                f"c/N_c {f['coef_per_cell'] / per_cell / q:+.1f} +- "
+                f"{f['coef_per_cell_error'] / per_cell / q:.1f}%",
+                f"e/N {f['coef_N'] / per_cell / q:+.1f} +- {f['coef_N_error'] / per_cell / q:.1f}%",
+            ]
+            if f"newton_{k}" in sweep:
+                ns = float(sweep[f"newton_{k}"].sel(alpha=alpha, L_over_Lc=ratio))
+                parts.append(f"NS - limit {(ns - f['limit']) / q:+.2f}%")
+            lines.append(f"  {k}: " + "; ".join(parts))
+    return lines
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -194,10 +226,14 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
     t = sub.add_parser("table", help="fit and print the limits")
     t.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
+    sm = sub.add_parser("summary", help="the limits' errors, biases and NS differences")
+    sm.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if args.step == "compute":
         compute(args.seeds, root=args.root)
+    elif args.step == "summary":
+        print("\n".join(summary(root=args.root)))
     else:
         print("\n".join(table(root=args.root)))
 

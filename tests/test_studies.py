@@ -274,3 +274,14 @@ def test_kinetic_vs_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str
     me = tmp_path / "me.json"
     study.main(["model-error", "--data", str(d), "--out", str(me)])
     assert {p["L_over_Lc"] for p in json.loads(me.read_text())["points"]} == {1.05, 1.1}
+
+
+def test_dsmc_boltzmann_limit_study_reads_its_members(capsys: pytest.CaptureFixture[str]) -> None:
+    """The fit and its summary on the committed members (the compute step is the sweep's,
+    tested there)."""
+    study = _load("dsmc_boltzmann_limit")
+    study.main(["table"])
+    study.main(["summary"])
+    out = capsys.readouterr().out
+    assert "| 0.95 | 1.2 | A_n |" in out
+    assert "alpha 0.95, L/L_c 1.2:" in out and "NS - limit" in out
