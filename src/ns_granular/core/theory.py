@@ -362,6 +362,7 @@ def free_shear_state(
     *,
     L_over_Lc: float | None = None,
     model: str = "granular",
+    warn: bool = True,
 ) -> FreeShearTheory:
     """Predictions of the small-amplitude theory for a box of side ``L`` (in lambda).
 
@@ -378,6 +379,9 @@ def free_shear_state(
     model
         Name of the transport-coefficient set (see
         :data:`ns_granular.core.transport.COEFFICIENT_MODELS`).
+    warn
+        Log a warning where the amplitude is too large for the small-amplitude theory
+        (False where the theory is only a solver's first guess).
 
     Raises
     ------
@@ -424,7 +428,7 @@ def free_shear_state(
             f"L/L_c = {ratio:.4g} (continuation)"
         )
         raise ValueError(msg)
-    if A > LARGE_AMPLITUDE:
+    if A > LARGE_AMPLITUDE and warn:
         logger.warning(
             "small-amplitude theory at A = %.3g > %g (L/L_c = %.4g): expect errors of order A",
             A,

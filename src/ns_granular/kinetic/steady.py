@@ -132,7 +132,7 @@ class KineticConfig:
         )
         if self.c_max is None:
             th = free_shear_state(
-                self.scene.alpha, self.scene.dim, L=self.scene.L, model=self.model
+                self.scene.alpha, self.scene.dim, L=self.scene.L, model=self.model, warn=False
             )
             flow = FLOW_MARGIN * math.sqrt(2) * th.omega_tilde
             c_max = max(MIN_CUTOFF, flow + THERMAL_WIDTHS * math.sqrt(1 + th.A))
@@ -201,7 +201,7 @@ def cutoff_fraction(f: Array, grid: PhaseGrid) -> float:
 def initial_state(config: KineticConfig) -> Array:
     """Local Maxwellians of the small-amplitude theory with the model's coefficients."""
     scene, grid = config.scene, config.grid
-    th = free_shear_state(scene.alpha, scene.dim, L=scene.L, model=config.model)
+    th = free_shear_state(scene.alpha, scene.dim, L=scene.L, model=config.model, warn=False)
     p = th.profiles(grid.x)
     return grid.state(p["n"], np.stack([p["ux"], p["uy"]], axis=1), p["T"])
 
