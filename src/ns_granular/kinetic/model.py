@@ -310,6 +310,7 @@ class LocalFrame:
 
     @classmethod
     def of(cls, f: Array, grid: PhaseGrid) -> LocalFrame:
+        """The local frame of the state ``f`` on ``grid``."""
         mom = Moments.of(f, grid)
         c = grid.c
         vx = c[None, :, None] - mom.u[:, 0, None, None]
