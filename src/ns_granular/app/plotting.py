@@ -182,20 +182,10 @@ def plot_branches(ds: xr.Dataset) -> Figure:
             line = ax.plot(
                 R, b[key].values, "o", ms=3, color=alpha_colour(a), label=f"NS, alpha = {a}"
             )[0]
-            ax.plot(
-                Rt,
-                [getattr(p, "A" if key == "A_n" else key) for p in paper],
-                "-",
-                color=line.get_color(),
-                lw=1,
-            )
-            ax.plot(
-                Rt,
-                [getattr(w, "A" if key == "A_n" else key) for w in wnl],
-                "--",
-                color=line.get_color(),
-                lw=1,
-            )
+            name = "A" if key == "A_n" else key
+            for states, style in ((paper, "-"), (wnl, "--")):
+                values = [getattr(state, name) for state in states]
+                ax.plot(Rt, values, style, color=line.get_color(), lw=1)
             ax.set_title(labels[key])
         axes[3].plot(
             R, b["lead_eig"].values, "o-", ms=3, color=alpha_colour(a), label=f"alpha = {a}"
