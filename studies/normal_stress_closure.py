@@ -11,7 +11,8 @@ shear term; ``burnett``: plus the thermal Burnett terms, Maxwell-molecule coeffi
   from docs/data/shear_sweep/members), the closure predicts T_xx/T; its 2 k_m amplitude
   a_xx is compared with the measured one, and with the DSMC's A_T - A_n (which its
   momentum balance makes equal to -a_xx to first order);
-* ``plot`` and ``table``: docs/figures/normal_stress_*.png and the README tables.
+* ``plot`` and ``table``: docs/figures/normal_stress_*.png (with the Shakhov kinetic
+  model's points of ``studies/kinetic_vs_dsmc.py`` where they exist) and the tables.
 
 Commands (seconds each)::
 
@@ -205,8 +206,23 @@ def table(branch_ds: xr.Dataset, dsmc_ds: xr.Dataset) -> list[str]:
     return lines
 
 
-def plot(branch_ds: xr.Dataset, dsmc_path: Path, out: Path) -> list[Path]:
+def kinetic_points(directory: Path, model: str = "shakhov") -> dict[float, xr.Dataset]:
+    """The kinetic model's points of ``studies/kinetic_vs_dsmc.py`` by alpha (none if
+    the study has not run)."""
+    out = {}
+    for a in ALPHAS:
+        files = sorted((directory / "points").glob(f"{model}_alpha{a:g}_R*.nc"))
+        if files:
+            parts = [read_dataset(f) for f in files]
+            out[a] = xr.concat(parts, dim="L_over_Lc").sortby("L_over_Lc")
+    return out
+
+
+def plot(
+    branch_ds: xr.Dataset, dsmc_path: Path, out: Path, kinetic_dir: Path | None = None
+) -> list[Path]:
     sweep = read_dataset(dsmc_path) if dsmc_path.exists() else None
+    kinetic = kinetic_points(kinetic_dir) if kinetic_dir is not None else {}
     paths = []
     styles = {"newtonian": "-", "maxwell": "--", "burnett": ":"}
     for key, label in (
@@ -240,6 +256,13 @@ def plot(branch_ds: xr.Dataset, dsmc_path: Path, out: Path) -> list[Path]:
                     lw=1,
                     label="maxwell, pressure only" if a == branch_ds["alpha"].values[0] else None,
                 )
+            k = kinetic.get(round(float(a), 4))
+            if k is not None:
+                first = a == branch_ds["alpha"].values[0]
+                ax.plot(
+                    k["L_over_Lc"], k[key], "-", color=c, lw=2.5, alpha=0.35,
+                    label="Shakhov kinetic model" if first else None,
+                )  # fmt: skip
             if sweep is not None and a in sweep["alpha"].values:
                 draw_dsmc_points(ax, sweep.sel(alpha=a), key, a, ms=4)
         ax.set_xlabel("L / L_c")
@@ -265,6 +288,9 @@ def main(argv: list[str] | None = None) -> None:
     pl.add_argument("--branch", type=Path, default=BRANCH)
     pl.add_argument("--sweep", type=Path, default=DATA / "shear_sweep.nc")
     pl.add_argument("--out", type=Path, default=Path("docs/figures"))
+    pl.add_argument(
+        "--kinetic", type=Path, default=DATA / "kinetic", help="kinetic points (if computed)"
+    )
     t = sub.add_parser("table")
     t.add_argument("--branch", type=Path, default=BRANCH)
     t.add_argument("--dsmc", type=Path, default=DSMC_OUT)
@@ -278,7 +304,7 @@ def main(argv: list[str] | None = None) -> None:
         write_dataset(dsmc(args.members), args.out)
         print(f"wrote {args.out}")
     elif args.step == "plot":
-        for path in plot(read_dataset(args.branch), args.sweep, args.out):
+        for path in plot(read_dataset(args.branch), args.sweep, args.out, args.kinetic):
             print(f"wrote {path}")
     else:
         print("\n".join(table(read_dataset(args.branch), read_dataset(args.dsmc))))
