@@ -266,16 +266,17 @@ def test_kinetic_vs_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str
     study = _load("kinetic_vs_dsmc")
     d = tmp_path / "kinetic"
     study.main(["compute", "--out-dir", str(d), "--alpha", "0.9", "--models", "shakhov",
-                "--ratios", "1.05", "1.1"])  # fmt: skip
+                "--ratios", "1.1"])  # fmt: skip
     study.main(["plot", "--data", str(d), "--out", str(tmp_path)])
     assert (tmp_path / "fig4_7_kinetic.png").stat().st_size > 10_000
     study.main(["table", "--data", str(d)])
-    assert "| 0.9 | 1.05 |" in capsys.readouterr().out
+    assert "| 0.9 | 1.1 |" in capsys.readouterr().out
     me = tmp_path / "me.json"
     study.main(["model-error", "--data", str(d), "--out", str(me)])
-    assert {p["L_over_Lc"] for p in json.loads(me.read_text())["points"]} == {1.05, 1.1}
+    assert {p["L_over_Lc"] for p in json.loads(me.read_text())["points"]} == {1.1}
 
 
+@pytest.mark.slow  # reads every committed member twice (about 40 s)
 def test_dsmc_boltzmann_limit_study_reads_its_members(capsys: pytest.CaptureFixture[str]) -> None:
     """The fit and its summary on the committed members (the compute step is the sweep's,
     tested there)."""

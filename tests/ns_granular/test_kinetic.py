@@ -105,32 +105,43 @@ def test_shakhov_target_relaxes_the_heat_flux_at_pr(rng: np.random.Generator) ->
     np.testing.assert_allclose(t.P[:, 0, 1], 0, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", MODELS)
-def test_shear_mode_rate_is_navier_stokes_to_order_k2(name: str) -> None:
+@pytest.fixture(scope="module", params=MODELS)
+def linearised_d2(request: pytest.FixtureRequest) -> HCSLinearisation:
+    """Each model's HCS linearisation at alpha 0.9, d = 2 (its Jacobian costs seconds)."""
+    return HCSLinearisation(kinetic_model(request.param, 0.9, 2), nv=24)
+
+
+def test_shear_mode_rate_is_navier_stokes_to_order_k2(linearised_d2: HCSLinearisation) -> None:
     """At small k the HCS's shear-mode rate differs from zeta* - eta* k^2 / 2 only at
     order k^4: the k^2 part of the difference, fitted from two wave numbers, is below
     1e-4 (a 1% error in eta* gives 5e-3)."""
-    model = kinetic_model(name, 0.9, 2)
-    coef = model.coefficients
-    lin = HCSLinearisation(model, nv=24)
+    lin = linearised_d2
+    coef = lin.model.coefficients
     (k1, k2) = ks = (0.0125, 0.025)
     d1, d2 = (lin.rates(k).transverse - (coef.zeta_star - coef.eta_star * k**2 / 2) for k in ks)
     assert abs((d1 / k1**4 - d2 / k2**4) / (1 / k1**2 - 1 / k2**2)) < 1e-4
 
 
-@pytest.mark.parametrize("dim", [2, pytest.param(3, marks=pytest.mark.slow)])
-@pytest.mark.parametrize("name", MODELS)
-def test_measured_transport_is_the_chapman_enskog_limit(name: str, dim: int) -> None:
-    """The fluxes of the HCS's hydrodynamic modes give eta*, kappa* and mu* of the
-    model's own Navier-Stokes limit (:class:`KineticRates`) up to O(k^2): extrapolated
-    from k = 0.02 and 0.01, within 2e-4 relative (a 1% error in a coefficient is 1e-2)."""
-    model = kinetic_model(name, 0.9, dim)
-    coef = model.coefficients
-    lin = HCSLinearisation(model, nv=24)
+def _check_measured_transport(lin: HCSLinearisation) -> None:
+    coef = lin.model.coefficients
     coarse, fine = lin.measured_coefficients(0.02), lin.measured_coefficients(0.01)
     for key, value in fine.items():
         extrapolated = (4 * value - coarse[key]) / 3
         assert extrapolated == pytest.approx(getattr(coef, key), rel=2e-4), key
+
+
+def test_measured_transport_is_the_chapman_enskog_limit(linearised_d2: HCSLinearisation) -> None:
+    """The fluxes of the HCS's hydrodynamic modes give eta*, kappa* and mu* of the
+    model's own Navier-Stokes limit (:class:`KineticRates`) up to O(k^2): extrapolated
+    from k = 0.02 and 0.01, within 2e-4 relative (a 1% error in a coefficient is 1e-2)."""
+    _check_measured_transport(linearised_d2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", MODELS)
+def test_measured_transport_of_spheres(name: str) -> None:
+    """As for disks, with the reduced third component."""
+    _check_measured_transport(HCSLinearisation(kinetic_model(name, 0.9, 3), nv=24))
 
 
 @pytest.mark.slow

@@ -1,6 +1,6 @@
 """Compiled local terms of the kinetic models: drag, relaxation and the frame's dilation.
 
-The numba kernel :func:`local_terms` computes, position by position and in parallel,
+The numba kernel :func:`local_terms` computes, position by position,
 what :func:`ns_granular.kinetic.model.collision` computes with numpy (the reference it
 is tested against): the moments, the Shakhov or BGK target matched to the conserved
 moments, the velocity drift with its moments restored, and the beta derivative.  The
@@ -109,7 +109,7 @@ def _drift(
     _match(out[0], m, c, ux, uy, want, gram, hz, w)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)
 def local_terms(
     f: Array, c: Array, D: Array, nu_star: float, zeta_star: float, prandtl: float,
     dim: int, local: Array, dilation: Array,
@@ -120,7 +120,7 @@ def local_terms(
     DT = np.ascontiguousarray(D.T)
     h = c[1] - c[0]
     w = h * h
-    for ix in nb.prange(nx):
+    for ix in range(nx):
         g = f[0, ix]
         n = mx = my = 0.0
         for a in range(nv):
