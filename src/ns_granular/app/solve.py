@@ -520,6 +520,18 @@ def _model_error(name: str, scene: Scene, key: str, value: float) -> float:
     return bound_from_relative(ns_model_error(scene, key), value)
 
 
+def _kinetic_refusal(scene: Scene, observables: tuple[str, ...], rtol: float) -> str | None:
+    """Why the kinetic model's measured model error alone rules it out (None: it may
+    meet ``rtol``): unknown here, or above ``rtol`` (``e / (1 - e)`` relative)."""
+    for key in observables:
+        e = kinetic_model_error(scene, key)
+        if not math.isfinite(e):
+            return f"the model error of {key} is unknown here (not measured against the DSMC)"
+        if e >= 1 or e / (1 - e) > rtol:
+            return f"{key} model error {e:.2g} > rtol {rtol:g} (before solving)"
+    return None
+
+
 def _inapplicable(spec: ModelSpec, scene: Scene, ask: str) -> str | None:
     """Why a model cannot answer ``ask`` about ``scene`` at all (None: it can)."""
     if ask not in spec.asks:
@@ -663,6 +675,13 @@ def solve(
             cost = model_cost(name, fid)
             if budget_s is not None and cost > budget_s:
                 why.append(f"{name}: needs about {cost:g} s, over the {budget_s:g} s budget")
+                continue
+        if name == "kinetic" and rtol is not None:
+            # its model error is relative and known before the run: do not pay for a
+            # solve whose answer cannot meet rtol
+            worst = _kinetic_refusal(scene, tuple(observables), rtol)
+            if worst is not None:
+                why.append(f"{name}: {worst}")
                 continue
         # a bad option value is the caller's error, not a refusal: it is raised here
         config = (
