@@ -211,7 +211,7 @@ def measured_bias(production: Path = SWEEP_DIR, root: Path = CONVERGENCE_DIR) ->
 MODEL_ERROR_JSON = (
     Path(__file__).resolve().parents[1] / "src" / "ns_granular" / "data" / ("ns_vs_dsmc.json")
 )
-#: The session-1 point at the Fig. 1 box (accurate defaults: cells 0.15 lambda, dt 0.075,
+#: The one-seed point at the Fig. 1 box (accurate defaults: cells 0.15 lambda, dt 0.075,
 #: 2e6 particles, one seed): listed first, so it answers for L/L_c within 0.004 of 1.205.
 FIG1_POINT = {
     "alpha": 0.95,
@@ -219,7 +219,7 @@ FIG1_POINT = {
     "L_over_Lc": 1.205,
     "L_over_Lc_tolerance": 0.01,
     "relative_error": {"A_n": 0.0044, "A_T": 0.338, "omega_tilde": 0.048},
-    "source": "studies/dsmc_shear_state.py, session 1: one seed, 2.0e6 particles",
+    "source": "studies/dsmc_shear_state.py: one seed, 2.0e6 particles, accurate defaults",
 }
 
 

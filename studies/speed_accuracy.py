@@ -10,7 +10,7 @@ most accurate description available:
 * for the theories, the whole claim (their model error against Navier-Stokes) against
   the same Newton solution;
 * the whole error against the DSMC where the DSMC measured the scene (the sweep's
-  points of studies/fig4_7_dsmc.py, or the session-1 run at the Fig. 1 box);
+  points of studies/fig4_7_dsmc.py, or the one-seed accurate run at the Fig. 1 box);
   elsewhere Navier-Stokes' model error is not checked.
 
 A claim is honest when the true error does not exceed it.  The study prints the
@@ -45,7 +45,7 @@ SCENES = {
     "alpha0.99_R1.05": {"alpha": 0.99, "L_over_Lc": 1.05},
 }
 #: The DSMC's A_n where it was measured: the sweep (studies/fig4_7_dsmc.py) or the
-#: session-1 run at the Fig. 1 box (accurate defaults).
+#: one-seed run at the Fig. 1 box (accurate defaults).
 SWEEP = Path(__file__).resolve().parents[1] / "docs" / "data" / "shear_sweep.nc"
 FIG1_DSMC_A_N = (0.0677, 0.0010)
 BUDGET_S = 120.0

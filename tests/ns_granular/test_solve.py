@@ -226,7 +226,7 @@ def test_no_clustering_length_refuses_the_1d_models(model: str) -> None:
     assert not Scene(0.5, 2, L_over_Lc=1.05).clusters_at_every_length
 
 
-#: The issue's three scenes, and the DSMC's A_n at the Fig. 1 box (session 1, accurate
+#: The issue's three scenes, and the DSMC's A_n at the Fig. 1 box (one seed, accurate
 #: defaults: the most complete description there).
 THREE_SCENES = {
     "fig1": FIG1,
