@@ -73,10 +73,14 @@ from ns_granular.core.validate import ParameterError, check_alpha, check_dim
 
 __all__ = [
     "KINETIC_MODELS",
+    "HCSLinearisation",
     "KineticModel",
+    "LinearRates",
     "Moments",
     "PhaseGrid",
+    "collision",
     "kinetic_model",
+    "rhs",
 ]
 
 Array = NDArray[np.float64]

@@ -544,9 +544,8 @@ def continue_kinetic(
         res = solve_kinetic(cfg, initial=_predict(results, R))
         results.append(res)
         logger.info("L/L_c %.4g: %s", R, res.message)
-    keys = [k for k in VALUE_KEYS]
-    data = {k: ("L_over_Lc", [r.values[k] for r in results]) for k in keys}
-    data.update({f"{k}_error": ("L_over_Lc", [r.errors[k] for r in results]) for k in keys})
+    data = {k: ("L_over_Lc", [r.values[k] for r in results]) for k in VALUE_KEYS}
+    data.update({f"{k}_error": ("L_over_Lc", [r.errors[k] for r in results]) for k in VALUE_KEYS})
     data["success"] = ("L_over_Lc", [int(r.success) for r in results])
     ds = xr.Dataset(
         data,
