@@ -21,6 +21,7 @@ Each setting is a sweep of its own (resumable, checkpointed members) under
 sweep's (``docs/data/shear_sweep``).
 
     nice -n 19 python studies/dsmc_boltzmann_limit.py compute   # several CPU hours
+    nice -n 19 python studies/dsmc_boltzmann_limit.py compute --check-only  # the check
     python studies/dsmc_boltzmann_limit.py table                 # the fit, as Markdown
     python studies/dsmc_boltzmann_limit.py summary               # biases, terms, NS
 
@@ -66,21 +67,31 @@ def settings(name: str) -> dict[str, float]:
     return {**PRODUCTION, **{**DESIGN, **CHECK}[name]}
 
 
-def compute(seeds: int, points=POINTS, *, check: bool = True, root: Path = ROOT) -> None:
-    """Run the design point by point, seed by seed (cheap settings first), then the check."""
-    for seed in range(seeds):
-        for alpha, ratio in points:
-            for name in DESIGN:
+def compute(
+    seeds: int, points=POINTS, *, design: bool = True, check: bool = True, root: Path = ROOT
+) -> None:
+    """Run the design point by point, seed by seed (cheap settings first), then the check.
+
+    The check runs at the first point only, with ``seeds`` seeds.
+    """
+    if design:
+        for seed in range(seeds):
+            for alpha, ratio in points:
+                for name in DESIGN:
+                    cfg = SweepConfig(
+                        "dsmc", (alpha,), (ratio,), seeds=1, first_seed=seed, **settings(name)
+                    )
+                    logging.info("alpha %g, L/L_c %g, seed %d: %s", alpha, ratio, seed, name)
+                    run_sweep(cfg, root / name, scheduler="serial", progress=True)
+    if check:
+        alpha, ratio = points[0]
+        for seed in range(seeds):
+            for name in CHECK:
                 cfg = SweepConfig(
                     "dsmc", (alpha,), (ratio,), seeds=1, first_seed=seed, **settings(name)
                 )
                 logging.info("alpha %g, L/L_c %g, seed %d: %s", alpha, ratio, seed, name)
                 run_sweep(cfg, root / name, scheduler="serial", progress=True)
-    if check:
-        alpha, ratio = points[0]
-        for name in CHECK:
-            cfg = SweepConfig("dsmc", (alpha,), (ratio,), seeds=1, **settings(name))
-            run_sweep(cfg, root / name, scheduler="serial", progress=True)
 
 
 def members(alpha: float, ratio: float, root: Path = ROOT) -> list[dict]:
@@ -224,6 +235,9 @@ def main(argv: list[str] | None = None) -> None:
     c = sub.add_parser("compute", help="run the design's members (resumable)")
     c.add_argument("--seeds", type=int, default=2, help="seeds per setting (default 2)")
     c.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
+    part = c.add_mutually_exclusive_group()
+    part.add_argument("--check-only", action="store_true", help="run only the check setting")
+    part.add_argument("--no-check", action="store_true", help="run only the fitted design")
     t = sub.add_parser("table", help="fit and print the limits")
     t.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
     sm = sub.add_parser("summary", help="the limits' errors, biases and NS differences")
@@ -231,7 +245,7 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if args.step == "compute":
-        compute(args.seeds, root=args.root)
+        compute(args.seeds, design=not args.check_only, check=not args.no_check, root=args.root)
     elif args.step == "summary":
         print("\n".join(summary(root=args.root)))
     else:
