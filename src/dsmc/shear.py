@@ -591,6 +591,60 @@ def scaled_time_and_log_theta(
     return s, log_theta, obs
 
 
+def _shear_message(
+    config: ShearConfig,
+    tau: NDArray[np.float64],
+    in_window: NDArray[np.bool_],
+    tau_shear: float,
+    state_now: str,
+    rough: list[str],
+    stop: str | None,
+) -> str:
+    """What the run did: its averaging window, or where it stopped and what to do."""
+    if in_window.any():
+        message = (
+            f"shear state from tau = {tau_shear:.6g}, averaged over tau {tau[in_window][0]:.6g}"
+            f"-{tau[-1]:.6g}"
+        )
+        if rough:
+            which = "all observables" if len(rough) == len(OBSERVABLES) else ", ".join(rough)
+            message += (
+                f"; error bars rough (the window holds fewer than 4 batches of 2 relaxation "
+                f"times): {which}"
+            )
+        return message
+    held = tau[-1] - tau_shear if math.isfinite(tau_shear) else 0.0
+    where = f"at tau {tau[-1]:.6g}, at {stop}," if stop else f"at tau_max {config.tau_max:g}"
+    return (
+        f"stopped {where} in state {state_now!r}"
+        + (
+            f" (shear for {held:.4g} of the {config.settle_tau + config.window_tau:.4g} "
+            f"collisions per particle needed)"
+            if state_now == "shear"
+            else ""
+        )
+        + (
+            "; give it more time, or resume from the checkpoint"
+            if stop
+            else "; raise tau_max, or resume from the checkpoint with a larger tau_max"
+        )
+    )
+
+
+def _window_profiles(
+    arr: dict[str, NDArray[Any]],
+    phase: NDArray[np.float64],
+    in_window: NDArray[np.bool_],
+    L: float,
+) -> dict[str, NDArray[np.float64]]:
+    """The window's mean profiles, each sample aligned on its shear mode's phase."""
+    stack = [
+        aligned_profiles(arr["sums"][i], int(arr["axis"][i]), int(arr["flow"][i]), phase[i], L)
+        for i in np.flatnonzero(in_window)
+    ]
+    return {k: np.mean([p[k] for p in stack], axis=0) for k in stack[0]}
+
+
 def _shear_result(
     config: ShearConfig,
     runner: Runner,
@@ -618,43 +672,8 @@ def _shear_result(
     errors = {k: (estimates[k].stderr if done else math.nan) for k in OBSERVABLES}
     rough = sorted(k for k, e in estimates.items() if e.rough)
     state = runner.sim.state
-    if done:
-        message = (
-            f"shear state from tau = {tau_shear:.6g}, averaged over tau {tau[in_window][0]:.6g}"
-            f"-{tau[-1]:.6g}"
-        )
-        if rough:
-            which = "all observables" if len(rough) == len(OBSERVABLES) else ", ".join(rough)
-            message += (
-                f"; error bars rough (the window holds fewer than 4 batches of 2 relaxation "
-                f"times): {which}"
-            )
-    else:
-        held = tau[-1] - tau_shear if math.isfinite(tau_shear) else 0.0
-        where = f"at tau {tau[-1]:.6g}, at {stop}," if stop else f"at tau_max {config.tau_max:g}"
-        message = (
-            f"stopped {where} in state {state_now!r}"
-            + (
-                f" (shear for {held:.4g} of the {config.settle_tau + config.window_tau:.4g} "
-                f"collisions per particle needed)"
-                if state_now == "shear"
-                else ""
-            )
-            + (
-                "; give it more time, or resume from the checkpoint"
-                if stop
-                else "; raise tau_max, or resume from the checkpoint with a larger tau_max"
-            )
-        )
-    profiles = {}
-    if done:
-        stack = [
-            aligned_profiles(
-                arr["sums"][i], int(arr["axis"][i]), int(arr["flow"][i]), obs["phase"][i], c.L
-            )
-            for i in np.flatnonzero(in_window)
-        ]
-        profiles = {k: np.mean([p[k] for p in stack], axis=0) for k in stack[0]}
+    message = _shear_message(config, tau, in_window, tau_shear, state_now, rough, stop)
+    profiles = _window_profiles(arr, obs["phase"], in_window, c.L) if done else {}
     ds = _shear_dataset(config, tau, labels, obs, s, log_theta, in_window, profiles)
     extra = {
         "state": state_now,

@@ -552,6 +552,54 @@ def _inapplicable(spec: ModelSpec, scene: Scene, ask: str) -> str | None:
     return None
 
 
+@dataclass(frozen=True)
+class _Ticket:
+    """A model admitted to run: its expected cost (seconds) and, for the DSMC, its plan
+    and the budget its seeds may spend."""
+
+    cost_s: float
+    dsmc: DSMCPlan | None = None
+    budget_s: float = math.inf
+
+
+def _admit(
+    name: str,
+    scene: Scene,
+    ask: str,
+    fidelity: str,
+    rtol: float | None,
+    budget_s: float | None,
+    observables: tuple[str, ...],
+) -> _Ticket | str:
+    """Admit model ``name`` before it runs, or say why it is refused: it cannot answer,
+    it costs more than the budget, or (the kinetic model, whose model error is known
+    before the run) it cannot meet ``rtol``."""
+    refusal = _inapplicable(MODELS[name], scene, ask)
+    if refusal is not None:
+        return refusal
+    if name == "dsmc":
+        try:
+            plan = dsmc_plan(scene, fidelity, rtol, observables)
+        except ValueError as err:
+            return str(err)
+        budget = DSMC_DEFAULT_BUDGET_S if budget_s is None else budget_s
+        if plan.cost_s > budget:
+            return (
+                f"needs about {plan.cost_s / 60:.2g} min ({plan.seeds} "
+                f"seed{'s' if plan.seeds > 1 else ''} of "
+                f"{plan.per_seed_s / 60:.2g} min) at this rtol, over the {budget:g} s budget"
+            )
+        return _Ticket(plan.cost_s, plan, budget)
+    cost = model_cost(name, fidelity)
+    if budget_s is not None and cost > budget_s:
+        return f"needs about {cost:g} s, over the {budget_s:g} s budget"
+    if name == "kinetic" and rtol is not None:
+        worst = _kinetic_refusal(scene, observables, rtol)
+        if worst is not None:
+            return worst
+    return _Ticket(cost)
+
+
 def _verdict(
     scene: Scene,
     values: dict[str, Any],
@@ -645,44 +693,14 @@ def solve(
     why: list[str] = []
     ns_model_failed: str | None = None  # the Navier-Stokes models share one model error
     for name in candidates:
-        spec = MODELS[name]
-        theory = name in ("paper", "wnl")
-        navier_stokes = not theory and name not in ("dsmc", "kinetic")
+        navier_stokes = name not in ("paper", "wnl", "dsmc", "kinetic")
         if ns_model_failed is not None and navier_stokes:
             why.append(f"{name}: the same Navier-Stokes model error as {ns_model_failed}")
             continue
-        refusal = _inapplicable(spec, scene, ask)
-        if refusal is not None:
-            why.append(f"{name}: {refusal}")
+        ticket = _admit(name, scene, ask, fid, rtol, budget_s, tuple(observables))
+        if isinstance(ticket, str):
+            why.append(f"{name}: {ticket}")
             continue
-        plan = None
-        if name == "dsmc":
-            try:
-                plan = dsmc_plan(scene, fid, rtol, tuple(observables))
-            except ValueError as err:
-                why.append(f"{name}: {err}")
-                continue
-            cost = plan.cost_s
-            budget = DSMC_DEFAULT_BUDGET_S if budget_s is None else budget_s
-            if cost > budget:
-                why.append(
-                    f"{name}: needs about {cost / 60:.2g} min ({plan.seeds} "
-                    f"seed{'s' if plan.seeds > 1 else ''} of "
-                    f"{plan.per_seed_s / 60:.2g} min) at this rtol, over the {budget:g} s budget"
-                )
-                continue
-        else:
-            cost = model_cost(name, fid)
-            if budget_s is not None and cost > budget_s:
-                why.append(f"{name}: needs about {cost:g} s, over the {budget_s:g} s budget")
-                continue
-        if name == "kinetic" and rtol is not None:
-            # its model error is relative and known before the run: do not pay for a
-            # solve whose answer cannot meet rtol
-            worst = _kinetic_refusal(scene, tuple(observables), rtol)
-            if worst is not None:
-                why.append(f"{name}: {worst}")
-                continue
         # a bad option value is the caller's error, not a refusal: it is raised here
         config = (
             _model_config(name, scene, fid, budget_s, options)
@@ -690,8 +708,10 @@ def solve(
             else None
         )
         try:
-            if plan is not None:
-                values, numerical, inner = _run_dsmc(scene, fid, plan, budget, progress)
+            if ticket.dsmc is not None:
+                values, numerical, inner = _run_dsmc(
+                    scene, fid, ticket.dsmc, ticket.budget_s, progress
+                )
             else:
                 values, numerical, inner = _run(name, scene, config, progress)
         except (ValueError, RuntimeError) as err:
@@ -718,7 +738,7 @@ def solve(
             values=values,
             errors={k: numeric[k] + modelled[k] for k in observables},
             wall_s=time.perf_counter() - t0,
-            cost={"expected_cost_s": cost},
+            cost={"expected_cost_s": ticket.cost_s},
             dataset=_answer_dataset(inner, request, name, why),
             model=name,
             why=why,

@@ -41,6 +41,8 @@ __all__ = ["BranchConfig", "BranchResult", "continue_branch", "critical_ratio"]
 logger = logging.getLogger(__name__)
 
 Array = NDArray[Any]
+#: The observables of the last point, the result's ``values``.
+LAST_POINT_KEYS = ("L_over_Lc", "A_n", "A_T", "omega_tilde", "cooling_ratio")
 
 
 def critical_ratio(problem: SteadyProblem, *, bracket: tuple[float, float] = (0.9, 1.1)) -> float:
@@ -223,6 +225,78 @@ class BranchResult(RunResult):
         return rows
 
 
+class _ArclengthStepper:
+    """Pseudo-arclength steps along the shear branch of one discrete problem.
+
+    The unknowns are ``Z = (fields, m, c, R)``; the arclength metric weights the fields
+    1/N (rms changes) and m, c and R one.
+    """
+
+    def __init__(self, problem: SteadyProblem, config: BranchConfig) -> None:
+        self.problem = problem
+        self.config = config
+        nf = problem.size
+        self.w = np.ones(nf + 3)
+        self.w[:nf] = 1.0 / problem.grid
+        self.e_R = np.zeros(nf + 3)
+        self.e_R[-1] = 1.0
+
+    def start(self, R_c: float) -> tuple[Array, Array]:
+        """The bifurcation point and the pitchfork's tangent: the critical eigenvector
+        sin(k_m x) in u_y, with dR = 0."""
+        g = self.problem.grid
+        v = np.zeros(self.problem.size + 3)
+        v[2 * g : 3 * g] = math.sqrt(2) * np.sin(2 * math.pi * (np.arange(g) + 0.5) / g)
+        v /= math.sqrt(v @ (self.w * v))
+        return np.concatenate([self.problem.hcs(), [0.0, 0.0, R_c]]), v
+
+    def step(self, Z: Array, tangent: Array, ds: float, *, land: bool) -> tuple[Array, list]:
+        """Newton from the predictor ``Z + ds tangent`` onto the arclength condition, or
+        (``land``) onto R = R_to."""
+        prob, w, R_to = self.problem, self.w, self.config.R_to
+
+        def residual(Zc: Array) -> Array:
+            last = Zc[-1] - R_to if land else (w * tangent) @ (Zc - Z) - ds
+            return np.concatenate([prob.residual(Zc[:-1], Zc[-1]), [last]])
+
+        def jacobian(Zc: Array) -> Array:
+            row = self.e_R if land else w * tangent
+            return np.vstack([prob.jacobian(Zc[:-1], Zc[-1], with_R=True), row[None, :]])
+
+        pred = Z + ds * tangent
+        return newton_iterate(
+            residual,
+            jacobian,
+            pred,
+            tol=self.config.tol,
+            max_iter=12,
+            what=f"continuation step at L/L_c ~ {pred[-1]:.5g}",
+        )
+
+    def tangent(self, Z: Array, previous: Array) -> Array:
+        """The null vector of [G_z G_R] at ``Z``, oriented along the previous tangent."""
+        Jz = self.problem.jacobian(Z[:-1], Z[-1], with_R=True)
+        t = np.linalg.solve(np.vstack([Jz, (self.w * previous)[None, :]]), self.e_R)
+        return t / math.sqrt(t @ (self.w * t))
+
+    def point(self, Z: Array, tangent: Array, residual: float) -> dict[str, Any]:
+        """The recorded row of a branch point: observables, eigenvalues, stability."""
+        R = float(Z[-1])
+        fields = Z[: self.problem.size]
+        obs, beta = self.problem.observables(fields, R)
+        ev = self.problem.leading_eigenvalues(fields, R, self.config.eigenvalues)
+        return {
+            "L_over_Lc": R,
+            **obs.as_dict(),
+            "beta": beta,
+            "residual": residual,
+            "eig_real": ev.real,
+            "eig_imag": ev.imag,
+            "stable": bool(ev[0].real < STABILITY_TOL),
+            "tangent_R": float(tangent[-1]),
+        }
+
+
 def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchResult:
     """Follow the free-shear branch from its bifurcation to ``R_to`` (or a fold or end).
 
@@ -239,22 +313,15 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
         coefficients=scene.coefficients,
         scheme=config.scheme,
     )
-    nf = prob.size
     R_c = critical_ratio(prob)
-    # arclength metric: fields weighted 1/N (rms changes), m, c and R weighted one
-    w = np.ones(nf + 3)
-    w[:nf] = 1.0 / prob.grid
-    # pitchfork: tangent along the critical eigenvector sin(k_m x) in u_y, dR = 0
-    v = np.zeros(nf + 3)
-    v[2 * prob.grid : 3 * prob.grid] = math.sqrt(2) * np.sin(
-        2 * math.pi * (np.arange(prob.grid) + 0.5) / prob.grid
-    )
-    v /= math.sqrt(v @ (w * v))
-    Z = np.concatenate([prob.hcs(), [0.0, 0.0, R_c]])
-    tangent = v
+    stepper = _ArclengthStepper(prob, config)
+    Z, tangent = stepper.start(R_c)
     ds = config.ds
     points: list[dict[str, Any]] = []
     computed = 0
+    fold: float | None = None
+    stop = "reached R_to"
+    interrupted = False
     bar = tqdm(
         total=config.R_to - R_c,
         disable=not progress,
@@ -262,36 +329,11 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
         leave=False,
         bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}{postfix}",
     )
-    stop = "reached R_to"
-
-    e_R = np.zeros(nf + 3)
-    e_R[-1] = 1.0
-    land = False  # last step: R = R_to instead of the arclength condition
-    fold: float | None = None
-
-    def ext_residual(Zc: Array, Zp: Array, t: Array) -> Array:
-        last = Zc[-1] - config.R_to if land else (w * t) @ (Zc - Zp) - ds
-        return np.concatenate([prob.residual(Zc[:-1], Zc[-1]), [last]])
-
-    def ext_jac(Zc: Array, t: Array) -> Array:
-        row = e_R if land else w * t
-        return np.vstack([prob.jacobian(Zc[:-1], Zc[-1], with_R=True), row[None, :]])
-
-    interrupted = False
     try:
         while computed < config.max_points:
-            Zp = Z.copy()
-            pred = Z + ds * tangent
-            land = pred[-1] > config.R_to and computed > 0
+            land = Z[-1] + ds * tangent[-1] > config.R_to and computed > 0
             try:
-                Znew, hist = newton_iterate(
-                    lambda Zc, Zp=Zp, t=tangent: ext_residual(Zc, Zp, t),
-                    lambda Zc, t=tangent: ext_jac(Zc, t),
-                    pred,
-                    tol=config.tol,
-                    max_iter=12,
-                    what=f"continuation step at L/L_c ~ {pred[-1]:.5g}",
-                )
+                Z_new, hist = stepper.step(Z, tangent, ds, land=land)
             except NewtonError:
                 ds /= 2
                 if ds < config.ds_min:
@@ -299,34 +341,17 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
                     logger.warning("continuation stopped: %s", stop)
                     break
                 continue
-            # new tangent: null vector of [G_z G_R], oriented along the old one
-            Jz = prob.jacobian(Znew[:-1], Znew[-1], with_R=True)
-            t_new = np.linalg.solve(np.vstack([Jz, (w * tangent)[None, :]]), e_R)
-            t_new /= math.sqrt(t_new @ (w * t_new))
-            Z, tangent = Znew, t_new
+            Z, tangent = Z_new, stepper.tangent(Z_new, tangent)
             R = float(Z[-1])
             computed += 1
             bar.update(max(0.0, min(R, config.R_to) - R_c - bar.n))
             bar.set_postfix_str(f"L/L_c {R:.4f} of {config.R_to:g}, {computed} points")
             folded = tangent[-1] < 0 and computed > 1  # dR/ds changed sign: a fold
+            next_ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
             if R < config.R_from and not folded:
-                ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
+                ds = next_ds
                 continue
-            fields = Z[:nf]
-            obs, beta = prob.observables(fields, R)
-            ev = prob.leading_eigenvalues(fields, R, config.eigenvalues)
-            points.append(
-                {
-                    "L_over_Lc": R,
-                    **obs.as_dict(),
-                    "beta": beta,
-                    "residual": hist[-1],
-                    "eig_real": ev.real,
-                    "eig_imag": ev.imag,
-                    "stable": bool(ev[0].real < STABILITY_TOL),
-                    "tangent_R": float(tangent[-1]),
-                }
-            )
+            points.append(stepper.point(Z, tangent, hist[-1]))
             if folded:
                 logger.warning("the branch folds at L/L_c ~ %.6g; continuation stops there", R)
                 fold = R
@@ -334,7 +359,7 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
                 break
             if land or R >= config.R_to:
                 break
-            ds = min(config.ds_max, ds * (1.5 if len(hist) <= 4 else 0.7))
+            ds = next_ds
         else:
             stop = f"point budget max_points = {config.max_points} used up"
     except KeyboardInterrupt:  # keep the points computed so far
@@ -349,17 +374,30 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
             f"({stop}); reduce ds_max or widen the range"
         )
         raise NewtonError(msg)
+    return _branch_result(config, points, R_c, fold, stop, interrupted, computed, t0)
+
+
+def _branch_result(
+    config: BranchConfig,
+    points: list[dict[str, Any]],
+    R_c: float,
+    fold: float | None,
+    stop: str,
+    interrupted: bool,
+    computed: int,
+    t0: float,
+) -> BranchResult:
+    """The result of a continuation that recorded ``points``."""
     wall_s = time.perf_counter() - t0
     ds_out = _branch_dataset(config, points, R_c, wall_s)
     ds_out.attrs["fold_at"] = "none" if fold is None else fold
     done = points[-1]["L_over_Lc"] >= config.R_to * (1 - 1e-12)
-    last = {k: points[-1][k] for k in ("L_over_Lc", "A_n", "A_T", "omega_tilde", "cooling_ratio")}
     return BranchResult(
-        scene=scene,
+        scene=config.scene,
         config=config,
         success=done,
         message=stop,
-        values=last,
+        values={k: points[-1][k] for k in LAST_POINT_KEYS},
         errors={},
         wall_s=wall_s,
         cost={"points": len(points), "computed_points": computed},

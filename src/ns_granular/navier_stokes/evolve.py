@@ -473,25 +473,21 @@ def _build_dataset(
     return ds
 
 
-def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
-    """Integrate the scene's initial condition until steady or out of budget.
-
-    Raises
-    ------
-    ValueError
-        For an invalid configuration or a ``dt`` above the explicit stability limit.
-    ns_granular.navier_stokes.trackers.SimulationBlowUp
-        If the fields become NaN or non-positive.
-    """
-    scene = config.scene
-    eq = make_model(config)
-    grid = make_grid(scene.l_M, config.points, eq.grid_dim)
-    state = scene.initial.make(grid, scene)
+def _initial_state(config: EvolveConfig, eq: GranularNavierStokes) -> FieldCollection:
+    """The scene's initial fields on the configuration's grid, checked."""
+    grid = make_grid(config.scene.l_M, config.points, eq.grid_dim)
+    state = config.scene.initial.make(grid, config.scene)
     eq.check_state(state)
     if state.grid.shape != grid.shape or not np.allclose(state.grid.axes_bounds, grid.axes_bounds):
         msg = f"initial_state grid {state.grid!r} does not match the configuration's {grid!r}"
         raise ValueError(msg)
-    spec: SolverSpec = lookup(SOLVERS, config.solver, "solver")
+    return state
+
+
+def _time_step(
+    config: EvolveConfig, eq: GranularNavierStokes, state: FieldCollection, spec: SolverSpec
+) -> float:
+    """The configured step, checked against the explicit stability limit, or the default."""
     dt_limit = stable_time_step(eq, state, config.solver, flow=_expected_flow(config))
     if spec.stability is not None and config.dt is not None and config.dt > dt_limit:
         msg = (
@@ -500,79 +496,73 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
             f"{DT_SAFETY * dt_limit:.4g} or leave dt unset"
         )
         raise ValueError(msg)
-    default_dt = IMPLICIT_DT if config.solver == "implicit" else DT_SAFETY * dt_limit
-    dt = config.dt if config.dt is not None else default_dt
+    if config.dt is not None:
+        return config.dt
+    return IMPLICIT_DT if config.solver == "implicit" else DT_SAFETY * dt_limit
 
-    t0 = time.perf_counter()
-    rhs, beta_fn = eq.make_compiled(state)
-    rhs(state.data, 0.0)
-    beta_fn(state.data)
-    compile_s = time.perf_counter() - t0
 
-    zeta_star = eq.coefficients.zeta_star
-    interval = config.sample_interval
-    steady = ResidualTracker(rhs, config.steady_tol, interrupts=interval, progress=progress)
-    guard = GuardTracker(grid.cell_coords, interrupts=interval, field_names=eq.field_names)
-    conservation = ConservationTracker(interrupts=interval)
-    budget = BudgetTracker(config.wall_budget_s, interrupts=interval)
-    recorder = ObservableRecorder(config, beta_fn, zeta_star, interval)
-    trackers: list[TrackerBase] = [guard, recorder, conservation, steady, budget]
-
-    solver = spec.factory(eq)
-    s_end = config.s_max
-    if not spec.adaptive:
-        s_end = min(config.s_max, config.max_steps * dt)
-    controller = Controller(solver, t_range=s_end, tracker=trackers)
-    clustering = scene.clustering_ratio
+def _integrate(
+    controller: Controller, state: FieldCollection, dt: float, config: EvolveConfig
+) -> FieldCollection:
+    """Run the controller; a blow-up above the clustering threshold says why it happened."""
+    clustering = config.scene.clustering_ratio
     R = config.L_over_Lc
-    if clustering is not None and R > clustering:
+    above = clustering is not None and R > clustering
+    if above:
         logger.warning(
             "L/L_c = %.4g exceeds the clustering threshold %.4g: the density mode is "
             "linearly unstable and the free shear state is not expected",
             R,
             clustering,
         )
-    t1 = time.perf_counter()
     try:
         final = controller.run(state, dt=dt)
     except SimulationBlowUp as err:
-        if clustering is not None and R > clustering:
+        if above:
             msg = (
                 f"{err} Note: L/L_c = {R:.4g} exceeds the clustering "
-                f"threshold L_c,long/L_c = {clustering:.4g} (alpha = {scene.alpha}), where "
-                f"the Navier-Stokes density field collapses; choose L/L_c < {clustering:.4g}"
+                f"threshold L_c,long/L_c = {clustering:.4g} (alpha = {config.scene.alpha}), "
+                f"where the Navier-Stokes density field collapses; choose L/L_c < {clustering:.4g}"
             )
             raise SimulationBlowUp(msg) from err
         raise
-    wall_s = time.perf_counter() - t1
     assert final is not None
-    info = controller.info
-    s_final = float(info.get("t_final", recorder.rows[-1]["s"]))
-    steps = int(solver.info.get("steps", 0))
+    return final
+
+
+def _stop_reason(
+    steady: ResidualTracker, budget: BudgetTracker, info: dict[str, Any], step_limited: bool
+) -> str:
+    """Why the integration ended, the first cause that applies."""
     if steady.reached_at is not None:
-        stop_reason = "steady"
-    elif "interrupted" in str(info.get("stop_reason", "")).lower():  # py-pde caught Ctrl-C
-        stop_reason = "interrupted"
-    elif budget.exhausted:
-        stop_reason = "wall_budget"
-    elif s_end < config.s_max:
-        stop_reason = "step_budget"
-    else:
-        stop_reason = "s_max"
-    residual = float(np.max(np.abs(rhs(final.data, 0.0))))
-    beta = float(beta_fn(final.data))
-    obs = _observe(final.data, config, beta, zeta_star)
-    converged = stop_reason == "steady"
+        return "steady"
+    if "interrupted" in str(info.get("stop_reason", "")).lower():  # py-pde caught Ctrl-C
+        return "interrupted"
+    if budget.exhausted:
+        return "wall_budget"
+    return "step_budget" if step_limited else "s_max"
+
+
+def _stop_message(config: EvolveConfig, stop_reason: str, controller: str, residual: float) -> str:
+    """The result's message: py-pde's, with the cause and the residual when not steady."""
+    message = controller or stop_reason
+    if stop_reason == "steady":
+        return message
+    return f"{stop_reason}: {message}; residual {residual:.3g} > {config.steady_tol:g}"
+
+
+def _report(
+    config: EvolveConfig, final: FieldCollection, obs: ShearObservables, converged: bool
+) -> tuple[dict[str, Any], dict[str, float], dict[str, Any]]:
+    """Values, errors and extras of the final state: the shared shear-state report (with
+    the closure's correction and the error estimate) where it converged to a shear state."""
     values: dict[str, Any] = obs.values()
     errors = {k: math.nan for k in ERROR_KEYS}
-    extra: dict[str, Any] = {
-        "stop_reason": stop_reason,
-        "residual": residual,
-        "converged": converged,
-    }
+    extra: dict[str, Any] = {}
     rheology = get_rheology(config.rheology)
     shear = converged and obs.state == "shear"
     if shear and (config.error_estimate or not rheology.newtonian):
+        scene = config.scene
         prob = SteadyProblem(
             scene.alpha,
             scene.dim,
@@ -594,15 +584,60 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
     elif not shear and not rheology.newtonian:
         logger.warning("no %s correction: the run did not converge to a shear state", rheology.name)
         extra["rheology"] = rheology.name
-    message = str(info.get("stop_reason", stop_reason))
+    return values, errors, extra
+
+
+def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
+    """Integrate the scene's initial condition until steady or out of budget.
+
+    Raises
+    ------
+    ValueError
+        For an invalid configuration or a ``dt`` above the explicit stability limit.
+    ns_granular.navier_stokes.trackers.SimulationBlowUp
+        If the fields become NaN or non-positive.
+    """
+    scene = config.scene
+    eq = make_model(config)
+    state = _initial_state(config, eq)
+    spec: SolverSpec = lookup(SOLVERS, config.solver, "solver")
+    dt = _time_step(config, eq, state, spec)
+
+    t0 = time.perf_counter()
+    rhs, beta_fn = eq.make_compiled(state)
+    rhs(state.data, 0.0)
+    beta_fn(state.data)
+    compile_s = time.perf_counter() - t0
+
+    zeta_star = eq.coefficients.zeta_star
+    interval = config.sample_interval
+    steady = ResidualTracker(rhs, config.steady_tol, interrupts=interval, progress=progress)
+    guard = GuardTracker(state.grid.cell_coords, interrupts=interval, field_names=eq.field_names)
+    conservation = ConservationTracker(interrupts=interval)
+    budget = BudgetTracker(config.wall_budget_s, interrupts=interval)
+    recorder = ObservableRecorder(config, beta_fn, zeta_star, interval)
+    trackers: list[TrackerBase] = [guard, recorder, conservation, steady, budget]
+
+    solver = spec.factory(eq)
+    s_end = config.s_max if spec.adaptive else min(config.s_max, config.max_steps * dt)
+    controller = Controller(solver, t_range=s_end, tracker=trackers)
+    t1 = time.perf_counter()
+    final = _integrate(controller, state, dt, config)
+    wall_s = time.perf_counter() - t1
+    info = controller.info
+    s_final = float(info.get("t_final", recorder.rows[-1]["s"]))
+    steps = int(solver.info.get("steps", 0))
+    stop_reason = _stop_reason(steady, budget, info, step_limited=s_end < config.s_max)
+    residual = float(np.max(np.abs(rhs(final.data, 0.0))))
+    beta = float(beta_fn(final.data))
+    obs = _observe(final.data, config, beta, zeta_star)
+    converged = stop_reason == "steady"
+    values, errors, report_extra = _report(config, final, obs, converged)
+    extra = {"stop_reason": stop_reason, "residual": residual, "converged": converged}
+    extra.update(report_extra)
+    message = _stop_message(config, stop_reason, str(info.get("stop_reason", "")), residual)
     if not converged:
-        message = f"{stop_reason}: {message}; residual {residual:.3g} > {config.steady_tol:g}"
-        logger.warning(
-            "run stopped before the steady state (%s) at s = %.6g, residual %.3g",
-            stop_reason,
-            s_final,
-            residual,
-        )
+        logger.warning("run stopped before the steady state at s = %.6g: %s", s_final, message)
     attrs = metadata(
         config,
         L=config.L,
@@ -614,7 +649,7 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
         mass_drift=conservation.mass_drift(),
         **{f"{k}_error": v for k, v in errors.items()},
     )
-    ds = _build_dataset(config, recorder, final, attrs)
+    profiler = info.get("profiler", {})
     return EvolveResult(
         scene=scene,
         config=config,
@@ -628,10 +663,10 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
             "s_final": s_final,
             "compile_s": compile_s,
             # py-pde's own split of the run: stepping, and the trackers' handling
-            "solver_s": float(info.get("profiler", {}).get("solver", math.nan)),
-            "tracker_s": float(info.get("profiler", {}).get("tracker", math.nan)),
+            "solver_s": float(profiler.get("solver", math.nan)),
+            "tracker_s": float(profiler.get("tracker", math.nan)),
         },
-        dataset=ds,
+        dataset=_build_dataset(config, recorder, final, attrs),
         extra=extra,
         state=final,
         observables=obs,

@@ -130,7 +130,12 @@ def _unpack(params: Array) -> tuple[float, float, float, float, float, float, fl
 # ------------------------------------------------------------------- second order
 @nb.njit(cache=True, fastmath=False)
 def fd2_kernel(data: Array, out: Array, lx: float, ly: float, params: Array) -> float:
-    """Second-order kernel on (4, Nx, Ny) data; writes ``out`` and returns beta."""
+    """Second-order kernel on (4, Nx, Ny) data; writes ``out`` and returns beta.
+
+    One function on purpose: a first loop nest stores the local coefficients and
+    velocity gradients, a second forms every flux from the same periodic neighbour
+    indices; the numpy reference (:func:`fd2_reference`) is the readable form.
+    """
     d, zeta, eh_c, kap, mu, heat, r, tau_p = _unpack(params)
     nx, ny = data.shape[1], data.shape[2]
     hx = lx / nx

@@ -23,6 +23,12 @@ def add_parser(sub: Any) -> None:
     """Add ``dsmc`` to the sub-command parsers ``sub``."""
     p = sub.add_parser("dsmc", help="particle simulations (DSMC)")
     dsub = p.add_subparsers(dest="scene", required=True, parser_class=Parser)
+    for add in (_add_hcs, _add_viscosity, _add_shear):
+        add(dsub)
+
+
+def _add_hcs(dsub: Any) -> None:
+    """``dsmc hcs``: the homogeneous cooling state."""
     h = dsub.add_parser("hcs", help="homogeneous cooling state: cooling rate and a2")
     add_scene_args(h, need_length=False)
     h.add_argument("--particles", type=int, required=True, help="number of particles")
@@ -55,6 +61,11 @@ def add_parser(sub: Any) -> None:
     add_rounding(h)
     add_parallel(h)
 
+    h.set_defaults(handler=cmd_dsmc_hcs)
+
+
+def _add_viscosity(dsub: Any) -> None:
+    """``dsmc viscosity``: the shear-wave viscosity."""
     v = dsub.add_parser("viscosity", help="effective shear viscosity from shear-wave decay")
     add_scene_args(v, need_length=False)
     v.add_argument("--L", type=float, default=None, help="box side (default: 0.8 L_c)")
@@ -88,6 +99,11 @@ def add_parser(sub: Any) -> None:
     add_rounding(v)
     add_parallel(v)
 
+    v.set_defaults(handler=cmd_dsmc_viscosity)
+
+
+def _add_shear(dsub: Any) -> None:
+    """``dsmc shear``: the free shear state."""
     sh = dsub.add_parser("shear", help="the free shear state, with standard errors")
     add_scene_args(sh, need_length=True)
     n = sh.add_mutually_exclusive_group()
@@ -133,8 +149,6 @@ def add_parser(sub: Any) -> None:
     sh.add_argument("--resume", action="store_true", help="continue from --checkpoint")
     sh.add_argument("--progress", action="store_true", help="show a progress bar")
     add_parallel(sh)
-    h.set_defaults(handler=cmd_dsmc_hcs)
-    v.set_defaults(handler=cmd_dsmc_viscosity)
     sh.set_defaults(handler=cmd_dsmc_shear)
 
 
