@@ -1,7 +1,7 @@
 """Cost benchmark: the kinetic shear state on its default grid, with its error estimate.
 
-For the Shakhov and BGK models at L/L_c 1.2 (alpha 0.9, 0.95, 0.97) and 1.5 (alpha 0.95),
-prints the iterations of the fine solve and of the two coarser ones, and the wall time
+For the Shakhov and BGK models at L/L_c 1.2 (alpha 0.9, 0.95, 0.97) and 1.5 (alpha 0.9,
+0.95), prints the iterations of the fine solve and of the two coarser ones, and the wall time
 (median of ``--repeats``; numba's compilation excluded by a warm-up solve).
 
 Run (about 5 minutes on 2 cores)::
@@ -18,7 +18,7 @@ import time
 from ns_granular.core.scene import Scene
 from ns_granular.kinetic.steady import KineticConfig, solve_kinetic
 
-POINTS = ((0.95, 1.2), (0.9, 1.2), (0.97, 1.2), (0.95, 1.5))
+POINTS = ((0.95, 1.2), (0.9, 1.2), (0.97, 1.2), (0.95, 1.5), (0.9, 1.5))
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -19,6 +19,7 @@ from ns_granular.kinetic.model import (
     collision,
     conserved,
     kinetic_model,
+    resample,
     rhs,
     target,
 )
@@ -39,6 +40,38 @@ def _random_state(
     u = np.stack([0.2 * np.sin(x), 0.5 * np.cos(x)], axis=1)
     f = grid.state(n, u, T) * (1 + 0.05 * rng.standard_normal(grid.shape))
     return grid, f
+
+
+#: The spectral interpolants' error for states of smooth fields on these grids.
+INTERPOLATION_TOLERANCE = 1e-9
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_resample_is_the_spectral_interpolant(dim: int, rng: np.random.Generator) -> None:
+    """Onto its own grid a state is unchanged; local Maxwellians of fields that are
+    trigonometric polynomials the coarser grid holds go onto it as that grid's own."""
+    grid, f = _random_state(dim, rng, nx=9)
+    np.testing.assert_allclose(resample(f, grid, grid), f, atol=ROUND_OFF)
+    phase = 2 * np.pi * grid.x / grid.l_M
+    zero = np.zeros((grid.nx, 2))
+    # in x: a density of modes 0-2 at rest (f proportional to n): exact on 5 points
+    fine, coarse = grid, PhaseGrid(dim, grid.l_M, 5, grid.nv, grid.c_max)
+    wave = 1 + 0.1 * np.cos(phase) + 0.05 * np.sin(2 * phase)
+    coarse_phase = 2 * np.pi * coarse.x / grid.l_M
+    coarse_wave = 1 + 0.1 * np.cos(coarse_phase) + 0.05 * np.sin(2 * coarse_phase)
+    got = resample(fine.state(wave, zero, np.ones(grid.nx)), fine, coarse)
+    want = coarse.state(coarse_wave, np.zeros((5, 2)), np.ones(5))
+    np.testing.assert_allclose(got, want, atol=ROUND_OFF)
+    # in v: drifting Maxwellians of several temperatures onto a coarser velocity grid
+    u = np.stack([0.2 * np.sin(phase), 0.5 * np.cos(phase)], axis=1)
+    T = 1 - 0.1 * np.cos(2 * phase)
+    fine = PhaseGrid(dim, grid.l_M, grid.nx, 40, grid.c_max)
+    coarse = PhaseGrid(dim, grid.l_M, grid.nx, 30, grid.c_max)
+    got = resample(fine.state(wave, u, T), fine, coarse)
+    want = coarse.state(wave, u, T)
+    assert np.max(np.abs(got - want)) < INTERPOLATION_TOLERANCE * np.max(want)
+    with pytest.raises(ValueError, match="c_max"):
+        resample(f, grid, PhaseGrid(dim, grid.l_M, 9, 24, 2 * grid.c_max))
 
 
 @pytest.mark.parametrize("dim", [2, 3])

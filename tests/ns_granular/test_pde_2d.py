@@ -19,7 +19,11 @@ FIG1 = Scene(0.95, 2, L=39.0, initial=HCSNoise(1e-2, 1))
 MODEL_AGREEMENT = 1e-4
 
 
-@pytest.fixture(scope="module", params=[("fd2", 32), ("spectral", 21)])
+# the second-order scheme's run repeats the spectral one's checks at three times the cost
+@pytest.fixture(
+    scope="module",
+    params=[pytest.param(("fd2", 32), marks=pytest.mark.slow, id="fd2"), ("spectral", 21)],
+)
 def fig1_runs(request):
     scheme, grid = request.param
     common = {"scheme": scheme, "grid": grid, "s_max": 5000.0, "steady_tol": 1e-8}

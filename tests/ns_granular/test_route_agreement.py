@@ -51,8 +51,18 @@ def _keys(rheology: str) -> tuple[str, ...]:
     return error_keys(get_rheology(rheology))
 
 
-@pytest.mark.parametrize("rheology", RHEOLOGY_NAMES)
-@pytest.mark.parametrize("name", ROUTES)
+# the closures' fine-grid time integrations (about 12 s each) run with the slow tests;
+# Newton checks every closure on the finer grid in the default run
+CASES = [
+    pytest.param(name, rheology, marks=pytest.mark.slow)
+    if name == "evolve" and rheology != "newtonian"
+    else (name, rheology)
+    for name in ROUTES
+    for rheology in RHEOLOGY_NAMES
+]
+
+
+@pytest.mark.parametrize(("name", "rheology"), CASES)
 def test_claim_bounds_distance_from_a_finer_grid(name: str, rheology: str) -> None:
     assert FINE_GRID > get_scheme("spectral").default_grid
     res, fine = route(name, rheology), route(name, rheology, FINE_GRID)

@@ -104,7 +104,7 @@ def test_branch_near_threshold_follows_pitchfork(branch_result) -> None:
     assert slope == pytest.approx(2 * 2 * wnl.paper_factor, rel=0.02)
 
 
-@pytest.mark.parametrize("alpha", [0.95, 0.5])
+@pytest.mark.parametrize("alpha", [0.95, pytest.param(0.5, marks=pytest.mark.slow)])
 def test_full_ns_converges_to_weakly_nonlinear_theory(alpha: float) -> None:
     """NS/WNL - 1 vanishes linearly in R - 1; NS/paper tends to 1/(1 - B/4), not 1.
 

@@ -80,6 +80,7 @@ __all__ = [
     "PhaseGrid",
     "collision",
     "kinetic_model",
+    "resample",
     "rhs",
 ]
 
@@ -280,6 +281,38 @@ class Moments:
             qy = qy + w * np.sum(vy * hz, axis=(1, 2)) / 2
         T = trace / (grid.dim * n)
         return cls(n=n, u=u, T=T, P=P, q=np.stack([qx, qy], axis=1))
+
+
+def _interpolation_matrix(source: Array, period: float, target: Array) -> Array:
+    """The real trigonometric interpolant of samples at the uniform points ``source``
+    (one period), evaluated at ``target``: shape (target, source)."""
+    n = source.size
+    m = np.arange(n // 2 + 1)
+    w = np.full(m.size, 2.0)
+    w[0] = 1.0
+    if n % 2 == 0:
+        w[-1] = 1.0  # the Nyquist mode: its cosine only
+    arg = 2 * math.pi / period * (target[:, None, None] - source[None, :, None]) * m
+    return np.sum(w * np.cos(arg), axis=2) / n
+
+
+def resample(f: Array, source: PhaseGrid, target: PhaseGrid) -> Array:
+    """A state on ``source`` carried to ``target`` by its spectral interpolant.
+
+    In x the interpolant is the state's Fourier series; in velocity, the series of the
+    grid's periodic extension (the one the spectral drift differentiates), which holds
+    where the state has fallen to zero at the cut-off.  Both grids must share ``dim``
+    and ``l_M``; the target's velocity range must lie within the source's.
+    """
+    if (source.dim, source.l_M) != (target.dim, target.l_M) or target.c_max > source.c_max:
+        msg = (
+            f"resample from {source} to {target}: dim and l_M must agree and the target's "
+            f"c_max may not exceed the source's"
+        )
+        raise ValueError(msg)
+    Ex = _interpolation_matrix(source.x, source.l_M, target.x)
+    Ev = _interpolation_matrix(source.c, source.nv * source.h, target.c)
+    return np.einsum("ax,bc,de,pxce->pabd", Ex, Ev, Ev, f, optimize=True)
 
 
 def conserved(f: Array, grid: PhaseGrid) -> Array:

@@ -46,6 +46,7 @@ from ns_granular.kinetic.model import (
     conserved,
     fields,
     kinetic_model,
+    resample,
     streaming,
 )
 
@@ -71,6 +72,9 @@ DRIFT_MARGIN = 1.2
 #: Largest value, relative to its peak, of a converged state's Maxwellian envelope at the
 #: cut-off (6.8 thermal speeds).
 CUTOFF_TOLERANCE = 1e-10
+#: How far below the plain step's minimum, relative to its peak, a mixed iterate may
+#: reach before the mixing is restarted.
+MIXING_NEGATIVITY = 1e-3
 #: Cos(2 k_m x) amplitudes and means of the normal stresses, beside the shear observables.
 STRESS_KEYS = ("a_xx", "a_yy", "Txx_over_T", "Tyy_over_T")
 #: Observables a kinetic result reports, each with an error.
@@ -122,7 +126,7 @@ class KineticConfig:
     dt: float = 4.0
     tol: float = 1e-11
     max_iter: int = 20_000
-    anderson: int = 8
+    anderson: int = 16
     estimate_error: bool = True
     kinetic: KineticModel = field(init=False, repr=False, compare=False)
 
@@ -344,10 +348,14 @@ def _iterate(config: KineticConfig, initial: Array | None) -> tuple[Array, float
         if not np.isfinite(residual):
             return f, beta, residual, n, False
         if config.anderson:
-            new = mixer.mix(f, new)
-            if np.min(new[0]) < -1e-3 * np.max(new[0]):  # mixing left the physical set
+            mixed = mixer.mix(f, new)
+            # a mixed iterate more negative than the plain step left the physical set
+            # (a coarse grid's converged state may itself dip below zero)
+            floor = min(0.0, float(np.min(new[0])))
+            if np.min(mixed[0]) < floor - MIXING_NEGATIVITY * np.max(new[0]):
                 mixer.clear()
-                new = it.step(f)[0]
+            else:
+                new = mixed
         f = new
     return f, beta, residual, config.max_iter, False
 
@@ -412,7 +420,8 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
     errors = {k: math.nan for k in VALUE_KEYS}
     cost: dict[str, Any] = {"iterations": steps, "residual": residual}
     if ok and config.estimate_error and values["state"] == "shear":
-        coarse = [solve_kinetic(c) for c in config.coarser()]
+        # started from this state: the same fixed point, reached in fewer iterations
+        coarse = [solve_kinetic(c, initial=_start_from(f, grid, c)) for c in config.coarser()]
         errors = {
             k: sum(abs(values[k] - c.values[k]) for c in coarse) + residual for k in VALUE_KEYS
         }
@@ -455,6 +464,13 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
         beta=beta,
     )
     return res
+
+
+def _start_from(f: Array, grid: PhaseGrid, config: KineticConfig) -> Array:
+    """``f`` on ``config``'s grid, with the mass of that grid's theory start (the mass
+    sets the box in mean free paths: a start of another mass is another problem)."""
+    new = resample(f, grid, config.grid)
+    return new * (grid_mass(initial_state(config), config.grid) / grid_mass(new, config.grid))
 
 
 def _dataset(config: KineticConfig, f: Array, beta: float, flat: dict[str, Any]) -> xr.Dataset:
