@@ -24,6 +24,7 @@ sweep's (``docs/data/shear_sweep``).
     nice -n 19 python studies/dsmc_boltzmann_limit.py compute --check-only  # the check
     python studies/dsmc_boltzmann_limit.py table                 # the fit, as Markdown
     python studies/dsmc_boltzmann_limit.py summary               # biases, terms, NS
+    python studies/dsmc_boltzmann_limit.py limits                # docs/data/boltzmann_limits.json
 
 Runtime per member on one core: 1-10 minutes (0.25 to 2.25 times the production's
 particle-steps); the design at one point and seed, about 20 minutes.
@@ -32,15 +33,21 @@ particle-steps); the design at one point and seed, about 20 minutes.
 from __future__ import annotations
 
 import argparse
+import datetime
+import json
 import logging
 from pathlib import Path
 
 import numpy as np
 
 from ns_granular.app.sweep import SweepConfig, merge, run_sweep
+from ns_granular.core.io import atomic_write_bytes
+from ns_granular.core.version import version
 
 ROOT = Path(__file__).resolve().parents[1] / "docs" / "data" / "shear_convergence"
 PRODUCTION_DIR = ROOT.parent / "shear_sweep"
+#: The fitted limits, for the studies that compare with them (the ``limits`` step)
+LIMITS = ROOT.parent / "boltzmann_limits.json"
 PRODUCTION = {"cell_size": 0.25, "dt": 0.1, "per_cell": 10.0}
 #: setting -> what differs from the production setting (cells and dt in mean free paths
 #: and times)
@@ -168,6 +175,49 @@ def fit(rows: list[dict], key: str) -> dict[str, float]:
     }
 
 
+def check_value(checks: list[dict], key: str) -> tuple[float, float]:
+    """The check members' mean of ``key`` and its standard error."""
+    v = np.array([c[key] for c in checks])
+    s = np.array([c[f"{key}_stderr"] for c in checks])
+    return float(v.mean()), float(np.sqrt(np.sum(s**2)) / v.size)
+
+
+def write_limits(points=POINTS, root: Path = ROOT, out: Path = LIMITS) -> dict:
+    """Fit every point whose design is complete and write the limits (with the check's
+    mean where it ran) to ``out``, for the studies that compare with them."""
+    entries = []
+    for alpha, ratio in points:
+        rows = members(alpha, ratio, root)
+        fitted = [r for r in rows if not r["setting"].startswith("check")]
+        checks = [r for r in rows if r["setting"].startswith("check")]
+        if len({r["setting"] for r in fitted}) < 6:
+            continue
+        entry: dict = {"alpha": alpha, "dim": 2, "L_over_Lc": ratio, "members": len(fitted)}
+        entry.update({k: fit(fitted, k) for k in KEYS})
+        if checks:
+            entry["check"] = {
+                "seeds": len(checks),
+                **{
+                    k: dict(zip(("mean", "stderr"), check_value(checks, k), strict=True))
+                    for k in KEYS
+                },
+            }
+        entries.append(entry)
+    payload = {
+        "description": (
+            "Boltzmann limits of the DSMC shear observables (hard disks): weighted fit of "
+            "Q0 + a dx^2 + b dt^2 + c/N_c + e/N over the design's members; limit_error "
+            "is the fit's, scaled by sqrt(chi2/dof) when that exceeds one."
+        ),
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "ns_granular_version": version(),
+        "script": "python studies/dsmc_boltzmann_limit.py limits",
+        "points": entries,
+    }
+    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    return payload
+
+
 def table(points=POINTS, root: Path = ROOT) -> list[str]:
     """The Boltzmann limits as a Markdown table."""
     lines = [
@@ -184,9 +234,10 @@ def table(points=POINTS, root: Path = ROOT) -> list[str]:
             f = fit(fitted, k)
             check = ""
             if checks:
-                c = checks[0]
-                d = c[k] - f["limit"]
-                check = f"{d:+.4g} ({d / np.hypot(c[f'{k}_stderr'], f['limit_error']):+.1f} sigma)"
+                value, stderr = check_value(checks, k)
+                d = value - f["limit"]
+                sigma = d / np.hypot(stderr, f["limit_error"])
+                check = f"{d:+.4g} ({sigma:+.1f} sigma, {len(checks)} seeds)"
             lines.append(
                 f"| {alpha:g} | {ratio:g} | {k} | {f['limit']:.5g} | {f['limit_error']:.2g} "
                 f"({100 * f['limit_error'] / abs(f['limit']):.2f}%) | "
@@ -242,12 +293,17 @@ def main(argv: list[str] | None = None) -> None:
     t.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
     sm = sub.add_parser("summary", help="the limits' errors, biases and NS differences")
     sm.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
+    lm = sub.add_parser("limits", help=f"fit and write the limits (default {LIMITS.name})")
+    lm.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
+    lm.add_argument("--out", type=Path, default=LIMITS, help="the JSON file to write")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if args.step == "compute":
         compute(args.seeds, design=not args.check_only, check=not args.no_check, root=args.root)
     elif args.step == "summary":
         print("\n".join(summary(root=args.root)))
+    elif args.step == "limits":
+        write_limits(root=args.root, out=args.out)
     else:
         print("\n".join(table(root=args.root)))
 
