@@ -50,6 +50,7 @@ KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
 #: The DSMC's discretisation-bias bound of its production setting, relative
 #: (``src/ns_granular/data/ns_vs_dsmc.json``, from the convergence study).
 BIAS_SOURCE = ROOT / "src" / "ns_granular" / "data" / "ns_vs_dsmc.json"
+LIMITS = DATA / "boltzmann_limits.json"
 
 
 def point_path(model: str, alpha: float, ratio: float, out_dir: Path = OUT_DIR) -> Path:
@@ -164,21 +165,13 @@ def table(branches: dict) -> list[str]:
 
 
 def boltzmann_limits() -> dict[tuple[float, float], dict[str, dict[str, float]]]:
-    """The DSMC's Boltzmann-limit values (``studies/dsmc_boltzmann_limit.py``) where its
-    design is complete: {(alpha, L/L_c): {key: fit}}."""
-    import importlib.util
-
-    path = Path(__file__).with_name("dsmc_boltzmann_limit.py")
-    spec = importlib.util.spec_from_file_location("dsmc_boltzmann_limit", path)
-    assert spec is not None and spec.loader is not None
-    limit = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(limit)
-    out = {}
-    for alpha, ratio in limit.POINTS:
-        rows = [r for r in limit.members(alpha, ratio) if not r["setting"].startswith("check")]
-        if len({r["setting"] for r in rows}) >= 6:
-            out[(alpha, ratio)] = {k: limit.fit(rows, k) for k in limit.KEYS}
-    return out
+    """The DSMC's Boltzmann-limit values where its design is complete, from
+    :data:`LIMITS` (``studies/dsmc_boltzmann_limit.py limits``): {(alpha, L/L_c): {key:
+    fit}}; empty without the file."""
+    if not LIMITS.exists():
+        return {}
+    points = json.loads(LIMITS.read_text())["points"]
+    return {(p["alpha"], p["L_over_Lc"]): {k: p[k] for k in (*KEYS, "a_xx")} for p in points}
 
 
 def limit_table(branches: dict) -> list[str]:
@@ -207,8 +200,10 @@ def limit_table(branches: dict) -> list[str]:
 
 def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov") -> dict:
     """``solve``'s model error of the kinetic model: |kinetic/DSMC - 1| + 2 sem/|DSMC| +
-    the DSMC's bias bound, per sweep point."""
+    the DSMC's bias bound, per sweep point; for a_xx, whose DSMC bias is not bounded,
+    |kinetic/limit - 1| + 2 limit_error/|limit| where the Boltzmann limit is known."""
     bias = json.loads(BIAS_SOURCE.read_text())["bias"]
+    limits = boltzmann_limits()
     points = []
     for r in comparison(branches, model):
         rel = {
@@ -216,6 +211,14 @@ def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov")
             + bias[key]
             for key in KEYS
         }  # fmt: skip
+        diff = {key: r[key]["percent"] / 100 for key in KEYS}
+        fits = limits.get((r["alpha"], r["L_over_Lc"]))
+        if fits is not None:
+            # a_xx has no bias bound at the production setting: only its limit bounds it
+            f = fits["a_xx"]
+            value = float(branches[(model, r["alpha"])]["a_xx"].sel(L_over_Lc=r["L_over_Lc"]))
+            diff["a_xx"] = value / f["limit"] - 1
+            rel["a_xx"] = abs(diff["a_xx"]) + 2 * f["limit_error"] / abs(f["limit"])
         points.append(
             {
                 "alpha": r["alpha"],
@@ -223,7 +226,7 @@ def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov")
                 "L_over_Lc": r["L_over_Lc"],
                 "L_over_Lc_tolerance": 0.005,
                 "relative_error": rel,
-                "relative_difference": {key: r[key]["percent"] / 100 for key in KEYS},
+                "relative_difference": diff,
                 "seeds": r["seeds"],
                 "source": "studies/kinetic_vs_dsmc.py model-error",
             }
@@ -233,7 +236,9 @@ def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov")
             f"Model error of the kinetic model ({model}, default grid) against the DSMC "
             "free shear state of the sweep (cells lambda/4, dt 0.1, 10 per cell): "
             "relative_error = |kinetic/DSMC - 1| + 2 sem/|DSMC| + the DSMC's "
-            "discretisation-bias bound; relative_difference = kinetic/DSMC - 1."
+            "discretisation-bias bound; a_xx, where the DSMC's Boltzmann limit is known: "
+            "|kinetic/limit - 1| + 2 limit_error/|limit|; relative_difference = "
+            "kinetic/DSMC - 1 (a_xx: kinetic/limit - 1)."
         ),
         "bias": bias,
         "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -247,12 +252,14 @@ def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov")
 
 def plot(branches: dict, out: Path) -> Path:
     """Figs. 4-7 with the kinetic models' branches (Shakhov solid, BGK dashed), Navier-
-    Stokes (dotted) and the DSMC's points."""
+    Stokes (dotted), the DSMC's points and its Boltzmann limits (stars)."""
     sweep = read_dataset(SWEEP)
     fig = Figure(figsize=(9, 7), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True).ravel()
     labels = ("A_n", "A_T", "omega~", "zeta*_S / zeta*")
+    limits = boltzmann_limits()
     for ax, key, label in zip(axes, KEYS, labels, strict=True):
+        labelled = False
         for alpha in ALPHAS:
             colour = alpha_colour(alpha)
             for model, style in (("shakhov", "-"), ("bgk", "--")):
@@ -263,6 +270,15 @@ def plot(branches: dict, out: Path) -> Path:
                 s = sweep.sel(alpha=alpha)
                 ax.plot(s["L_over_Lc"], s[f"newton_{key}"], ":", color=colour, lw=1.2)
                 draw_dsmc_points(ax, s, key, alpha)
+            for (a, ratio), fits in limits.items():
+                if a == alpha:
+                    f = fits[key]
+                    ax.errorbar(
+                        ratio, f["limit"], yerr=f["limit_error"], marker="*", ms=10,
+                        color=colour, mec="k", ls="none", zorder=5,
+                        label="DSMC, Boltzmann limit" if not labelled else None,
+                    )  # fmt: skip
+                    labelled = True
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     for ax in axes[2:]:
@@ -298,7 +314,8 @@ def main(argv: list[str] | None = None) -> None:
         branches = load(args.data)
         print("\n".join([*table(branches), *limit_table(branches)]))
     else:
-        logger.info("wrote %s", model_error(load(args.data), args.out))
+        payload = model_error(load(args.data), args.out)
+        logger.info("wrote %d points to %s", len(payload["points"]), args.out)
 
 
 if __name__ == "__main__":

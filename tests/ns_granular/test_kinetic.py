@@ -313,14 +313,20 @@ def test_uniform_shear_flow_rheology_is_the_models_exact_one(
 
 def test_solve_and_sweep_answer_with_the_kinetic_model(tmp_path, shakhov_fig1) -> None:
     """``solve(model="kinetic")`` and a kinetic sweep give the kinetic state, with its
-    numerical errors."""
-    from ns_granular.app.solve import solve
+    numerical errors; a_xx gets a model error where the DSMC's Boltzmann limit is known,
+    and the Navier-Stokes models, which do not report it, are refused."""
+    from ns_granular.app.solve import SolveRefused, solve
     from ns_granular.app.sweep import SweepConfig, run_sweep
 
-    ans = solve(shakhov_fig1.scene, model="kinetic")
+    ans = solve(shakhov_fig1.scene, model="kinetic", observables=("A_n", "a_xx"))
     assert ans.model == "kinetic"
     assert ans.values["A_T"] == pytest.approx(shakhov_fig1.values["A_T"], rel=1e-9)
     assert ans.numerical_errors["A_n"] == pytest.approx(shakhov_fig1.errors["A_n"])
+    assert 0 < ans.numerical_errors["a_xx"] < ans.model_errors["a_xx"] < abs(ans.values["a_xx"])
+    with pytest.raises(SolveRefused, match="newton: does not report a_xx"):
+        solve(shakhov_fig1.scene, model="newton", observables=("a_xx",))
+    with pytest.raises(ParameterError, match="observables"):
+        solve(shakhov_fig1.scene, model="newton", observables=("a_zz",))
     merged = run_sweep(SweepConfig("kinetic", (0.95,), (1.2,)), tmp_path, scheduler="serial")
     point = merged.sel(alpha=0.95, L_over_Lc=1.2)
     assert float(point["A_n_mean"]) == pytest.approx(shakhov_fig1.values["A_n"], rel=1e-9)

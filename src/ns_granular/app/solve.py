@@ -56,7 +56,14 @@ import numpy as np
 import xarray as xr
 
 from ns_granular.core.io import metadata
-from ns_granular.core.names import ASK_NAMES, FIDELITY_NAMES, SOLVE_MODEL_NAMES
+from ns_granular.core.names import (
+    ASK_NAMES,
+    FIDELITY_NAMES,
+    SHEAR_OBSERVABLE_NAMES,
+    SOLVE_DEFAULT_OBSERVABLES,
+    SOLVE_MODEL_NAMES,
+    SOLVE_OBSERVABLE_NAMES,
+)
 from ns_granular.core.registry import lookup, registry
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
@@ -77,7 +84,7 @@ __all__ = [
 #: What can be asked: the steady observables, their time series, 2D fields.
 ASKS = ASK_NAMES
 #: Observables checked against ``rtol`` unless others are named.
-DEFAULT_OBSERVABLES = ("A_n", "omega_tilde", "cooling_ratio")
+DEFAULT_OBSERVABLES = SOLVE_DEFAULT_OBSERVABLES
 #: Fidelity presets of the Navier-Stokes models (``data/fidelity.json``: points, the
 #: measured error and cost, from the benchmarks).
 FIDELITIES = FIDELITY_NAMES
@@ -95,6 +102,8 @@ class ModelSpec:
     cost_s: float
     asks: tuple[str, ...]
     one_dimensional: bool
+    #: The observables it reports (the normal stresses only beyond Navier-Stokes).
+    reports: tuple[str, ...] = SHEAR_OBSERVABLE_NAMES
 
 
 #: The descriptions, cheapest first (``cost_s``: the measured typical wall time; the
@@ -110,9 +119,9 @@ MODELS: dict[str, ModelSpec] = registry(
             ModelSpec("newton", 0.05, ("final",), True),
             ModelSpec("evolve-1d", 4.0, ("final", "transient"), True),
             ModelSpec("evolve-2d", 10.0, ("final", "transient", "field"), False),
-            ModelSpec("kinetic", 20.0, ("final",), True),
+            ModelSpec("kinetic", 20.0, ("final",), True, SOLVE_OBSERVABLE_NAMES),
             # the cost depends on the box and the seeds: dsmc_plan estimates it
-            ModelSpec("dsmc", math.nan, ("final",), False),
+            ModelSpec("dsmc", math.nan, ("final",), False, SOLVE_OBSERVABLE_NAMES),
         )
     },
 )
@@ -532,10 +541,15 @@ def _kinetic_refusal(scene: Scene, observables: tuple[str, ...], rtol: float) ->
     return None
 
 
-def _inapplicable(spec: ModelSpec, scene: Scene, ask: str) -> str | None:
+def _inapplicable(
+    spec: ModelSpec, scene: Scene, ask: str, observables: tuple[str, ...]
+) -> str | None:
     """Why a model cannot answer ``ask`` about ``scene`` at all (None: it can)."""
     if ask not in spec.asks:
         return f"cannot answer '{ask}' (it answers {', '.join(spec.asks)})"
+    missing = [k for k in observables if k not in spec.reports]
+    if missing:
+        return f"does not report {', '.join(missing)}"
     if spec.one_dimensional and scene.clusters_at_every_length:
         c = scene.transport
         return (
@@ -574,7 +588,7 @@ def _admit(
     """Admit model ``name`` before it runs, or say why it is refused: it cannot answer,
     it costs more than the budget, or (the kinetic model, whose model error is known
     before the run) it cannot meet ``rtol``."""
-    refusal = _inapplicable(MODELS[name], scene, ask)
+    refusal = _inapplicable(MODELS[name], scene, ask, observables)
     if refusal is not None:
         return refusal
     if name == "dsmc":
@@ -687,6 +701,13 @@ def solve(
     fid = lookup({f: f for f in FIDELITIES}, fidelity or "default", "fidelity")
     if rtol is not None and not (math.isfinite(rtol) and rtol > 0):
         raise ParameterError(f"{{rtol}} must be positive and finite, got {rtol!r}", "rtol")
+    unknown = [k for k in observables if k not in SOLVE_OBSERVABLE_NAMES]
+    if unknown or not observables:
+        msg = (
+            f"{{observables}} = {tuple(observables)!r}: each must be one of "
+            f"{', '.join(SOLVE_OBSERVABLE_NAMES)}"
+        )
+        raise ParameterError(msg, "observables")
     _check_options(model, dict(options or {}))
     scene.require_shear_box()
     candidates = list(MODELS) if model == "auto" else [lookup(MODELS, model, "model").name]

@@ -36,3 +36,10 @@ FIDELITY_NAMES = ("fast", "default", "accurate")
 SWEEP_MODEL_NAMES = ("dsmc", "kinetic", "newton", "paper", "wnl")
 #: Observables with an error bound in every result (:data:`ns_granular.core.results.ERROR_KEYS`).
 ERROR_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
+#: Observables every model of :func:`~ns_granular.app.solve.solve` reports.
+SHEAR_OBSERVABLE_NAMES = (*ERROR_KEYS, "energy_ratio")
+#: Observables :func:`~ns_granular.app.solve.solve` can hold to ``rtol``; a_xx (the
+#: normal-stress amplitude) only the kinetic model and the DSMC report.
+SOLVE_OBSERVABLE_NAMES = (*SHEAR_OBSERVABLE_NAMES, "a_xx")
+#: The observables :func:`~ns_granular.app.solve.solve` holds to ``rtol`` unless told.
+SOLVE_DEFAULT_OBSERVABLES = ("A_n", "omega_tilde", "cooling_ratio")

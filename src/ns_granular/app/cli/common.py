@@ -15,11 +15,16 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from ns_granular.core.interrupts import RunInterrupted
-from ns_granular.core.names import RHEOLOGY_NAMES, ROUNDING_NAMES, SCHEME_NAMES
+from ns_granular.core.names import (
+    RHEOLOGY_NAMES,
+    ROUNDING_NAMES,
+    SCHEME_NAMES,
+    SHEAR_OBSERVABLE_NAMES,
+)
 from ns_granular.core.validate import ParameterError
 
 #: Observables of the main job's table.
-ERROR_OBSERVABLES = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
+ERROR_OBSERVABLES = SHEAR_OBSERVABLE_NAMES
 #: The paper's default scene (Fig. 1): alpha = 0.95, hard disks, L = 39 mean free paths.
 DEFAULT_ALPHA = 0.95
 DEFAULT_DIM = 2

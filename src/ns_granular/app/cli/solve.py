@@ -12,7 +12,11 @@ from ns_granular.app.cli.common import (
     scene_from_args,
     show_progress,
 )
-from ns_granular.core.names import SOLVE_MODEL_NAMES
+from ns_granular.core.names import (
+    SOLVE_DEFAULT_OBSERVABLES,
+    SOLVE_MODEL_NAMES,
+    SOLVE_OBSERVABLE_NAMES,
+)
 
 
 def add_parser(sub: Any) -> None:
@@ -42,9 +46,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--observables",
         nargs="+",
-        default=["A_n", "omega_tilde", "cooling_ratio"],
-        choices=("A_n", "A_T", "omega_tilde", "cooling_ratio"),
-        help="the observables whose error must meet --rtol",
+        default=list(SOLVE_DEFAULT_OBSERVABLES),
+        choices=SOLVE_OBSERVABLE_NAMES,
+        help="the observables whose error must meet --rtol (a_xx: kinetic and dsmc only; "
+        f"default: {' '.join(SOLVE_DEFAULT_OBSERVABLES)})",
     )
     p.add_argument("--out", default=None, help="netCDF output file (the model's data)")
     p.set_defaults(handler=cmd_solve)
