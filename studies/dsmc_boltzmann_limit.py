@@ -195,19 +195,22 @@ def write_limits(points=POINTS, root: Path = ROOT, out: Path = LIMITS) -> dict:
         entry: dict = {"alpha": alpha, "dim": 2, "L_over_Lc": ratio, "members": len(fitted)}
         entry.update({k: fit(fitted, k) for k in KEYS})
         if checks:
-            entry["check"] = {
-                "seeds": len(checks),
-                **{
-                    k: dict(zip(("mean", "stderr"), check_value(checks, k), strict=True))
-                    for k in KEYS
-                },
-            }
+            entry["check"] = {"seeds": len(checks)}
+            for k in KEYS:
+                mean, stderr = check_value(checks, k)
+                entry["check"][k] = {"mean": mean, "stderr": stderr}
+                # the error that also covers the check: a fit that misses it has
+                # missed a term, and its own error does not bound the limit
+                gap = abs(mean - entry[k]["limit"]) + 2 * stderr
+                entry[k]["checked_error"] = max(entry[k]["limit_error"], gap)
         entries.append(entry)
     payload = {
         "description": (
             "Boltzmann limits of the DSMC shear observables (hard disks): weighted fit of "
             "Q0 + a dx^2 + b dt^2 + c/N_c + e/N over the design's members; limit_error "
-            "is the fit's, scaled by sqrt(chi2/dof) when that exceeds one."
+            "is the fit's, scaled by sqrt(chi2/dof) when that exceeds one; where the check "
+            "setting ran, checked_error = max(limit_error, |check - limit| + 2 check "
+            "stderr), the error to use."
         ),
         "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "ns_granular_version": version(),

@@ -167,11 +167,18 @@ def table(branches: dict) -> list[str]:
 def boltzmann_limits() -> dict[tuple[float, float], dict[str, dict[str, float]]]:
     """The DSMC's Boltzmann-limit values where its design is complete, from
     :data:`LIMITS` (``studies/dsmc_boltzmann_limit.py limits``): {(alpha, L/L_c): {key:
-    fit}}; empty without the file."""
+    fit}}, each fit's ``error`` the one that covers the check setting where it ran; empty
+    without the file."""
     if not LIMITS.exists():
         return {}
     points = json.loads(LIMITS.read_text())["points"]
-    return {(p["alpha"], p["L_over_Lc"]): {k: p[k] for k in (*KEYS, "a_xx")} for p in points}
+    out = {}
+    for p in points:
+        fits = {k: dict(p[k]) for k in (*KEYS, "a_xx")}
+        for f in fits.values():  # the error that covers the check, where one ran
+            f["error"] = f.get("checked_error", f["limit_error"])
+        out[(p["alpha"], p["L_over_Lc"])] = fits
+    return out
 
 
 def limit_table(branches: dict) -> list[str]:
@@ -193,7 +200,7 @@ def limit_table(branches: dict) -> list[str]:
             for key in (*KEYS, "a_xx"):
                 f, v = fits[key], float(k[key])
                 pct = 100 * (v / f["limit"] - 1)
-                cells.append(f"{pct:+.1f}% ({(v - f['limit']) / f['limit_error']:+.1f})")
+                cells.append(f"{pct:+.1f}% ({(v - f['limit']) / f['error']:+.1f})")
             lines.append(f"| {model} | {alpha:g} | {ratio:g} | " + " | ".join(cells) + " |")
     return lines
 
@@ -201,7 +208,7 @@ def limit_table(branches: dict) -> list[str]:
 def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov") -> dict:
     """``solve``'s model error of the kinetic model: |kinetic/DSMC - 1| + 2 sem/|DSMC| +
     the DSMC's bias bound, per sweep point; for a_xx, whose DSMC bias is not bounded,
-    |kinetic/limit - 1| + 2 limit_error/|limit| where the Boltzmann limit is known."""
+    |kinetic/limit - 1| + 2 error/|limit| where the Boltzmann limit is known."""
     bias = json.loads(BIAS_SOURCE.read_text())["bias"]
     limits = boltzmann_limits()
     points = []
@@ -218,7 +225,7 @@ def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov")
             f = fits["a_xx"]
             value = float(branches[(model, r["alpha"])]["a_xx"].sel(L_over_Lc=r["L_over_Lc"]))
             diff["a_xx"] = value / f["limit"] - 1
-            rel["a_xx"] = abs(diff["a_xx"]) + 2 * f["limit_error"] / abs(f["limit"])
+            rel["a_xx"] = abs(diff["a_xx"]) + 2 * f["error"] / abs(f["limit"])
         points.append(
             {
                 "alpha": r["alpha"],
@@ -237,7 +244,8 @@ def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov")
             "free shear state of the sweep (cells lambda/4, dt 0.1, 10 per cell): "
             "relative_error = |kinetic/DSMC - 1| + 2 sem/|DSMC| + the DSMC's "
             "discretisation-bias bound; a_xx, where the DSMC's Boltzmann limit is known: "
-            "|kinetic/limit - 1| + 2 limit_error/|limit|; relative_difference = "
+            "|kinetic/limit - 1| + 2 error/|limit| (the limit's error covering its check "
+            "setting where it ran); relative_difference = "
             "kinetic/DSMC - 1 (a_xx: kinetic/limit - 1)."
         ),
         "bias": bias,
@@ -274,7 +282,7 @@ def plot(branches: dict, out: Path) -> Path:
                 if a == alpha:
                     f = fits[key]
                     ax.errorbar(
-                        ratio, f["limit"], yerr=f["limit_error"], marker="*", ms=10,
+                        ratio, f["limit"], yerr=f["error"], marker="*", ms=10,
                         color=colour, mec="k", ls="none", zorder=5,
                         label="DSMC, Boltzmann limit" if not labelled else None,
                     )  # fmt: skip
