@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 from dsmc.kernels import (
     PARTNER_CELL,
     PARTNER_NEAREST,
+    PARTNER_SBT,
     ROUND_CARRY,
     ROUND_POISSON,
     ROUND_RANDOM,
@@ -71,8 +72,6 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-#: Fewest particles per collision cell that NTC handles without bias warnings.
-MIN_PARTICLES_PER_CELL = 10
 #: Largest time step, in mean free times, accepted without a warning: at 0.3 the
 #: effective shear viscosity is about 4% high (studies/dsmc_viscosity.py).
 MAX_DT_MFT = 0.3
@@ -119,24 +118,31 @@ class CollisionScheme:
     name
         Registry name.
     partner
-        Kernel code (:data:`dsmc.kernels.PARTNER_CELL` or ``PARTNER_NEAREST``).
+        Kernel code (:data:`dsmc.kernels.PARTNER_CELL`, ``PARTNER_NEAREST`` or
+        ``PARTNER_SBT``).
     tagged
         Whether particles carry (id, last partner) tags through the sort.
     description
         One line for help texts.
+    min_per_cell
+        Fewest particles per cell accepted: NTC's candidate pairs repeat in cells of few
+        particles; Bernoulli trials try each pair at most once a step.
     """
 
     name: str
     partner: int
     tagged: bool
     description: str
+    min_per_cell: float = 10.0
 
 
 #: Collision-partner selections by name.  ``nearest`` is Bird's nearest-neighbour
 #: selection with no immediate repeat (DSMC07; the "sophisticated DSMC" of Gallis,
 #: Torczynski and Rader): the first particle is drawn at random in the cell, its partner
 #: is the nearest other particle, so the mean collision separation falls well below the
-#: cell size, and with it the transport error of large cells.
+#: cell size, and with it the transport error of large cells.  ``sbt`` is Stefanov's
+#: simplified Bernoulli trials: each particle of a cell is tried once a step against a
+#: random later particle, so that no pair is tried twice in a step.
 COLLISION_SCHEMES: dict[str, CollisionScheme] = registry(
     "collision-scheme",
     COLLISION_NAMES,
@@ -146,6 +152,13 @@ COLLISION_SCHEMES: dict[str, CollisionScheme] = registry(
         ),
         "nearest": CollisionScheme(
             "nearest", PARTNER_NEAREST, True, "nearest neighbour in the cell, no immediate repeat"
+        ),
+        "sbt": CollisionScheme(
+            "sbt",
+            PARTNER_SBT,
+            False,
+            "simplified Bernoulli trials: each particle once a step",
+            min_per_cell=2.0,
         ),
     },
 )
@@ -277,11 +290,12 @@ class DSMCConfig(SceneBacked):
             "cell_size",
         )
         ppc = self.particles_per_cell
-        if ppc < MIN_PARTICLES_PER_CELL:
+        least = get_collision_scheme(self.collisions).min_per_cell
+        if ppc < least:
             raise ParameterError(
-                f"{ppc:.3g} particles per cell is too few for NTC (need >= "
-                f"{MIN_PARTICLES_PER_CELL}): use more {{particles}} (>= "
-                f"{math.ceil(MIN_PARTICLES_PER_CELL * self.n_cells)}) or a larger {{cell_size}}",
+                f"{ppc:.3g} particles per cell is too few for the {self.collisions!r} "
+                f"partners (need >= {least:g}): use more {{particles}} (>= "
+                f"{math.ceil(least * self.n_cells)}) or a larger {{cell_size}}",
                 "particles",
                 "cell_size",
             )

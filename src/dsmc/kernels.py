@@ -25,6 +25,7 @@ from dsmc.rng import RNGWords, draw, load, store
 __all__ = [
     "PARTNER_CELL",
     "PARTNER_NEAREST",
+    "PARTNER_SBT",
     "ROUND_CARRY",
     "ROUND_POISSON",
     "ROUND_RANDOM",
@@ -395,6 +396,9 @@ def collide_pair(
 PARTNER_CELL = 0
 #: Partner selection: the nearest particle in the cell, no immediate repeat (Bird 2007).
 PARTNER_NEAREST = 1
+#: Partner selection: simplified Bernoulli trials (Stefanov 2011), each particle of the
+#: cell against one random later particle, with no majorant and no candidate count.
+PARTNER_SBT = 2
 #: Rounding of a cell's expected number of candidates: at random every step, up with
 #: probability equal to the fractional part (SPARTA's ``collide_modify remain no``).
 ROUND_RANDOM = 0
@@ -653,6 +657,8 @@ def _collide_cell(
 ) -> tuple[int, RNGWords]:
     """NTC collisions of one cell (see :func:`collide_cells`); returns their number and
     the advanced generator."""
+    if partner == PARTNER_SBT:
+        return _bernoulli_cell(pos, vel, first, nc, rate, alpha, rng, separation, measure)
     d = vel.shape[1]
     collisions = 0
     m, rng = candidate_count(0.5 * nc * (nc - 1) * gmax[c] * rate, c, remainder, rounding, rng)
@@ -679,16 +685,69 @@ def _collide_cell(
             collide_pair(vel, ui, uj, ux, uy, uz, alpha)
             collisions += 1
             if measure:
-                r2 = 0.0
-                for k in range(d):
-                    dx = pos[j, k] - pos[i, k]
-                    r2 += dx * dx
-                separation[0] += math.sqrt(r2)
-                separation[1] += 1.0
+                _record_separation(pos, i, j, separation)
             if partner == PARTNER_NEAREST:
                 tags[i, 1] = tags[j, 0]
                 tags[j, 1] = tags[i, 0]
     gmax[c] = g_max
+    return collisions, rng
+
+
+@nb.njit(inline="always", cache=True)
+def _record_separation(
+    pos: NDArray[np.float64], i: int, j: int, separation: NDArray[np.float64]
+) -> None:
+    """Add the distance of a colliding pair and one pair to ``separation``."""
+    r2 = 0.0
+    for k in range(pos.shape[1]):
+        dx = pos[j, k] - pos[i, k]
+        r2 += dx * dx
+    separation[0] += math.sqrt(r2)
+    separation[1] += 1.0
+
+
+@nb.njit(inline="always", cache=True)
+def _bernoulli_cell(
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    first: int,
+    nc: int,
+    rate: float,
+    alpha: float,
+    rng: RNGWords,
+    separation: NDArray[np.float64],
+    measure: bool,
+) -> tuple[int, RNGWords]:
+    r"""Simplified Bernoulli trials in one cell (Stefanov 2011); returns the collisions
+    and the advanced generator.
+
+    Particle :math:`a` of the cell (in its order) is paired with one of the
+    :math:`k = N_c - 1 - a` particles after it, uniformly, and the pair collides with
+    probability :math:`k\,|g|\,	ext{rate}`: every pair's collision probability is
+    :math:`|g|\,	ext{rate}`, as in NTC, but each particle is tried once a step, so a
+    cell of few particles draws no repeated candidates.  The probability exceeds one
+    only for :math:`|g|` above :math:`1/(k\,	ext{rate})`, about ten mean relative speeds
+    at the time steps :class:`~dsmc.core.DSMCConfig` accepts (it is then one).
+    """
+    d = vel.shape[1]
+    collisions = 0
+    for a in range(nc - 1):
+        later = nc - 1 - a
+        i = first + a
+        u, rng = draw(rng)
+        j = i + 1 + int(u * later)
+        ui, uj = np.uint64(i), np.uint64(j)  # unsigned: no negative-index checks
+        gx = vel[ui, 0] - vel[uj, 0]
+        gy = vel[ui, 1] - vel[uj, 1]
+        gz = vel[ui, 2] - vel[uj, 2] if d == 3 else 0.0
+        gabs = math.sqrt(gx * gx + gy * gy + gz * gz if d == 3 else gx * gx + gy * gy)
+        u, rng = draw(rng)
+        if u < later * rate * gabs:
+            ux, uy, uz, rng = sample_direction(gx, gy, gz, gabs, d, rng)
+            collide_pair(vel, ui, uj, ux, uy, uz, alpha)
+            collisions += 1
+            if measure:
+                _record_separation(pos, i, j, separation)
     return collisions, rng
 
 

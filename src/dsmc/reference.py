@@ -124,7 +124,8 @@ def collide_cells_reference(
     """NTC collisions, one candidate at a time in python; modifies the arrays in place.
 
     ``partner`` 0 draws the second particle uniformly in the cell, 1 takes the nearest
-    one that is not the first's last partner (``tags``: id, last partner id).
+    one that is not the first's last partner (``tags``: id, last partner id), 2 runs
+    simplified Bernoulli trials instead of NTC candidates (no rounding, no g_max).
     ``rounding`` 0 rounds the expected number of candidates up with probability equal
     to its fractional part, 1 rounds it down and carries the fraction in ``remainder``,
     2 draws a Poisson number of that mean (in pieces of at most ``POISSON_PIECE``).
@@ -135,6 +136,9 @@ def collide_cells_reference(
     for c in range(len(start) - 1):
         first, nc = int(start[c]), int(start[c + 1] - start[c])
         if nc < 2:
+            continue
+        if partner == 2:
+            collisions += _bernoulli_cell_reference(pos, vel, first, nc, rate, alpha, rng, sep)
             continue
         expected = 0.5 * nc * (nc - 1) * gmax[c] * rate
         if rounding == 1:
@@ -164,6 +168,25 @@ def collide_cells_reference(
                 sep[1] += 1
                 if partner == 1:
                     tags[i, 1], tags[j, 1] = tags[j, 0], tags[i, 0]
+    return collisions
+
+
+def _bernoulli_cell_reference(pos, vel, first: int, nc: int, rate: float, alpha: float, rng, sep):
+    """SBT in one cell: particle a against a uniformly random later one, accepted with
+    probability (nc - 1 - a) rate |g|."""
+    collisions = 0
+    for a in range(nc - 1):
+        later = nc - 1 - a
+        i = first + a
+        j = i + 1 + int(uniform(rng) * later)
+        g = vel[i] - vel[j]
+        gabs = float(np.linalg.norm(g))
+        if uniform(rng) < later * rate * gabs:
+            sigma = sample_direction_reference(g, rng)
+            vel[i], vel[j] = collide_pair_reference(vel[i], vel[j], sigma, alpha)
+            collisions += 1
+            sep[0] += float(np.linalg.norm(pos[j] - pos[i]))
+            sep[1] += 1
     return collisions
 
 

@@ -151,7 +151,7 @@ ROUNDINGS = [K.ROUND_RANDOM, K.ROUND_CARRY, K.ROUND_POISSON]
 
 
 @pytest.mark.parametrize("rounding", ROUNDINGS)
-@pytest.mark.parametrize("partner", [K.PARTNER_CELL, K.PARTNER_NEAREST])
+@pytest.mark.parametrize("partner", [K.PARTNER_CELL, K.PARTNER_NEAREST, K.PARTNER_SBT])
 def test_collide_blocks_match_reference_per_block(partner, rounding, rng) -> None:
     """Each block of cells collides with its own stream, as the reference does."""
     dim, n_cells, per, blocks = 2, 7, 20, 3
@@ -187,7 +187,7 @@ def test_collide_blocks_match_reference_per_block(partner, rounding, rng) -> Non
 
 
 @pytest.mark.parametrize("rounding", ROUNDINGS)
-@pytest.mark.parametrize("partner", [K.PARTNER_CELL, K.PARTNER_NEAREST])
+@pytest.mark.parametrize("partner", [K.PARTNER_CELL, K.PARTNER_NEAREST, K.PARTNER_SBT])
 @pytest.mark.parametrize("dim", [2, 3])
 def test_collide_cells_matches_reference(dim, partner, rounding, rng) -> None:
     n_cells, per = 6, 25

@@ -230,7 +230,7 @@ def test_signal_writes_checkpoint(tmp_path) -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"particles": 100}, "too few for NTC"),
+        ({"particles": 100}, "too few for the .cell. partners"),
         ({"alpha": 1.5}, r"alpha must lie in \(0, 1\]"),
         ({"dim": 4}, "dim must be 2"),
         ({"L": -1.0}, "L must be positive"),
@@ -442,6 +442,20 @@ def test_hcs_matches_event_driven_md(alpha: float, parallel: bool) -> None:
     parallel run's block streams."""
     cfg = DSMCConfig(
         Scene(alpha, 3, L=10.0), 30 * 10**3, cell_size=1.0, dt=0.15, seed=1, parallel=parallel
+    )
+    res = run_hcs(cfg, 300)
+    _assert_matches_md(res, alpha)
+
+
+@pytest.mark.filterwarnings("ignore:the expected mean collision")
+@pytest.mark.parametrize("alpha", sorted(MD_HCS))
+def test_sbt_hcs_matches_event_driven_md(alpha: float) -> None:
+    """Simplified Bernoulli trials reproduce MD's cooling per collision and a2 within 3
+    combined sigma, in the set-up of the default scheme's test at a third of its time
+    step: SBT's time-step error is larger than NTC's (at dt 0.15 it cools 0.5% fast,
+    with 30 or 100 per cell: the validation record)."""
+    cfg = DSMCConfig(
+        Scene(alpha, 3, L=10.0), 30 * 10**3, cell_size=1.0, dt=0.05, seed=1, collisions="sbt"
     )
     res = run_hcs(cfg, 300)
     _assert_matches_md(res, alpha)

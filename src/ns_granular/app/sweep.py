@@ -33,7 +33,7 @@ import numpy as np
 import xarray as xr
 
 from ns_granular.core.io import read_dataset, write_dataset
-from ns_granular.core.names import SWEEP_MODEL_NAMES
+from ns_granular.core.names import COLLISION_NAMES, SWEEP_MODEL_NAMES
 from ns_granular.core.validate import (
     ParameterError,
     check_alpha,
@@ -68,7 +68,7 @@ class SweepConfig:
         Dimension.
     seeds, first_seed
         DSMC seeds per point: first_seed, first_seed + 1, ...
-    cell_size, dt, per_cell, initial, tau_max, window, settle
+    cell_size, dt, per_cell, collisions, initial, tau_max, window, settle
         DSMC options (:class:`dsmc.shear.ShearConfig`, :class:`dsmc.core.DSMCConfig`).
 
     Examples
@@ -89,6 +89,7 @@ class SweepConfig:
     cell_size: float = 0.25
     dt: float = 0.1
     per_cell: float = 10.0
+    collisions: str = "cell"
     initial: str = "theory"
     tau_max: float = 6000.0
     window: float | None = None
@@ -112,6 +113,9 @@ class SweepConfig:
         check_integer(self.seeds, "seeds", minimum=1)
         check_integer(self.first_seed, "first_seed", minimum=0)
         check_positive(self.per_cell, "per_cell")
+        if self.collisions not in COLLISION_NAMES:
+            msg = f"{{collisions}} {self.collisions!r} is not one of {COLLISION_NAMES}"
+            raise ParameterError(msg, "collisions")
 
     def members(self) -> list[Member]:
         seeds = (
@@ -146,7 +150,12 @@ def _dsmc_member(member: Member, config: SweepConfig, checkpoint: Path) -> xr.Da
 
     scene = Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)
     dsmc = DSMCConfig.from_per_cell(
-        scene, config.per_cell, cell_size=config.cell_size, dt=config.dt, seed=member.seed
+        scene,
+        config.per_cell,
+        cell_size=config.cell_size,
+        dt=config.dt,
+        seed=member.seed,
+        collisions=config.collisions,
     )
     shear = ShearConfig(
         dsmc,

@@ -19,7 +19,7 @@ RHEOLOGY_NAMES = ("burnett", "maxwell", "newtonian")
 #: Initial conditions of a scene (:data:`ns_granular.core.scene.INITIAL_CONDITIONS`).
 INITIAL_CONDITION_NAMES = ("analytic_shear", "given", "hcs_mode", "hcs_noise")
 #: DSMC collision-partner schemes (:data:`dsmc.core.COLLISION_SCHEMES`).
-COLLISION_NAMES = ("cell", "nearest")
+COLLISION_NAMES = ("cell", "nearest", "sbt")
 #: DSMC roundings of the candidate numbers (:data:`dsmc.core.CANDIDATE_ROUNDINGS`).
 ROUNDING_NAMES = ("carry", "poisson", "random")
 #: DSMC samplers (:data:`dsmc.samplers.SAMPLERS`).

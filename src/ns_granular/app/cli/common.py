@@ -16,6 +16,7 @@ from typing import Any, NoReturn
 
 from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.names import (
+    COLLISION_NAMES,
     RHEOLOGY_NAMES,
     ROUNDING_NAMES,
     SCHEME_NAMES,
@@ -176,6 +177,17 @@ def add_cells(parser: argparse.ArgumentParser, cell_size: float, dt: float) -> N
         help="DSMC collision-cell side in mean free paths",
     )
     parser.add_argument("--dt", type=float, default=dt, help="DSMC time step in mean free times")
+
+
+def add_collisions(parser: argparse.ArgumentParser) -> None:
+    """``--collisions``: the DSMC's collision-partner selection."""
+    parser.add_argument(
+        "--collisions",
+        choices=COLLISION_NAMES,
+        default="cell",
+        help="DSMC collision partners: cell (uniform in the cell, Bird's NTC; default), "
+        "nearest (nearest neighbour, no repeat) or sbt (simplified Bernoulli trials)",
+    )
 
 
 def add_rounding(parser: argparse.ArgumentParser) -> None:

@@ -9,6 +9,7 @@ from ns_granular.app.cli.common import (
     DEFAULT_L,
     Parser,
     add_cells,
+    add_collisions,
     add_parallel,
     add_rounding,
     add_scene_args,
@@ -16,7 +17,6 @@ from ns_granular.app.cli.common import (
     scene_from_args,
     show_progress,
 )
-from ns_granular.core.names import COLLISION_NAMES
 
 
 def add_parser(sub: Any) -> None:
@@ -52,12 +52,7 @@ def _add_hcs(dsub: Any) -> None:
     )
     h.add_argument("--resume", default=None, help="continue from this checkpoint")
     h.add_argument("--progress", action="store_true", help="show a progress bar")
-    h.add_argument(
-        "--collisions",
-        choices=COLLISION_NAMES,
-        default="cell",
-        help="collision-partner selection (nearest: nearest neighbour, no repeat)",
-    )
+    add_collisions(h)
     add_rounding(h)
     add_parallel(h)
 
@@ -82,9 +77,7 @@ def _add_viscosity(dsub: Any) -> None:
         default=None,
         help="time step in mean free times (default: the DSMC default, dsmc.core.DEFAULT_DT)",
     )
-    v.add_argument(
-        "--collisions", choices=COLLISION_NAMES, default="cell", help="collision partners"
-    )
+    add_collisions(v)
     v.add_argument(
         "--particles-per-cell",
         type=float,
@@ -116,6 +109,7 @@ def _add_shear(dsub: Any) -> None:
         help="particles per collision cell (default 10; or give --particles)",
     )
     add_cells(sh, 0.25, 0.1)
+    add_collisions(sh)
     sh.add_argument("--seed", type=int, default=0, help="seed of the (first) run")
     sh.add_argument("--seeds", type=int, default=1, help="seeds seed, seed+1, ...")
     sh.add_argument(
@@ -233,6 +227,7 @@ def cmd_dsmc_shear(args: argparse.Namespace) -> int:
         "cell_size": args.cell_size,
         "dt": args.dt,
         "seed": args.seed,
+        "collisions": args.collisions,
         "parallel": args.parallel,
     }
     if args.particles is None:

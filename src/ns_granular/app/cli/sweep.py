@@ -11,6 +11,7 @@ from ns_granular.app.cli.common import (
     DEFAULT_DIM,
     EXIT_NOT_CONVERGED,
     add_cells,
+    add_collisions,
     jsonable_tree,
     show_progress,
 )
@@ -48,6 +49,7 @@ def add_parser(sub: Any) -> None:
         dest="per_cell",
         help="DSMC particles per collision cell",
     )
+    add_collisions(p)
     p.add_argument(
         "--initial",
         choices=DSMC_INITIAL_NAMES,
@@ -100,6 +102,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         cell_size=args.cell_size,
         dt=args.dt,
         per_cell=args.per_cell,
+        collisions=args.collisions,
         initial=args.initial,
         tau_max=args.tau_max,
         window=args.window,
