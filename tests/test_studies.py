@@ -286,3 +286,24 @@ def test_dsmc_boltzmann_limit_study_reads_its_members(capsys: pytest.CaptureFixt
     out = capsys.readouterr().out
     assert "| 0.95 | 1.2 | A_n |" in out
     assert "alpha 0.95, L/L_c 1.2:" in out and "NS - limit" in out
+
+
+def test_dsmc_sbt_study(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Compute one SBT setting in a cheap box and set it against a limits file."""
+    study = _load("dsmc_sbt")
+    point = (0.7, 1.3)
+    monkeypatch.setattr(study, "POINT", point)
+    monkeypatch.setattr(study, "SBT", {"sbt_per_cell_5": (5.0, 0.1)})
+    monkeypatch.setattr(study, "NTC", ())
+    study.main(["compute", "--seeds", "1", "--root", str(tmp_path)])
+    values = study.setting_values(tmp_path / "sbt_per_cell_5")
+    assert values is not None and values["A_n"][2] == 1
+    # a limits file of the same shape as the Boltzmann-limit study's
+    limit = {k: {"limit": 1.01 * v[0], "limit_error": 0.01 * abs(v[0])} for k, v in values.items()}
+    limits = tmp_path / "limits.json"
+    limits.write_text(json.dumps({"points": [{"alpha": 0.7, "L_over_Lc": 1.3, **limit}]}))
+    monkeypatch.setattr(study, "LIMITS", limits)
+    study.main(["table", "--root", str(tmp_path)])
+    assert re.search(r"\| sbt_per_cell_5 \| 5 \| 0\.1 \| 1 \| -1\.0% \(", capsys.readouterr().out)
