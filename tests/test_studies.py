@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dsmc.core import COLLISION_SCHEMES
 from study_loader import load_study as _load
 
 DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
@@ -143,7 +144,7 @@ def test_dsmc_collision_schemes_study_resumes(tmp_path: Path, capsys) -> None:
     from ns_granular.core.io import read_dataset
 
     first = read_dataset(nc)
-    assert sorted(first["scheme"].values) == ["cell", "nearest"]
+    assert sorted(first["scheme"].values) == sorted(COLLISION_SCHEMES)
     study.main(["compute", "--quick", "--out", str(nc)])
     assert read_dataset(nc).sizes["run"] == first.sizes["run"]
     assert "nearest" in capsys.readouterr().out
