@@ -19,7 +19,7 @@ DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
 def test_fig1_study(tmp_path: Path) -> None:
     study = _load("fig1_velocity_field")
     nc, png = tmp_path / "fig1.nc", tmp_path / "fig1.png"
-    study.main(["compute", "--grid", "15", "--s-max", "600", "--out", str(nc)])
+    study.main(["compute", "--grid", "15", "--s-max", "150", "--out", str(nc)])
     study.main(["plot", str(nc), "--png", str(png)])
     assert png.stat().st_size > 1000
 

@@ -449,7 +449,8 @@ def test_hcs_matches_event_driven_md(alpha: float, parallel: bool) -> None:
 
 @pytest.mark.filterwarnings("ignore:the expected mean collision")
 @pytest.mark.parametrize(
-    "alpha", [pytest.param(0.8, marks=pytest.mark.slow), 0.9]  # 0.8: the same check again
+    "alpha",
+    [pytest.param(0.8, marks=pytest.mark.slow), 0.9],  # 0.8: the same check again
 )
 def test_sbt_hcs_matches_event_driven_md(alpha: float) -> None:
     """Simplified Bernoulli trials reproduce MD's cooling per collision and a2 within 3

@@ -138,7 +138,8 @@ def test_shakhov_target_relaxes_the_heat_flux_at_pr(rng: np.random.Generator) ->
     np.testing.assert_allclose(t.P[:, 0, 1], 0, atol=1e-9)
 
 
-@pytest.fixture(scope="module", params=MODELS)
+# BGK's linear rates get the same checks as Shakhov's, with the slow tests
+@pytest.fixture(scope="module", params=[pytest.param("bgk", marks=pytest.mark.slow), "shakhov"])
 def linearised_d2(request: pytest.FixtureRequest) -> HCSLinearisation:
     """Each model's HCS linearisation at alpha 0.9, d = 2 (its Jacobian costs seconds)."""
     return HCSLinearisation(kinetic_model(request.param, 0.9, 2), nv=24)
@@ -275,7 +276,11 @@ def _usf_exact(model, shear_rate: float, n: float, T: float) -> tuple[float, flo
 
 @pytest.mark.parametrize(
     ("name", "dim", "shear_rate"),
-    [("bgk", 2, 0.3), ("bgk", 2, 0.5), pytest.param("shakhov", 3, 0.4, marks=pytest.mark.slow)],
+    [
+        pytest.param("bgk", 2, 0.3, marks=pytest.mark.slow),
+        ("bgk", 2, 0.5),
+        pytest.param("shakhov", 3, 0.4, marks=pytest.mark.slow),
+    ],
 )
 def test_uniform_shear_flow_rheology_is_the_models_exact_one(
     name: str, dim: int, shear_rate: float

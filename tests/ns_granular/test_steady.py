@@ -26,7 +26,12 @@ def _fd2(R: float, alpha: float = 0.95, dim: int = 2, grid: int = 64, **kw) -> S
 
 @pytest.mark.parametrize(
     ("R", "dim", "scheme", "grid"),
-    [(1.1, 2, "fd2", 64), (1.2, 2, "fd2", 64), (1.2, 3, "fd2", 64), (1.2, 3, "spectral", 17)],
+    [
+        (1.1, 2, "fd2", 64),
+        pytest.param(1.2, 2, "fd2", 64, marks=pytest.mark.slow),
+        (1.2, 3, "fd2", 64),
+        (1.2, 3, "spectral", 17),
+    ],
 )
 def test_newton_equals_long_time_limit(R: float, dim: int, scheme: str, grid: int) -> None:
     scene = Scene(0.95, dim, L_over_Lc=R)
