@@ -33,16 +33,13 @@ particle-steps); the design at one point and seed, about 20 minutes.
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
 import logging
 from pathlib import Path
 
 import numpy as np
 
 from ns_granular.app.sweep import SweepConfig, merge, run_sweep
-from ns_granular.core.io import atomic_write_bytes
-from ns_granular.core.version import version
+from ns_granular.core.io import provenance, write_json
 
 ROOT = Path(__file__).resolve().parents[1] / "docs" / "data" / "shear_convergence"
 PRODUCTION_DIR = ROOT.parent / "shear_sweep"
@@ -128,6 +125,17 @@ def members(alpha: float, ratio: float, root: Path = ROOT) -> list[dict]:
     return out
 
 
+def design_rows(alpha: float, ratio: float, root: Path = ROOT) -> tuple[list[dict], list[dict]]:
+    """The fitted members and the check's at a point; no fitted ones until six settings
+    of the design have finished (the fit has five parameters)."""
+    rows = members(alpha, ratio, root)
+    fitted = [r for r in rows if not r["setting"].startswith("check")]
+    checks = [r for r in rows if r["setting"].startswith("check")]
+    if len({r["setting"] for r in fitted}) < 6:
+        return [], checks
+    return fitted, checks
+
+
 def design_matrix(rows: list[dict]) -> np.ndarray:
     """Columns 1, dx^2, dt^2, 1/N_c and 1/N in units of the production's 1/N.
 
@@ -187,10 +195,8 @@ def write_limits(points=POINTS, root: Path = ROOT, out: Path = LIMITS) -> dict:
     mean where it ran) to ``out``, for the studies that compare with them."""
     entries = []
     for alpha, ratio in points:
-        rows = members(alpha, ratio, root)
-        fitted = [r for r in rows if not r["setting"].startswith("check")]
-        checks = [r for r in rows if r["setting"].startswith("check")]
-        if len({r["setting"] for r in fitted}) < 6:
+        fitted, checks = design_rows(alpha, ratio, root)
+        if not fitted:
             continue
         entry: dict = {"alpha": alpha, "dim": 2, "L_over_Lc": ratio, "members": len(fitted)}
         entry.update({k: fit(fitted, k) for k in KEYS})
@@ -212,12 +218,10 @@ def write_limits(points=POINTS, root: Path = ROOT, out: Path = LIMITS) -> dict:
             "setting ran, checked_error = max(limit_error, |check - limit| + 2 check "
             "stderr), the error to use."
         ),
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "ns_granular_version": version(),
-        "script": "python studies/dsmc_boltzmann_limit.py limits",
+        **provenance("python studies/dsmc_boltzmann_limit.py limits"),
         "points": entries,
     }
-    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    write_json(out, payload)
     return payload
 
 
@@ -228,10 +232,8 @@ def table(points=POINTS, root: Path = ROOT) -> list[str]:
         "|---|---|---|---|---|---|---|---|",
     ]
     for alpha, ratio in points:
-        rows = members(alpha, ratio, root)
-        fitted = [r for r in rows if not r["setting"].startswith("check")]
-        checks = [r for r in rows if r["setting"].startswith("check")]
-        if len({r["setting"] for r in fitted}) < 6:
+        fitted, checks = design_rows(alpha, ratio, root)
+        if not fitted:
             continue
         for k in KEYS:
             f = fit(fitted, k)
@@ -260,8 +262,8 @@ def summary(points=POINTS, root: Path = ROOT) -> list[str]:
     per_cell = PRODUCTION["per_cell"]
     lines = []
     for alpha, ratio in points:
-        rows = [r for r in members(alpha, ratio, root) if not r["setting"].startswith("check")]
-        if len({r["setting"] for r in rows}) < 6:
+        rows, _ = design_rows(alpha, ratio, root)
+        if not rows:
             continue
         lines.append(f"alpha {alpha:g}, L/L_c {ratio:g}: {len(rows)} members")
         for k in KEYS:

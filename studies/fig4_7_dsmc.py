@@ -35,7 +35,7 @@ from matplotlib.figure import Figure
 
 from ns_granular.app.plotting import alpha_colour, draw_dsmc_points, save_figure
 from ns_granular.app.sweep import SweepConfig, merge, run_sweep
-from ns_granular.core.io import read_dataset, write_dataset
+from ns_granular.core.io import provenance, read_dataset, write_dataset, write_json
 
 logger = logging.getLogger(__name__)
 DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
@@ -227,11 +227,6 @@ def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None)
     """Write Navier-Stokes' model error against the DSMC, per sweep point: the relative
     difference |NS / DSMC - 1| plus two standard errors and the DSMC's bias (an upper
     bound of the true difference), for ``ns_granular.app.solve``."""
-    import datetime
-    import json
-
-    from ns_granular import __version__
-    from ns_granular.core.io import atomic_write_bytes
 
     bias = (measured_bias() or DEFAULT_BIAS) if bias is None else bias
     points = []
@@ -270,12 +265,10 @@ def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None)
             "one alpha, solve takes the larger; elsewhere the error is unknown."
         ),
         "bias": bias,
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "ns_granular_version": __version__,
-        "script": "python studies/fig4_7_dsmc.py model-error",
+        **provenance("python studies/fig4_7_dsmc.py model-error"),
         "points": [FIG1_POINT, *points],
     }
-    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    write_json(out, payload)
     return payload
 
 
@@ -361,9 +354,6 @@ def measure_speed(tau: float = SPEED_TAU, repeats: int = SPEED_REPEATS) -> dict[
 def _with_speeds(payload: dict, speeds: dict[str, float], tau: float, repeats: int) -> dict:
     """The calibration with each fidelity's ``particle_steps_per_s`` and how they were
     measured."""
-    import datetime
-
-    from ns_granular import __version__
 
     for name, f in payload["fidelities"].items():
         f["particle_steps_per_s"] = speeds[name]
@@ -372,9 +362,7 @@ def _with_speeds(payload: dict, speeds: dict[str, float], tau: float, repeats: i
         "scene": SPEED_SCENE,
         "tau": tau,
         "repeats": repeats,
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "ns_granular_version": __version__,
-        "script": "python studies/fig4_7_dsmc.py speed",
+        **provenance("python studies/fig4_7_dsmc.py speed"),
     }
     return payload
 
@@ -389,11 +377,6 @@ def calibrate(
 ) -> dict:
     """Per-seed relative errors (from the sweep's members), biases, and the speed
     (:func:`measure_speed`, on this machine) of the DSMC for ns_granular.app.solve."""
-    import datetime
-    import json
-
-    from ns_granular import __version__
-    from ns_granular.core.io import atomic_write_bytes
 
     bias = (measured_bias() or DEFAULT_BIAS) if bias is None else bias
     rows = [read_dataset(p).attrs for p in sorted(members.glob("dsmc_*.nc"))]
@@ -411,12 +394,10 @@ def calibrate(
         "per_seed_relative_stderr": per_seed,
         "fidelities": fidelities,
         "members": len(rows),
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "ns_granular_version": __version__,
-        "script": "python studies/fig4_7_dsmc.py calibrate",
+        **provenance("python studies/fig4_7_dsmc.py calibrate"),
     }
     payload = _with_speeds(payload, measure_speed(speed_tau, repeats), speed_tau, repeats)
-    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    write_json(out, payload)
     return payload
 
 
@@ -425,12 +406,10 @@ def update_speed(out: Path, *, speed_tau: float = SPEED_TAU, repeats: int = SPEE
     planned cost of ``solve``'s DSMC follows the machine and the kernels."""
     import json
 
-    from ns_granular.core.io import atomic_write_bytes
-
     payload = json.loads(out.read_text())
     payload.pop("particle_steps_per_s", None)  # the single figure of older files
     payload = _with_speeds(payload, measure_speed(speed_tau, repeats), speed_tau, repeats)
-    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    write_json(out, payload)
     return payload
 
 

@@ -19,7 +19,6 @@ Steps (``compute`` writes one file per point and skips those that exist)::
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import logging
 import math
@@ -30,9 +29,8 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from ns_granular.app.plotting import alpha_colour, draw_dsmc_points, save_figure
-from ns_granular.core.io import atomic_write_bytes, read_dataset, write_dataset
+from ns_granular.core.io import provenance, read_dataset, write_dataset, write_json
 from ns_granular.core.scene import Scene
-from ns_granular.core.version import version
 from ns_granular.kinetic.steady import VALUE_KEYS, KineticConfig, solve_kinetic
 
 logger = logging.getLogger(__name__)
@@ -249,12 +247,10 @@ def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov")
             "kinetic/DSMC - 1 (a_xx: kinetic/limit - 1)."
         ),
         "bias": bias,
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "ns_granular_version": version(),
-        "script": "python studies/kinetic_vs_dsmc.py model-error",
+        **provenance("python studies/kinetic_vs_dsmc.py model-error"),
         "points": points,
     }
-    atomic_write_bytes(out, (json.dumps(payload, indent=1) + "\n").encode())
+    write_json(out, payload)
     return payload
 
 

@@ -673,10 +673,7 @@ def _collide_cell(
         else:
             j, rng = uniform_partner(i, first, nc, rng)
         ui, uj = np.uint64(i), np.uint64(j)  # unsigned: no negative-index checks
-        gx = vel[ui, 0] - vel[uj, 0]
-        gy = vel[ui, 1] - vel[uj, 1]
-        gz = vel[ui, 2] - vel[uj, 2] if d == 3 else 0.0
-        gabs = math.sqrt(gx * gx + gy * gy + gz * gz if d == 3 else gx * gx + gy * gy)
+        gx, gy, gz, gabs = _relative_velocity(vel, ui, uj, d)
         if gabs > g_max:
             g_max = gabs
         u, rng = draw(rng)
@@ -691,6 +688,17 @@ def _collide_cell(
                 tags[j, 1] = tags[i, 0]
     gmax[c] = g_max
     return collisions, rng
+
+
+@nb.njit(inline="always", cache=True)
+def _relative_velocity(
+    vel: NDArray[np.float64], ui: np.uint64, uj: np.uint64, d: int
+) -> tuple[float, float, float, float]:
+    """The relative velocity of a pair (z zero in 2D) and its magnitude."""
+    gx = vel[ui, 0] - vel[uj, 0]
+    gy = vel[ui, 1] - vel[uj, 1]
+    gz = vel[ui, 2] - vel[uj, 2] if d == 3 else 0.0
+    return gx, gy, gz, math.sqrt(gx * gx + gy * gy + gz * gz if d == 3 else gx * gx + gy * gy)
 
 
 @nb.njit(inline="always", cache=True)
@@ -737,10 +745,7 @@ def _bernoulli_cell(
         u, rng = draw(rng)
         j = i + 1 + int(u * later)
         ui, uj = np.uint64(i), np.uint64(j)  # unsigned: no negative-index checks
-        gx = vel[ui, 0] - vel[uj, 0]
-        gy = vel[ui, 1] - vel[uj, 1]
-        gz = vel[ui, 2] - vel[uj, 2] if d == 3 else 0.0
-        gabs = math.sqrt(gx * gx + gy * gy + gz * gz if d == 3 else gx * gx + gy * gy)
+        gx, gy, gz, gabs = _relative_velocity(vel, ui, uj, d)
         u, rng = draw(rng)
         if u < later * rate * gabs:
             ux, uy, uz, rng = sample_direction(gx, gy, gz, gabs, d, rng)

@@ -27,8 +27,10 @@ __all__ = [
     "atomic_write_bytes",
     "check_output_path",
     "metadata",
+    "provenance",
     "read_dataset",
     "write_dataset",
+    "write_json",
 ]
 
 NETCDF_ENGINE: Final = "h5netcdf"
@@ -224,6 +226,20 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return target
+
+
+def provenance(script: str) -> dict[str, str]:
+    """When, by which code version and by which command a result file was made."""
+    return {
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "ns_granular_version": version(),
+        "script": script,
+    }
+
+
+def write_json(path: str | os.PathLike[str], payload: dict[str, Any]) -> Path:
+    """Save ``payload`` as indented JSON, atomically."""
+    return atomic_write_bytes(path, (json.dumps(payload, indent=1) + "\n").encode())
 
 
 def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
