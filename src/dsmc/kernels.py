@@ -691,6 +691,15 @@ def _collide_cell(
 
 
 @nb.njit(inline="always", cache=True)
+def _swap_rows(pos: NDArray[np.float64], vel: NDArray[np.float64], i: int, j: int) -> None:
+    """Exchange particles i and j (positions and velocities)."""
+    if i != j:
+        for k in range(pos.shape[1]):
+            pos[i, k], pos[j, k] = pos[j, k], pos[i, k]
+            vel[i, k], vel[j, k] = vel[j, k], vel[i, k]
+
+
+@nb.njit(inline="always", cache=True)
 def _relative_velocity(
     vel: NDArray[np.float64], ui: np.uint64, uj: np.uint64, d: int
 ) -> tuple[float, float, float, float]:
@@ -729,19 +738,26 @@ def _bernoulli_cell(
     r"""Simplified Bernoulli trials in one cell (Stefanov 2011); returns the collisions
     and the advanced generator.
 
-    Particle :math:`a` of the cell (in its order) is paired with one of the
-    :math:`k = N_c - 1 - a` particles after it, uniformly, and the pair collides with
-    probability :math:`k\,|g|\,	ext{rate}`: every pair's collision probability is
-    :math:`|g|\,	ext{rate}`, as in NTC, but each particle is tried once a step, so a
-    cell of few particles draws no repeated candidates.  The probability exceeds one
-    only for :math:`|g|` above :math:`1/(k\,	ext{rate})`, about ten mean relative speeds
-    at the time steps :class:`~dsmc.core.DSMCConfig` accepts (it is then one).
+    The cell's particles are taken in a random order (a Fisher-Yates shuffle in place,
+    one draw each): particle :math:`a` is paired with one of the :math:`k = N_c - 1 - a`
+    particles after it, uniformly, and the pair collides with probability
+    :math:`k\,|g|\,\mathrm{rate}`.  Every pair's collision probability is
+    :math:`|g|\,\mathrm{rate}`, as in NTC, but each particle is tried once a step, so no
+    pair is tried twice in a step.  The random order matters: the sorted list holds a
+    cell's particles in the order of the cells they came from, which correlates the
+    order with the velocities, and trials in that order cool the HCS 0.5% fast at dt
+    0.15 (the validation record).  The probability exceeds one only for :math:`|g|`
+    above :math:`1/(k\,\mathrm{rate})`, about ten mean relative speeds at the time steps
+    :class:`~dsmc.core.DSMCConfig` accepts (it is then one).
     """
     d = vel.shape[1]
     collisions = 0
     for a in range(nc - 1):
         later = nc - 1 - a
         i = first + a
+        # a random order: particle i is drawn from those not yet tried (Fisher-Yates)
+        u, rng = draw(rng)
+        _swap_rows(pos, vel, i, i + int(u * (later + 1)))
         u, rng = draw(rng)
         j = i + 1 + int(u * later)
         ui, uj = np.uint64(i), np.uint64(j)  # unsigned: no negative-index checks

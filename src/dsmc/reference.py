@@ -172,12 +172,14 @@ def collide_cells_reference(
 
 
 def _bernoulli_cell_reference(pos, vel, first: int, nc: int, rate: float, alpha: float, rng, sep):
-    """SBT in one cell: particle a against a uniformly random later one, accepted with
-    probability (nc - 1 - a) rate |g|."""
+    """SBT in one cell: the particles in a random order (swapped in place), each against
+    a uniformly random later one, accepted with probability (nc - 1 - a) rate |g|."""
     collisions = 0
     for a in range(nc - 1):
         later = nc - 1 - a
         i = first + a
+        k = i + int(uniform(rng) * (later + 1))  # a random order: Fisher-Yates
+        pos[[i, k]], vel[[i, k]] = pos[[k, i]], vel[[k, i]]
         j = i + 1 + int(uniform(rng) * later)
         g = vel[i] - vel[j]
         gabs = float(np.linalg.norm(g))

@@ -162,9 +162,10 @@ def test_collide_blocks_match_reference_per_block(partner, rounding, rng) -> Non
     gmax, rem = np.full(n_cells, 2.0), rng.uniform(0, 1, n_cells)
     rngs = np.stack([make_rng_state(5, stream=k) for k in range(blocks)])
     v1, g1, r1, s1, t1 = vel.copy(), gmax.copy(), rem.copy(), rngs.copy(), tags.copy()
+    p1, p2 = pos.copy(), pos.copy()  # SBT reorders the particles of a cell
     sums, sep = np.zeros((blocks, dim + 1)), np.zeros((blocks, 2))
     n1 = K.collide_blocks(
-        pos, v1, start, g1, r1, 0.05, 0.8, s1, sums, partner, t1, sep, True, rounding
+        p1, v1, start, g1, r1, 0.05, 0.8, s1, sums, partner, t1, sep, True, rounding
     )
     v2, g2, r2, s2, t2 = vel.copy(), gmax.copy(), rem.copy(), rngs.copy(), tags.copy()
     n2 = 0
@@ -172,7 +173,7 @@ def test_collide_blocks_match_reference_per_block(partner, rounding, rng) -> Non
         lo, hi = k * n_cells // blocks, (k + 1) * n_cells // blocks
         sep2 = np.zeros(2)
         n2 += R.collide_cells_reference(
-            pos, v2, start[lo : hi + 1], g2[lo:hi], r2[lo:hi], 0.05, 0.8, s2[k], partner, t2,
+            p2, v2, start[lo : hi + 1], g2[lo:hi], r2[lo:hi], 0.05, 0.8, s2[k], partner, t2,
             sep2, rounding,
         )  # fmt: skip
         np.testing.assert_allclose(sep[k], sep2, rtol=1e-13)
@@ -180,6 +181,7 @@ def test_collide_blocks_match_reference_per_block(partner, rounding, rng) -> Non
         np.testing.assert_allclose(sums[k, :dim], v2[block].sum(axis=0), atol=1e-12)
     assert n1 == n2 > 0
     np.testing.assert_allclose(v1, v2, atol=1e-13)
+    np.testing.assert_array_equal(p1, p2)
     np.testing.assert_array_equal(s1, s2)
     np.testing.assert_array_equal(t1, t2)
     np.testing.assert_allclose(g1, g2, rtol=1e-14)
@@ -201,9 +203,13 @@ def test_collide_cells_matches_reference(dim, partner, rounding, rng) -> None:
     v1, g1, r1, s1, t1 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3), tags.copy()
     v2, g2, r2, s2, t2 = vel.copy(), gmax.copy(), rem.copy(), make_rng_state(3), tags.copy()
     sums, sep1, sep2 = np.empty(dim + 1), np.zeros(2), np.zeros(2)
-    n1 = K.collide_cells(pos, v1, start, g1, r1, *args, s1, sums, partner, t1, sep1, True, rounding)
-    n2 = R.collide_cells_reference(pos, v2, start, g2, r2, *args, s2, partner, t2, sep2, rounding)
+    p1, p2 = pos.copy(), pos.copy()  # SBT reorders the particles of a cell
+    n1 = K.collide_cells(p1, v1, start, g1, r1, *args, s1, sums, partner, t1, sep1, True, rounding)
+    n2 = R.collide_cells_reference(p2, v2, start, g2, r2, *args, s2, partner, t2, sep2, rounding)
     assert n1 == n2 > 0
+    np.testing.assert_array_equal(p1, p2)
+    if partner != K.PARTNER_SBT:
+        np.testing.assert_array_equal(p1, pos)
     np.testing.assert_array_equal(r1, r2)
     if rounding != K.ROUND_CARRY:  # the remainders are the carrying rounding's only
         np.testing.assert_array_equal(r1, rem)
@@ -222,10 +228,11 @@ def test_collide_cells_matches_reference(dim, partner, rounding, rng) -> None:
         assert mcs > 0.4
     np.testing.assert_allclose(sums[:dim], v1.sum(axis=0), atol=1e-12)
     assert sums[dim] == pytest.approx(float(np.sum(v1 * v1)), rel=1e-13)
-    # every cell conserves its momentum
+    # every cell conserves its momentum and keeps its particles
     for c in range(n_cells):
         sl = slice(start[c], start[c + 1])
         np.testing.assert_allclose(v1[sl].sum(0), vel[sl].sum(0), atol=1e-12)
+        np.testing.assert_array_equal(np.sort(p1[sl], axis=0), np.sort(pos[sl], axis=0))
 
 
 #: Calls of the candidate-count test, and the fraction of a candidate each cell expects.
