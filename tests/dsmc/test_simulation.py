@@ -455,8 +455,8 @@ def test_hcs_matches_event_driven_md(alpha: float, parallel: bool) -> None:
 def test_sbt_hcs_matches_event_driven_md(alpha: float) -> None:
     """Simplified Bernoulli trials reproduce MD's cooling per collision and a2 within 3
     combined sigma, in the set-up of the default scheme's test at a third of its time
-    step: SBT's time-step error is larger than NTC's (at dt 0.15 it cools 0.5% fast,
-    with 30 or 100 per cell: the validation record)."""
+    step (at dt 0.15 they cool 0.18% fast at alpha 0.8, with 30 or 100 per cell: the
+    validation record)."""
     cfg = DSMCConfig(
         Scene(alpha, 3, L=10.0), 30 * 10**3, cell_size=1.0, dt=0.05, seed=1, collisions="sbt"
     )
