@@ -1,4 +1,4 @@
-"""Beyond Navier-Stokes: the normal-stress closure against the DSMC (issue 13).
+"""Beyond Navier-Stokes: the normal-stress closure against the DSMC.
 
 Three evaluations of the closures of :mod:`ns_granular.navier_stokes.closures` (``maxwell``: the
 shear term; ``burnett``: plus the thermal Burnett terms, Maxwell-molecule coefficients):
