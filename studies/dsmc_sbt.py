@@ -8,7 +8,7 @@ NTC's at 10, 20 and 40 per cell (the Boltzmann-limit design's members), against 
 Boltzmann limit of ``docs/data/boltzmann_limits.json``, in percent and in combined
 errors (the limit's checked error and the setting's standard error over seeds).
 
-    nice -n 19 python studies/dsmc_sbt.py compute --seeds 2   # about 40 CPU minutes
+    nice -n 19 python studies/dsmc_sbt.py compute --seeds 2   # about 15 CPU minutes
     python studies/dsmc_sbt.py table                          # Markdown, to stdout
 
 Members (resumable, checkpointed) live under ``docs/data/sbt/<setting>``.
