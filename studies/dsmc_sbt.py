@@ -2,13 +2,14 @@
 
 At alpha 0.95, L/L_c 1.2 (hard disks), cells lambda/4 (the production's), the DSMC with
 simplified Bernoulli trials (``collisions="sbt"``, Stefanov 2011) runs at 5, 10 and 20
-particles per cell and dt 0.1 mean free times, and at 5 per cell and dt 0.05 (SBT's
-time-step error is larger than NTC's in the HCS).  The table sets each setting, and
-NTC's at 10, 20 and 40 per cell (the Boltzmann-limit design's members), against the
-Boltzmann limit of ``docs/data/boltzmann_limits.json``, in percent and in combined
-errors (the limit's checked error and the setting's standard error over seeds).
+particles per cell and dt 0.1 mean free times, and at 5 and 10 per cell at dt 0.05 and
+(10 per cell) 0.2: its time-step dependence at few particles per cell.  The table sets
+each setting, and NTC's at 10, 20 and 40 per cell (the Boltzmann-limit design's
+members), against the Boltzmann limit of ``docs/data/boltzmann_limits.json``, in percent
+and in combined errors (the limit's checked error and the setting's standard error over
+seeds).
 
-    nice -n 19 python studies/dsmc_sbt.py compute --seeds 2   # about 15 CPU minutes
+    nice -n 19 python studies/dsmc_sbt.py compute --seeds 2   # about 30 CPU minutes
     python studies/dsmc_sbt.py table                          # Markdown, to stdout
 
 Members (resumable, checkpointed) live under ``docs/data/sbt/<setting>``.
@@ -37,6 +38,8 @@ SBT = {
     "sbt_per_cell_10": (10.0, 0.1),
     "sbt_per_cell_5_dt_0.05": (5.0, 0.05),
     "sbt_per_cell_20": (20.0, 0.1),
+    "sbt_per_cell_10_dt_0.05": (10.0, 0.05),
+    "sbt_per_cell_10_dt_0.2": (10.0, 0.2),
 }
 #: NTC's members at the same cells and dt: (label, per cell, folder)
 NTC = (
