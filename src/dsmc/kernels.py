@@ -746,9 +746,10 @@ def _bernoulli_cell(
     pair is tried twice in a step.  The random order matters: the sorted list holds a
     cell's particles in the order of the cells they came from, which correlates the
     order with the velocities, and trials in that order cool the HCS 0.5% fast at dt
-    0.15 (the validation record).  The probability exceeds one only for :math:`|g|`
-    above :math:`1/(k\,\mathrm{rate})`, about ten mean relative speeds at the time steps
-    :class:`~dsmc.core.DSMCConfig` accepts (it is then one).
+    0.15 (the validation record).  Since :math:`(N_c - 1)\,\mathrm{rate}\,\langle|g|\rangle` is
+    the time step in mean free times, the probability exceeds one (and is then one) only
+    for :math:`|g|` above :math:`\langle|g|\rangle/\Delta t`: ten mean relative speeds
+    at dt 0.1, about three at the warning threshold 0.3.
     """
     d = vel.shape[1]
     collisions = 0
