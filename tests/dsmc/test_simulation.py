@@ -64,6 +64,7 @@ def test_hcs_cooling_and_a2(alpha: float, dim: int) -> None:
 HAFF_LIMIT_TOL = 0.02
 
 
+@pytest.mark.slow  # 4500 collisions per particle
 @pytest.mark.filterwarnings("ignore:the expected mean collision")
 def test_hcs_past_the_range_of_a_double() -> None:
     """alpha 0.5 for 4500 collisions per particle: the cumulated rescale Lambda passes

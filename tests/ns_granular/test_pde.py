@@ -153,7 +153,8 @@ def test_below_threshold_returns_to_hcs() -> None:
     )
 
 
-@pytest.fixture(scope="module", params=["fd2", "spectral"])
+# the fd2 run repeats the spectral one's checks (the schemes are compared elsewhere)
+@pytest.fixture(scope="module", params=[pytest.param("fd2", marks=pytest.mark.slow), "spectral"])
 def shear_run(request):
     """The 1D model from HCS + noise at alpha = 0.95, L/L_c = 1.1."""
     cfg = _cfg(1.1, noise=1e-3, seed=7, scheme=request.param, s_max=8000, steady_tol=1e-9)

@@ -51,12 +51,11 @@ def _keys(rheology: str) -> tuple[str, ...]:
     return error_keys(get_rheology(rheology))
 
 
-# the closures' fine-grid time integrations (about 12 s each) run with the slow tests;
-# Newton checks every closure on the finer grid in the default run
+# the time integrations on the finer grid (about 12 s each) run with the slow tests;
+# Newton checks every closure on the finer grid in the default run, and the routes'
+# agreement (below) checks the time integration's claims on the default grid
 CASES = [
-    pytest.param(name, rheology, marks=pytest.mark.slow)
-    if name == "evolve" and rheology != "newtonian"
-    else (name, rheology)
+    pytest.param(name, rheology, marks=pytest.mark.slow) if name == "evolve" else (name, rheology)
     for name in ROUTES
     for rheology in RHEOLOGY_NAMES
 ]
