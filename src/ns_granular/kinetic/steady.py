@@ -467,10 +467,11 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
 
 
 def _start_from(f: Array, grid: PhaseGrid, config: KineticConfig) -> Array:
-    """``f`` on ``config``'s grid, with the mass of that grid's theory start (the mass
-    sets the box in mean free paths: a start of another mass is another problem)."""
+    """``f`` on ``config``'s grid, with the mass of ``f`` (the iteration keeps the mass of
+    its start, and the mass sets the box in mean free paths: another mass is another
+    problem)."""
     new = resample(f, grid, config.grid)
-    return new * (grid_mass(initial_state(config), config.grid) / grid_mass(new, config.grid))
+    return new * (grid_mass(f, grid) / grid_mass(new, config.grid))
 
 
 def _dataset(config: KineticConfig, f: Array, beta: float, flat: dict[str, Any]) -> xr.Dataset:

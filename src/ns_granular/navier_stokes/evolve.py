@@ -543,9 +543,11 @@ def _stop_reason(
     return "step_budget" if step_limited else "s_max"
 
 
-def _stop_message(config: EvolveConfig, stop_reason: str, controller: str, residual: float) -> str:
+def _stop_message(
+    config: EvolveConfig, stop_reason: str, py_pde_reason: str, residual: float
+) -> str:
     """The result's message: py-pde's, with the cause and the residual when not steady."""
-    message = controller or stop_reason
+    message = py_pde_reason or stop_reason
     if stop_reason == "steady":
         return message
     return f"{stop_reason}: {message}; residual {residual:.3g} > {config.steady_tol:g}"
