@@ -180,6 +180,10 @@ def test_dsmc_shear_interrupted_without_checkpoint_says_how_to_resume(capsys) ->
 
     from ns_granular.app.cli import main
 
+    # compile the run's kernels first, so that the interrupt lands in the run and not in
+    # numba's compilation (several seconds in a fresh clone, where nothing is written)
+    assert main([*SHEAR, "--tau-max", "2"]) == 3
+    capsys.readouterr()
     args = [a if a != "150" else "5000" for a in SHEAR]  # a window that outlasts the timer
     timer = threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
