@@ -127,6 +127,12 @@ def measure_viscosity(
     tau_end
         Collisions per particle per run.
     """
+    if not tau_end > 2 * SKIP_TAU:
+        msg = (
+            f"tau_end = {tau_end} collisions per particle leaves too little decay to fit "
+            f"after the first {SKIP_TAU} (the initial relaxation): use tau_end > {2 * SKIP_TAU}"
+        )
+        raise ValueError(msg)
     t0 = time.perf_counter()
     rates, work, mcs = [], 0, []
     for i in range(seeds):

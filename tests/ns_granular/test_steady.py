@@ -20,6 +20,12 @@ from ns_granular.navier_stokes.problem import NewtonError, SteadyProblem
 MATCH = 1e-6
 
 
+#: Spectral points at which Newton is at round-off for the near-threshold states.
+SPECTRAL_POINTS = 25
+#: Ratio of successive errors at R - 1 = 0.04, 0.02, 0.01: 2 to first order.
+FIRST_ORDER_RTOL = 0.05
+
+
 def _fd2(R: float, alpha: float = 0.95, dim: int = 2, grid: int = 64, **kw) -> SteadyConfig:
     return SteadyConfig(Scene(alpha, dim, L_over_Lc=R), scheme="fd2", grid=grid, **kw)
 
@@ -109,20 +115,23 @@ def test_branch_near_threshold_follows_pitchfork(branch_result) -> None:
     assert slope == pytest.approx(2 * 2 * wnl.paper_factor, rel=0.02)
 
 
-@pytest.mark.parametrize("alpha", [0.95, pytest.param(0.5, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("alpha", [0.95, 0.5])
 def test_full_ns_converges_to_weakly_nonlinear_theory(alpha: float) -> None:
     """NS/WNL - 1 vanishes linearly in R - 1; NS/paper tends to 1/(1 - B/4), not 1.
 
-    R is measured from the discrete threshold R_c(N) (256 cells), which removes the
-    O(h^2) shift of L_c that would otherwise dominate as R -> 1.
+    Spectral Newton on 25 points is at round-off for these states, so R is measured
+    from the true threshold (``critical_ratio`` checks that it is 1 on this grid).
     """
-    N = 256
-    prob = SteadyProblem(alpha, 2, N, scheme="fd2")
+    prob = SteadyProblem(alpha, 2, SPECTRAL_POINTS, scheme="spectral")
     rc = critical_ratio(prob)
+    assert rc == pytest.approx(1.0, abs=1e-9)
     errors = []
     init = None
     for dR in (0.04, 0.02, 0.01):
-        res = solve_steady(_fd2(rc * (1 + dR), alpha, grid=N), problem=prob, initial=init)
+        cfg = SteadyConfig(
+            Scene(alpha, 2, L_over_Lc=rc * (1 + dR)), scheme="spectral", grid=SPECTRAL_POINTS
+        )
+        res = solve_steady(cfg, problem=prob, initial=init)
         init = res.fields.ravel()
         w = theory.weakly_nonlinear_shear_state(alpha, 2, L_over_Lc=1 + dR)
         o = res.observables
@@ -134,8 +143,9 @@ def test_full_ns_converges_to_weakly_nonlinear_theory(alpha: float) -> None:
             ]
         )
     e = np.abs(np.array(errors))
-    # first order: halving R - 1 halves the error (to 25%), for A and omega~^2
-    np.testing.assert_allclose(e[:-1, :2] / e[1:, :2], 2.0, rtol=0.25)
+    # first order: halving R - 1 halves the error, for A and omega~^2, up to the
+    # next order's share (of order R - 1 = 4%)
+    np.testing.assert_allclose(e[:-1, :2] / e[1:, :2], 2.0, rtol=FIRST_ORDER_RTOL)
     assert np.all(e[-1] < 0.01)
     paper = theory.free_shear_state(alpha, 2, L_over_Lc=1.01)
     factor = w.paper_factor
