@@ -59,8 +59,9 @@ DESIGN = {
 }
 #: finer than every fitted setting, not fitted
 CHECK = {"check_cells_0.125_per_cell_30": {"cell_size": 0.125, "per_cell": 30.0}}
-#: (alpha, L/L_c) in the order they are run
-POINTS = ((0.95, 1.2), (0.9, 1.2), (0.97, 1.2), (0.95, 1.1))
+#: (alpha, L/L_c) in the order they are run; (0.95, 1.5) is the far end of the sweep,
+#: where the correction of ``studies/fig4_7_dsmc.py correct`` is otherwise extrapolated
+POINTS = ((0.95, 1.2), (0.9, 1.2), (0.97, 1.2), (0.95, 1.1), (0.95, 1.5))
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "a_xx")
 
 
