@@ -9,6 +9,7 @@ Steps (each resumable; ``compute`` skips finished members and resumes started on
 
     python studies/fig4_7_dsmc.py compute --alpha 0.9 0.95 --workers 2     # ~1 CPU hour
     python studies/fig4_7_dsmc.py merge                                     # seconds
+    python studies/fig4_7_dsmc.py correct     # to the Boltzmann limit (~10 s)
     python studies/fig4_7_dsmc.py plot --out docs/figures                   # seconds
     python studies/fig4_7_dsmc.py table                                     # the README table
     python studies/fig4_7_dsmc.py lc                                        # effective L_c
@@ -25,6 +26,7 @@ core of the development machine: 1-6 minutes at alpha 0.9, 4-20 at 0.95.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import math
 from pathlib import Path
@@ -96,11 +98,13 @@ LC_FIT_MAX = 1.21
 
 
 def effective_lc(ds: xr.Dataset, fit_max: float = LC_FIT_MAX) -> list[str]:
-    """The DSMC's effective L_c from omega~^2 = s ((L/L_c)^2 - R_c^2) near threshold,
-    and Navier-Stokes at the shifted L/L_c against the DSMC."""
+    """The corrected DSMC's effective L_c from omega~^2 = s ((L/L_c)^2 - R_c^2) near
+    threshold (weighted by half the error bounds, about one standard error), and
+    Navier-Stokes at the shifted L/L_c against the corrected DSMC."""
     from ns_granular.core.scene import Scene
     from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
+    _require_corrected(ds)
     obs = ("A_n", "omega_tilde", "cooling_ratio")
     lines = [
         "| alpha | L_c,eff / L_c (omega~^2 fit) | omega~^2 slope DSMC / NS | L/L_c | "
@@ -111,8 +115,8 @@ def effective_lc(ds: xr.Dataset, fit_max: float = LC_FIT_MAX) -> list[str]:
     for a in ds["alpha"].values:
         p = ds.sel(alpha=a)
         R = p["L_over_Lc"].values
-        w2 = p["dsmc_omega_tilde_mean"].values ** 2
-        e2 = 2 * p["dsmc_omega_tilde_mean"].values * p["dsmc_omega_tilde_sem"].values
+        w = p["dsmc_omega_tilde_corrected"].values
+        w2, e2 = w**2, w * p["dsmc_omega_tilde_corrected_error"].values
         keep = np.isfinite(w2) & (R <= fit_max)
         if keep.sum() < 2:
             continue
@@ -136,7 +140,7 @@ def effective_lc(ds: xr.Dataset, fit_max: float = LC_FIT_MAX) -> list[str]:
             shifted = solve_steady(SteadyConfig(Scene(float(a), 2, L_over_Lc=float(r / rc))))
             cells = []
             for k in obs:
-                d = float(p.sel(L_over_Lc=r)[f"dsmc_{k}_mean"])
+                d = float(p.sel(L_over_Lc=r)[f"dsmc_{k}_corrected"])
                 cells.append(
                     f"{100 * (d / ns[k] - 1):+.1f}% ({100 * (d / shifted.values[k] - 1):+.1f}%)"
                 )
@@ -208,6 +212,206 @@ def measured_bias(production: Path = SWEEP_DIR, root: Path = CONVERGENCE_DIR) ->
     return bias
 
 
+LIMITS = DATA / "boltzmann_limits.json"
+CORRECTED = DATA / "shear_sweep_corrected.nc"
+#: Observables with a Boltzmann limit (the energy ratio has none: it keeps the bound).
+LIMIT_KEYS = KEYS[:4]
+#: Relative step in L/L_c of the central difference of d ln Q / d ln(L/L_c) along NS.
+LOG_SLOPE_STEP = 0.01
+
+
+def ns_log_slopes(alpha: float, ratio: float) -> dict[str, float]:
+    """d ln Q / d ln(L/L_c) of Navier-Stokes (Newton) at one point, per observable."""
+    from ns_granular.core.scene import Scene
+    from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
+
+    lo, hi = (
+        solve_steady(SteadyConfig(Scene(alpha, 2, L_over_Lc=ratio * (1 + h)))).values
+        for h in (-LOG_SLOPE_STEP, LOG_SLOPE_STEP)
+    )
+    step = math.log((1 + LOG_SLOPE_STEP) / (1 - LOG_SLOPE_STEP))
+    return {k: math.log(hi[k] / lo[k]) / step for k in LIMIT_KEYS}
+
+
+#: The observable whose biases measure the L_c shift (the largest d ln Q / d ln R).
+SHIFT_KEY = "A_n"
+
+
+def _measured_biases(limits: list[dict], slopes: dict, key: str) -> list[tuple]:
+    """(alpha, L/L_c, b, error, w) of each Boltzmann-limit point for ``key``.
+
+    ``b = Q_prod / Q_0 - 1`` is the production setting's bias from the limit fit; its
+    error is scaled by the factor by which the check setting found the fit's error too
+    small (the largest ``checked_error / limit_error``, at least one)."""
+    ratios = [p[key]["checked_error"] / p[key]["limit_error"] for p in limits if "check" in p]
+    inflation = max([1.0, *ratios])
+    return [
+        (
+            float(p["alpha"]),
+            float(p["L_over_Lc"]),
+            p[key]["production_bias"] / p[key]["limit"],
+            inflation * p[key]["production_bias_error"] / abs(p[key]["limit"]),
+            slopes[(p["alpha"], p["L_over_Lc"])][key],
+        )
+        for p in limits
+    ]
+
+
+def _group_means(rows: list[tuple]) -> dict[float, tuple[float, float, float]]:
+    """Per alpha, the weighted means of b and w and the variance of the mean of b."""
+    out = {}
+    for a in sorted({r[0] for r in rows}):
+        b, e, w = (np.array([r[i] for r in rows if r[0] == a]) for i in (2, 3, 4))
+        weight = 1 / e**2
+        out[a] = (
+            float(np.sum(weight * b) / weight.sum()),
+            float(np.sum(weight * w) / weight.sum()),
+            float(1 / weight.sum()),
+        )
+    return out
+
+
+def lc_shift(limits: list[dict], slopes: dict) -> tuple[float, float]:
+    r"""The slope :math:`\sigma` of the production bias against
+    :math:`w = \partial \ln Q / \partial \ln R` and its variance, from
+    :data:`SHIFT_KEY`'s biases (one :math:`m` per alpha, one :math:`\sigma` for all, by
+    weighted least squares).  :math:`-\sigma` is the production setting's relative
+    shift of :math:`L_c`.  Raises ValueError where no alpha has two L/L_c."""
+    rows = _measured_biases(limits, slopes, SHIFT_KEY)
+    means = _group_means(rows)
+    num = den = 0.0
+    for a, _, b, e, w in rows:
+        b_mean, w_mean, _ = means[a]
+        num += (w - w_mean) * (b - b_mean) / e**2
+        den += (w - w_mean) ** 2 / e**2
+    if den == 0:
+        msg = "the Boltzmann-limit points have one L/L_c per alpha: the L_c shift is unknown"
+        raise ValueError(msg)
+    return num / den, 1 / den
+
+
+def fit_correction(limits: list[dict], slopes: dict, key: str, shift: tuple[float, float]) -> dict:
+    r"""The production setting's relative bias of ``key`` as a function of (alpha, L/L_c).
+
+    At each Boltzmann-limit point the fit of ``studies/dsmc_boltzmann_limit.py`` gives
+    the production setting's bias :math:`b = Q_{prod}/Q_0 - 1` with its error
+    (:func:`_measured_biases`).  To leading order a discretisation changes the
+    transport coefficients, which shifts :math:`L_c` by a relative :math:`-\sigma`, and
+    the saturation, a factor :math:`1 + m`:
+
+    .. math::
+
+        b(\alpha, R) = m_Q(\alpha) + \sigma\, w_Q(\alpha, R), \qquad
+        w_Q = \frac{\partial \ln Q}{\partial \ln R}
+
+    with :math:`w_Q` from Navier-Stokes (:func:`ns_log_slopes`), one :math:`m_Q` per
+    alpha and one :math:`\sigma` for every observable (``shift``, from
+    :func:`lc_shift`).  Returns, per alpha, :math:`m_Q`, the weighted mean of
+    :math:`w_Q` over the measured points and the variance of the mean bias, with the
+    shift, the measured points and the chi-square of the points about the model.
+    """
+    sigma, _ = shift
+    rows = _measured_biases(limits, slopes, key)
+    means = _group_means(rows)
+    chi2 = sum((b - means[a][0] - sigma * (w - means[a][1])) ** 2 / e**2 for a, _, b, e, w in rows)
+    return {
+        "key": key,
+        "alphas": {a: (b - sigma * w, w, var) for a, (b, w, var) in means.items()},
+        "shift": shift,
+        "measured": [(a, r) for a, r, *_ in rows],
+        "chi2": float(chi2),
+        # the shift is fitted to SHIFT_KEY's points, given to the others'
+        "dof": len(rows) - len(means) - int(key == SHIFT_KEY),
+    }
+
+
+def correction_at(model: dict, alpha: float, ratio: float, slopes: dict) -> tuple[float, float]:
+    """The relative bias of :func:`fit_correction`'s model at (alpha, L/L_c) and its
+    bound: two standard errors (of the mean bias at that alpha and of the shift) plus
+    the whole L/L_c-dependent part from the nearest measured L/L_c of that alpha (the
+    leading-order form taken as uncertain by its full size)."""
+    m, w_mean, var_mean = model["alphas"][alpha]
+    sigma, var_sigma = model["shift"]
+    w = slopes[(alpha, ratio)][model["key"]]
+    b = m + sigma * w
+    sd = math.sqrt(var_mean + (w - w_mean) ** 2 * var_sigma)
+    near = min((r for a, r in model["measured"] if a == alpha), key=lambda r: abs(r - ratio))
+    shape = abs(sigma * (w - slopes[(alpha, near)][model["key"]]))
+    return b, 2 * sd + shape
+
+
+def correct(ds: xr.Dataset, limits_path: Path = LIMITS, bias: dict | None = None) -> xr.Dataset:
+    """The sweep with each DSMC value corrected to the Boltzmann limit where the limits
+    cover its alpha and L/L_c (:func:`fit_correction`): ``dsmc_<key>_corrected`` is the
+    production mean divided by ``1 + b``, ``dsmc_<key>_corrected_error`` its bound
+    (two standard errors of mean and correction, plus the shape term of
+    :func:`correction_at`), ``dsmc_<key>_to_limit`` 1 there.  Elsewhere the mean stays,
+    and its bound is two standard errors plus the production setting's bias bound."""
+    limits = json.loads(limits_path.read_text())["points"] if limits_path.exists() else []
+    alphas = [float(a) for a in ds["alpha"].values]
+    ratios = [float(r) for r in ds["L_over_Lc"].values]
+    covered = [a for a in alphas if any(p["alpha"] == a for p in limits)]
+    lo, hi = min(RATIOS), max(RATIOS)
+    need = {(p["alpha"], p["L_over_Lc"]) for p in limits} if covered else set()
+    need |= {(a, r) for a in covered for r in ratios if lo <= r <= hi}
+    slopes = {point: ns_log_slopes(*point) for point in sorted(need)}
+    bias = (measured_bias() or DEFAULT_BIAS) if bias is None else bias
+    shift = lc_shift(limits, slopes) if covered else None
+    out = ds.copy()
+    shape = (len(alphas), len(ratios))
+    for k in KEYS:
+        model = (
+            fit_correction(limits, slopes, k, shift)
+            if k in LIMIT_KEYS and shift is not None
+            else None
+        )
+        value, error, b_rel, b_err, flag = (np.full(shape, np.nan) for _ in range(5))
+        for i, a in enumerate(alphas):
+            for j, r in enumerate(ratios):
+                mean = float(ds[f"dsmc_{k}_mean"][i, j])
+                rel_sem = float(ds[f"dsmc_{k}_sem"][i, j]) / abs(mean)
+                if model is not None and a in model["alphas"] and lo <= r <= hi:
+                    b, bound = correction_at(model, a, r, slopes)
+                    # two standard errors of the mean beside the correction's bound
+                    rel = 2 * rel_sem + bound / (1 + b)
+                    value[i, j], b_rel[i, j], b_err[i, j], flag[i, j] = mean / (1 + b), b, bound, 1
+                else:
+                    rel = 2 * rel_sem + bias[k]
+                    value[i, j], flag[i, j] = mean, 0
+                error[i, j] = rel * abs(value[i, j])
+        dims = ("alpha", "L_over_Lc")
+        out[f"dsmc_{k}_corrected"] = (dims, value, {"long_name": f"DSMC {k}, Boltzmann limit"})
+        out[f"dsmc_{k}_corrected_error"] = (
+            dims,
+            error,
+            {"long_name": f"bound of the error of dsmc_{k}_corrected"},
+        )
+        out[f"dsmc_{k}_bias"] = (
+            dims,
+            b_rel,
+            {"long_name": f"production setting's relative bias of {k}", "units": "1"},
+        )
+        out[f"dsmc_{k}_bias_error"] = (
+            dims,
+            b_err,
+            {"long_name": f"bound of the error of dsmc_{k}_bias", "units": "1"},
+        )
+        out[f"dsmc_{k}_to_limit"] = (
+            dims,
+            flag,
+            {"long_name": f"1: dsmc_{k}_corrected is corrected to the Boltzmann limit"},
+        )
+    out.attrs.update(
+        script="studies/fig4_7_dsmc.py correct",
+        correction=(
+            "b = m(alpha) + sigma d ln Q/d ln(L/L_c) fitted to the production bias at the "
+            f"Boltzmann-limit points of {limits_path.name}; errors are bounds"
+        ),
+        bias_bound_uncorrected=json.dumps(bias),
+    )
+    return out
+
+
 MODEL_ERROR_JSON = (
     Path(__file__).resolve().parents[1] / "src" / "ns_granular" / "data" / ("ns_vs_dsmc.json")
 )
@@ -223,12 +427,12 @@ FIG1_POINT = {
 }
 
 
-def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None) -> dict:
-    """Write Navier-Stokes' model error against the DSMC, per sweep point: the relative
-    difference |NS / DSMC - 1| plus two standard errors and the DSMC's bias (an upper
-    bound of the true difference), for ``ns_granular.app.solve``."""
+def model_error(ds: xr.Dataset, out: Path) -> dict:
+    """Write Navier-Stokes' model error against the DSMC, per sweep point, for
+    ``ns_granular.app.solve``: the relative difference from the corrected DSMC
+    (:func:`correct`) plus the corrected value's relative error bound."""
 
-    bias = (measured_bias() or DEFAULT_BIAS) if bias is None else bias
+    _require_corrected(ds)
     points = []
     for a in ds["alpha"].values:
         for r in ds["L_over_Lc"].values:
@@ -237,13 +441,9 @@ def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None)
                 continue
             rel, diff = {}, {}
             for k in KEYS:
-                m, e, ns = (
-                    float(p[f"dsmc_{k}_mean"]),
-                    float(p[f"dsmc_{k}_sem"]),
-                    float(p[f"newton_{k}"]),
-                )
-                diff[k] = ns / m - 1
-                rel[k] = abs(diff[k]) + (2 * e) / abs(m) + bias[k]
+                m, e = float(p[f"dsmc_{k}_corrected"]), float(p[f"dsmc_{k}_corrected_error"])
+                diff[k] = float(p[f"newton_{k}"]) / m - 1
+                rel[k] = abs(diff[k]) + e / abs(m)
             points.append(
                 {
                     "alpha": float(a),
@@ -252,6 +452,7 @@ def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None)
                     "L_over_Lc_tolerance": 0.005,
                     "relative_error": rel,
                     "relative_difference": diff,
+                    "to_limit": {k: bool(p[f"dsmc_{k}_to_limit"]) for k in KEYS},
                     "seeds": int(p["dsmc_A_n_count"]),
                     "source": "studies/fig4_7_dsmc.py model-error",
                 }
@@ -260,16 +461,24 @@ def model_error(ds: xr.Dataset, out: Path, bias: dict[str, float] | None = None)
         "description": (
             "Model error of Navier-Stokes (Newton, spectral 21 points) against the DSMC "
             "free shear state (cells lambda/4, dt 0.1 t_mf, 10 per cell, theory start, "
-            "seeds as given): relative_error = |NS/DSMC - 1| + 2 sem/|DSMC| + the DSMC's "
-            "discretisation bias; relative_difference = NS/DSMC - 1.  Between two points of "
-            "one alpha, solve takes the larger; elsewhere the error is unknown."
+            "seeds as given) corrected to its Boltzmann limit where to_limit (elsewhere "
+            "the production value with its bias bound): relative_error = |NS/DSMC - 1| + "
+            "the DSMC's relative error bound; relative_difference = NS/DSMC - 1.  Between "
+            "two points of one alpha, solve takes the larger; elsewhere the error is "
+            "unknown."
         ),
-        "bias": bias,
+        "bias_bound_uncorrected": json.loads(ds.attrs["bias_bound_uncorrected"]),
         **provenance("python studies/fig4_7_dsmc.py model-error"),
         "points": [FIG1_POINT, *points],
     }
     write_json(out, payload)
     return payload
+
+
+def _require_corrected(ds: xr.Dataset) -> None:
+    if "dsmc_A_n_corrected" not in ds:
+        msg = "the dataset has no corrected DSMC values: run `fig4_7_dsmc.py correct` first"
+        raise SystemExit(msg)
 
 
 CALIBRATION_JSON = MODEL_ERROR_JSON.with_name("dsmc_shear.json")
@@ -311,8 +520,9 @@ CALIBRATION_DESCRIPTION = (
     "DSMC free-shear-state model of ns_granular.app.solve: each fidelity's particle-steps "
     "per second on this machine (serial shear runs, speed_measured), each observable's "
     "largest per-seed relative standard error over the sweep's members (production "
-    "setting, 8-relaxation windows), and the discretisation bias per fidelity "
-    "(relative; missing = not calibrated)."
+    "setting, 8-relaxation windows), the discretisation-bias bound per fidelity "
+    "(relative; missing = not calibrated) where no correction applies, and the "
+    "production discretisation's correction to the Boltzmann limit (correction)."
 )
 #: The scene of the timed shear runs behind solve's planned DSMC cost (a point of the
 #: sweep: alpha 0.9, hard disks, L/L_c 1.5; 1.96e5 particles at the default cells).
@@ -367,18 +577,43 @@ def _with_speeds(payload: dict, speeds: dict[str, float], tau: float, repeats: i
     return payload
 
 
+def correction_table(ds: xr.Dataset) -> dict:
+    """The corrected sweep's production biases as the grid that ``solve`` interpolates:
+    per observable, ``bias[alpha][L/L_c]`` and its bound (null where not corrected)."""
+    _require_corrected(ds)
+
+    def grid(name: str) -> list[list[float | None]]:
+        v = ds[name].values
+        return [[float(x) if np.isfinite(x) else None for x in row] for row in v]
+
+    return {
+        "description": (
+            "Relative bias b = Q_production / Q_Boltzmann-limit - 1 of the production "
+            "discretisation and its bound, on the sweep's grid (hard disks); the answer "
+            "is Q / (1 + b).  Built by `studies/fig4_7_dsmc.py correct`."
+        ),
+        "discretisation": {"cell_size": 0.25, "dt": 0.1, "per_cell": 10.0},
+        "dim": int(ds.attrs.get("dim", 2)),
+        "alpha": [float(a) for a in ds["alpha"].values],
+        "L_over_Lc": [float(r) for r in ds["L_over_Lc"].values],
+        "bias": {k: grid(f"dsmc_{k}_bias") for k in LIMIT_KEYS},
+        "bias_error": {k: grid(f"dsmc_{k}_bias_error") for k in LIMIT_KEYS},
+    }
+
+
 def calibrate(
     members: Path,
     out: Path,
-    bias: dict[str, float] | None = None,
+    corrected: xr.Dataset,
     *,
     speed_tau: float = SPEED_TAU,
     repeats: int = SPEED_REPEATS,
 ) -> dict:
-    """Per-seed relative errors (from the sweep's members), biases, and the speed
+    """Per-seed relative errors (from the sweep's members), the bias bound where no
+    correction applies, the correction table (:func:`correction_table`) and the speed
     (:func:`measure_speed`, on this machine) of the DSMC for ns_granular.app.solve."""
 
-    bias = (measured_bias() or DEFAULT_BIAS) if bias is None else bias
+    bias = json.loads(corrected.attrs["bias_bound_uncorrected"])
     rows = [read_dataset(p).attrs for p in sorted(members.glob("dsmc_*.nc"))]
     rows = [r for r in rows if int(r.get("success", 0))]
     if not rows:
@@ -393,6 +628,7 @@ def calibrate(
     payload = {
         "per_seed_relative_stderr": per_seed,
         "fidelities": fidelities,
+        "correction": correction_table(corrected),
         "members": len(rows),
         **provenance("python studies/fig4_7_dsmc.py calibrate"),
     }
@@ -404,7 +640,6 @@ def calibrate(
 def update_speed(out: Path, *, speed_tau: float = SPEED_TAU, repeats: int = SPEED_REPEATS) -> dict:
     """Re-measure the speeds of an existing calibration (the rest unchanged): the
     planned cost of ``solve``'s DSMC follows the machine and the kernels."""
-    import json
 
     payload = json.loads(out.read_text())
     payload.pop("particle_steps_per_s", None)  # the single figure of older files
@@ -414,10 +649,14 @@ def update_speed(out: Path, *, speed_tau: float = SPEED_TAU, repeats: int = SPEE
 
 
 def table(ds: xr.Dataset) -> list[str]:
-    """Markdown rows: DSMC (+- sem) and its difference from Navier-Stokes in percent and sigma."""
+    """Markdown rows: the corrected DSMC (+- its error bound), Navier-Stokes, their
+    difference in percent and in units of the bound, and the correction applied."""
+    _require_corrected(ds)
     rows = [
-        "| alpha | L/L_c | seeds | " + " | ".join(f"{k} DSMC (NS), diff" for k in KEYS[:4]) + " |",
-        "|---|---|---|" + "---|" * 4,
+        "| alpha | L/L_c | seeds | "
+        + " | ".join(f"{k}: DSMC (NS), NS - DSMC, correction" for k in LIMIT_KEYS)
+        + " |",
+        "|---|---|---|" + "---|" * len(LIMIT_KEYS),
     ]
     for a in ds["alpha"].values:
         for r in ds["L_over_Lc"].values:
@@ -426,15 +665,21 @@ def table(ds: xr.Dataset) -> list[str]:
             if count == 0:
                 continue
             cells = []
-            for k in KEYS[:4]:
+            for k in LIMIT_KEYS:
                 m, e, ns = (
-                    float(p[f"dsmc_{k}_mean"]),
-                    float(p[f"dsmc_{k}_sem"]),
+                    float(p[f"dsmc_{k}_corrected"]),
+                    float(p[f"dsmc_{k}_corrected_error"]),
                     float(p[f"newton_{k}"]),
                 )
+                corr = (
+                    f"{-100 * float(p[f'dsmc_{k}_bias']):+.1f}% +- "
+                    f"{100 * float(p[f'dsmc_{k}_bias_error']):.1f}%"
+                    if int(p[f"dsmc_{k}_to_limit"])
+                    else "none (bias bound)"
+                )
                 cells.append(
-                    f"{m:.4f} +- {e:.4f} ({ns:.4f}), {100 * (m / ns - 1):+.1f}% "
-                    f"({(m - ns) / e:+.1f} sigma)"
+                    f"{m:.4f} +- {e:.4f} ({ns:.4f}), {100 * (ns / m - 1):+.1f}% "
+                    f"({(ns - m) / e:+.1f} bounds), {corr}"
                 )
             rows.append(f"| {a:g} | {r:g} | {count} | " + " | ".join(cells) + " |")
     return rows
@@ -467,7 +712,9 @@ def plot(ds: xr.Dataset, out: Path) -> list[Path]:
         ax = fig.subplots()
         _panel(ax, ds, key, label, fine)
         ax.set_title(
-            f"{label}: DSMC (points), NS (solid), paper (dotted), WNL (dashed)", fontsize=8
+            f"{label}: DSMC at the Boltzmann limit (points, error bounds), NS (solid), "
+            "paper (dotted), WNL (dashed)",
+            fontsize=7,
         )
         ax.legend(fontsize=6)
         paths.append(save_figure(fig, out / f"{name}.png"))
@@ -477,8 +724,8 @@ def plot(ds: xr.Dataset, out: Path) -> list[Path]:
         _panel(ax, ds, key, label, fine)
     axes[0].legend(fontsize=6)
     fig.suptitle(
-        "Hard disks: DSMC (points), Navier-Stokes (solid), paper (dotted), "
-        "weakly nonlinear theory (dashed)",
+        "Hard disks: DSMC corrected to the Boltzmann limit (points, error bounds), "
+        "Navier-Stokes (solid), paper (dotted), weakly nonlinear theory (dashed)",
         fontsize=9,
     )
     paths.append(save_figure(fig, out / "fig4_7_panels.png"))
@@ -501,16 +748,21 @@ def main(argv: list[str] | None = None) -> None:
     m = sub.add_parser("merge")
     m.add_argument("--dir", type=Path, default=SWEEP_DIR)
     m.add_argument("--out", type=Path, default=MERGED)
+    co = sub.add_parser("correct", help="correct the merged sweep to the Boltzmann limit")
+    co.add_argument("--data", type=Path, default=MERGED)
+    co.add_argument("--limits", type=Path, default=LIMITS)
+    co.add_argument("--out", type=Path, default=CORRECTED)
     pl = sub.add_parser("plot")
-    pl.add_argument("--data", type=Path, default=MERGED)
+    pl.add_argument("--data", type=Path, default=CORRECTED)
     pl.add_argument("--out", type=Path, default=Path("docs/figures"))
     t = sub.add_parser("table")
-    t.add_argument("--data", type=Path, default=MERGED)
+    t.add_argument("--data", type=Path, default=CORRECTED)
     me = sub.add_parser("model-error", help="write solve's NS-vs-DSMC model-error data")
-    me.add_argument("--data", type=Path, default=MERGED)
+    me.add_argument("--data", type=Path, default=CORRECTED)
     me.add_argument("--out", type=Path, default=MODEL_ERROR_JSON)
     cal = sub.add_parser("calibrate", help="write solve's DSMC calibration")
     cal.add_argument("--members", type=Path, default=SWEEP_DIR / "members")
+    cal.add_argument("--data", type=Path, default=CORRECTED)
     cal.add_argument("--out", type=Path, default=CALIBRATION_JSON)
     speed = sub.add_parser("speed", help="re-measure the speeds of solve's DSMC calibration")
     speed.add_argument("--out", type=Path, default=CALIBRATION_JSON)
@@ -518,7 +770,7 @@ def main(argv: list[str] | None = None) -> None:
         q.add_argument("--speed-tau", type=float, default=SPEED_TAU, dest="speed_tau")
         q.add_argument("--repeats", type=int, default=SPEED_REPEATS)
     lc = sub.add_parser("lc", help="the effective L_c and NS at the shifted L/L_c")
-    lc.add_argument("--data", type=Path, default=MERGED)
+    lc.add_argument("--data", type=Path, default=CORRECTED)
     lc.add_argument("--fit-max", type=float, default=LC_FIT_MAX, dest="fit_max")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
@@ -530,6 +782,9 @@ def main(argv: list[str] | None = None) -> None:
     elif args.step == "merge":
         merge_all(args.dir, args.out)
         print(f"wrote {args.out}")
+    elif args.step == "correct":
+        write_dataset(correct(read_dataset(args.data), args.limits), args.out)
+        print(f"wrote {args.out}")
     elif args.step == "plot":
         for path in plot(read_dataset(args.data), args.out):
             print(f"wrote {path}")
@@ -537,7 +792,13 @@ def main(argv: list[str] | None = None) -> None:
         model_error(read_dataset(args.data), args.out)
         print(f"wrote {args.out}")
     elif args.step == "calibrate":
-        calibrate(args.members, args.out, speed_tau=args.speed_tau, repeats=args.repeats)
+        calibrate(
+            args.members,
+            args.out,
+            read_dataset(args.data),
+            speed_tau=args.speed_tau,
+            repeats=args.repeats,
+        )
         print(f"wrote {args.out}")
     elif args.step == "speed":
         speeds = update_speed(args.out, speed_tau=args.speed_tau, repeats=args.repeats)

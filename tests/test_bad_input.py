@@ -159,7 +159,7 @@ CLI_CASES: list[tuple[list[str], str]] = [
     ([*D, "--dim", "5"], "dim"),
     ([*D, "--checkpoint", "/nonexistent-folder/c.npz"], "--checkpoint"),
     ([*D, "--resume", "/nonexistent-file.npz"], "nonexistent-file"),
-    (["dsmc", "viscosity", "--tau", "5"], "tau_end"),
+    (["dsmc", "viscosity", "--tau", "3.5"], "tau_end"),
     # run
     (["run", "--L", "10"], "L/L_c"),
     (["run", "--grid", "10"], "grid"),

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from dsmc.core import COLLISION_SCHEMES
+from ns_granular.core.io import read_dataset
 from study_loader import load_study as _load
 
 DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
@@ -141,8 +142,6 @@ def test_dsmc_collision_schemes_study_resumes(tmp_path: Path, capsys) -> None:
     study = _load("dsmc_collision_schemes")
     nc = tmp_path / "cs.nc"
     study.main(["compute", "--quick", "--out", str(nc)])
-    from ns_granular.core.io import read_dataset
-
     first = read_dataset(nc)
     assert sorted(first["scheme"].values) == sorted(COLLISION_SCHEMES)
     study.main(["compute", "--quick", "--out", str(nc)])
@@ -167,21 +166,27 @@ def test_fig4_7_dsmc_study(
     calibrate (its speeds timed in the quick sweep's cheap box)."""
     study = _load("fig4_7_dsmc")
     monkeypatch.setattr(study, "SPEED_SCENE", {"alpha": 0.7, "dim": 2, "L_over_Lc": 1.3})
+    # one timed discretisation: the accurate fidelity's is 4.5 times the particles
+    accurate = {**study.FIDELITIES["default"], "seeds": 4}
+    monkeypatch.setitem(study.FIDELITIES, "accurate", accurate)
     d, merged, figs = tmp_path / "sweep", tmp_path / "merged.nc", tmp_path / "figs"
     study.main(["compute", "--quick", "--seeds", "2", "--scheduler", "serial", "--dir", str(d)])
     study.main(["merge", "--dir", str(d), "--out", str(merged)])
-    study.main(["plot", "--data", str(merged), "--out", str(figs)])
+    corrected = tmp_path / "corrected.nc"
+    # no Boltzmann limit at alpha 0.7: the points keep the production value and its bound
+    study.main(["correct", "--data", str(merged), "--out", str(corrected)])
+    assert not read_dataset(corrected)["dsmc_A_n_to_limit"].any()
+    study.main(["plot", "--data", str(corrected), "--out", str(figs)])
     assert len(list(figs.glob("fig*.png"))) == 5  # Figs. 4-7 and their panel set
-    study.main(["table", "--data", str(merged)])
-    study.main(["lc", "--data", str(merged), "--fit-max", "1.5"])
+    study.main(["table", "--data", str(corrected)])
+    study.main(["lc", "--data", str(corrected), "--fit-max", "1.5"])
     me = tmp_path / "me.json"
-    study.main(["model-error", "--data", str(merged), "--out", str(me)])
-    import json
-
+    study.main(["model-error", "--data", str(corrected), "--out", str(me)])
     points = json.loads(me.read_text())["points"]
     cal = tmp_path / "cal.json"
     timing = ["--speed-tau", "10", "--repeats", "1"]
-    study.main(["calibrate", "--members", str(d / "members"), "--out", str(cal), *timing])
+    members = ["--members", str(d / "members"), "--data", str(corrected)]
+    study.main(["calibrate", *members, "--out", str(cal), *timing])
     fidelities = json.loads(cal.read_text())["fidelities"]
     assert all(f["particle_steps_per_s"] > 1e5 for f in fidelities.values())
     study.main(["speed", "--out", str(cal), *timing])
@@ -189,8 +194,50 @@ def test_fig4_7_dsmc_study(
     assert {p["L_over_Lc"] for p in points if p["alpha"] == 0.7} == {1.3, 1.4}
     out = capsys.readouterr().out
     assert "| 0.7 | 1.3 | 2 |" in out
+    assert "none (bias bound)" in out
     assert "(at L/L_c,eff)" in out
     assert re.search(r"\| 0\.7 \| [0-9.]+ \+- [0-9.]+ \| [0-9.]+ \| 1\.3 \|", out)
+
+
+def test_boltzmann_correction_recovers_a_known_bias() -> None:
+    """Limit points made from b = m(alpha) + sigma w with known numbers (five points,
+    one of them a check of the model): the fit returns sigma and every m, the corrected
+    bias anywhere, and bounds that are two standard errors where measured."""
+    study = _load("fig4_7_dsmc")
+    m = {0.9: {"A_n": 0.02, "omega_tilde": 0.01}, 0.95: {"A_n": 0.015, "omega_tilde": 0.004}}
+    sigma, error = 0.003, 0.002
+    points = [(0.9, 1.2), (0.95, 1.1), (0.95, 1.2), (0.95, 1.5)]
+    slope = {"A_n": lambda r: r / (r - 1), "omega_tilde": lambda r: r / (2 * (r - 1))}
+    slopes = {(a, r): {k: f(r) for k, f in slope.items()} for a in m for r in (1.1, 1.2, 1.5)}
+    limits = [
+        {
+            "alpha": a,
+            "L_over_Lc": r,
+            **{
+                k: {
+                    "limit": 2.0,
+                    "limit_error": 0.01,
+                    "production_bias": 2.0 * (m[a][k] + sigma * slopes[(a, r)][k]),
+                    "production_bias_error": 2.0 * error,
+                }
+                for k in slope
+            },
+        }
+        for a, r in points
+    ]
+    shift = study.lc_shift(limits, slopes)
+    assert shift[0] == pytest.approx(sigma, rel=1e-12)
+    # the shift rests on alpha 0.95's three L/L_c: var = e^2 / sum (w - mean w)^2
+    w = np.array([slopes[(0.95, r)]["A_n"] for r in (1.1, 1.2, 1.5)])
+    assert shift[1] == pytest.approx(error**2 / np.sum((w - w.mean()) ** 2), rel=1e-12)
+    for key in slope:
+        model = study.fit_correction(limits, slopes, key, shift)
+        assert model["chi2"] == pytest.approx(0.0, abs=1e-20)
+        for a in m:
+            b, bound = study.correction_at(model, a, 1.5, slopes)
+            assert b == pytest.approx(m[a][key] + sigma * slopes[(a, 1.5)][key], rel=1e-12)
+        b, bound = study.correction_at(model, 0.9, 1.2, slopes)  # measured, no shape term
+        assert bound == pytest.approx(2 * error, rel=1e-12)
 
 
 @pytest.mark.slow
@@ -251,8 +298,6 @@ def test_dsmc_pair_correlation_study_resumes(tmp_path: Path, capsys) -> None:
     study = _load("dsmc_pair_correlation")
     nc = tmp_path / "pc.nc"
     study.main(["compute", "--quick", "--out", str(nc)])
-    from ns_granular.core.io import read_dataset
-
     first = read_dataset(nc)
     assert sorted(set(first["scheme"].values)) == ["cell", "nearest"]
     assert first["rho_by_distance"].dims == ("run", "distance_bin")

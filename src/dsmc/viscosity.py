@@ -36,6 +36,8 @@ __all__ = ["ViscosityMeasurement", "measure_viscosity"]
 
 #: Collisions per particle skipped before fitting (initial non-local relaxation).
 SKIP_TAU = 3.0
+#: Fewest collisions per particle of decay fitted after them.
+MIN_FIT_TAU = 1.0
 
 
 @dataclass(kw_only=True)
@@ -127,10 +129,11 @@ def measure_viscosity(
     tau_end
         Collisions per particle per run.
     """
-    if not tau_end > 2 * SKIP_TAU:
+    if not tau_end >= SKIP_TAU + MIN_FIT_TAU:
         msg = (
             f"tau_end = {tau_end} collisions per particle leaves too little decay to fit "
-            f"after the first {SKIP_TAU} (the initial relaxation): use tau_end > {2 * SKIP_TAU}"
+            f"after the first {SKIP_TAU} (the initial relaxation): use tau_end >= "
+            f"{SKIP_TAU + MIN_FIT_TAU}"
         )
         raise ValueError(msg)
     t0 = time.perf_counter()

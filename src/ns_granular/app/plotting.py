@@ -45,17 +45,36 @@ def alpha_colour(alpha: float) -> str:
 
 
 def draw_dsmc_points(ax: Any, points: Any, key: str, alpha: float, **style: Any) -> None:
-    """The DSMC's ``<key>_mean`` +- ``<key>_sem`` of a merged sweep at one alpha against
-    L/L_c (``points``: the sweep at that alpha, variables ``dsmc_<key>_mean``, ...)."""
-    ax.errorbar(
-        points["L_over_Lc"],
-        points[f"dsmc_{key}_mean"],
-        yerr=points[f"dsmc_{key}_sem"],
-        fmt="o",
-        color=alpha_colour(alpha),
-        label=f"DSMC, alpha {alpha:g}",
-        **style,
-    )
+    """The DSMC's points of a merged sweep at one alpha against L/L_c (``points``: the
+    sweep at that alpha).  A corrected sweep (``dsmc_<key>_corrected``, from
+    ``studies/fig4_7_dsmc.py correct``) is drawn with its error bounds, filled where
+    corrected to the Boltzmann limit and open where only bounded; a raw one as
+    ``dsmc_<key>_mean`` +- ``dsmc_<key>_sem``."""
+    colour = alpha_colour(alpha)
+    if f"dsmc_{key}_corrected" not in points:
+        ax.errorbar(
+            points["L_over_Lc"],
+            points[f"dsmc_{key}_mean"],
+            yerr=points[f"dsmc_{key}_sem"],
+            fmt="o",
+            color=colour,
+            label=f"DSMC, alpha {alpha:g}",
+            **style,
+        )
+        return
+    to_limit = np.asarray(points[f"dsmc_{key}_to_limit"]) == 1
+    for mask, face, what in ((to_limit, colour, "Boltzmann limit"), (~to_limit, "none", "bound")):
+        if mask.any():
+            ax.errorbar(
+                np.asarray(points["L_over_Lc"])[mask],
+                np.asarray(points[f"dsmc_{key}_corrected"])[mask],
+                yerr=np.asarray(points[f"dsmc_{key}_corrected_error"])[mask],
+                fmt="o",
+                color=colour,
+                mfc=face,
+                label=f"DSMC ({what}), alpha {alpha:g}",
+                **style,
+            )
 
 
 def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 120) -> Path:

@@ -20,9 +20,11 @@ observable's units):
 
 * the **numerical error**, how far the result is from the exact solution of the
   model's own equations (zero for the closed-form theories, the grid estimate of
-  :mod:`ns_granular.navier_stokes.newton` for Navier-Stokes, the ensemble standard error plus the
-  calibrated discretisation bias for the DSMC, whose seeds are planned from the
-  request and whose cost is refused when over the budget);
+  :mod:`ns_granular.navier_stokes.newton` for Navier-Stokes; for the DSMC, whose seeds
+  are planned from the request and whose cost is refused when over the budget, the
+  ensemble standard error plus the error bound of its correction to the Boltzmann
+  limit where that was measured (:func:`dsmc_correction`), elsewhere its
+  discretisation-bias bound);
 * the **model error**, how far the model's exact solution is from the next more
   complete description: for the theories, full Navier-Stokes, from the table
   ``data/model_error.nc`` (``studies/model_error.py``), the largest value of the
@@ -286,14 +288,74 @@ def dsmc_calibration() -> dict[str, Any]:
 
 
 def dsmc_fidelity_description(fidelity: str) -> str:
-    """One line on a DSMC fidelity's settings and its calibrated bias bound."""
-    f = dsmc_calibration()["fidelities"][fidelity]
+    """One line on a DSMC fidelity's settings, its correction to the Boltzmann limit
+    and its bias bound elsewhere."""
+    cal = dsmc_calibration()
+    f = cal["fidelities"][fidelity]
     bias = ", ".join(f"{k} {100 * v:.1f}%" for k, v in f["bias"].items())
+    table = cal["correction"]
+    corrected = (
+        f"corrected to the Boltzmann limit for hard disks at alpha {min(table['alpha']):g}-"
+        f"{max(table['alpha']):g}, L/L_c {min(table['L_over_Lc']):g}-"
+        f"{max(table['L_over_Lc']):g}; elsewhere discretisation bias bound "
+        if _corrects(f)
+        else "discretisation bias bound "
+    )
     return (
         f"{fidelity}: cells {f['cell_size']:.3g} lambda, dt {f['dt']:g} mean free times, "
-        f"{f['per_cell']:g} per cell, {f['seeds']} seed(s); discretisation bias bound "
+        f"{f['per_cell']:g} per cell, {f['seeds']} seed(s); "
+        + corrected
         + (bias if bias else "not calibrated")
     )
+
+
+def _corrects(fidelity: dict[str, Any]) -> bool:
+    """Whether the correction table was measured for this fidelity's discretisation."""
+    table = dsmc_calibration()["correction"]["discretisation"]
+    return all(fidelity[k] == v for k, v in table.items())
+
+
+#: Relative round-off in L/L_c of a scene built from it, at the correction table's edges.
+TABLE_EDGE_RTOL = 1e-9
+
+
+def dsmc_correction(scene: Scene, fidelity: str) -> dict[str, tuple[float, float]] | None:
+    """The relative bias ``b`` of a DSMC fidelity at ``scene`` and the bound of its
+    error, per observable that has one (the answer is ``Q / (1 + b)``), or None where
+    the table (``studies/fig4_7_dsmc.py correct``) does not cover the scene or the
+    fidelity's discretisation.
+
+    Inside the table's grid ``b`` is interpolated bilinearly in alpha and L/L_c; its
+    bound is the largest of the cell's corners plus the largest difference between a
+    corner's ``b`` and the interpolated one (the interpolation's uncertainty)."""
+    table = dsmc_calibration()["correction"]
+    if not _corrects(dsmc_calibration()["fidelities"][fidelity]) or scene.dim != table["dim"]:
+        return None
+    alphas, ratios = np.array(table["alpha"]), np.array(table["L_over_Lc"])
+    a, r = scene.alpha, scene.ratio()
+    if not (alphas[0] <= a <= alphas[-1]):
+        return None
+    if not (ratios[0] * (1 - TABLE_EDGE_RTOL) <= r <= ratios[-1] * (1 + TABLE_EDGE_RTOL)):
+        return None
+    r = float(np.clip(r, ratios[0], ratios[-1]))  # a box's L/L_c carries round-off
+    i = int(np.clip(np.searchsorted(alphas, a) - 1, 0, alphas.size - 2))
+    j = int(np.clip(np.searchsorted(ratios, r) - 1, 0, ratios.size - 2))
+    u = (a - alphas[i]) / (alphas[i + 1] - alphas[i])
+    v = (r - ratios[j]) / (ratios[j + 1] - ratios[j])
+    weights = {(0, 0): (1 - u) * (1 - v), (1, 0): u * (1 - v), (0, 1): (1 - u) * v, (1, 1): u * v}
+    out = {}
+    for key, grid in table["bias"].items():
+        corners = {
+            c: (grid[i + c[0]][j + c[1]], table["bias_error"][key][i + c[0]][j + c[1]])
+            for c, w in weights.items()
+            if w > 0
+        }
+        if any(b is None for b, _ in corners.values()):
+            return None
+        b = sum(weights[c] * cb for c, (cb, _) in corners.items())
+        spread = max(abs(cb - b) for cb, _ in corners.values())
+        out[key] = (b, max(ce for _, ce in corners.values()) + spread)
+    return out
 
 
 @dataclass(frozen=True)
@@ -311,11 +373,15 @@ def dsmc_plan(
 ) -> DSMCPlan:
     """Plan a DSMC answer: seeds ``(per-seed error / (rtol - bias))^2`` (at least
     :data:`DSMC_MIN_SEEDS` for an rtol request; the fidelity's own without one) and the
-    expected wall time from the calibrated speed.  Raises ValueError (a reason) when the
-    fidelity's bias alone exceeds rtol."""
+    expected wall time from the calibrated speed.  ``bias`` is the error bound of the
+    correction to the Boltzmann limit where :func:`dsmc_correction` covers the scene,
+    the fidelity's bias bound elsewhere.  Raises ValueError (a reason) when it alone
+    exceeds rtol."""
     cal = dsmc_calibration()
     f = cal["fidelities"][fidelity]
     bias = {k: float(f["bias"].get(k, math.nan)) for k in observables}
+    bias.update({k: e for k, (_, e) in (dsmc_correction(scene, fidelity) or {}).items()})
+    bias = {k: bias[k] for k in observables}
     seeds = int(f["seeds"])
     if rtol is not None:
         unknown = [k for k in observables if not math.isfinite(bias[k])]
@@ -377,10 +443,15 @@ def _run_dsmc(
     if not res.success:
         raise RuntimeError(res.message)
     values = {k: v for k, v in res.values.items() if isinstance(v, float)}
-    bias = f["bias"]
-    errors = {
-        k: float(res.errors[k]) + float(bias.get(k, math.nan)) * abs(values[k]) for k in values
-    }
+    correction = dsmc_correction(scene, fidelity) or {}
+    errors = {}
+    for k, v in values.items():
+        if k in correction:
+            b, bound = correction[k]
+            values[k] = v / (1 + b)
+            errors[k] = float(res.errors[k]) / (1 + b) + bound * abs(values[k])
+        else:
+            errors[k] = float(res.errors[k]) + float(f["bias"].get(k, math.nan)) * abs(v)
     return values, errors, res
 
 
