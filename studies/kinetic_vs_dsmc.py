@@ -2,11 +2,13 @@
 
 The Shakhov and BGK models (:mod:`ns_granular.kinetic`) at points in L/L_c at
 alpha 0.9, 0.95 and 0.97 (hard disks), each point with its numerical error; Figs. 4-7
-with the DSMC's points (``docs/data/shear_sweep.nc``, ``studies/fig4_7_dsmc.py``) and
-Navier-Stokes; the table of the kinetic models against the DSMC at the 15 sweep points
-(A_n, A_T, omega~, the cooling ratio; a_xx from ``docs/data/normal_stress_dsmc.nc``), in
-percent and in the DSMC's standard errors; and ``solve``'s model error of the kinetic
-model (``src/ns_granular/data/kinetic_vs_dsmc.json``).
+with the DSMC's points corrected to the Boltzmann limit
+(``docs/data/shear_sweep_corrected.nc``, ``studies/fig4_7_dsmc.py correct``) and
+Navier-Stokes; the table of the kinetic models against the corrected DSMC at the 15
+sweep points (A_n, A_T, omega~, the cooling ratio; a_xx from
+``docs/data/normal_stress_dsmc.nc``), in percent and in the DSMC's error bounds; and
+``solve``'s model error of the kinetic model
+(``src/ns_granular/data/kinetic_vs_dsmc.json``).
 
 Steps (``compute`` writes one file per point and skips those that exist)::
 
@@ -37,7 +39,7 @@ logger = logging.getLogger(__name__)
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "data"
 OUT_DIR = DATA / "kinetic"
-SWEEP = DATA / "shear_sweep.nc"
+SWEEP = DATA / "shear_sweep_corrected.nc"
 NORMAL_STRESS = DATA / "normal_stress_dsmc.nc"
 MODEL_ERROR = ROOT / "src" / "ns_granular" / "data" / "kinetic_vs_dsmc.json"
 ALPHAS = (0.9, 0.95, 0.97)
@@ -45,9 +47,6 @@ MODELS = ("shakhov", "bgk")
 RATIOS = (1.05, 1.1, 1.15, 1.2, 1.275, 1.35, 1.5)
 SWEEP_RATIOS = (1.05, 1.1, 1.2, 1.35, 1.5)
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
-#: The DSMC's discretisation-bias bound of its production setting, relative
-#: (``src/ns_granular/data/ns_vs_dsmc.json``, from the convergence study).
-BIAS_SOURCE = ROOT / "src" / "ns_granular" / "data" / "ns_vs_dsmc.json"
 LIMITS = DATA / "boltzmann_limits.json"
 
 
@@ -108,7 +107,8 @@ def dsmc_a_xx() -> dict[tuple[float, float], tuple[float, float]]:
 
 
 def comparison(branches: dict, model: str) -> list[dict]:
-    """Kinetic against DSMC at the sweep points: relative differences and sigmas."""
+    """Kinetic against the corrected DSMC at the sweep points: relative differences and
+    differences in units of the DSMC's error bound (a_xx: of its standard error)."""
     sweep = read_dataset(SWEEP)
     axx = dsmc_a_xx()
     rows = []
@@ -123,33 +123,36 @@ def comparison(branches: dict, model: str) -> list[dict]:
             k = kin.sel(L_over_Lc=R)
             row: dict = {"alpha": alpha, "L_over_Lc": R, "seeds": int(p["dsmc_A_n_count"])}
             pairs = {
-                key: (float(p[f"dsmc_{key}_mean"]), float(p[f"dsmc_{key}_sem"])) for key in KEYS
+                key: (float(p[f"dsmc_{key}_corrected"]), float(p[f"dsmc_{key}_corrected_error"]))
+                for key in KEYS
             }
             if (round(alpha, 4), round(R, 4)) in axx:
                 pairs["a_xx"] = axx[(round(alpha, 4), round(R, 4))]
-            for key, (mean, sem) in pairs.items():
+            for key, (mean, error) in pairs.items():
                 value = float(k[key])
                 row[key] = {
                     "kinetic": value,
                     "kinetic_error": float(k[f"{key}_error"]),
                     "dsmc": mean,
-                    "dsmc_sem": sem,
+                    "dsmc_error": error,
                     "percent": 100 * (value / mean - 1),
-                    "sigma": (value - mean) / sem if sem > 0 else math.nan,
+                    "in_errors": (value - mean) / error if error > 0 else math.nan,
                 }
             rows.append(row)
     return rows
 
 
 def table(branches: dict) -> list[str]:
-    """Markdown: each model against the DSMC, in percent and in sigma."""
+    """Markdown: each model against the DSMC, in percent and in the DSMC's errors."""
     lines = []
     for model in MODELS:
         rows = comparison(branches, model)
         if not rows:
             continue
         lines += [
-            f"\n{model} against the DSMC (kinetic / DSMC - 1 in percent; in DSMC sigma)\n",
+            f"\n{model} against the DSMC at the Boltzmann limit (kinetic / DSMC - 1 in "
+            "percent; in the DSMC's error bounds; a_xx: production DSMC, in its standard "
+            "errors)\n",
             "| alpha | L/L_c | " + " | ".join(KEYS) + " | a_xx |",
             "|---|---|" + "---|" * (len(KEYS) + 1),
         ]
@@ -157,7 +160,7 @@ def table(branches: dict) -> list[str]:
             cells = []
             for key in (*KEYS, "a_xx"):
                 c = r.get(key)
-                cells.append("" if c is None else f"{c['percent']:+.1f}% ({c['sigma']:+.1f})")
+                cells.append("" if c is None else f"{c['percent']:+.1f}% ({c['in_errors']:+.1f})")
             lines.append(f"| {r['alpha']:g} | {r['L_over_Lc']:g} | " + " | ".join(cells) + " |")
     return lines
 
@@ -204,18 +207,16 @@ def limit_table(branches: dict) -> list[str]:
 
 
 def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov") -> dict:
-    """``solve``'s model error of the kinetic model: |kinetic/DSMC - 1| + 2 sem/|DSMC| +
-    the DSMC's bias bound, per sweep point; for a_xx, whose DSMC bias is not bounded,
-    |kinetic/limit - 1| + 2 error/|limit| where the Boltzmann limit is known."""
-    bias = json.loads(BIAS_SOURCE.read_text())["bias"]
+    """``solve``'s model error of the kinetic model: |kinetic/DSMC - 1| + the corrected
+    DSMC's relative error bound, per sweep point; for a_xx, whose DSMC bias is not
+    bounded, |kinetic/limit - 1| + 2 error/|limit| where the Boltzmann limit is known."""
     limits = boltzmann_limits()
     points = []
     for r in comparison(branches, model):
         rel = {
-            key: abs(r[key]["percent"]) / 100 + 2 * r[key]["dsmc_sem"] / abs(r[key]["dsmc"])
-            + bias[key]
+            key: abs(r[key]["percent"]) / 100 + r[key]["dsmc_error"] / abs(r[key]["dsmc"])
             for key in KEYS
-        }  # fmt: skip
+        }
         diff = {key: r[key]["percent"] / 100 for key in KEYS}
         fits = limits.get((r["alpha"], r["L_over_Lc"]))
         if fits is not None:
@@ -239,14 +240,14 @@ def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov")
     payload = {
         "description": (
             f"Model error of the kinetic model ({model}, default grid) against the DSMC "
-            "free shear state of the sweep (cells lambda/4, dt 0.1, 10 per cell): "
-            "relative_error = |kinetic/DSMC - 1| + 2 sem/|DSMC| + the DSMC's "
-            "discretisation-bias bound; a_xx, where the DSMC's Boltzmann limit is known: "
+            "free shear state of the sweep (cells lambda/4, dt 0.1, 10 per cell) corrected "
+            "to its Boltzmann limit (studies/fig4_7_dsmc.py correct): relative_error = "
+            "|kinetic/DSMC - 1| + the DSMC's relative error bound; a_xx, where the DSMC's "
+            "Boltzmann limit is known: "
             "|kinetic/limit - 1| + 2 error/|limit| (the limit's error covering its check "
             "setting where it ran); relative_difference = "
             "kinetic/DSMC - 1 (a_xx: kinetic/limit - 1)."
         ),
-        "bias": bias,
         **provenance("python studies/kinetic_vs_dsmc.py model-error"),
         "points": points,
     }
