@@ -98,8 +98,16 @@ def _linear_run(R: float, field: str, s_max: float, scheme: str = "fd2", initial
     return cfg, evolve(cfg)
 
 
-@pytest.mark.parametrize("scheme", sorted(LINEAR_GRID))
-@pytest.mark.parametrize("R", [0.9, 1.1])
+# each scheme on a decaying and on a growing mode by default; the other pairing is slow
+@pytest.mark.parametrize(
+    ("R", "scheme"),
+    [
+        (0.9, "fd2"),
+        (1.1, "spectral"),
+        pytest.param(0.9, "spectral", marks=pytest.mark.slow),
+        pytest.param(1.1, "fd2", marks=pytest.mark.slow),
+    ],
+)
 def test_transverse_mode_linear_rate(R: float, scheme: str) -> None:
     """A small u_y mode grows or decays at zeta* - eta* k^2 / 2 to 1% (design notes)."""
     cfg, res = _linear_run(R, "uy", 100.0, scheme)
@@ -113,7 +121,7 @@ def test_transverse_mode_linear_rate(R: float, scheme: str) -> None:
     assert measured == pytest.approx(expected, rel=0.01)
 
 
-@pytest.mark.parametrize("scheme", sorted(LINEAR_GRID))
+@pytest.mark.parametrize("scheme", ["fd2", pytest.param("spectral", marks=pytest.mark.slow)])
 def test_longitudinal_mode_linear_rate(scheme: str) -> None:
     """An eigenvector of the longitudinal operator evolves at its eigenvalue (1%)."""
     R = 1.1

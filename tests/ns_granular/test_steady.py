@@ -35,7 +35,7 @@ def _fd2(R: float, alpha: float = 0.95, dim: int = 2, grid: int = 64, **kw) -> S
     [
         (1.1, 2, "fd2", 64),
         pytest.param(1.2, 2, "fd2", 64, marks=pytest.mark.slow),
-        (1.2, 3, "fd2", 64),
+        pytest.param(1.2, 3, "fd2", 64, marks=pytest.mark.slow),
         (1.2, 3, "spectral", 17),
     ],
 )
