@@ -1,13 +1,13 @@
 """Figs. 4-7 with DSMC points: A_n, A_T, omega~ and the cooling ratio against L/L_c.
 
 The DSMC free shear state (:mod:`dsmc.shear`, the theory start, cells lambda/4,
-dt 0.1 mean free times, 10 particles per cell, 2 seeds per point) for alpha = 0.9 and
-0.95 (0.97 where time allowed), hard disks, beside 1D Navier-Stokes (Newton), the
-paper's theory and the weakly nonlinear theory.
+dt 0.1 mean free times, 10 particles per cell, 4 seeds per point) for alpha = 0.9,
+0.95 and 0.97, hard disks, corrected to the Boltzmann limit (:func:`correct`), beside
+1D Navier-Stokes (Newton), the paper's theory and the weakly nonlinear theory.
 
 Steps (each resumable; ``compute`` skips finished members and resumes started ones):
 
-    python studies/fig4_7_dsmc.py compute --alpha 0.9 0.95 --workers 2     # ~1 CPU hour
+    python studies/fig4_7_dsmc.py compute --alpha 0.9 0.95 0.97 --seeds 4   # ~7 CPU hours
     python studies/fig4_7_dsmc.py merge                                     # seconds
     python studies/fig4_7_dsmc.py correct     # to the Boltzmann limit (~10 s)
     python studies/fig4_7_dsmc.py plot --out docs/figures                   # seconds
@@ -18,7 +18,10 @@ Steps (each resumable; ``compute`` skips finished members and resumes started on
     python studies/fig4_7_dsmc.py speed             # its speeds only, re-measured (~1.5 min)
 
 Data: ``docs/data/shear_sweep/members/*.nc`` (one small file per DSMC run, committed),
-merged into ``docs/data/shear_sweep.nc``; checkpoints of unfinished runs lie in
+merged into ``docs/data/shear_sweep.nc`` and corrected to the Boltzmann limit of
+``docs/data/boltzmann_limits.json`` (``studies/dsmc_boltzmann_limit.py limits``) in
+``docs/data/shear_sweep_corrected.nc``, which ``plot``, ``table``, ``lc``,
+``model-error`` and ``calibrate`` read; checkpoints of unfinished runs lie in
 ``docs/data/shear_sweep/checkpoints`` (not committed).  Runtime per member on one
 core of the development machine: 1-6 minutes at alpha 0.9, 4-20 at 0.95.
 """

@@ -145,7 +145,7 @@ def test_dsmc_plan_seeds_bias_and_budget() -> None:
         with pytest.raises(ValueError, match="bias of A_T"):
             dsmc_plan(scene, "default", 0.5 * bias, ("A_T",))
     with pytest.raises(SolveRefused, match=r"dsmc: needs about .* min .* over the 60 s budget"):
-        solve(FIG1, rtol=0.1, observables=("A_T",), budget_s=60)
+        solve(FIG1, rtol=0.1, observables=("A_T",), budget_s=60, model="dsmc")
     with pytest.raises(SolveRefused, match="not calibrated"):
         solve(FIG1, rtol=0.1, observables=("A_T",), model="dsmc", fidelity="accurate")
 
@@ -322,21 +322,20 @@ def test_evolve_reaches_the_state_next_to_threshold() -> None:
     assert abs(r.values["A_n"] - newton) <= r.numerical_errors["A_n"]
 
 
-def test_dsmc_answer_is_corrected_to_the_boltzmann_limit(monkeypatch) -> None:
+def test_dsmc_answer_is_corrected_to_the_boltzmann_limit() -> None:
     """Inside the correction table the DSMC's answer is the production value over
-    1 + b, its error the standard error over 1 + b plus the correction's bound (here
-    with a stand-in for the run, whose values and errors are given)."""
-    from types import SimpleNamespace
-
-    import dsmc.shear
-    from ns_granular.app.solve import _run_dsmc, dsmc_plan
+    1 + b, its error the standard error over 1 + b plus the correction's bound;
+    outside it the value stays and the bias bound is added."""
+    from ns_granular.app.solve import dsmc_answer
 
     raw = {"A_n": 0.07, "A_T": 0.09, "omega_tilde": 1.0, "cooling_ratio": 0.66}
     stderr = {k: 0.01 * v for k, v in raw.items()}
-    fake = SimpleNamespace(success=True, values=dict(raw), errors=stderr, message="")
-    monkeypatch.setattr(dsmc.shear, "measure_shear", lambda *a, **k: fake)
-    plan = dsmc_plan(FIG1, "default", None, tuple(raw))
-    values, errors, _ = _run_dsmc(FIG1, "default", plan, budget_s=1e6)
+    values, errors = dsmc_answer(FIG1, "default", raw, stderr)
     for k, (b, bound) in dsmc_correction(FIG1, "default").items():
         assert values[k] == pytest.approx(raw[k] / (1 + b), rel=1e-12)
         assert errors[k] == pytest.approx(stderr[k] / (1 + b) + bound * values[k], rel=1e-12)
+    bias = dsmc_calibration()["fidelities"]["default"]["bias"]
+    values, errors = dsmc_answer(Scene(0.8, 2, L_over_Lc=1.2), "default", raw, stderr)
+    assert values == raw
+    for k in raw:
+        assert errors[k] == pytest.approx(stderr[k] + bias[k] * raw[k], rel=1e-12)

@@ -442,17 +442,33 @@ def _run_dsmc(
     )
     if not res.success:
         raise RuntimeError(res.message)
-    values = {k: v for k, v in res.values.items() if isinstance(v, float)}
+    raw = {k: v for k, v in res.values.items() if isinstance(v, float)}
+    values, errors = dsmc_answer(scene, fidelity, raw, {k: res.errors[k] for k in raw})
+    return values, errors, res
+
+
+def dsmc_answer(
+    scene: Scene, fidelity: str, values: dict[str, float], stderr: dict[str, float]
+) -> tuple[dict[str, float], dict[str, float]]:
+    """A DSMC run's values and numerical errors as ``solve`` reports them.
+
+    Where :func:`dsmc_correction` covers the scene a value ``Q`` becomes
+    ``Q / (1 + b)``, its error the standard error over ``1 + b`` plus the correction's
+    bound times the corrected value; elsewhere the value stays and its error is the
+    standard error plus the fidelity's bias bound times the value (NaN where none is
+    calibrated)."""
+    bias = dsmc_calibration()["fidelities"][fidelity]["bias"]
     correction = dsmc_correction(scene, fidelity) or {}
-    errors = {}
+    out, errors = {}, {}
     for k, v in values.items():
         if k in correction:
             b, bound = correction[k]
-            values[k] = v / (1 + b)
-            errors[k] = float(res.errors[k]) / (1 + b) + bound * abs(values[k])
+            out[k] = v / (1 + b)
+            errors[k] = float(stderr[k]) / (1 + b) + bound * abs(out[k])
         else:
-            errors[k] = float(res.errors[k]) + float(f["bias"].get(k, math.nan)) * abs(v)
-    return values, errors, res
+            out[k] = v
+            errors[k] = float(stderr[k]) + float(bias.get(k, math.nan)) * abs(v)
+    return out, errors
 
 
 # ------------------------------------------------------------------ running a model
