@@ -44,9 +44,10 @@ SCENES = {
     "alpha0.9_R1.3": {"alpha": 0.9, "L_over_Lc": 1.3},
     "alpha0.99_R1.05": {"alpha": 0.99, "L_over_Lc": 1.05},
 }
-#: The DSMC's A_n where it was measured: the sweep (studies/fig4_7_dsmc.py) or the
-#: one-seed run at the Fig. 1 box (accurate defaults).
-SWEEP = Path(__file__).resolve().parents[1] / "docs" / "data" / "shear_sweep.nc"
+#: The DSMC's A_n where it was measured: the sweep corrected to the Boltzmann limit
+#: (studies/fig4_7_dsmc.py correct) or the one-seed run at the Fig. 1 box (accurate
+#: defaults).
+SWEEP = Path(__file__).resolve().parents[1] / "docs" / "data" / "shear_sweep_corrected.nc"
 FIG1_DSMC_A_N = (0.0677, 0.0010)
 BUDGET_S = 120.0
 REFERENCE_GRID = 41
@@ -60,7 +61,8 @@ def _dsmc_reference(name: str, scene: Scene) -> tuple[float, float]:
         a, r = scene.alpha, scene.ratio()
         if a in ds["alpha"].values and np.any(np.isclose(ds["L_over_Lc"].values, r)):
             p = ds.sel(alpha=a).sel(L_over_Lc=r, method="nearest")
-            return float(p["dsmc_A_n_mean"]), float(p["dsmc_A_n_sem"])
+            # half the corrected value's error bound: the check allows two
+            return float(p["dsmc_A_n_corrected"]), 0.5 * float(p["dsmc_A_n_corrected_error"])
     return math.nan, math.nan
 
 
