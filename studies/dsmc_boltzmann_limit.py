@@ -25,6 +25,7 @@ sweep's (``docs/data/shear_sweep``).
     python studies/dsmc_boltzmann_limit.py table                 # the fit, as Markdown
     python studies/dsmc_boltzmann_limit.py summary               # biases, terms, NS
     python studies/dsmc_boltzmann_limit.py limits                # docs/data/boltzmann_limits.json
+    nice -n 19 python studies/dsmc_boltzmann_limit.py independent --compute  # ~20 min
 
 Runtime per member on one core: 1-10 minutes (0.25 to 2.25 times the production's
 particle-steps); the design at one point and seed, about 20 minutes.
@@ -63,6 +64,14 @@ CHECK = {"check_cells_0.125_per_cell_30": {"cell_size": 0.125, "per_cell": 30.0}
 #: where the correction of ``studies/fig4_7_dsmc.py correct`` is otherwise extrapolated
 POINTS = ((0.95, 1.2), (0.9, 1.2), (0.97, 1.2), (0.95, 1.1), (0.95, 1.5))
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "a_xx")
+#: The independent DSMC's conditions (plain NTC in cells lambda/2, dt 0.15 mean free
+#: times, the homogeneous start, alpha 0.9, a box outside the sweep), at three
+#: particle numbers per cell: does this code see that code's particle-number trend?
+INDEPENDENT_POINT = (0.9, 1.25)
+INDEPENDENT = {
+    f"independent_per_cell_{n}": {"cell_size": 0.5, "dt": 0.15, "per_cell": float(n)}
+    for n in (10, 25, 50)
+}
 
 
 def settings(name: str) -> dict[str, float]:
@@ -284,6 +293,49 @@ def summary(points=POINTS, root: Path = ROOT) -> list[str]:
     return lines
 
 
+def compute_independent(seeds: int = 1, root: Path = ROOT) -> None:
+    """The :data:`INDEPENDENT` members (resumable), fewest particles first."""
+    alpha, ratio = INDEPENDENT_POINT
+    for name, setting in INDEPENDENT.items():
+        cfg = SweepConfig("dsmc", (alpha,), (ratio,), seeds=seeds, initial="homogeneous", **setting)
+        logging.info("alpha %g, L/L_c %g: %s", alpha, ratio, name)
+        run_sweep(cfg, root / name, scheduler="serial", progress=True)
+
+
+def independent_table(root: Path = ROOT) -> list[str]:
+    """Markdown: the :data:`INDEPENDENT` members against the one at 10 per cell, in
+    percent, with the combined standard errors (seeds pooled per setting)."""
+    alpha, ratio = INDEPENDENT_POINT
+    rows = {}
+    for name, setting in INDEPENDENT.items():
+        try:
+            point = merge(root / name).sel(alpha=alpha, L_over_Lc=ratio)
+        except (ValueError, KeyError):
+            continue
+        means = {k: float(point[f"{k}_mean"]) for k in KEYS}
+        sems = {k: float(point[f"{k}_sem"]) for k in KEYS}
+        rows[setting["per_cell"]] = (means, sems, int(point["A_n_count"]))
+    if 10.0 not in rows:
+        return ["no member at 10 per cell yet"]
+    base, base_sem, _ = rows[10.0]
+    lines = [
+        f"alpha {alpha:g}, L/L_c {ratio:g}, cells lambda/2, dt 0.15, homogeneous start",
+        "| per cell | seeds | " + " | ".join(KEYS) + " |",
+        "|---|---|" + "---|" * len(KEYS),
+    ]
+    for n, (means, sems, count) in sorted(rows.items()):
+        cells = []
+        for k in KEYS:
+            if n == 10.0:
+                cells.append(f"{means[k]:.5g} +- {sems[k]:.2g}")
+                continue
+            rel = means[k] / base[k] - 1
+            err = np.hypot(sems[k] / base[k], means[k] * base_sem[k] / base[k] ** 2)
+            cells.append(f"{100 * rel:+.1f}% +- {100 * abs(err):.1f}%")
+        lines.append(f"| {n:g} | {count} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -299,6 +351,10 @@ def main(argv: list[str] | None = None) -> None:
     t.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
     sm = sub.add_parser("summary", help="the limits' errors, biases and NS differences")
     sm.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
+    ind = sub.add_parser("independent", help="the independent DSMC's conditions, as a table")
+    ind.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
+    ind.add_argument("--compute", action="store_true", help="run the members first (resumable)")
+    ind.add_argument("--seeds", type=int, default=1, help="seeds per setting (default 1)")
     lm = sub.add_parser("limits", help=f"fit and write the limits (default {LIMITS.name})")
     lm.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
     lm.add_argument("--out", type=Path, default=LIMITS, help="the JSON file to write")
@@ -308,6 +364,10 @@ def main(argv: list[str] | None = None) -> None:
         compute(args.seeds, design=not args.check_only, check=not args.no_check, root=args.root)
     elif args.step == "summary":
         print("\n".join(summary(root=args.root)))
+    elif args.step == "independent":
+        if args.compute:
+            compute_independent(args.seeds, root=args.root)
+        print("\n".join(independent_table(root=args.root)))
     elif args.step == "limits":
         write_limits(root=args.root, out=args.out)
     else:
