@@ -382,28 +382,7 @@ def correct(ds: xr.Dataset, limits_path: Path = LIMITS, bias: dict | None = None
                     rel = 2 * rel_sem + bias[k]
                     value[i, j], flag[i, j] = mean, 0
                 error[i, j] = rel * abs(value[i, j])
-        dims = ("alpha", "L_over_Lc")
-        out[f"dsmc_{k}_corrected"] = (dims, value, {"long_name": f"DSMC {k}, Boltzmann limit"})
-        out[f"dsmc_{k}_corrected_error"] = (
-            dims,
-            error,
-            {"long_name": f"bound of the error of dsmc_{k}_corrected"},
-        )
-        out[f"dsmc_{k}_bias"] = (
-            dims,
-            b_rel,
-            {"long_name": f"production setting's relative bias of {k}", "units": "1"},
-        )
-        out[f"dsmc_{k}_bias_error"] = (
-            dims,
-            b_err,
-            {"long_name": f"bound of the error of dsmc_{k}_bias", "units": "1"},
-        )
-        out[f"dsmc_{k}_to_limit"] = (
-            dims,
-            flag,
-            {"long_name": f"1: dsmc_{k}_corrected is corrected to the Boltzmann limit"},
-        )
+        _attach_correction(out, k, value, error, b_rel, b_err, flag)
     out.attrs.update(
         script="studies/fig4_7_dsmc.py correct",
         correction=(
@@ -412,7 +391,23 @@ def correct(ds: xr.Dataset, limits_path: Path = LIMITS, bias: dict | None = None
         ),
         bias_bound_uncorrected=json.dumps(bias),
     )
+    if shift is not None:  # -sigma: the production setting's relative shift of L_c
+        out.attrs["lc_shift"] = f"{-shift[0]:+.5f} +- {math.sqrt(shift[1]):.5f}"
     return out
+
+
+def _attach_correction(out: xr.Dataset, key: str, *arrays: np.ndarray) -> None:
+    """The corrected value, its bound, the bias, its bound and the flag of ``key``."""
+    dims = ("alpha", "L_over_Lc")
+    names = {
+        f"dsmc_{key}_corrected": (f"DSMC {key}, Boltzmann limit", {}),
+        f"dsmc_{key}_corrected_error": (f"bound of the error of dsmc_{key}_corrected", {}),
+        f"dsmc_{key}_bias": (f"production setting's relative bias of {key}", {"units": "1"}),
+        f"dsmc_{key}_bias_error": (f"bound of the error of dsmc_{key}_bias", {"units": "1"}),
+        f"dsmc_{key}_to_limit": (f"1: dsmc_{key}_corrected is corrected to the limit", {}),
+    }
+    for (name, (long_name, extra)), data in zip(names.items(), arrays, strict=True):
+        out[name] = (dims, data, {"long_name": long_name, **extra})
 
 
 MODEL_ERROR_JSON = (
