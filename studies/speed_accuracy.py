@@ -6,7 +6,8 @@ L/L_c = 1.3, and alpha 0.99 at L/L_c = 1.05.  For each model of
 error of A_n (numerical plus model, absolute) and the true error, measured against the
 most accurate description available:
 
-* the numerical part against Newton on 41 spectral points;
+* the numerical part against Newton on 41 spectral points (the kinetic model's against
+  itself on a finer grid);
 * for the theories, the whole claim (their model error against Navier-Stokes) against
   the same Newton solution;
 * the whole error against the DSMC where the DSMC measured the scene (the sweep's
@@ -27,6 +28,7 @@ import argparse
 import logging
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +39,7 @@ from ns_granular.app.plotting import save_figure
 from ns_granular.app.solve import FIDELITIES, MODELS, solve
 from ns_granular.core.io import read_dataset, write_dataset
 from ns_granular.core.scene import Scene
+from ns_granular.kinetic.steady import KineticConfig, solve_kinetic
 from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
 SCENES = {
@@ -51,6 +54,9 @@ SWEEP = Path(__file__).resolve().parents[1] / "docs" / "data" / "shear_sweep_cor
 FIG1_DSMC_A_N = (0.0677, 0.0010)
 BUDGET_S = 120.0
 REFERENCE_GRID = 41
+#: The kinetic reference: x points, velocity points added per axis, cut-off added
+#: (thermal speeds) to the default grid.
+KINETIC_REFINEMENT = (21, 12, 1.5)
 
 
 def _dsmc_reference(name: str, scene: Scene) -> tuple[float, float]:
@@ -66,11 +72,22 @@ def _dsmc_reference(name: str, scene: Scene) -> tuple[float, float]:
     return math.nan, math.nan
 
 
+def _kinetic_reference(scene: Scene) -> float:
+    """A_n of the default kinetic model on a grid finer in x and v, with a larger
+    cut-off (:data:`KINETIC_REFINEMENT`)."""
+    base = KineticConfig(scene, estimate_error=False)
+    assert base.nv is not None and base.c_max is not None  # resolved by the config
+    nx, more_v, more_c = KINETIC_REFINEMENT
+    fine = replace(base, nx=nx, nv=base.nv + more_v, c_max=base.c_max + more_c)
+    return float(solve_kinetic(fine).values["A_n"])
+
+
 def compute(scenes=SCENES, models=tuple(MODELS), fidelities=FIDELITIES) -> xr.Dataset:
     rows = []
     for name, spec in scenes.items():
         scene = Scene(spec["alpha"], 2, L=spec.get("L"), L_over_Lc=spec.get("L_over_Lc"))
         ref = solve_steady(SteadyConfig(scene, grid=REFERENCE_GRID)).values["A_n"]
+        kinetic_ref = _kinetic_reference(scene) if "kinetic" in models else math.nan
         dsmc, dsmc_err = _dsmc_reference(name, scene)
         for model in models:
             for fid in fidelities:
@@ -86,7 +103,9 @@ def compute(scenes=SCENES, models=tuple(MODELS), fidelities=FIDELITIES) -> xr.Da
                 v = float(res.values["A_n"])
                 num, mod = res.numerical_errors["A_n"], res.model_errors["A_n"]
                 theory = model in ("paper", "wnl")
-                true_num = abs(v - ref) if model not in ("paper", "wnl", "dsmc") else math.nan
+                # each model's numerical error against its own equations' finer solution
+                own = {"paper": math.nan, "wnl": math.nan, "dsmc": math.nan}
+                true_num = abs(v - {**own, "kinetic": kinetic_ref}.get(model, ref))
                 true_ns = abs(v - ref) if theory else math.nan
                 true_total = abs(v - dsmc) if math.isfinite(dsmc) else math.nan
                 rows.append(
@@ -152,7 +171,7 @@ def plot(ds: xr.Dataset, png: Path) -> Path:
     # one time axis for all scenes: comparable panels, and decade ticks even where a
     # scene's times span less than a decade
     axes = fig.subplots(1, 3, sharex=True, sharey=True)
-    markers = dict(zip(MODELS, "osD^v*", strict=False))
+    markers = dict(zip(MODELS, "osD^v*P", strict=True))
     for ax, name in zip(axes, SCENES, strict=True):
         sel = ds["scene"].values == name
         for model in MODELS:

@@ -329,9 +329,11 @@ def test_dsmc_boltzmann_limit_study_reads_its_members(capsys: pytest.CaptureFixt
     study = _load("dsmc_boltzmann_limit")
     study.main(["table"])
     study.main(["summary"])
+    study.main(["independent"])
     out = capsys.readouterr().out
     assert "| 0.95 | 1.2 | A_n |" in out
     assert "alpha 0.95, L/L_c 1.2:" in out and "NS - limit" in out
+    assert re.search(r"\| 50 \| \d+ \| [+-]\d", out)  # against the 10-per-cell member
 
 
 def test_dsmc_sbt_study(
