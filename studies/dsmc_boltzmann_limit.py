@@ -25,7 +25,8 @@ sweep's (``docs/data/shear_sweep``).
     python studies/dsmc_boltzmann_limit.py table                 # the fit, as Markdown
     python studies/dsmc_boltzmann_limit.py summary               # biases, terms, NS
     python studies/dsmc_boltzmann_limit.py limits                # docs/data/boltzmann_limits.json
-    nice -n 19 python studies/dsmc_boltzmann_limit.py independent --compute  # ~20 min
+    nice -n 19 python studies/dsmc_boltzmann_limit.py independent --compute --seeds 8  # ~30 min
+    nice -n 19 python studies/dsmc_boltzmann_limit.py independent --compute --seeds 6 --settled
 
 Runtime per member on one core: 1-10 minutes (0.25 to 2.25 times the production's
 particle-steps); the design at one point and seed, about 20 minutes.
@@ -71,6 +72,15 @@ INDEPENDENT_POINT = (0.9, 1.25)
 INDEPENDENT = {
     f"independent_per_cell_{n}": {"cell_size": 0.5, "dt": 0.15, "per_cell": float(n)}
     for n in (10, 25, 50)
+}
+#: The same with the window started 400 collisions per particle after the shear label:
+#: from the homogeneous start the label comes while the flow still grows (omega~ reaches
+#: its plateau about 300 later), so the default settle averages over part of the growth
+#: in some seeds
+SETTLED_TAU = 400.0
+INDEPENDENT_SETTLED = {
+    f"independent_settled_per_cell_{n}": {**v, "settle": SETTLED_TAU}
+    for n, v in zip((10, 25, 50), INDEPENDENT.values(), strict=True)
 }
 
 
@@ -293,21 +303,24 @@ def summary(points=POINTS, root: Path = ROOT) -> list[str]:
     return lines
 
 
-def compute_independent(seeds: int = 1, root: Path = ROOT) -> None:
-    """The :data:`INDEPENDENT` members (resumable), fewest particles first."""
+def compute_independent(seeds: int = 1, root: Path = ROOT, *, settled: bool = False) -> None:
+    """The :data:`INDEPENDENT` (or :data:`INDEPENDENT_SETTLED`) members (resumable),
+    fewest particles first."""
     alpha, ratio = INDEPENDENT_POINT
-    for name, setting in INDEPENDENT.items():
+    for name, setting in (INDEPENDENT_SETTLED if settled else INDEPENDENT).items():
         cfg = SweepConfig("dsmc", (alpha,), (ratio,), seeds=seeds, initial="homogeneous", **setting)
         logging.info("alpha %g, L/L_c %g: %s", alpha, ratio, name)
         run_sweep(cfg, root / name, scheduler="serial", progress=True)
 
 
-def independent_table(root: Path = ROOT) -> list[str]:
-    """Markdown: the :data:`INDEPENDENT` members against the one at 10 per cell, in
-    percent, with the combined standard errors (seeds pooled per setting)."""
+def independent_table(root: Path = ROOT, *, settled: bool = False) -> list[str]:
+    """Markdown: the :data:`INDEPENDENT` (or :data:`INDEPENDENT_SETTLED`) members
+    against those at 10 per cell, in percent, with the combined standard errors (seeds
+    pooled per setting)."""
     alpha, ratio = INDEPENDENT_POINT
     rows = {}
-    for name, setting in INDEPENDENT.items():
+    settings_ = INDEPENDENT_SETTLED if settled else INDEPENDENT
+    for name, setting in settings_.items():
         try:
             point = merge(root / name).sel(alpha=alpha, L_over_Lc=ratio)
         except (ValueError, KeyError):
@@ -319,7 +332,8 @@ def independent_table(root: Path = ROOT) -> list[str]:
         return ["no member at 10 per cell yet"]
     base, base_sem, _ = rows[10.0]
     lines = [
-        f"alpha {alpha:g}, L/L_c {ratio:g}, cells lambda/2, dt 0.15, homogeneous start",
+        f"alpha {alpha:g}, L/L_c {ratio:g}, cells lambda/2, dt 0.15, homogeneous start"
+        + (f", window {SETTLED_TAU:g} after the shear label" if settled else ""),
         "| per cell | seeds | " + " | ".join(KEYS) + " |",
         "|---|---|" + "---|" * len(KEYS),
     ]
@@ -355,6 +369,9 @@ def main(argv: list[str] | None = None) -> None:
     ind.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
     ind.add_argument("--compute", action="store_true", help="run the members first (resumable)")
     ind.add_argument("--seeds", type=int, default=1, help="seeds per setting (default 1)")
+    ind.add_argument(
+        "--settled", action="store_true", help=f"start the window {SETTLED_TAU:g} after the label"
+    )
     lm = sub.add_parser("limits", help=f"fit and write the limits (default {LIMITS.name})")
     lm.add_argument("--root", type=Path, default=ROOT, help="where the settings' sweeps live")
     lm.add_argument("--out", type=Path, default=LIMITS, help="the JSON file to write")
@@ -366,8 +383,8 @@ def main(argv: list[str] | None = None) -> None:
         print("\n".join(summary(root=args.root)))
     elif args.step == "independent":
         if args.compute:
-            compute_independent(args.seeds, root=args.root)
-        print("\n".join(independent_table(root=args.root)))
+            compute_independent(args.seeds, root=args.root, settled=args.settled)
+        print("\n".join(independent_table(root=args.root, settled=args.settled)))
     elif args.step == "limits":
         write_limits(root=args.root, out=args.out)
     else:
