@@ -144,23 +144,29 @@ def test_evolve_rejects_bad_alpha(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_run_main_job(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
-    """The main job on the default scene writes netCDF + PNG and agrees with theory to 5%."""
+    """The main job on the default scene writes netCDF + PNG and agrees with theory to
+    5%; what its text says of itself comes from the run (the grid it ran on)."""
+    from ns_granular.core.io import read_dataset
+    from ns_granular.core.theory import free_shear_state
+
+    assert main(["run", "--grid", "15", "--out-dir", str(tmp_path), "--no-dsmc"]) == 0
+    out = capsys.readouterr().out
+    assert "spectral scheme on 15 points" in out and "DSMC (" not in out
+    assert (tmp_path / "profiles.png").exists()
+    ds = read_dataset(tmp_path / "run.nc")
+    assert ds.attrs["converged"] == 1 and ds.attrs["grid"] == 15
+    theory = free_shear_state(0.95, 2, L=float(ds.attrs["L"]))
+    assert float(ds["A_n"].values[-1]) == pytest.approx(theory.A, rel=0.05)
+
+
+def test_run_json(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``run --json`` prints the run's values beside the theory's (one JSON object)."""
     argv = ["run", "--grid", "15", "--out-dir", str(tmp_path), "--json", "--no-dsmc"]
     assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)
-    assert (tmp_path / "run.nc").exists() and (tmp_path / "profiles.png").exists()
     assert res["converged"] is True
     assert res["A_n"] == pytest.approx(res["theory"]["A_n"], rel=0.05)
     assert "dsmc" not in res
-
-
-def test_run_text_names_the_grid_it_ran(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
-    """What ``run`` says of itself comes from the run: its scheme's default grid."""
-    from ns_granular.navier_stokes.schemes import get_scheme
-
-    assert main(["run", "--out-dir", str(tmp_path), "--no-dsmc"]) == 0
-    out = capsys.readouterr().out
-    assert f"spectral scheme on {get_scheme('spectral').default_grid} points" in out
 
 
 @pytest.mark.slow
