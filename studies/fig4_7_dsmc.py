@@ -384,7 +384,7 @@ def correct(ds: xr.Dataset, limits_path: Path = LIMITS, bias: dict | None = None
                 error[i, j] = rel * abs(value[i, j])
         _attach_correction(out, k, value, error, b_rel, b_err, flag)
     out.attrs.update(
-        script="studies/fig4_7_dsmc.py correct",
+        **provenance("python studies/fig4_7_dsmc.py correct"),
         correction=(
             "b = m(alpha) + sigma d ln Q/d ln(L/L_c) fitted to the production bias at the "
             f"Boltzmann-limit points of {limits_path.name}; errors are bounds"
