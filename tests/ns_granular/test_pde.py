@@ -46,6 +46,28 @@ def test_numpy_and_numba_rhs_agree(cls, dim, grid_dim, scheme, rng) -> None:
     eq.check_rhs_consistency(rhs, state, tol=RHS_AGREEMENT)  # py-pde's own check
 
 
+def test_equal_models_share_their_compiled_rhs(rng) -> None:
+    """A model equal in kernel, grid, box and parameters reuses the compiled functions
+    (a repeated run compiles nothing of its own); one that differs in any of them gets
+    its own, which computes its own rate."""
+    grid = make_grid(17.0, 25, 1)
+    state = _random_state(grid, rng)
+    first = GranularNS1D(0.8, 2).make_compiled(state)
+    assert GranularNS1D(0.8, 2).make_compiled(state) == first
+    others = [
+        GranularNS1D(0.9, 2),
+        GranularNS1D(0.8, 3),
+        GranularNS1D(0.8, 2, scheme="spectral"),
+    ]
+    for eq in others:
+        rhs, _ = eq.make_compiled(state)
+        assert rhs is not first[0]
+        ref = eq.evolution_rate(state).data
+        np.testing.assert_allclose(rhs(state.data, 0.0), ref, rtol=0, atol=RHS_AGREEMENT)
+    longer = _random_state(make_grid(19.0, 25, 1), rng)
+    assert GranularNS1D(0.8, 2).make_compiled(longer)[0] is not first[0]
+
+
 @pytest.mark.parametrize("scheme", sorted(SCHEMES))
 @pytest.mark.parametrize(("cls", "dim", "grid_dim"), [(GranularNS1D, 3, 1), (GranularNS2D, 2, 2)])
 def test_hcs_is_exact_steady_state(cls, dim, grid_dim, scheme) -> None:

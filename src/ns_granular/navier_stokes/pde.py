@@ -43,6 +43,7 @@ arrays for any box size) are what other modules (the Newton solver) build on;
 
 from __future__ import annotations
 
+import functools
 from typing import Any, ClassVar
 
 import numba as nb
@@ -66,8 +67,6 @@ __all__ = [
     "GranularNavierStokes",
     "make_grid",
 ]
-
-#: Order of the fields in the state :class:`~pde.FieldCollection` (the model's layout).
 
 
 def make_grid(l_M: float, n_points: int, grid_dim: int) -> CartesianGrid:
@@ -263,22 +262,36 @@ class GranularNavierStokes(PDEBase):
         params = self.kernel_params()
         nx = state.data.shape[1]
         ny = state.data.shape[2] if state.data.ndim == 3 else 1
-        kernel = self.scheme.kernel
+        return _compiled(self.scheme.kernel, nx, ny, lx, ly, tuple(params.tolist()))
 
-        @nb.njit
-        def pde_rhs(state_data: NDArray[Any], t: float = 0.0) -> NDArray[Any]:
-            data = np.ascontiguousarray(state_data)
-            out = np.empty(data.shape)
-            kernel(data.reshape((4, nx, ny)), out.reshape((4, nx, ny)), lx, ly, params)
-            return out
 
-        @nb.njit
-        def beta(state_data: NDArray[Any]) -> float:
-            data = np.ascontiguousarray(state_data)
-            out = np.empty((4, nx, ny))
-            return kernel(data.reshape((4, nx, ny)), out, lx, ly, params)
+#: Compiled right-hand sides kept per process (a sweep's seeds share one scene).
+COMPILED_CACHE_SIZE = 64
 
-        return pde_rhs, beta
+
+@functools.lru_cache(maxsize=COMPILED_CACHE_SIZE)
+def _compiled(
+    kernel: Any, nx: int, ny: int, lx: float, ly: float, param_values: tuple[float, ...]
+) -> tuple[Any, Any]:
+    """``rhs`` and ``beta`` of :meth:`GranularNavierStokes.make_compiled`, one pair per
+    kernel, grid shape, box and parameters: numba freezes the captured values as
+    constants, so a new closure costs a full compilation and an equal one need not."""
+    params = np.array(param_values)
+
+    @nb.njit
+    def pde_rhs(state_data: NDArray[Any], t: float = 0.0) -> NDArray[Any]:
+        data = np.ascontiguousarray(state_data)
+        out = np.empty(data.shape)
+        kernel(data.reshape((4, nx, ny)), out.reshape((4, nx, ny)), lx, ly, params)
+        return out
+
+    @nb.njit
+    def beta(state_data: NDArray[Any]) -> float:
+        data = np.ascontiguousarray(state_data)
+        out = np.empty((4, nx, ny))
+        return kernel(data.reshape((4, nx, ny)), out, lx, ly, params)
+
+    return pde_rhs, beta
 
 
 class GranularNS1D(GranularNavierStokes):
