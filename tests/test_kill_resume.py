@@ -173,29 +173,45 @@ def test_local_cluster_equals_serial(tmp_path, straight_sweep) -> None:
         np.testing.assert_array_equal(ds[k].values, v, err_msg=k)
 
 
-def test_dsmc_shear_interrupted_without_checkpoint_says_how_to_resume(capsys) -> None:
+def test_dsmc_shear_interrupted_without_checkpoint_says_how_to_resume(capsys, monkeypatch) -> None:
     """Ctrl-C with no checkpoint file: the message says that none was written and how
     to ask for one, never to resume from nothing."""
-    import threading
-
+    from dsmc.core import DSMCSimulation
     from ns_granular.app.cli import main
 
-    # compile the run's kernels first, so that the interrupt lands in the run and not in
-    # numba's compilation (several seconds in a fresh clone, where nothing is written)
-    assert main([*SHEAR, "--tau-max", "2"]) == 3
-    capsys.readouterr()
-    args = [a if a != "150" else "5000" for a in SHEAR]  # a window that outlasts the timer
-    timer = threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
-    try:
-        code = main(args)
-    finally:
-        timer.cancel()
+    step = DSMCSimulation.step
+    calls = {"n": 0}
+
+    def step_then_interrupt(self):  # the signal arrives inside the run, at its 20th step
+        step(self)
+        calls["n"] += 1
+        if calls["n"] == 20:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(DSMCSimulation, "step", step_then_interrupt)
+    code = main(SHEAR)
     err = capsys.readouterr().err
     assert code == 130, err
     assert "no checkpoint was written" in err
     assert "run with --checkpoint FILE" in err
     assert "--resume" not in err
+
+
+def test_interrupt_between_run_steps_names_the_last_checkpoint(tmp_path) -> None:
+    """A Ctrl-C outside the run's steps (where the stop rule is evaluated, or before the
+    first step) names the last checkpoint where one exists, and nothing otherwise."""
+    import argparse
+
+    from ns_granular.app.cli.common import interrupt_message
+
+    ck = tmp_path / "ck.npz"
+    shear = argparse.Namespace(command="dsmc", scene="shear", checkpoint=str(ck))
+    assert "nothing was written" in interrupt_message(shear, KeyboardInterrupt())
+    ck.write_bytes(b"")
+    message = interrupt_message(shear, KeyboardInterrupt())
+    assert str(ck) in message and message.endswith("--resume")
+    hcs = argparse.Namespace(command="dsmc", scene="hcs", checkpoint=str(ck))
+    assert interrupt_message(hcs, KeyboardInterrupt()).endswith(f"--resume {ck}")
 
 
 def test_sweep_with_unconverged_members_exits_3_and_says_why(tmp_path, capsys) -> None:

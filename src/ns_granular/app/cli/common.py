@@ -12,6 +12,7 @@ import math
 import re
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, NoReturn
 
 from ns_granular.core.interrupts import RunInterrupted
@@ -61,12 +62,20 @@ def interrupt_message(args: argparse.Namespace, exc: BaseException) -> str:
             f"run the same command to resume"
         )
     if not isinstance(exc, RunInterrupted):
-        return "interrupted (Ctrl-C); nothing was written"
+        # outside the run's steps: what the last periodic checkpoint holds is kept
+        last = getattr(args, "checkpoint", None)
+        if last is None or not Path(last).exists():
+            return "interrupted (Ctrl-C); nothing was written"
+        return f"interrupted (Ctrl-C); the last checkpoint is {last}" + _resume(args, last)
     if exc.checkpoint is None:
         return f"{exc}; to be able to resume, run with --checkpoint FILE"
+    return f"{exc}" + _resume(args, exc.checkpoint)
+
+
+def _resume(args: argparse.Namespace, checkpoint: object) -> str:
     if getattr(args, "scene", None) == "hcs":  # dsmc hcs resumes from a named file
-        return f"{exc}; continue with the same command and --resume {exc.checkpoint}"
-    return f"{exc}; continue with the same command and --resume"
+        return f"; continue with the same command and --resume {checkpoint}"
+    return "; continue with the same command and --resume"
 
 
 def show_progress(args: argparse.Namespace) -> bool:
