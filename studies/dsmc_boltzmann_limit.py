@@ -69,19 +69,23 @@ KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "a_xx")
 #: times, the homogeneous start, alpha 0.9, a box outside the sweep), at three
 #: particle numbers per cell: does this code see that code's particle-number trend?
 INDEPENDENT_POINT = (0.9, 1.25)
-INDEPENDENT = {
-    f"independent_per_cell_{n}": {"cell_size": 0.5, "dt": 0.15, "per_cell": float(n)}
-    for n in (10, 25, 50)
-}
+INDEPENDENT_PER_CELL = (10.0, 25.0, 50.0)
 #: The same with the window started 400 collisions per particle after the shear label:
 #: from the homogeneous start the label comes while the flow still grows (omega~ reaches
 #: its plateau about 300 later), so the default settle averages over part of the growth
 #: in some seeds
 SETTLED_TAU = 400.0
-INDEPENDENT_SETTLED = {
-    f"independent_settled_per_cell_{n}": {**v, "settle": SETTLED_TAU}
-    for n, v in zip((10, 25, 50), INDEPENDENT.values(), strict=True)
-}
+
+
+def _independent(prefix: str, **extra: float) -> dict[str, dict[str, float]]:
+    return {
+        f"{prefix}_per_cell_{n:g}": {"cell_size": 0.5, "dt": 0.15, "per_cell": n, **extra}
+        for n in INDEPENDENT_PER_CELL
+    }
+
+
+INDEPENDENT = _independent("independent")
+INDEPENDENT_SETTLED = _independent("independent_settled", settle=SETTLED_TAU)
 
 
 def settings(name: str) -> dict[str, float]:

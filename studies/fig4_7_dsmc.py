@@ -229,7 +229,9 @@ def ns_log_slopes(alpha: float, ratio: float) -> dict[str, float]:
     from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
     lo, hi = (
-        solve_steady(SteadyConfig(Scene(alpha, 2, L_over_Lc=ratio * (1 + h)))).values
+        solve_steady(
+            SteadyConfig(Scene(alpha, 2, L_over_Lc=ratio * (1 + h)), error_estimate=False)
+        ).values
         for h in (-LOG_SLOPE_STEP, LOG_SLOPE_STEP)
     )
     step = math.log((1 + LOG_SLOPE_STEP) / (1 - LOG_SLOPE_STEP))

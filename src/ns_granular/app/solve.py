@@ -379,9 +379,8 @@ def dsmc_plan(
     exceeds rtol."""
     cal = dsmc_calibration()
     f = cal["fidelities"][fidelity]
-    bias = {k: float(f["bias"].get(k, math.nan)) for k in observables}
-    bias.update({k: e for k, (_, e) in (dsmc_correction(scene, fidelity) or {}).items()})
-    bias = {k: bias[k] for k in observables}
+    biases = dsmc_bias(scene, fidelity)
+    bias = {k: biases.get(k, (0.0, math.nan))[1] for k in observables}
     seeds = int(f["seeds"])
     if rtol is not None:
         unknown = [k for k in observables if not math.isfinite(bias[k])]
@@ -447,27 +446,29 @@ def _run_dsmc(
     return values, errors, res
 
 
+def dsmc_bias(scene: Scene, fidelity: str) -> dict[str, tuple[float, float]]:
+    """Per observable, a DSMC fidelity's relative bias ``b`` at ``scene`` and the bound
+    of its error: the correction's where :func:`dsmc_correction` covers the scene,
+    elsewhere ``b = 0`` with the fidelity's bias bound (absent where none is calibrated)."""
+    bound = dsmc_calibration()["fidelities"][fidelity]["bias"]
+    out = {k: (0.0, float(e)) for k, e in bound.items()}
+    out.update(dsmc_correction(scene, fidelity) or {})
+    return out
+
+
 def dsmc_answer(
     scene: Scene, fidelity: str, values: dict[str, float], stderr: dict[str, float]
 ) -> tuple[dict[str, float], dict[str, float]]:
-    """A DSMC run's values and numerical errors as ``solve`` reports them.
-
-    Where :func:`dsmc_correction` covers the scene a value ``Q`` becomes
-    ``Q / (1 + b)``, its error the standard error over ``1 + b`` plus the correction's
-    bound times the corrected value; elsewhere the value stays and its error is the
-    standard error plus the fidelity's bias bound times the value (NaN where none is
-    calibrated)."""
-    bias = dsmc_calibration()["fidelities"][fidelity]["bias"]
-    correction = dsmc_correction(scene, fidelity) or {}
+    """A DSMC run's values and numerical errors as ``solve`` reports them: with
+    :func:`dsmc_bias`'s ``b`` and bound, a value ``Q`` becomes ``Q / (1 + b)`` and its
+    error the standard error over ``1 + b`` plus the bound times the reported value
+    (NaN where no bias is calibrated)."""
+    biases = dsmc_bias(scene, fidelity)
     out, errors = {}, {}
     for k, v in values.items():
-        if k in correction:
-            b, bound = correction[k]
-            out[k] = v / (1 + b)
-            errors[k] = float(stderr[k]) / (1 + b) + bound * abs(out[k])
-        else:
-            out[k] = v
-            errors[k] = float(stderr[k]) + float(bias.get(k, math.nan)) * abs(v)
+        b, bound = biases.get(k, (0.0, math.nan))
+        out[k] = v / (1 + b)
+        errors[k] = float(stderr[k]) / (1 + b) + bound * abs(out[k])
     return out, errors
 
 
