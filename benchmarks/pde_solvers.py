@@ -5,10 +5,11 @@ Cases (issue targets on a 2-core machine, compilation excluded):
 * 1D, alpha = 0.95, L/L_c = 1.2, HCS + noise (1e-3) to the steady state: < 10 s;
 * 2D, 64 x 64, Fig. 1 case (L = 39 lambda), HCS + noise (1e-2) to the shear state: < 60 s.
 
-For each run it prints the median wall time of the integration (the right-hand side is
-compiled before the clock starts; py-pde's stepper compilation, about 1 s, is inside the
-first repeat and is printed as the difference first - median), the scaled time reached,
-the solver steps, and the error of A_n against the 33-point spectral fixed point.
+For each run it prints the median wall time of the integration (the fixed-step solvers,
+euler and rk4, compile their stepper before the clock starts; py-pde's own solvers
+compile inside the first repeat, printed as the difference first - median), the scaled
+time reached, the solver steps, and the error of A_n against the 33-point spectral
+fixed point.
 
 Command::
 
@@ -46,7 +47,6 @@ def run(cfg: EvolveConfig, repeats: int) -> dict:
     return {
         "wall": statistics.median(walls),
         "first_minus_median": walls[0] - statistics.median(walls),
-        "compile_rhs": res.compile_s,
         "s": res.s_final,
         "steps": res.steps,
         "A_n": res.observables.A_n,
@@ -57,7 +57,7 @@ def run(cfg: EvolveConfig, repeats: int) -> dict:
 def table(title: str, rows: list[tuple[str, int, dict]], reference: float) -> None:
     print(f"\n{title}  (A_n reference {reference:.8f})")
     print(
-        f"{'scheme, solver':<22}{'grid':>6}{'wall s':>9}{'stepper compile':>17}{'s_final':>9}"
+        f"{'scheme, solver':<22}{'grid':>6}{'wall s':>9}{'first - median':>17}{'s_final':>9}"
         f"{'steps':>9}{'A_n rel err':>13}  stop"
     )
     for solver, grid, r in rows:

@@ -14,6 +14,7 @@ from ns_granular.core.scene import GivenState, HCSNoise, Scene
 from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
 from ns_granular.navier_stokes.pde import GranularNS1D, GranularNS2D, make_grid
 from ns_granular.navier_stokes.schemes import SCHEMES
+from ns_granular.navier_stokes.stepping import KernelSolver, euler_steps
 
 #: numpy and numba evaluate the same stencils in a different order: round-off only.
 RHS_AGREEMENT = 1e-12
@@ -46,26 +47,28 @@ def test_numpy_and_numba_rhs_agree(cls, dim, grid_dim, scheme, rng) -> None:
     eq.check_rhs_consistency(rhs, state, tol=RHS_AGREEMENT)  # py-pde's own check
 
 
-def test_equal_models_share_their_compiled_rhs(rng) -> None:
-    """A model equal in kernel, grid, box and parameters reuses the compiled functions
-    (a repeated run compiles nothing of its own); one that differs in any of them gets
-    its own, which computes its own rate."""
+def test_new_scenes_compile_nothing(rng) -> None:
+    """Models that differ in alpha, d, scheme, box or grid each compute their own rate
+    through the scheme's cached kernel, and share the stepper compiled for that kernel:
+    numba keeps one specialisation per kernel, whatever the scene."""
     grid = make_grid(17.0, 25, 1)
-    state = _random_state(grid, rng)
-    first = GranularNS1D(0.8, 2).make_compiled(state)
-    assert GranularNS1D(0.8, 2).make_compiled(state) == first
-    others = [
+    models = [
+        GranularNS1D(0.8, 2),
         GranularNS1D(0.9, 2),
         GranularNS1D(0.8, 3),
         GranularNS1D(0.8, 2, scheme="spectral"),
     ]
-    for eq in others:
+    for eq, state in [
+        *[(eq, _random_state(grid, rng)) for eq in models],
+        (models[0], _random_state(make_grid(19.0, 33, 1), rng)),
+        (GranularNS2D(0.8, 2), _random_state(make_grid(17.0, 16, 2), rng)),
+    ]:
         rhs, _ = eq.make_compiled(state)
-        assert rhs is not first[0]
         ref = eq.evolution_rate(state).data
         np.testing.assert_allclose(rhs(state.data, 0.0), ref, rtol=0, atol=RHS_AGREEMENT)
-    longer = _random_state(make_grid(19.0, 25, 1), rng)
-    assert GranularNS1D(0.8, 2).make_compiled(longer)[0] is not first[0]
+        KernelSolver(eq, euler_steps).compile(state)
+    # other tests of this process may have compiled it for the same kernels, no more
+    assert len(euler_steps.overloads) == len({s.kernel for s in SCHEMES.values()})
 
 
 @pytest.mark.parametrize("scheme", sorted(SCHEMES))

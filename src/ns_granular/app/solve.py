@@ -127,8 +127,8 @@ MODELS: dict[str, ModelSpec] = registry(
         )
     },
 )
-#: Share of a budget given to the time integration itself (py-pde's compilation, the
-#: set-up and the error estimate's Newton solves take the rest).
+#: Share of a budget given to the time integration itself (the compilation, the set-up
+#: and the error estimate's Newton solves take the rest).
 EVOLVE_BUDGET_SHARE = 0.5
 #: Growth times 1/sigma of the shear mode a time integration is given to reach the
 #: steady state: ln(A / noise) ~ 5 to grow, and ln(1e9)/2 ~ 10 to settle to the

@@ -46,6 +46,7 @@ from ns_granular.navier_stokes.pde import GEOMETRIES, GranularNavierStokes, make
 from ns_granular.navier_stokes.problem import SteadyProblem
 from ns_granular.navier_stokes.schemes import get_scheme
 from ns_granular.navier_stokes.shear_state import report_shear_state, solver_profile
+from ns_granular.navier_stokes.stepping import KernelSolver, euler_steps, rk4_steps
 from ns_granular.navier_stokes.trackers import (
     BudgetTracker,
     ConservationTracker,
@@ -91,13 +92,13 @@ SOLVERS: dict[str, SolverSpec] = registry(
     "solver",
     SOLVER_NAMES,
     {
-        "rk4": SolverSpec(lambda eq: RungeKuttaSolver(eq, backend="numba"), 2.785, False),
+        "rk4": SolverSpec(lambda eq: KernelSolver(eq, rk4_steps), 2.785, False),
         "rk45-adaptive": SolverSpec(
             lambda eq: RungeKuttaSolver(eq, backend="numba", adaptive=True, tolerance=1e-6),
             None,
             True,
         ),
-        "euler": SolverSpec(lambda eq: EulerSolver(eq, backend="numba"), 2.0, False, disc=True),
+        "euler": SolverSpec(lambda eq: KernelSolver(eq, euler_steps), 2.0, False, disc=True),
         "euler-adaptive": SolverSpec(
             lambda eq: EulerSolver(eq, backend="numba", adaptive=True, tolerance=1e-5),
             None,
@@ -416,8 +417,9 @@ class EvolveResult(RunResult):
         Why the run ended: ``steady``, ``s_max``, ``step_budget``, ``wall_budget`` or
         ``interrupted`` (Ctrl-C: the state reached so far is kept).
     s_final, steps, compile_s, residual, beta
-        Final scaled time, solver steps, compilation time of the right-hand side (not
-        in ``wall_s``), final max-norm residual, :math:`d\\ln\\theta/ds`.
+        Final scaled time, solver steps, compilation time before the run (the scheme
+        kernel's and the fixed-step stepper's, not in ``wall_s``; py-pde's own solvers
+        compile within ``wall_s``), final max-norm residual, :math:`d\\ln\\theta/ds`.
     """
 
     state: FieldCollection
@@ -608,7 +610,9 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
     t0 = time.perf_counter()
     rhs, beta_fn = eq.make_compiled(state)
     rhs(state.data, 0.0)
-    beta_fn(state.data)
+    solver = spec.factory(eq)
+    if isinstance(solver, KernelSolver):
+        solver.compile(state)
     compile_s = time.perf_counter() - t0
 
     zeta_star = eq.coefficients.zeta_star
@@ -620,7 +624,6 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
     recorder = ObservableRecorder(config, beta_fn, zeta_star, interval)
     trackers: list[TrackerBase] = [guard, recorder, conservation, steady, budget]
 
-    solver = spec.factory(eq)
     s_end = config.s_max if spec.adaptive else min(config.s_max, config.max_steps * dt)
     controller = Controller(solver, t_range=s_end, tracker=trackers)
     t1 = time.perf_counter()

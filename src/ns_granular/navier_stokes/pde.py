@@ -252,46 +252,65 @@ class GranularNavierStokes(PDEBase):
         return self.rates_numpy(state)[1]
 
     def make_evolution_rate(self, state: FieldCollection, backend: Any = None) -> Any:
-        """Compiled right-hand side ``rhs(state_data, t)`` (py-pde numba backend)."""
-        return self.make_compiled(state)[0]
-
-    def make_compiled(self, state: FieldCollection) -> tuple[Any, Any]:
-        """Compiled ``rhs(state_data, t)`` and ``beta(state_data)`` for this grid."""
+        """Compiled right-hand side ``rhs(state_data, t)`` for py-pde's own numba solvers
+        (the adaptive, implicit and scipy ones; the fixed-step ones of
+        :mod:`ns_granular.navier_stokes.stepping` call the scheme kernel directly)."""
         self.check_state(state)
+        shape, lx, ly, params = self.kernel_args(state)
+        return _compiled_rhs(self.scheme.kernel, shape, lx, ly, tuple(params.tolist()))
+
+    def kernel_args(
+        self, state: FieldCollection
+    ) -> tuple[tuple[int, int, int], float, float, NDArray[np.float64]]:
+        """The scheme kernel's arguments for ``state``'s grid: the ``(4, Nx, Ny)`` shape
+        its data are viewed in, the box sides and :meth:`kernel_params`."""
         lx, ly = self.lengths(state.grid)
-        params = self.kernel_params()
         nx = state.data.shape[1]
         ny = state.data.shape[2] if state.data.ndim == 3 else 1
-        return _compiled(self.scheme.kernel, nx, ny, lx, ly, tuple(params.tolist()))
+        return (4, nx, ny), lx, ly, self.kernel_params()
+
+    def make_compiled(self, state: FieldCollection) -> tuple[Any, Any]:
+        """``rhs(state_data, t)`` and ``beta(state_data)`` for this grid: Python calls of
+        the scheme's cached kernel, so that a new scene compiles nothing."""
+        self.check_state(state)
+        kernel = self.scheme.kernel
+        shape, lx, ly, params = self.kernel_args(state)
+
+        def rhs(state_data: NDArray[Any], t: float = 0.0) -> NDArray[Any]:
+            out = np.empty(shape)
+            kernel(np.ascontiguousarray(state_data).reshape(shape), out, lx, ly, params)
+            return out.reshape(np.shape(state_data))
+
+        def beta(state_data: NDArray[Any]) -> float:
+            out = np.empty(shape)
+            return float(
+                kernel(np.ascontiguousarray(state_data).reshape(shape), out, lx, ly, params)
+            )
+
+        return rhs, beta
 
 
-#: Compiled right-hand sides kept per process (a sweep's seeds share one scene).
-COMPILED_CACHE_SIZE = 64
+#: Compiled right-hand sides for py-pde's solvers, kept per process.
+COMPILED_CACHE_SIZE = 16
 
 
 @functools.lru_cache(maxsize=COMPILED_CACHE_SIZE)
-def _compiled(
-    kernel: Any, nx: int, ny: int, lx: float, ly: float, param_values: tuple[float, ...]
-) -> tuple[Any, Any]:
-    """``rhs`` and ``beta`` of :meth:`GranularNavierStokes.make_compiled`, one pair per
+def _compiled_rhs(
+    kernel: Any, shape: tuple[int, int, int], lx: float, ly: float, params: tuple[float, ...]
+) -> Any:
+    """The jitted ``rhs`` of :meth:`GranularNavierStokes.make_evolution_rate`, one per
     kernel, grid shape, box and parameters: numba freezes the captured values as
     constants, so a new closure costs a full compilation and an equal one need not."""
-    params = np.array(param_values)
+    values = np.array(params)
 
     @nb.njit
     def pde_rhs(state_data: NDArray[Any], t: float = 0.0) -> NDArray[Any]:
         data = np.ascontiguousarray(state_data)
-        out = np.empty(data.shape)
-        kernel(data.reshape((4, nx, ny)), out.reshape((4, nx, ny)), lx, ly, params)
-        return out
+        out = np.empty(shape)
+        kernel(data.reshape(shape), out, lx, ly, values)
+        return out.reshape(state_data.shape)
 
-    @nb.njit
-    def beta(state_data: NDArray[Any]) -> float:
-        data = np.ascontiguousarray(state_data)
-        out = np.empty((4, nx, ny))
-        return kernel(data.reshape((4, nx, ny)), out, lx, ly, params)
-
-    return pde_rhs, beta
+    return pde_rhs
 
 
 class GranularNS1D(GranularNavierStokes):

@@ -79,7 +79,6 @@ class ResidualTracker(TrackerBase):
         self._start: float | None = None
 
     def handle(self, field: FieldBase, t: float) -> None:
-        # a float time, as in the warm-up call: an int would compile a second signature
         self.residual = float(np.max(np.abs(self.rhs(field.data, float(t)))))
         if self._progress:
             self._show(t)
