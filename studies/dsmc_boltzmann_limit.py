@@ -70,6 +70,8 @@ KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "a_xx")
 #: particle numbers per cell: does this code see that code's particle-number trend?
 INDEPENDENT_POINT = (0.9, 1.25)
 INDEPENDENT_PER_CELL = (10.0, 25.0, 50.0)
+#: The design point nearest the independent conditions, whose fit predicts their trend
+INDEPENDENT_FIT_POINT = (0.9, 1.2)
 #: The same with the window started 400 collisions per particle after the shear label:
 #: from the homogeneous start the label comes while the flow still grows (omega~ reaches
 #: its plateau about 300 later), so the default settle averages over part of the growth
@@ -174,21 +176,37 @@ def design_matrix(rows: list[dict]) -> np.ndarray:
     )
 
 
-def fit(rows: list[dict], key: str) -> dict[str, float]:
-    """Weighted least squares of ``key`` over ``rows``: the limit, its error and chi^2."""
+def _lstsq(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """Weighted least squares of ``key`` over ``rows``: the coefficients, their
+    covariance (scaled by chi^2/dof when that exceeds one), chi^2 and the degrees of
+    freedom."""
     X = design_matrix(rows)
     y = np.array([r[key] for r in rows])
     s = np.array([r[f"{key}_stderr"] for r in rows])
     Xw, yw = X / s[:, None], y / s
     coef, *_ = np.linalg.lstsq(Xw, yw, rcond=None)
-    cov = np.linalg.inv(Xw.T @ Xw)
     chi2 = float(np.sum((Xw @ coef - yw) ** 2))
     dof = len(rows) - X.shape[1]
     inflate = max(1.0, chi2 / dof) if dof > 0 else np.nan
-    err = np.sqrt(np.diag(cov) * inflate)
+    return coef, np.linalg.inv(Xw.T @ Xw) * inflate, chi2, dof
+
+
+def predicted_change(rows: list[dict], key: str, start: dict, end: dict) -> tuple[float, float]:
+    """The fit's relative change of ``key`` from setting ``start`` to ``end`` (dicts of
+    cell_size, dt, per_cell), and its standard error from the fit's covariance."""
+    coef, cov, _, _ = _lstsq(rows, key)
+    x0, x1 = design_matrix([start, end])
+    base = float(x0 @ coef)
+    return float((x1 - x0) @ coef) / base, float(np.sqrt((x1 - x0) @ cov @ (x1 - x0))) / abs(base)
+
+
+def fit(rows: list[dict], key: str) -> dict[str, float]:
+    """Weighted least squares of ``key`` over ``rows``: the limit, its error and chi^2."""
+    coef, cov, chi2, dof = _lstsq(rows, key)
+    err = np.sqrt(np.diag(cov))
     prod = design_matrix([{**PRODUCTION}])[0]
     shift = float(prod @ coef - coef[0])
-    shift_err = float(np.sqrt((prod - np.eye(5)[0]) @ cov @ (prod - np.eye(5)[0]) * inflate))
+    shift_err = float(np.sqrt((prod - np.eye(5)[0]) @ cov @ (prod - np.eye(5)[0])))
     return {
         "limit": float(coef[0]),
         "limit_error": float(err[0]),
@@ -320,7 +338,8 @@ def compute_independent(seeds: int = 1, root: Path = ROOT, *, settled: bool = Fa
 def independent_table(root: Path = ROOT, *, settled: bool = False) -> list[str]:
     """Markdown: the :data:`INDEPENDENT` (or :data:`INDEPENDENT_SETTLED`) members
     against those at 10 per cell, in percent, with the combined standard errors (seeds
-    pooled per setting)."""
+    pooled per setting), and the same changes as the design's fit at
+    :data:`INDEPENDENT_FIT_POINT` predicts them (its ``c/N_c`` and ``e/N`` terms)."""
     alpha, ratio = INDEPENDENT_POINT
     rows = {}
     settings_ = INDEPENDENT_SETTLED if settled else INDEPENDENT
@@ -351,6 +370,21 @@ def independent_table(root: Path = ROOT, *, settled: bool = False) -> list[str]:
             err = np.hypot(sems[k] / base[k], means[k] * base_sem[k] / base[k] ** 2)
             cells.append(f"{100 * rel:+.1f}% +- {100 * abs(err):.1f}%")
         lines.append(f"| {n:g} | {count} | " + " | ".join(cells) + " |")
+    fitted, _ = design_rows(*INDEPENDENT_FIT_POINT, root)
+    if fitted:
+        start = {"cell_size": 0.5, "dt": 0.15, "per_cell": 10.0}
+        for n in sorted(rows):
+            if n == 10.0:
+                continue
+            cells = []
+            for k in KEYS:
+                rel, err = predicted_change(fitted, k, start, {**start, "per_cell": n})
+                cells.append(f"{100 * rel:+.1f}% +- {100 * err:.1f}%")
+            lines.append(
+                f"| {n:g}, the design fit at {INDEPENDENT_FIT_POINT} | | "
+                + " | ".join(cells)
+                + " |"
+            )
     return lines
 
 
