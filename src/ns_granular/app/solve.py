@@ -119,8 +119,8 @@ MODELS: dict[str, ModelSpec] = registry(
             ModelSpec("paper", 1e-5, ("final",), True),
             ModelSpec("wnl", 1e-5, ("final",), True),
             ModelSpec("newton", 0.05, ("final",), True),
-            ModelSpec("evolve-1d", 4.0, ("final", "transient"), True),
-            ModelSpec("evolve-2d", 10.0, ("final", "transient", "field"), False),
+            ModelSpec("evolve-1d", 1.5, ("final", "transient"), True),
+            ModelSpec("evolve-2d", 3.5, ("final", "transient", "field"), False),
             ModelSpec("kinetic", 20.0, ("final",), True, SOLVE_OBSERVABLE_NAMES),
             # the cost depends on the box and the seeds: dsmc_plan estimates it
             ModelSpec("dsmc", math.nan, ("final",), False, SOLVE_OBSERVABLE_NAMES),
