@@ -322,6 +322,28 @@ def test_kinetic_vs_dsmc_study(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert {p["L_over_Lc"] for p in json.loads(me.read_text())["points"]} == {1.1}
 
 
+def test_boltzmann_limit_fit_predicts_a_known_trend() -> None:
+    """Members made from known coefficients (no noise): the fit returns the limit, and
+    its predicted change between two settings outside the design is the coefficients'
+    exact one, with an error that scales with the members' errors."""
+    study = _load("dsmc_boltzmann_limit")
+    coef = np.array([0.07, -0.02, -0.05, 0.04, -0.009])
+    settings = [study.settings(n) for n in ("production", *study.DESIGN)]
+    x = study.design_matrix(settings) @ coef
+
+    def rows(stderr: float) -> list[dict]:
+        return [{**s, "A_n": v, "A_n_stderr": stderr} for s, v in zip(settings, x, strict=True)]
+
+    assert study.fit(rows(1e-4), "A_n")["limit"] == pytest.approx(coef[0], rel=1e-12)
+    start = {"cell_size": 0.5, "dt": 0.15, "per_cell": 10.0}
+    end = {**start, "per_cell": 50.0}
+    x0, x1 = study.design_matrix([start, end])
+    rel, err = study.predicted_change(rows(1e-4), "A_n", start, end)
+    assert rel == pytest.approx((x1 - x0) @ coef / (x0 @ coef), rel=1e-10)
+    _, err2 = study.predicted_change(rows(2e-4), "A_n", start, end)
+    assert 0 < err and err2 == pytest.approx(2 * err, rel=1e-10)
+
+
 @pytest.mark.slow  # reads every committed member twice (about 40 s)
 def test_dsmc_boltzmann_limit_study_reads_its_members(capsys: pytest.CaptureFixture[str]) -> None:
     """The fit and its summary on the committed members (the compute step is the sweep's,
