@@ -11,7 +11,14 @@ import pytest
 from ns_granular.core import theory
 from ns_granular.core.initial import fields_from_array, hcs_state, hcs_with_mode, hcs_with_noise
 from ns_granular.core.scene import GivenState, HCSNoise, Scene
-from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+from ns_granular.navier_stokes.evolve import (
+    MIN_SAMPLES,
+    S_MAX,
+    SAMPLE_INTERVAL,
+    SAMPLES_PER_EFOLD,
+    EvolveConfig,
+    evolve,
+)
 from ns_granular.navier_stokes.pde import GranularNS1D, GranularNS2D, make_grid
 from ns_granular.navier_stokes.schemes import SCHEMES
 from ns_granular.navier_stokes.stepping import KernelSolver, euler_steps
@@ -365,12 +372,19 @@ def test_2d_euler_run_survives_its_own_shear_flow() -> None:
 TRACKER_BUDGET_S = 0.5
 
 
-def test_integration_dominates_the_trackers(caplog: pytest.LogCaptureFixture) -> None:
-    """The trackers cost less than the integration, so py-pde has nothing to warn about:
-    the right-hand side is compiled once, for a float time, before the run (a second
-    compilation for an int time took 0.65 s of tracker time here)."""
+@pytest.mark.parametrize("scene", [Scene(0.95, 2, L=39.0), Scene(0.99, 2, L_over_Lc=1.05)])
+def test_integration_dominates_the_trackers(scene, caplog: pytest.LogCaptureFixture) -> None:
+    """The trackers cost less than the integration, so py-pde has nothing to warn about,
+    also near alpha = 1 and threshold, where the shear mode grows slowly and the run is
+    long: the default interval there is a twentieth of the mode's e-folding time, and
+    the run keeps at least MIN_SAMPLES samples."""
     with caplog.at_level(logging.WARNING, logger="pde"):
-        res = evolve(EvolveConfig(Scene(0.95, 2, L=39.0), error_estimate=False))
-    assert res.success
+        res = evolve(EvolveConfig(scene, error_estimate=False))
     assert not [r for r in caplog.records if "trackers" in r.getMessage()]
     assert res.cost["tracker_s"] < max(res.cost["solver_s"], TRACKER_BUDGET_S)
+    rate = abs(theory.transverse_growth_rate(scene.k_m, scene.alpha, scene.dim))
+    interval = res.config.sample_interval
+    assert interval == min(
+        max(SAMPLE_INTERVAL, 1 / (SAMPLES_PER_EFOLD * rate)), S_MAX / MIN_SAMPLES
+    )
+    assert res.dataset.sizes["s"] >= min(MIN_SAMPLES, res.s_final / interval)

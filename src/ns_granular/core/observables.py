@@ -110,11 +110,22 @@ def classify_state(
     gas sampled with few particles per bin looks like a disordered flow.
     """
     _, ux_, uy_, _ = reduce_fields(n, ux, uy, T)
-    e_y, e_x, e_tot = _shear_energies(ux_, uy_)
+    return _label(*_shear_energies(ux_, uy_), ux_.shape, particles_per_bin)
+
+
+def _label(
+    e_y: float,
+    e_x: float,
+    e_tot: float,
+    shape: tuple[int, ...],
+    particles_per_bin: float | None = None,
+) -> str:
+    """:func:`classify_state` from the energies of :func:`_shear_energies` on a grid of
+    ``shape``."""
     hcs_energy = HCS_VELOCITY_RMS**2
     if particles_per_bin is not None:
         noise = 1.0 / check_positive(particles_per_bin, "particles_per_bin")
-        nx, ny = ux_.shape
+        nx, ny = shape
         e_tot = max(e_tot - 2 * noise, 0.0)
         e_y = max(e_y - noise / ny, 0.0)
         e_x = max(e_x - noise / nx, 0.0)
@@ -137,6 +148,10 @@ def shear_direction(ux: ArrayLike, uy: ArrayLike) -> str:
     ux_ = ux_.reshape(ux_.shape[0], -1)
     uy_ = uy_.reshape(uy_.shape[0], -1)
     e_y, e_x, _ = _shear_energies(ux_, uy_)
+    return _direction(e_y, e_x)
+
+
+def _direction(e_y: float, e_x: float) -> str:
     return "y" if e_y >= e_x else "x"
 
 
@@ -238,9 +253,10 @@ def shear_observables(
         :math:`d\\ln\\theta/ds` and the HCS reduced cooling rate, for the cooling ratio.
     """
     n_, ux_, uy_, T_ = reduce_fields(n, ux, uy, T)
-    label = classify_state(n_, ux_, uy_, T_)
+    energies = _shear_energies(ux_, uy_)
+    label = _label(*energies, ux_.shape)
     modes = density_modes(n_, length)
-    direction = shear_direction(ux_, uy_)
+    direction = _direction(*energies[:2])
     if direction == "x":  # rotate: new x = old y, new u_y = old u_x
         n_r, uy_r, T_r = n_.T, ux_.T, T_.T
     else:

@@ -57,6 +57,9 @@ from ns_granular.navier_stokes.trackers import (
 
 __all__ = [
     "DEFAULT_SCHEME",
+    "MIN_SAMPLES",
+    "SAMPLES_PER_EFOLD",
+    "SAMPLE_INTERVAL",
     "SOLVERS",
     "S_MAX",
     "EvolveConfig",
@@ -115,6 +118,14 @@ SOLVERS: dict[str, SolverSpec] = registry(
 
 #: Default end of a time integration in scaled time s (``EvolveConfig.s_max``).
 S_MAX = 5000.0
+#: Default interval (s) between recorded observables and steady-state checks ...
+SAMPLE_INTERVAL = 10.0
+#: ... or this many samples per e-folding time of the shear mode's linear rate where
+#: that is longer (near threshold and near alpha = 1, where the runs are long and a
+#: fixed interval would record thousands of near-equal samples) ...
+SAMPLES_PER_EFOLD = 20
+#: ... but never fewer than this many samples up to s_max.
+MIN_SAMPLES = 100
 #: Fraction of the explicit stability limit used when no time step is given.
 DT_SAFETY = 0.7
 #: Time step (s) for the implicit solver when none is given.
@@ -153,7 +164,10 @@ class EvolveConfig(SceneBacked):
     steady_tol
         Max-norm of the evolution rate at which the run counts as steady.
     sample_interval
-        Interval in s between recorded observables (and steady-state checks).
+        Interval in s between recorded observables (and steady-state checks); ``None``
+        takes :data:`SAMPLE_INTERVAL`, or :data:`SAMPLES_PER_EFOLD` samples per
+        e-folding time of the shear mode where that is longer, at least
+        :data:`MIN_SAMPLES` up to ``s_max``.
     snapshot_interval
         Interval in s between field snapshots.
     wall_budget_s
@@ -189,7 +203,7 @@ class EvolveConfig(SceneBacked):
     solver: str = "euler"
     dt: float | None = None
     steady_tol: float = 1e-9
-    sample_interval: float = 10.0
+    sample_interval: float | None = None
     snapshot_interval: float = 250.0
     wall_budget_s: float = 600.0
     max_steps: int = 10_000_000
@@ -216,8 +230,10 @@ class EvolveConfig(SceneBacked):
             raise ValueError(msg)
         grid = scheme.default_grid if self.grid is None else self.grid
         object.__setattr__(self, "grid", scheme.check_points(grid))
+        check_positive(self.s_max, "s_max")
+        if self.sample_interval is None:
+            object.__setattr__(self, "sample_interval", self._default_sample_interval())
         for name in (
-            "s_max",
             "steady_tol",
             "sample_interval",
             "snapshot_interval",
@@ -235,6 +251,13 @@ class EvolveConfig(SceneBacked):
         if self.dt is not None:
             check_positive(self.dt, "dt")
 
+    def _default_sample_interval(self) -> float:
+        c = self.scene.transport
+        rate = abs(c.zeta_star - c.eta_star * self.scene.k_m**2 / 2)  # the shear mode's
+        per_efold = 1 / (SAMPLES_PER_EFOLD * rate) if rate > 0 else math.inf
+        longest = max(SAMPLE_INTERVAL, self.s_max / MIN_SAMPLES)
+        return min(max(SAMPLE_INTERVAL, per_efold), longest)
+
     @property
     def L_over_Lc(self) -> float:
         return self.scene.ratio()
@@ -243,6 +266,12 @@ class EvolveConfig(SceneBacked):
     def l_M(self) -> float:
         """Box side in scaled units."""
         return self.scene.l_M
+
+    @property
+    def interval(self) -> float:
+        """Interval in s between samples (the resolved ``sample_interval``)."""
+        assert self.sample_interval is not None
+        return self.sample_interval
 
     @property
     def points(self) -> int:
@@ -616,7 +645,7 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
     compile_s = time.perf_counter() - t0
 
     zeta_star = eq.coefficients.zeta_star
-    interval = config.sample_interval
+    interval = config.interval
     steady = ResidualTracker(rhs, config.steady_tol, interrupts=interval, progress=progress)
     guard = GuardTracker(state.grid.cell_coords, interrupts=interval, field_names=eq.field_names)
     conservation = ConservationTracker(interrupts=interval)
