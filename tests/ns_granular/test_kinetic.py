@@ -254,6 +254,19 @@ def test_bad_grid_and_unknown_model_are_named() -> None:
         KineticConfig(Scene(0.95, 2, L_over_Lc=1.2), model="es")
 
 
+def test_wall_budget_stops_the_iteration_and_says_so() -> None:
+    """A budget far below the iteration's need ends it unconverged, within the budget
+    plus one iteration, with a message that names the budget and the option."""
+    scene = Scene(0.95, 2, L_over_Lc=1.2)
+    with pytest.raises(ParameterError, match="wall_budget_s"):
+        KineticConfig(scene, wall_budget_s=0.0)
+    res = solve_kinetic(KineticConfig(scene, wall_budget_s=0.05, estimate_error=False))
+    assert not res.success
+    assert "wall-time budget of 0.05 s" in res.message and "raise wall_budget_s" in res.message
+    assert 0 < res.cost["iterations"] < KineticConfig(scene).max_iter
+    assert res.wall_s < 2.0
+
+
 def _usf_exact(model, shear_rate: float, n: float, T: float) -> tuple[float, float, float]:
     """The BGK-type model's uniform shear flow in the frame, from its closed second
     moments: P_yy = nu p / L, P_xy = -a P_yy / L, P_xx = (nu p - 2 a P_xy) / L with

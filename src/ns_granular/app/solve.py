@@ -127,8 +127,8 @@ MODELS: dict[str, ModelSpec] = registry(
         )
     },
 )
-#: Share of a budget given to the time integration itself (the compilation, the set-up
-#: and the error estimate's Newton solves take the rest).
+#: Share of a budget given to the time integration or the kinetic iteration itself (the
+#: compilation, the set-up and the error estimates take the rest).
 EVOLVE_BUDGET_SHARE = 0.5
 #: Growth times 1/sigma of the shear mode a time integration is given to reach the
 #: steady state: ln(A / noise) ~ 5 to grow, and ln(1e9)/2 ~ 10 to settle to the
@@ -512,7 +512,10 @@ def _model_config(
     if name == "kinetic":
         from ns_granular.kinetic.steady import KineticConfig
 
-        return KineticConfig(scene, **(options or {}))
+        kinetic = dict(options or {})
+        if budget_s is not None:
+            kinetic.setdefault("wall_budget_s", EVOLVE_BUDGET_SHARE * budget_s)
+        return KineticConfig(scene, **kinetic)
     fields = {"grid": int(presets()[name][fidelity]["grid"]), **(options or {})}
     if name == "newton":
         from ns_granular.navier_stokes.newton import SteadyConfig

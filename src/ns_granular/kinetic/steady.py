@@ -110,6 +110,10 @@ class KineticConfig:
     estimate_error
         Also solve on coarser grids in x and in v, and report the differences as the
         numerical error.
+    wall_budget_s
+        Wall-time budget in seconds of the iteration from the start; past it the solve
+        stops unconverged and says so (the error estimate's coarser solves, which start
+        from the converged state, come on top).
 
     Examples
     --------
@@ -128,6 +132,7 @@ class KineticConfig:
     max_iter: int = 20_000
     anderson: int = 16
     estimate_error: bool = True
+    wall_budget_s: float = math.inf
     kinetic: KineticModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -148,6 +153,9 @@ class KineticConfig:
             raise ParameterError(f"{{dt}} = {self.dt}: must be positive", "dt")
         if not 0 < self.tol < 1:
             raise ParameterError(f"{{tol}} = {self.tol}: must lie in (0, 1)", "tol")
+        if not self.wall_budget_s > 0:
+            msg = f"{{wall_budget_s}} = {self.wall_budget_s}: must be positive"
+            raise ParameterError(msg, "wall_budget_s")
         if self.max_iter < 1 or self.anderson < 0:
             msg = f"{{max_iter}} = {self.max_iter}, {{anderson}} = {self.anderson}: need >= 1, >= 0"
             raise ParameterError(msg, "max_iter", "anderson")
@@ -335,8 +343,9 @@ class _Anderson:
 
 
 def _iterate(config: KineticConfig, initial: Array | None) -> tuple[Array, float, float, int, bool]:
-    """Iterate from ``initial`` (None: the theory's state); return
-    (f, beta, residual, steps, converged)."""
+    """Iterate from ``initial`` (None: the theory's state) until converged, diverged,
+    ``max_iter`` or the wall budget; return (f, beta, residual, steps, converged)."""
+    deadline = time.perf_counter() + config.wall_budget_s
     it = _Iteration(config)
     f = initial_state(config) if initial is None else initial.copy()
     mixer = _Anderson(config.anderson)
@@ -345,7 +354,7 @@ def _iterate(config: KineticConfig, initial: Array | None) -> tuple[Array, float
         new, beta, residual = it.step(f)
         if residual < config.tol:
             return f, beta, residual, n, True
-        if not np.isfinite(residual):
+        if not np.isfinite(residual) or time.perf_counter() > deadline:
             return f, beta, residual, n, False
         if config.anderson:
             mixed = mixer.mix(f, new)
@@ -435,6 +444,11 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
         if ok
         else f"not steady after {steps} iterations (residual {residual:.1e} > {config.tol})"
     )
+    if not ok and steps < config.max_iter and np.isfinite(residual):
+        message += (
+            f": stopped at the wall-time budget of {config.wall_budget_s:g} s; "
+            "raise wall_budget_s (solve: budget_s)"
+        )
     if not np.isfinite(residual):
         message = (
             f"the iteration diverged at step {steps} (non-finite residual): raise c_max "
