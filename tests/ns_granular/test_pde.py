@@ -47,7 +47,7 @@ def _cfg(R: float, *, alpha=0.95, dim=2, noise=1e-3, seed=0, initial=None, **kw)
 def test_numpy_and_numba_rhs_agree(cls, dim, grid_dim, scheme, rng) -> None:
     eq = cls(0.8, dim, scheme=scheme)
     state = _random_state(make_grid(17.0, 25, grid_dim), rng)
-    rhs, beta = eq.make_compiled(state)
+    rhs, beta = eq.make_rate_functions(state)
     ref = eq.evolution_rate(state).data
     np.testing.assert_allclose(rhs(state.data, 0.0), ref, rtol=0, atol=RHS_AGREEMENT)
     assert beta(state.data) == pytest.approx(eq.beta(state), abs=RHS_AGREEMENT)
@@ -70,7 +70,7 @@ def test_new_scenes_compile_nothing(rng) -> None:
         (models[0], _random_state(make_grid(19.0, 33, 1), rng)),
         (GranularNS2D(0.8, 2), _random_state(make_grid(17.0, 16, 2), rng)),
     ]:
-        rhs, _ = eq.make_compiled(state)
+        rhs, _ = eq.make_rate_functions(state)
         ref = eq.evolution_rate(state).data
         np.testing.assert_allclose(rhs(state.data, 0.0), ref, rtol=0, atol=RHS_AGREEMENT)
         KernelSolver(eq, euler_steps).compile(state)
@@ -294,7 +294,7 @@ def test_bad_config(kwargs, match) -> None:
 def _euler_limit_of_jacobian(eq, state) -> float:
     """The forward-Euler step limit ``min 2a/(a^2+b^2)`` over the eigenvalues
     ``-a + ib`` (a > 0) of the finite-difference Jacobian of the compiled right-hand side."""
-    rhs, _ = eq.make_compiled(state)
+    rhs, _ = eq.make_rate_functions(state)
     x0 = state.data.copy()
     f0 = rhs(x0, 0.0).copy()
     jac = np.empty((x0.size, x0.size))

@@ -541,8 +541,7 @@ def evolve_s_max(scene: Scene) -> float:
     """
     from ns_granular.navier_stokes.evolve import S_MAX
 
-    c = scene.transport
-    sigma = c.zeta_star - c.eta_star * scene.k_m**2 / 2
+    sigma = scene.shear_rate
     return max(S_MAX, EVOLVE_GROWTH_TIMES / sigma) if sigma > 0 else S_MAX
 
 

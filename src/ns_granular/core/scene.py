@@ -293,6 +293,14 @@ class Scene:
         """Fundamental wave number of the box, per scaled length."""
         return 2 * math.pi / self.l_M
 
+    @cached_property
+    def shear_rate(self) -> float:
+        r"""Linear growth rate per unit s of the box's shear mode,
+        :math:`\zeta^* - \eta^* k_m^2/2` (the scene's coefficients; negative below
+        threshold)."""
+        c = self.transport
+        return c.zeta_star - c.eta_star * self.k_m**2 / 2
+
     def ratio(self) -> float:
         """L/L_c, raising a clear error where it is undefined."""
         if self.L_over_Lc is None:

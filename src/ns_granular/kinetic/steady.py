@@ -342,9 +342,9 @@ class _Anderson:
         return (G[-1] - gamma @ dG).reshape(g.shape)
 
 
-def _iterate(config: KineticConfig, initial: Array | None) -> tuple[Array, float, float, int, bool]:
-    """Iterate from ``initial`` (None: the theory's state) until converged, diverged,
-    ``max_iter`` or the wall budget; return (f, beta, residual, steps, converged)."""
+def _iterate(config: KineticConfig, initial: Array | None) -> tuple[Array, float, float, int, str]:
+    """Iterate from ``initial`` (None: the theory's state); return (f, beta, residual,
+    steps, why it stopped: ``converged``, ``diverged``, ``wall_budget`` or ``max_iter``)."""
     deadline = time.perf_counter() + config.wall_budget_s
     it = _Iteration(config)
     f = initial_state(config) if initial is None else initial.copy()
@@ -353,9 +353,11 @@ def _iterate(config: KineticConfig, initial: Array | None) -> tuple[Array, float
     for n in range(1, config.max_iter + 1):
         new, beta, residual = it.step(f)
         if residual < config.tol:
-            return f, beta, residual, n, True
-        if not np.isfinite(residual) or time.perf_counter() > deadline:
-            return f, beta, residual, n, False
+            return f, beta, residual, n, "converged"
+        if not np.isfinite(residual):
+            return f, beta, residual, n, "diverged"
+        if time.perf_counter() > deadline:
+            return f, beta, residual, n, "wall_budget"
         if config.anderson:
             mixed = mixer.mix(f, new)
             # a mixed iterate more negative than the plain step left the physical set
@@ -366,7 +368,7 @@ def _iterate(config: KineticConfig, initial: Array | None) -> tuple[Array, float
             else:
                 new = mixed
         f = new
-    return f, beta, residual, config.max_iter, False
+    return f, beta, residual, config.max_iter, "max_iter"
 
 
 def _values(f: Array, grid: PhaseGrid, beta: float, model: KineticModel) -> dict[str, Any]:
@@ -409,9 +411,9 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
         if initial is not None and initial.shape != config.grid.shape:
             msg = f"initial state of shape {initial.shape}, the grid's is {config.grid.shape}"
             raise ValueError(msg)
-        f, beta, residual, steps, ok = _iterate(config, initial)
+        f, beta, residual, steps, stop = _iterate(config, initial)
         if (
-            ok
+            stop == "converged"
             and config.anderson
             and _values(f, config.grid, beta, config.kinetic)["state"] == "hcs"
         ):
@@ -419,11 +421,12 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
             # iteration follows the instability out of it
             logger.info("mixing reached the HCS; plain iteration from the theory's state")
             plain = replace(config, anderson=0, estimate_error=False)
-            f, beta, residual, more, ok = _iterate(plain, None)
+            f, beta, residual, more, stop = _iterate(plain, None)
             steps += more
     except KeyboardInterrupt:
         msg = "kinetic solve interrupted; nothing was kept"
         raise RunInterrupted(msg, checkpoint=None, tau=math.nan) from None
+    ok = stop == "converged"
     grid, model = config.grid, config.kinetic
     values = _values(f, grid, beta, model)
     errors = {k: math.nan for k in VALUE_KEYS}
@@ -444,12 +447,12 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
         if ok
         else f"not steady after {steps} iterations (residual {residual:.1e} > {config.tol})"
     )
-    if not ok and steps < config.max_iter and np.isfinite(residual):
+    if stop == "wall_budget":
         message += (
             f": stopped at the wall-time budget of {config.wall_budget_s:g} s; "
             "raise wall_budget_s (solve: budget_s)"
         )
-    if not np.isfinite(residual):
+    if stop == "diverged":
         message = (
             f"the iteration diverged at step {steps} (non-finite residual): raise c_max "
             f"and nv, or lower dt (now {config.dt:g})"

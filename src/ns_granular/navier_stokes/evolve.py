@@ -252,8 +252,7 @@ class EvolveConfig(SceneBacked):
             check_positive(self.dt, "dt")
 
     def _default_sample_interval(self) -> float:
-        c = self.scene.transport
-        rate = abs(c.zeta_star - c.eta_star * self.scene.k_m**2 / 2)  # the shear mode's
+        rate = abs(self.scene.shear_rate)
         per_efold = 1 / (SAMPLES_PER_EFOLD * rate) if rate > 0 else math.inf
         longest = max(SAMPLE_INTERVAL, self.s_max / MIN_SAMPLES)
         return min(max(SAMPLE_INTERVAL, per_efold), longest)
@@ -637,7 +636,7 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
     dt = _time_step(config, eq, state, spec)
 
     t0 = time.perf_counter()
-    rhs, beta_fn = eq.make_compiled(state)
+    rhs, beta_fn = eq.make_rate_functions(state)
     rhs(state.data, 0.0)
     solver = spec.factory(eq)
     if isinstance(solver, KernelSolver):

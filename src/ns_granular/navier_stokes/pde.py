@@ -269,23 +269,23 @@ class GranularNavierStokes(PDEBase):
         ny = state.data.shape[2] if state.data.ndim == 3 else 1
         return (4, nx, ny), lx, ly, self.kernel_params()
 
-    def make_compiled(self, state: FieldCollection) -> tuple[Any, Any]:
+    def make_rate_functions(self, state: FieldCollection) -> tuple[Any, Any]:
         """``rhs(state_data, t)`` and ``beta(state_data)`` for this grid: Python calls of
         the scheme's cached kernel, so that a new scene compiles nothing."""
         self.check_state(state)
         kernel = self.scheme.kernel
         shape, lx, ly, params = self.kernel_args(state)
 
-        def rhs(state_data: NDArray[Any], t: float = 0.0) -> NDArray[Any]:
+        def rate_and_beta(state_data: NDArray[Any]) -> tuple[NDArray[Any], float]:
             out = np.empty(shape)
-            kernel(np.ascontiguousarray(state_data).reshape(shape), out, lx, ly, params)
-            return out.reshape(np.shape(state_data))
+            beta = kernel(np.ascontiguousarray(state_data).reshape(shape), out, lx, ly, params)
+            return out, float(beta)
+
+        def rhs(state_data: NDArray[Any], t: float = 0.0) -> NDArray[Any]:
+            return rate_and_beta(state_data)[0].reshape(np.shape(state_data))
 
         def beta(state_data: NDArray[Any]) -> float:
-            out = np.empty(shape)
-            return float(
-                kernel(np.ascontiguousarray(state_data).reshape(shape), out, lx, ly, params)
-            )
+            return rate_and_beta(state_data)[1]
 
         return rhs, beta
 

@@ -105,15 +105,16 @@ class KernelSolver(SolverBase):
             msg = f"KernelSolver steps a GranularNavierStokes model, got {type(pde).__name__}"
             raise TypeError(msg)
         super().__init__(pde, backend="numba")
+        self.model = pde
         self.method = method
         self.info["method"] = getattr(method, "__name__", repr(method))
 
     def compile(self, state: FieldCollection) -> None:
         """Compile the stepper for ``state``'s kernel now (zero steps on a copy), so that
         a run's wall time is the stepping's."""
-        eq: GranularNavierStokes = self.pde  # type: ignore[assignment]
-        shape, lx, ly, params = eq.kernel_args(state)
-        self.method(eq.scheme.kernel, state.data.reshape(shape).copy(), lx, ly, params, 1.0, 0)
+        shape, lx, ly, params = self.model.kernel_args(state)
+        data = state.data.reshape(shape).copy()
+        self.method(self.model.scheme.kernel, data, lx, ly, params, 1.0, 0)
 
     def make_stepper(  # type: ignore[override]
         self, state: FieldCollection, dt: float | None = None
@@ -124,10 +125,9 @@ class KernelSolver(SolverBase):
         if dt is None or not (np.isfinite(dt) and dt > 0):
             msg = f"KernelSolver needs a positive time step, got dt = {dt!r}"
             raise ValueError(msg)
-        eq: GranularNavierStokes = self.pde  # type: ignore[assignment]
-        eq.check_state(state)
-        shape, lx, ly, params = eq.kernel_args(state)
-        kernel, method, step = eq.scheme.kernel, self.method, float(dt)
+        self.model.check_state(state)
+        shape, lx, ly, params = self.model.kernel_args(state)
+        kernel, method, step = self.model.scheme.kernel, self.method, float(dt)
         self.info.update(dt=step, steps=0, dt_adaptive=False, stochastic=False)
 
         def stepper(field: FieldCollection, t_start: float, t_end: float) -> float:
