@@ -214,6 +214,7 @@ def test_shear_state_has_uniform_pxx(shakhov_fig1) -> None:
     assert res.values["A_T"] > res.values["A_n"]  # beyond Navier-Stokes, as in the DSMC
 
 
+@pytest.mark.claims
 def test_error_estimate_bounds_distance_from_finer_grid(shakhov_fig1) -> None:
     """Every claimed error is at least the distance from a grid finer in x and in v
     with a larger cut-off, and below the goal of 1e-4."""

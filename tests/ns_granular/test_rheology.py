@@ -157,6 +157,7 @@ def test_corrected_values_converge_exponentially_in_the_grid() -> None:
         assert e17 < max(e13 / 10, 1e-10)
 
 
+@pytest.mark.claims
 def test_error_estimate_bounds_the_grid_error(corrected) -> None:
     fine = solve_steady(
         SteadyConfig(corrected.scene, grid=31, rheology="maxwell", error_estimate=False)

@@ -250,6 +250,7 @@ def test_spectral_bifurcation_at_Lc() -> None:
         assert rc == pytest.approx(1.0, abs=1e-8)
 
 
+@pytest.mark.claims
 @pytest.mark.parametrize(
     ("scheme", "grid"), [("fd2", 32), ("fd2", 64), ("spectral", 11), ("spectral", 13)]
 )

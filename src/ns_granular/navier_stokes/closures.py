@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 from ns_granular.core.names import RHEOLOGY_NAMES
 from ns_granular.core.observables import ShearObservables
 from ns_granular.core.registry import lookup, registry
+from ns_granular.navier_stokes.problem import linear_response
 
 if TYPE_CHECKING:
     from ns_granular.navier_stokes.problem import SteadyProblem
@@ -56,6 +57,7 @@ __all__ = [
     "RHEOLOGIES",
     "NormalStressCorrection",
     "Rheology",
+    "corrected_values",
     "get_rheology",
     "normal_stress_correction",
     "normal_stress_rate",
@@ -188,6 +190,10 @@ class NormalStressCorrection:
         energy_ratio) and the normal-stress ones (:data:`NORMAL_STRESS_KEYS`), among
         them ``A_T_pressure_only``: A_T when only the x-momentum balance is corrected,
         the Navier-Stokes density and flow kept (T = P_xx / (n T_xx/T)).
+    solve_change
+        The change of each value over the last refinement step of the correction's
+        linear solve (:func:`ns_granular.navier_stokes.problem.linear_response`): the
+        scale of its remaining error.
     """
 
     fields: NDArray[np.float64]
@@ -195,6 +201,7 @@ class NormalStressCorrection:
     beta: float
     values: dict[str, float]
     observables: ShearObservables
+    solve_change: dict[str, float]
 
 
 def _cos2_amplitude(f: NDArray[Any], cos2: NDArray[Any]) -> float:
@@ -255,17 +262,36 @@ def normal_stress_correction(
     """
     N = problem.grid
     f0 = np.asarray(fields, float).reshape(-1)
+    extra = np.concatenate([normal_stress_rate(problem, f0, R, rheology), [0.0, 0.0]])
+    if rheology.newtonian:
+        delta = previous = np.zeros(4 * N + 2)
+    else:
+        z = np.concatenate([f0, [0.0, 0.0]])
+        delta, previous = linear_response(
+            lambda zz: problem.residual(zz, R), problem.jacobian(z, R), z, -extra
+        )
+    f1 = f0 + delta[: 4 * N]
+    values, obs, beta = corrected_values(problem, f0, f1, R, rheology)
+    before, _, _ = corrected_values(problem, f0, f0 + previous[: 4 * N], R, rheology)
+    solve_change = {k: abs(v - before[k]) for k, v in values.items()}
+    return NormalStressCorrection(
+        f1.reshape(4, N), delta[: 4 * N].reshape(4, N), beta, values, obs, solve_change
+    )
+
+
+def corrected_values(
+    problem: SteadyProblem,
+    f0: NDArray[Any],
+    f1: NDArray[Any],
+    R: float,
+    rheology: Rheology,
+) -> tuple[dict[str, float], ShearObservables, float]:
+    """The values of the corrected state ``f1`` of the Navier-Stokes state ``f0``, the
+    corrected state's observables and beta."""
     lx = problem.l_M(R)
     eta_star = problem.eq.coefficients.eta_star
     d = problem.dim
     x = problem.x(R)
-    extra = np.concatenate([normal_stress_rate(problem, f0, R, rheology), [0.0, 0.0]])
-    if rheology.newtonian:
-        delta = np.zeros(4 * N)
-    else:
-        z = np.concatenate([f0, [0.0, 0.0]])
-        delta = np.linalg.solve(problem.jacobian(z, R), -extra)[: 4 * N]
-    f1 = f0 + delta
     obs, beta = problem.observables(f1, R)
     prof = _profiles(problem, f1, lx)
     txx, tyy = rheology.normal_stresses(prof, eta_star, d)
@@ -292,4 +318,4 @@ def normal_stress_correction(
         "m_max": float(np.max(shear_number)),
         "A_T_pressure_only": _cos2_amplitude(t_po, cos2_0),
     }
-    return NormalStressCorrection(f1.reshape(4, N), delta.reshape(4, N), beta, values, obs)
+    return values, obs, beta

@@ -30,6 +30,7 @@ import math
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import NDArray
 
 from ns_granular.core.observables import ShearObservables, shear_observables
@@ -42,7 +43,9 @@ __all__ = [
     "DEFAULT_SCHEME",
     "NewtonError",
     "SteadyProblem",
+    "directional_derivative",
     "fd_jacobian",
+    "linear_response",
     "newton_iterate",
     "newton_polish",
     "resample_profile",
@@ -57,6 +60,13 @@ DEFAULT_SCHEME = "spectral"
 
 #: Relative step of the finite-difference Jacobian (central differences).
 FD_STEP = 1e-6
+#: Relative step of the fourth-order directional derivative of :func:`linear_response`:
+#: its truncation error (step**4) and its round-off (eps / step) balance near 1e-3.
+JVP_STEP = 1e-3
+#: Refinement steps of :func:`linear_response`; each contracts the error of the
+#: finite-difference Jacobian's solve (relative error about eps / FD_STEP, amplified
+#: by the conditioning) by that same factor.
+REFINE_STEPS = 2
 #: Eigenvalues with modulus below this are the neutral modes (mass, translation).
 NEUTRAL_EIG = 1e-7
 #: Leading eigenvalue above which a point counts as unstable.
@@ -202,6 +212,41 @@ def fd_jacobian(fun: Any, z: Array) -> Array:
         zm[j] -= dz
         J[:, j] = (fun(zp) - fun(zm)) / (2 * dz)
     return J
+
+
+def directional_derivative(fun: Any, z: Array, v: Array, step: float = JVP_STEP) -> Array:
+    """Fourth-order central difference of ``fun`` at ``z`` along ``v``: :math:`F'(z)v`."""
+    vmax = float(np.max(np.abs(v)))
+    if vmax == 0.0:
+        return np.zeros_like(fun(z))
+    h = step * max(1.0, float(np.max(np.abs(z)))) / vmax
+    near = fun(z + h * v) - fun(z - h * v)
+    far = fun(z + 2 * h * v) - fun(z - 2 * h * v)
+    return (8 * near - far) / (12 * h)
+
+
+def linear_response(fun: Any, jac: Array, z: Array, b: Array) -> tuple[Array, Array]:
+    r"""The solution x of :math:`F'(z)\,x = b`, accurate beyond the finite-difference
+    Jacobian ``jac``.
+
+    The solve with ``jac`` alone inherits its relative error (round-off over
+    :data:`FD_STEP`, about 1e-10, times the conditioning), which differs between
+    processors in its last bits.  Iterative refinement with the fourth-order
+    :func:`directional_derivative` removes it.  The steps before the last use half the
+    stencil's step (twice its round-off), so the last step's size also measures the
+    derivative's own error, the limit of the solve.
+
+    Returns the solution and the iterate before the last step: their difference
+    bounds the solve's remaining error.
+    """
+    lu = scipy.linalg.lu_factor(jac)
+    x = scipy.linalg.lu_solve(lu, b)
+    previous = x
+    steps = [JVP_STEP / 2] * (REFINE_STEPS - 1) + [JVP_STEP]
+    for step in steps:
+        previous = x
+        x = x + scipy.linalg.lu_solve(lu, b - directional_derivative(fun, z, x, step))
+    return x, previous
 
 
 def newton_iterate(

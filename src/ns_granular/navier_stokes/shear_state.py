@@ -7,19 +7,30 @@ averaged along the flow: :func:`solver_profile`) together with the values it mea
 
 1. applies the normal-stress closure, if any (:mod:`ns_granular.navier_stokes.closures`),
    to the run's own state;
-2. polishes the profile by Newton on the run's grid to ``tol`` (:math:`z^*`), takes one
-   more Newton step (:math:`z^* + \delta`) and solves again on a coarser grid
-   (:func:`coarse_grid`);
+2. polishes the profile by Newton on the run's grid to ``tol`` (:math:`z^*`, residual
+   :math:`r^*`), takes one more Newton step (:math:`z^* + \delta`) and solves again on
+   a coarser grid (:func:`coarse_grid`);
 3. bounds the error of every value Q by
 
    .. math::
-       |Q_\text{run} - Q(z^*)| + s_N\,|Q(z^*) - Q(z^* + \delta)|
-       + \epsilon_h\bigl(Q(z^*), Q_\text{coarse}\bigr) + \epsilon_\text{fp}\,|Q| ,
+       |Q_\text{run} - Q(z^*)|
+       + s_N\,\bigl(\|J^{-T}\nabla Q\|_1\,(\|r^*\|_\infty + \|r(z^* + \delta)\|_\infty)
+       + \Delta_\text{closure}\bigr)
+       + \epsilon_h\bigl(Q(z^*), Q_\text{coarse}\bigr) + 4N\,u\,|Q| ,
 
-   the run's distance from the discrete fixed point, the nonlinear solver's own
-   tolerance (one Newton step estimates the distance of :math:`z^*` from the exact
-   discrete solution; :data:`SOLVER_SAFETY` :math:`= s_N`), the discretisation error
-   (:func:`error_from_pair`) and a floating-point floor (:data:`ROUNDOFF`).
+   the run's distance from the discrete fixed point; the largest change of Q that the
+   residual left at :math:`z^*` can make, whatever its sign pattern
+   (:func:`residual_sensitivity`), with the residual's floating-point floor (what one
+   more Newton step leaves); a closure's linear solve, by the change over its last
+   refinement step (:func:`ns_granular.navier_stokes.problem.linear_response`;
+   :data:`SOLVER_SAFETY` :math:`= s_N` on both first-order estimates); the
+   discretisation error (:func:`error_from_pair`); and the round-off of evaluating Q
+   from the :math:`4N` field values (:data:`EVALUATION_ROUNDOFF` :math:`= u`, the unit
+   round-off).
+
+   No term is a constant tuned to a machine: the solver's tolerance, the conditioning
+   of the Jacobian and the residual's round-off enter as computed on the machine that
+   runs, so the bound holds on another processor, BLAS or SIMD width.
 
 Every value is evaluated by the same function (:func:`state_values`) on every state, so
 a closure-corrected value carries the error of the corrected quantity, not that of
@@ -31,7 +42,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,6 +52,7 @@ from ns_granular.core.results import ERROR_KEYS
 from ns_granular.navier_stokes.closures import (
     NORMAL_STRESS_KEYS,
     Rheology,
+    corrected_values,
     get_rheology,
     normal_stress_correction,
 )
@@ -53,14 +65,16 @@ from ns_granular.navier_stokes.problem import (
 from ns_granular.navier_stokes.schemes import get_scheme
 
 __all__ = [
+    "EVALUATION_ROUNDOFF",
     "RICHARDSON_SAFETY",
-    "ROUNDOFF",
     "SOLVER_SAFETY",
     "SPECTRAL_SAFETY",
     "ShearStateReport",
+    "StateValues",
     "coarse_grid",
     "error_from_pair",
     "report_shear_state",
+    "residual_sensitivity",
     "solver_profile",
     "state_values",
 ]
@@ -83,9 +97,12 @@ MIN_POINTS = 8
 #: Factor on the change of a value under one more Newton step: the step estimates the
 #: distance from the exact discrete solution to first order only.
 SOLVER_SAFETY = 2.0
-#: Relative floor of every error: double-precision round-off (2.2e-16) amplified by the
-#: conditioning of the dense steady Jacobian (about 1e2 to 1e3 on the default grids).
-ROUNDOFF = 1e-13
+#: Round-off of evaluating a value from its 4N fields, relative, per field value: the
+#: unit round-off of double precision, as in the summation bound n u |Q|.
+EVALUATION_ROUNDOFF = float(np.finfo(float).eps) / 2
+#: Relative step of the one-sided gradient of the values in :func:`residual_sensitivity`
+#: (a bound's magnitude needs a few digits only).
+GRADIENT_STEP = 1e-6
 
 
 def coarse_grid(scheme: str, points: int) -> int | None:
@@ -123,21 +140,32 @@ def solver_profile(data: Array, obs: ShearObservables, points: int, length: floa
     return resample_profile(prof, points, length, shift=obs.phase)
 
 
+class StateValues(NamedTuple):
+    """The reported values of a 1D state (:func:`state_values`)."""
+
+    #: The observables (and :data:`NORMAL_STRESS_KEYS` with a closure).
+    values: dict[str, Any]
+    #: The reported fields ``(4, N)``.
+    fields: Array
+    beta: float
+    observables: ShearObservables
+    #: Each value's change over the closure solve's last refinement step (zero for
+    #: Navier-Stokes).
+    solve_change: dict[str, float]
+
+
 def state_values(
     problem: SteadyProblem, fields: Array, R: float, rheology: Rheology
-) -> tuple[dict[str, Any], Array, float, ShearObservables]:
-    """The reported values of a 1D state, closure-corrected for a non-Newtonian rheology.
-
-    Returns the values (the observables, and :data:`NORMAL_STRESS_KEYS` with a closure),
-    the reported fields ``(4, N)``, beta and the shear observables of those fields.
-    """
+) -> StateValues:
+    """The reported values of a 1D state, closure-corrected for a non-Newtonian rheology."""
     obs, beta = problem.observables(fields, R)
     values: dict[str, Any] = obs.values()
     if rheology.newtonian:
-        return values, np.reshape(fields, (4, -1)), beta, obs
+        zero = dict.fromkeys(values, 0.0)
+        return StateValues(values, np.reshape(fields, (4, -1)), beta, obs, zero)
     corr = normal_stress_correction(problem, fields, R, rheology)
     values.update(corr.values)
-    return values, corr.fields, corr.beta, corr.observables
+    return StateValues(values, corr.fields, corr.beta, corr.observables, corr.solve_change)
 
 
 @dataclass(frozen=True)
@@ -206,7 +234,7 @@ def report_shear_state(
     """
     rh = get_rheology(rheology)
     profile = np.asarray(profile, float).reshape(-1)
-    values, fields, beta, obs = state_values(problem, profile, R, rh)
+    values, fields, beta, obs, _ = state_values(problem, profile, R, rh)
     extra: dict[str, Any] = {}
     if rh.newtonian:
         if measured is not None:
@@ -241,9 +269,9 @@ def _error_bounds(
     try:
         polished, _ = newton_polish(problem, profile, R, tol)
         z = np.concatenate([polished, [0.0, 0.0]])
-        refined = (z + np.linalg.solve(problem.jacobian(z, R), -problem.residual(z, R)))[
-            : problem.size
-        ]
+        jac = problem.jacobian(z, R)
+        r_star = problem.residual(z, R)
+        stepped = z + np.linalg.solve(jac, -r_star)
         cprob = SteadyProblem(
             problem.alpha,
             problem.dim,
@@ -256,16 +284,56 @@ def _error_bounds(
     except (NewtonError, np.linalg.LinAlgError) as err:
         logger.warning("no error estimate: %s", err)
         return {k: math.nan for k in keys}
-    at_fixed_point = state_values(problem, polished, R, rheology)[0]
-    after_step = state_values(problem, refined, R, rheology)[0]
-    on_coarse = state_values(cprob, coarse, R, rheology)[0]
+    fixed_point = state_values(problem, polished, R, rheology)
+    on_coarse = state_values(cprob, coarse, R, rheology).values
+    # the residual left at z*, plus its floating-point floor: what one more Newton step
+    # leaves is round-off (and the second order of the step)
+    residual = float(np.max(np.abs(r_star))) + float(np.max(np.abs(problem.residual(stepped, R))))
+    delta = np.ravel(fixed_point.fields) - polished
+    sensitivity = residual_sensitivity(problem, polished, R, rheology, delta, jac, keys)
     out = {}
     for k in keys:
-        q = float(at_fixed_point[k])
+        q = float(fixed_point.values[k])
         out[k] = (
             abs(float(values[k]) - q)
-            + SOLVER_SAFETY * abs(q - float(after_step[k]))
+            + SOLVER_SAFETY * (sensitivity[k] * residual + fixed_point.solve_change[k])
             + error_from_pair(scheme, q, float(on_coarse[k]), problem.grid / nc)
-            + ROUNDOFF * abs(q)
+            + EVALUATION_ROUNDOFF * problem.size * abs(q)
         )
     return out
+
+
+def residual_sensitivity(
+    problem: SteadyProblem,
+    fields: Array,
+    R: float,
+    rheology: Rheology,
+    delta: Array,
+    jac: Array,
+    keys: tuple[str, ...],
+) -> dict[str, float]:
+    r"""The largest first-order change of each value per unit max-norm residual:
+    :math:`\|J^{-T}\nabla Q\|_1`.
+
+    A state whose residual is :math:`r` lies :math:`-J^{-1}r` from the exact discrete
+    solution, so :math:`Q` is off by :math:`-\nabla Q^T J^{-1} r`, at most this times
+    :math:`\|r\|_\infty` whatever the residual's sign pattern (which the processor's
+    round-off decides).  A closure's correction ``delta`` is held fixed: its own
+    dependence on the state is of the closure's order relative to this one.
+    """
+
+    def evaluate(f: Array) -> dict[str, Any]:
+        if rheology.newtonian:
+            return problem.observables(f, R)[0].values()
+        return corrected_values(problem, f, f + delta, R, rheology)[0]
+
+    base = evaluate(fields)
+    grad = np.zeros((len(keys), jac.shape[0]))
+    for j in range(fields.size):
+        h = GRADIENT_STEP * max(1.0, abs(fields[j]))
+        shifted = fields.copy()
+        shifted[j] += h
+        moved = evaluate(shifted)
+        grad[:, j] = [(float(moved[k]) - float(base[k])) / h for k in keys]
+    weights = np.linalg.solve(jac.T, grad.T)
+    return {k: float(np.abs(weights[:, i]).sum()) for i, k in enumerate(keys)}
