@@ -162,15 +162,36 @@ def test_sweep_killed_and_restarted_gives_the_same_dataset(tmp_path, straight_sw
     assert not list((d / "checkpoints").glob("*.npz"))  # finished members drop theirs
 
 
-def test_local_cluster_equals_serial(tmp_path, straight_sweep) -> None:
+def test_local_cluster_equals_serial_and_is_quiet(tmp_path, straight_sweep) -> None:
     """Members run in dask worker processes give the serial numbers bit for bit (the
-    DSMC's random streams depend on the seed only)."""
-    from ns_granular.app.sweep import SweepConfig, run_sweep
-
-    cfg = SweepConfig("dsmc", (0.7,), (1.3, 1.4), seeds=1, cell_size=0.5, window=100.0, settle=10.0)
-    ds = run_sweep(cfg, tmp_path, scheduler="local", workers=2)
+    DSMC's random streams depend on the seed only), and with ``-q`` neither the
+    scheduler nor the workers write a line."""
+    out = tmp_path / "m.nc"
+    cmd = [*CLI, "-q", *SWEEP, "--dir", str(tmp_path / "s"), "--scheduler", "local"]
+    proc = subprocess.run([*cmd, "--out", str(out)], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    merged = _merged(out)
     for k, v in straight_sweep.items():
-        np.testing.assert_array_equal(ds[k].values, v, err_msg=k)
+        np.testing.assert_array_equal(merged[k], v, err_msg=k)
+
+
+def test_local_sweep_ctrl_c_ends_with_one_line(tmp_path) -> None:
+    """A terminal's Ctrl-C reaches the whole process group, workers included: the sweep
+    exits 130 with its one line, no traceback, no worker or tracker report."""
+    d = tmp_path / "sweep"
+    cmd = [*CLI, *SWEEP, "--dir", str(d), "--scheduler", "local"]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    _wait_for("checkpoints/*.npz", proc, d)
+    assert proc.poll() is None, "the sweep ended before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=WAIT_S)
+    assert proc.returncode == 130
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert "interrupted" in lines[0] and "resume" in lines[0]
 
 
 def test_dsmc_shear_interrupted_without_checkpoint_says_how_to_resume(capsys, monkeypatch) -> None:

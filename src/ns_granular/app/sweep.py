@@ -20,11 +20,16 @@ the DSMC has seeds; the others run once per point (seed 0).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
 import math
-from collections.abc import Callable, Iterable
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -252,6 +257,47 @@ def check_scheduler(scheduler: str) -> str:
     )
 
 
+def _quiet_shutdown() -> None:
+    """Report only errors from dask's loggers, in the process that runs it, and drop the
+    report of a dask client that finds its event loop already closed when it is
+    collected (a cancelled worker's, at its exit)."""
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    previous = sys.unraisablehook
+
+    def hook(unraisable: Any) -> None:
+        owner = getattr(unraisable.object, "__qualname__", "")
+        if isinstance(unraisable.exc_value, RuntimeError) and owner == "Client.__del__":
+            return
+        previous(unraisable)
+
+    sys.unraisablehook = hook
+
+
+@contextlib.contextmanager
+def _workers_ignore_sigint() -> Iterator[None]:
+    """Start processes that ignore SIGINT: a terminal's Ctrl-C reaches the whole process
+    group, and the workers are stopped by the client (which keeps the finished members)
+    rather than each printing its own traceback."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # killed workers leave semaphores that multiprocessing's tracker cleans up, with a
+    # warning of its own process about it
+    warnings_env = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = ",".join(
+        filter(None, [warnings_env, "ignore:resource_tracker:UserWarning"])
+    )
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if warnings_env is None:
+            del os.environ["PYTHONWARNINGS"]
+        else:
+            os.environ["PYTHONWARNINGS"] = warnings_env
+
+
 def _executor(scheduler: str, workers: int) -> tuple[Callable[..., Iterable[Path]], Any]:
     """A function mapping run_member over members, and what to close afterwards."""
     if scheduler == "serial":
@@ -264,9 +310,10 @@ def _executor(scheduler: str, workers: int) -> tuple[Callable[..., Iterable[Path
     from distributed import Client, LocalCluster, as_completed
 
     if scheduler == "local":
-        cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
-        )
+        with _workers_ignore_sigint():
+            cluster = LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+            )
         client = Client(cluster)
     else:
         cluster = None
@@ -287,7 +334,13 @@ def _executor(scheduler: str, workers: int) -> tuple[Callable[..., Iterable[Path
         for f in as_completed(futures):
             yield f.result()
 
-    def close() -> None:
+    def close(interrupted: bool) -> None:
+        if interrupted and not logger.isEnabledFor(logging.INFO):
+            # the running members are cancelled: the workers' and nanny's reports of it
+            # are the expected end, not news (shown with -v)
+            with contextlib.suppress(Exception):
+                client.run(_quiet_shutdown)
+            _quiet_shutdown()
         client.close()
         if cluster is not None:
             cluster.close()
@@ -318,13 +371,20 @@ def run_sweep(
     todo = [m for m in members if not (root / "members" / f"{m.name}.nc").exists()]
     logger.info("%d of %d members to run", len(todo), len(members))
     if todo:
+        if len(todo) < len(members):
+            logger.warning(
+                "resuming: %d of %d members done in %s", len(members) - len(todo), len(members),
+                root / "members",
+            )  # fmt: skip
         mapper, close = _executor(scheduler, workers)
+        interrupted = True
         try:
             for path in tqdm(mapper(todo, config, root), total=len(todo), disable=not progress):
                 logger.info("finished %s", path.name)
+            interrupted = False
         finally:
             if close is not None:
-                close()
+                close(interrupted)
     return merge(root, [m.name for m in members])
 
 

@@ -98,7 +98,7 @@ MIN_POINTS = 8
 #: distance from the exact discrete solution to first order only.
 SOLVER_SAFETY = 2.0
 #: Round-off of evaluating a value from its 4N fields, relative, per field value: the
-#: unit round-off of double precision, as in the summation bound n u |Q|.
+#: unit round-off of double precision, as in the summation bound :math:`n u |Q|`.
 EVALUATION_ROUNDOFF = float(np.finfo(float).eps) / 2
 #: Relative step of the one-sided gradient of the values in :func:`residual_sensitivity`
 #: (a bound's magnitude needs a few digits only).

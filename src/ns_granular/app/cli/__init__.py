@@ -71,6 +71,25 @@ def build_parser() -> Parser:
     return parser
 
 
+#: Libraries whose loggers talk below WARNING (dask's scheduler, nanny and workers at
+#: INFO, in this process and in the worker processes it starts).
+LIBRARY_LOGGERS = ("distributed", "bokeh", "tornado", "numba", "h5py")
+
+
+def quiet_libraries(verbose: int) -> None:
+    """Silence the libraries' loggers below WARNING unless ``-v`` is given.
+
+    distributed sets its loggers' levels from dask's configuration when it is first
+    imported, in this process and in every worker process, so the configuration is
+    set in the environment (inherited by the workers) as well as on the loggers.
+    """
+    if verbose >= 1:
+        return
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
+    for name in LIBRARY_LOGGERS:
+        logging.getLogger(name).setLevel(logging.WARNING)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script.
 
@@ -85,8 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(levelname)s %(name)s: %(message)s",
     )
-    if args.verbose < 2:  # dask's scheduler and workers talk at INFO
-        logging.getLogger("distributed").setLevel(logging.WARNING)
+    quiet_libraries(args.verbose)
     debug = args.traceback or os.environ.get(TRACEBACK_ENV, "") not in ("", "0")
     name = f"ns-granular {args.command}"
     try:
