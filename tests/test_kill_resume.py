@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -248,3 +249,42 @@ def test_sweep_with_unconverged_members_exits_3_and_says_why(tmp_path, capsys) -
         assert f"alpha 0.7, L/L_c {ratio}: 0 of 1 members converged" in captured.err
     assert "stopped at tau_max 20" in captured.err
     assert "(0 of 1)" in captured.out
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_dsmc_shear_shows_progress_on_a_terminal(quiet: bool) -> None:
+    """A long run is never silent on a terminal: the bar comes by default on a
+    terminal's stderr, labelled with the seed and ending at the expected end (the
+    shear label plus settle and window, not tau_max); ``-q`` silences it."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    main_fd, tty_fd = pty.openpty()
+    # a terminal of 120 columns (a new pseudo-terminal has none, and tqdm fits the bar to it)
+    fcntl.ioctl(tty_fd, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 120, 0, 0))
+    cmd = [*CLI, *(["-q"] if quiet else []), *SHEAR, "--seeds", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=tty_fd)
+    os.close(tty_fd)
+    seen = b""
+    while True:
+        try:
+            chunk = os.read(main_fd, 4096)
+        except OSError:  # the terminal closes when the run ends
+            break
+        if not chunk:
+            break
+        seen += chunk
+    out, _ = proc.communicate()
+    os.close(main_fd)
+    assert proc.returncode == 0
+    json.loads(out)
+    text = seen.decode(errors="replace")
+    if quiet:
+        assert text == ""
+    else:
+        assert "seed 2 of 2" in text
+        totals = [float(t) for t in re.findall(r"/(\d+) collisions per particle", text)]
+        assert totals, text
+        assert max(totals) < 5000.0  # the expected end, far below tau_max

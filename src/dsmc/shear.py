@@ -482,6 +482,7 @@ def run_shear(
     check_every: float = 10.0,
     wall_budget_s: float | None = None,
     progress: bool = False,
+    desc: str = "dsmc shear",
 ) -> ShearResult:
     """One seed of the shear-state protocol (module docstring); resumable bit for bit.
 
@@ -500,7 +501,10 @@ def run_shear(
         the first ``check_every`` chunk past it (``None``: no budget).  A run stopped so
         is not a measurement.
     progress
-        Show a progress bar.
+        Show a progress bar, to the expected end: the shear label plus the settle and
+        the window (while no shear state is labelled, the end if it came now).
+    desc
+        The progress bar's label.
     """
     if wall_budget_s is not None:
         check_positive(wall_budget_s, "wall_budget_s")
@@ -521,10 +525,10 @@ def run_shear(
     need = config.settle_tau + config.window_tau
     done = out_of_time = False
     bar = tqdm(
-        total=config.tau_max,
+        total=min(config.tau_max, runner.sim.tau + need),
         initial=runner.sim.tau,
         disable=not progress,
-        desc="dsmc shear",
+        desc=desc,
         leave=False,
         bar_format=TAU_BAR,
     )
@@ -546,9 +550,10 @@ def run_shear(
             if first < len(records) and tau_now - float(records[first]["tau"]) >= need:
                 done = True
                 break
-            # the run ends when the current shear state has lasted settle + window:
-            # the bar's total follows that end, or tau_max while there is no shear
-            end = float(records[first]["tau"]) + need if first < len(records) else config.tau_max
+            # the run ends when the current shear state has lasted settle + window: the
+            # bar's total follows that end, or the earliest end while there is no shear
+            start = float(records[first]["tau"]) if first < len(records) else tau_now
+            end = start + need
             bar.total = min(config.tau_max, end)
             bar.set_postfix_str("shear" if first < len(records) else "no shear yet")
         if runner.sim.tau >= config.tau_max:
@@ -779,6 +784,7 @@ def measure_shear(
             resume=path if resume and path is not None and path.exists() else None,
             wall_budget_s=wall_budget_s,
             progress=progress,
+            desc=f"dsmc shear, seed {k + 1} of {seeds}" if seeds > 1 else "dsmc shear",
         )
         results.append(res)
     if seeds == 1:

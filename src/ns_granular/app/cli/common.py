@@ -79,14 +79,11 @@ def _resume(args: argparse.Namespace, checkpoint: object) -> str:
 
 
 def show_progress(args: argparse.Namespace) -> bool:
-    """Progress bars: on a terminal's stderr, unless ``--quiet``, or ``--json`` whose
-    output goes to a pipe (a script reads it), or an explicit ``--progress``."""
+    """Progress bars on stderr: by default when it is a terminal (JSON on stdout is not
+    disturbed), never with ``--quiet``, and with ``--progress`` wherever it goes."""
     if getattr(args, "quiet", False):
         return False
-    if getattr(args, "progress", False):
-        return True
-    piped_json = getattr(args, "json", False) and not sys.stdout.isatty()
-    return sys.stderr.isatty() and not piped_json
+    return bool(getattr(args, "progress", False)) or sys.stderr.isatty()
 
 
 def option_for(field: str) -> str:
