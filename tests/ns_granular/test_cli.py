@@ -266,3 +266,30 @@ def test_kinetic_point_and_branch(capsys: pytest.CaptureFixture[str]) -> None:
     small = ["kinetic", "--alpha", "0.95", "--L-over-Lc", "1.2", "--c-max", "6", "--nv", "27"]
     assert main([*small, "--no-errors", "--json"]) == 3
     assert "raise c_max" in capsys.readouterr().err
+
+
+def test_every_option_states_its_default_or_that_it_is_required() -> None:
+    """Walks the whole parser: every option that takes a value says its default (or
+    what happens without it) or is required, and names no internal constant."""
+    from ns_granular.app.cli import build_parser
+    from ns_granular.app.cli.common import HelpFormatter
+
+    missing, internal = [], []
+    for path, _, action in _options(build_parser()):
+        if not action.option_strings or isinstance(action, argparse._HelpAction):
+            continue
+        name = " ".join((*path, action.option_strings[-1]))
+        text = HelpFormatter(name)._get_help_string(action) or ""
+        if action.nargs != 0 and not action.required and "default" not in text:
+            missing.append(name)
+        if "DEFAULT_" in text or "dsmc.core" in text:
+            internal.append(name)
+    assert not missing, missing
+    assert not internal, internal
+
+
+def test_dsmc_help_defaults_are_the_dsmc_defaults() -> None:
+    from dsmc.core import DEFAULT_CELL, DEFAULT_DT
+    from ns_granular.app.cli.dsmc import DSMC_DEFAULT_CELL, DSMC_DEFAULT_DT
+
+    assert (DSMC_DEFAULT_CELL, DSMC_DEFAULT_DT) == (DEFAULT_CELL, DEFAULT_DT)

@@ -28,11 +28,14 @@ def add_parser(sub: Any) -> None:
         dest="ds_max",
         help="largest arclength step (rms field change)",
     )
-    p.add_argument("--out", default=None, help="netCDF file of the branch")
+    p.add_argument(
+        "--out", default=None, help="netCDF file of the branch (default: none, not written)"
+    )
     p.add_argument(
         "--plot",
         default=None,
-        help="PNG of the branch against the theories, with its stability (Figs. 4, 6, 7)",
+        help="PNG of the branch against the theories, with its stability (Figs. 4, 6, 7; "
+        "default: none)",
     )
     p.set_defaults(handler=cmd_branch)
 

@@ -214,13 +214,19 @@ def add_scene_args(p: argparse.ArgumentParser, *, need_length: bool) -> None:
     p.add_argument("--dim", type=int, default=DEFAULT_DIM, help="dimension, 2 or 3")
     if need_length:
         g = p.add_mutually_exclusive_group()
-        g.add_argument("--L", type=float, default=None, help="box side in mean free paths")
+        g.add_argument(
+            "--L",
+            type=float,
+            default=None,
+            help=f"box side in mean free paths (default: {DEFAULT_L:g}, the paper's Fig. 1 box, "
+            "unless --L-over-Lc is given)",
+        )
         g.add_argument(
             "--L-over-Lc",
             type=float,
             default=None,
             dest="L_over_Lc",
-            help="box side relative to the shear critical size",
+            help="box side relative to the shear critical size (default: not set, --L is used)",
         )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -243,8 +249,10 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""
-        shown = action.default not in (None, False, argparse.SUPPRESS) and action.option_strings
-        if shown and "default" not in text:
+        unset = action.default is None or action.default is False
+        if unset or action.default is argparse.SUPPRESS or not action.option_strings:
+            return text
+        if "default" not in text:
             text += " (default: %(default)s)"
         return text
 

@@ -18,6 +18,12 @@ from ns_granular.app.cli.common import (
     show_progress,
 )
 
+#: The DSMC's default cell side (mean free paths) and time step (mean free times), as
+#: dsmc.core's DEFAULT_CELL and DEFAULT_DT (the parser imports no numba code; a test
+#: checks they agree).
+DSMC_DEFAULT_CELL = 0.16
+DSMC_DEFAULT_DT = 0.09
+
 
 def add_parser(sub: Any) -> None:
     """Add ``dsmc`` to the sub-command parsers ``sub``."""
@@ -41,8 +47,12 @@ def _add_hcs(dsub: Any) -> None:
     )
     add_cells(h, 0.5, 0.15)
     h.add_argument("--seed", type=int, default=0, help="seed of the (first) run")
-    h.add_argument("--out", default=None, help="netCDF file of the run")
-    h.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
+    h.add_argument(
+        "--out", default=None, help="netCDF file of the run (default: none, not written)"
+    )
+    h.add_argument(
+        "--checkpoint", default=None, help="checkpoint file (.npz; default: none, no checkpoint)"
+    )
     h.add_argument(
         "--checkpoint-every",
         type=float,
@@ -50,7 +60,9 @@ def _add_hcs(dsub: Any) -> None:
         dest="checkpoint_every",
         help="checkpoint interval in tau (a final checkpoint is always written)",
     )
-    h.add_argument("--resume", default=None, help="continue from this checkpoint")
+    h.add_argument(
+        "--resume", default=None, help="continue from this checkpoint (default: none, a new run)"
+    )
     h.add_argument("--progress", action="store_true", help="show a progress bar")
     add_collisions(h)
     add_rounding(h)
@@ -63,19 +75,21 @@ def _add_viscosity(dsub: Any) -> None:
     """``dsmc viscosity``: the shear-wave viscosity."""
     v = dsub.add_parser("viscosity", help="effective shear viscosity from shear-wave decay")
     add_scene_args(v, need_length=False)
-    v.add_argument("--L", type=float, default=None, help="box side (default: 0.8 L_c)")
+    v.add_argument(
+        "--L", type=float, default=None, help="box side in mean free paths (default: 0.8 L_c)"
+    )
     v.add_argument(
         "--cell-size",
         type=float,
         default=None,
         dest="cell_size",
-        help="cell side in lambda (default: the DSMC default, dsmc.core.DEFAULT_CELL)",
+        help=f"collision-cell side in mean free paths (default: {DSMC_DEFAULT_CELL:g})",
     )
     v.add_argument(
         "--dt",
         type=float,
         default=None,
-        help="time step in mean free times (default: the DSMC default, dsmc.core.DEFAULT_DT)",
+        help=f"time step in mean free times (default: {DSMC_DEFAULT_DT:g})",
     )
     add_collisions(v)
     v.add_argument(
@@ -88,7 +102,9 @@ def _add_viscosity(dsub: Any) -> None:
     v.add_argument("--seeds", type=int, default=4, help="independent runs averaged")
     v.add_argument("--seed", type=int, default=11, help="first seed")
     v.add_argument("--tau", type=float, default=40.0, help="collisions per particle per seed")
-    v.add_argument("--out", default=None, help="netCDF file of the measurement")
+    v.add_argument(
+        "--out", default=None, help="netCDF file of the measurement (default: none, not written)"
+    )
     add_rounding(v)
     add_parallel(v)
 
@@ -100,7 +116,9 @@ def _add_shear(dsub: Any) -> None:
     sh = dsub.add_parser("shear", help="the free shear state, with standard errors")
     add_scene_args(sh, need_length=True)
     n = sh.add_mutually_exclusive_group()
-    n.add_argument("--particles", type=int, default=None, help="number of particles")
+    n.add_argument(
+        "--particles", type=int, default=None, help="number of particles (default: from --per-cell)"
+    )
     n.add_argument(
         "--per-cell",
         type=float,
@@ -131,8 +149,12 @@ def _add_shear(dsub: Any) -> None:
         help="start from a homogeneous gas or from the paper's profiles",
     )
     sh.add_argument("--slabs", type=int, default=128, help="slabs across the gradient")
-    sh.add_argument("--out", default=None, help="netCDF file of the run")
-    sh.add_argument("--checkpoint", default=None, help="checkpoint file (.npz)")
+    sh.add_argument(
+        "--out", default=None, help="netCDF file of the run (default: none, not written)"
+    )
+    sh.add_argument(
+        "--checkpoint", default=None, help="checkpoint file (.npz; default: none, no checkpoint)"
+    )
     sh.add_argument(
         "--checkpoint-every",
         type=float,

@@ -39,7 +39,7 @@ def add_parser(sub: Any) -> None:
         dest="wall_budget",
         help="wall-time budget in seconds",
     )
-    p.add_argument("--out", default=None, help="netCDF output file")
+    p.add_argument("--out", default=None, help="netCDF output file (default: none, not written)")
     p.add_argument("--progress", action="store_true", help="show a progress bar")
     p.set_defaults(handler=cmd_evolve)
 

@@ -44,7 +44,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--points", type=int, default=5, help="points of a branch (default 5)")
     p.add_argument("--no-errors", action="store_true", help="skip the coarser-grid error solves")
-    p.add_argument("--out", default=None, help="netCDF output file")
+    p.add_argument("--out", default=None, help="netCDF output file (default: none, not written)")
     p.set_defaults(handler=cmd_kinetic)
 
 

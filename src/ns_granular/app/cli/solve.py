@@ -29,7 +29,12 @@ def add_parser(sub: Any) -> None:
         default="final",
         help="the steady observables, their time series, or the 2D fields",
     )
-    p.add_argument("--rtol", type=float, default=None, help="relative total error wanted")
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=None,
+        help="relative total error wanted (default: none, the default model answers)",
+    )
     p.add_argument(
         "--model",
         choices=("auto", *SOLVE_MODEL_NAMES),
@@ -42,7 +47,12 @@ def add_parser(sub: Any) -> None:
         default=None,
         help="grid or particle resolution of the model (default: default)",
     )
-    p.add_argument("--budget", type=float, default=None, help="wall-time budget in seconds")
+    p.add_argument(
+        "--budget",
+        type=float,
+        default=None,
+        help="wall-time budget in seconds (default: none; a DSMC run gets 600 s)",
+    )
     p.add_argument(
         "--observables",
         nargs="+",
@@ -51,7 +61,11 @@ def add_parser(sub: Any) -> None:
         help="the observables whose error must meet --rtol (a_xx: kinetic and dsmc only; "
         f"default: {' '.join(SOLVE_DEFAULT_OBSERVABLES)})",
     )
-    p.add_argument("--out", default=None, help="netCDF output file (the model's data)")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="netCDF output file (the model's data) (default: none, not written)",
+    )
     p.set_defaults(handler=cmd_solve)
 
 

@@ -23,7 +23,7 @@ def add_parser(sub: Any) -> None:
     )
     add_numerics(p, "spectral")
     add_rheology(p)
-    p.add_argument("--out", default=None, help="netCDF output file")
+    p.add_argument("--out", default=None, help="netCDF output file (default: none, not written)")
     p.set_defaults(handler=cmd_steady)
 
 

@@ -83,7 +83,9 @@ def add_parser(sub: Any) -> None:
         help="'local' (a dask LocalCluster), 'serial', or a dask scheduler address",
     )
     p.add_argument("--workers", type=int, default=2, help="worker processes of 'local'")
-    p.add_argument("--out", default=None, help="netCDF file of the merged sweep")
+    p.add_argument(
+        "--out", default=None, help="netCDF file of the merged sweep (default: none, not written)"
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=cmd_sweep)
 
