@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import xarray as xr
 
 from ns_granular.core import names
@@ -106,11 +107,16 @@ class RunResult:
         ):  # a run that starts from the scene's noise: echo its inputs
             out.update(noise=initial["amplitude"], seed=initial["seed"])
         for key, value in self.values.items():
-            out[key] = value
+            out[key] = _plain(value)
             if key in self.errors:
-                out[f"{key}_error"] = self.errors[key]
-        out.update(self.extra)
+                out[f"{key}_error"] = _plain(self.errors[key])
+        out.update({k: _plain(v) for k, v in self.extra.items()})
         out.update(success=self.success, status=self.status, message=self.message)
         out.update(self.cost)
         out["wall_s"] = self.wall_s
         return out
+
+
+def _plain(value: Any) -> Any:
+    """A numpy scalar as the Python number it holds (summaries are plain data)."""
+    return value.item() if isinstance(value, np.generic) else value
