@@ -35,7 +35,8 @@ def add_parser(sub: Any) -> None:
         "--no-dsmc",
         action="store_true",
         dest="no_dsmc",
-        help="skip the DSMC column (a short shear-state run, 1-2 minutes)",
+        help="skip the DSMC column (a short shear-state run: about 26 s on 2 cores, more "
+        "the first time, when numba compiles its kernels)",
     )
     p.set_defaults(handler=cmd_run)
 
