@@ -278,7 +278,7 @@ def test_dsmc_shear_shows_progress_on_a_terminal(quiet: bool) -> None:
         seen += chunk
     out, _ = proc.communicate()
     os.close(main_fd)
-    assert proc.returncode == 0
+    assert proc.returncode == 0, seen.decode(errors="replace")[-2000:]
     json.loads(out)
     text = seen.decode(errors="replace")
     if quiet:

@@ -166,6 +166,9 @@ class Runner:
                     self.next_sample += self.sample_every
                 self.tau_previous = self.sim.tau
                 self.sim.step()
+                if bar.total is not None and self.sim.tau > bar.total:
+                    # a caller's expected end can pass within a step or chunk
+                    bar.total = self.sim.tau
                 bar.update(self.sim.tau - bar.n)
                 if self.checkpoint is not None and self.sim.tau >= self.next_checkpoint:
                     self.next_checkpoint += self.checkpoint_every
