@@ -94,7 +94,7 @@ def run_cell(alpha: float, ratio: float, dim: int, model: str) -> dict:
         message = f"{type(err).__name__}: {err}"
         out.update(outcome=refusal_outcome(message), message=message)
     else:
-        value, error = float(res.values["A_n"]), float(res.numerical_errors["A_n"])
+        value, error = float(res.values["A_n"]), float(res.errors["A_n"])
         ok = math.isfinite(value) and math.isfinite(error)
         out.update(
             outcome="result" if ok else "defect",

@@ -101,7 +101,7 @@ def compute(scenes=SCENES, models=tuple(MODELS), fidelities=FIDELITIES) -> xr.Da
                     continue
                 wall = time.perf_counter() - t0
                 v = float(res.values["A_n"])
-                num, mod = res.numerical_errors["A_n"], res.model_errors["A_n"]
+                num, mod = res.errors["A_n"], res.model_errors["A_n"]
                 theory = model in ("paper", "wnl")
                 # each model's numerical error against its own equations' finer solution
                 own = {"paper": math.nan, "wnl": math.nan, "dsmc": math.nan}

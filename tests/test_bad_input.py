@@ -215,7 +215,7 @@ def test_files_follow_the_umask(tmp_path) -> None:
 
 
 def test_every_output_variable_has_cf_attributes(tmp_path) -> None:
-    from ns_granular.core.io import annotate, read_dataset, write_dataset
+    from ns_granular.core.io import SCALED_LENGTH, annotate, read_dataset, write_dataset
     from ns_granular.navier_stokes.continuation import BranchConfig, continue_branch
     from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
     from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
@@ -230,7 +230,9 @@ def test_every_output_variable_has_cf_attributes(tmp_path) -> None:
         assert annotate(ds) == []  # every name is in the table
         back = read_dataset(write_dataset(ds, tmp_path / f"{i}.nc"))
         for name in [*back.data_vars, *back.coords]:
-            assert back[name].attrs.get("units") == "1", name
+            # lengths name theirs; every other quantity is a ratio
+            want = SCALED_LENGTH if name in ("x", "y", "phase") else "1"
+            assert back[name].attrs.get("units") == want, name
             assert back[name].attrs.get("long_name"), name
         assert back.attrs["created"] and "command_line" in back.attrs
 

@@ -20,7 +20,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import xarray as xr
@@ -364,6 +364,9 @@ class HCSResult(RunResult):
     ``values`` holds ``dlnT_dtau`` and ``a2``, ``errors`` their batch-means standard
     errors; the attributes repeat them with the theory values and the run's cost.
     """
+
+    #: ``errors`` are standard errors, not bounds (the summary shows ``<key>_stderr``).
+    errors_are_bounds: ClassVar[bool] = False
 
     dlnT_dtau: float
     dlnT_dtau_stderr: float

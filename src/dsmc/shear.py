@@ -444,11 +444,13 @@ class ShearResult(RunResult):
 
     estimates: dict[str, Estimate] = dataclasses.field(default_factory=dict)
 
+    #: ``errors`` are standard errors, not bounds: the summary shows ``<key>_stderr``.
+    errors_are_bounds: ClassVar[bool] = False
+
     def summary(self) -> dict[str, Any]:
         """The common summary, with ``<key>_stderr`` (standard errors) for every observable."""
         out = super().summary()
         for k in OBSERVABLES:
-            out.pop(f"{k}_error", None)
             out[f"{k}_stderr"] = self.errors.get(k, math.nan)
         return out
 

@@ -20,7 +20,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import xarray as xr
@@ -60,6 +60,9 @@ class ViscosityMeasurement(RunResult):
     particle_steps
         Work done (particles x steps, all seeds).
     """
+
+    #: ``errors`` are standard errors, not bounds (the summary shows ``<key>_stderr``).
+    errors_are_bounds: ClassVar[bool] = False
 
     seeds: int
     rate: float

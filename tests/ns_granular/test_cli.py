@@ -77,9 +77,11 @@ def test_evolve_json_and_output(tmp_path, capsys: pytest.CaptureFixture[str]) ->
     assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)
     assert res.keys() >= EVOLVE_KEYS | {f"{k}_error" for k in ("A_n", "omega_tilde")}
+    # the total: the numerical bound plus Navier-Stokes' model error against the DSMC
+    assert res["A_n_error"] == pytest.approx(res["A_n_numerical_error"] + res["A_n_model_error"])
     assert res["state"] == "shear"
     assert res["L_over_Lc"] == pytest.approx(1.2)
-    assert 0 < res["A_n_error"] < 1e-4
+    assert 0 < res["A_n_numerical_error"] < 1e-4
     assert out.exists()
 
 
@@ -258,7 +260,7 @@ def test_kinetic_point_and_branch(capsys: pytest.CaptureFixture[str]) -> None:
     which exits 3 and says to raise --c-max."""
     assert main(["kinetic", "--alpha", "0.95", "--L-over-Lc", "1.2", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["A_T"] > res["A_n"] > 0 and 0 < res["A_n_error"] < 1e-4
+    assert res["A_T"] > res["A_n"] > 0 and 0 < res["A_n_numerical_error"] < 1e-4
     argv = ["kinetic", "--alpha", "0.95", "--L-over-Lc", "1.1", "--to", "1.2", "--points", "2"]
     assert main([*argv, "--no-errors", "--json"]) == 0
     branch = json.loads(capsys.readouterr().out)

@@ -340,8 +340,8 @@ def test_solve_and_sweep_answer_with_the_kinetic_model(tmp_path, shakhov_fig1) -
     ans = solve(shakhov_fig1.scene, model="kinetic", observables=("A_n", "a_xx"))
     assert ans.model == "kinetic"
     assert ans.values["A_T"] == pytest.approx(shakhov_fig1.values["A_T"], rel=1e-9)
-    assert ans.numerical_errors["A_n"] == pytest.approx(shakhov_fig1.errors["A_n"])
-    assert 0 < ans.numerical_errors["a_xx"] < ans.model_errors["a_xx"] < abs(ans.values["a_xx"])
+    assert ans.errors["A_n"] == pytest.approx(shakhov_fig1.errors["A_n"])
+    assert 0 < ans.errors["a_xx"] < ans.model_errors["a_xx"] < abs(ans.values["a_xx"])
     with pytest.raises(SolveRefused, match="newton: does not report a_xx"):
         solve(shakhov_fig1.scene, model="newton", observables=("a_xx",))
     with pytest.raises(ParameterError, match="observables"):

@@ -38,7 +38,7 @@ def test_cheapest_model_meeting_rtol_is_chosen() -> None:
     assert true_error <= r.error("A_n") <= 1e-1 * r.values["A_n"]
     r = solve(FIG1, rtol=1e-2, observables=("A_n",))
     assert r.model == "newton"
-    assert r.numerical_errors["A_n"] < 1e-5 * r.values["A_n"]  # a pessimistic estimate
+    assert r.errors["A_n"] < 1e-5 * r.values["A_n"]  # a pessimistic estimate
     # the DSMC's |NS/DSMC - 1| = 0.44% as a bound on |NS - DSMC|, given only NS
     assert r.model_errors["A_n"] == pytest.approx(0.0044 / 0.9956 * r.values["A_n"], rel=1e-9)
     assert any("paper: A_n error" in w and "> rtol" in w for w in r.why)
@@ -61,7 +61,7 @@ def test_unknown_model_error_is_never_chosen_for_rtol() -> None:
         solve(scene, rtol=1e-3)
     # without rtol the default model answers, and says its model error is unknown
     r = solve(scene, model="newton")
-    assert math.isnan(r.model_errors["A_n"]) and r.numerical_errors["A_n"] < 1e-4 * r.values["A_n"]
+    assert math.isnan(r.model_errors["A_n"]) and r.errors["A_n"] < 1e-4 * r.values["A_n"]
 
 
 def test_theory_model_error_bounds_the_true_difference() -> None:
@@ -191,7 +191,7 @@ def test_dsmc_answers_with_its_numerical_error() -> None:
     assert bias == pytest.approx(0.25, rel=0.05)
     for k in ("A_n", "A_T"):
         assert res.model_errors[k] == 0.0
-        assert res.numerical_errors[k] > 0.03 * abs(res.values[k])
+        assert res.errors[k] > 0.03 * abs(res.values[k])
     assert res.values["A_T"] - res.values["A_n"] > 3 * res.errors["A_T"]
 
 
@@ -203,9 +203,9 @@ def test_model_options_reach_the_model_and_are_recorded() -> None:
     fine = solve(FIG1, model="newton", options={"grid": 21}, observables=("A_n",))
     assert coarse.inner.config.grid == 11 and fine.inner.config.grid == 21
     # the spectral estimate falls by orders of magnitude from 11 to 21 points
-    assert fine.numerical_errors["A_n"] < 1e-2 * coarse.numerical_errors["A_n"]
+    assert fine.errors["A_n"] < 1e-2 * coarse.errors["A_n"]
     # and bounds the true grid error of the coarse solve
-    assert abs(coarse.values["A_n"] - fine.values["A_n"]) <= coarse.numerical_errors["A_n"]
+    assert abs(coarse.values["A_n"] - fine.values["A_n"]) <= coarse.errors["A_n"]
     assert coarse.config.options == (("grid", 11),)
     assert json.loads(coarse.dataset.attrs["model_config_json"])["grid"] == 11
 
@@ -319,7 +319,7 @@ def test_evolve_reaches_the_state_next_to_threshold() -> None:
     scene = Scene(0.7, 2, L_over_Lc=1.001)
     r = solve(scene, model="evolve-1d", fidelity="fast", observables=("A_n",))
     newton = solve_steady(SteadyConfig(scene, grid=41)).values["A_n"]
-    assert abs(r.values["A_n"] - newton) <= r.numerical_errors["A_n"]
+    assert abs(r.values["A_n"] - newton) <= r.errors["A_n"]
 
 
 def test_dsmc_answer_is_corrected_to_the_boltzmann_limit() -> None:

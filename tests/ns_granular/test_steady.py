@@ -184,7 +184,7 @@ def test_cli_steady_and_branch(capsys: pytest.CaptureFixture[str]) -> None:
         "residual",
         "iterations",
     }
-    assert out["A_n_error"] < 1e-8  # spectral default
+    assert out["A_n_numerical_error"] < 1e-8  # spectral default
     assert main(["branch", "--from", "1.1", "--to", "1.3", "--grid", "15", "--json"]) == 0
     branch = json.loads(capsys.readouterr().out)
     rows = branch["points"]

@@ -67,7 +67,7 @@ from ns_granular.core.names import (
     SOLVE_OBSERVABLE_NAMES,
 )
 from ns_granular.core.registry import lookup, registry
-from ns_granular.core.results import RunResult
+from ns_granular.core.results import ERROR_KEYS, RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.validate import ParameterError
 
@@ -79,6 +79,7 @@ __all__ = [
     "SolveRefused",
     "SolveRequest",
     "SolveResult",
+    "attach_model_errors",
     "bound_from_relative",
     "solve",
 ]
@@ -163,24 +164,17 @@ class SolveResult(RunResult):
         The model used.
     why
         Why each cheaper model was rejected, and why this one was chosen.
-    numerical_errors, model_errors
-        Absolute errors by observable (NaN: unknown); ``errors`` holds their sum.
     inner
         The chosen model's own result (``None`` for the closed-form theories).
     """
 
-    model: str
-    why: list[str]
-    numerical_errors: dict[str, float]
-    model_errors: dict[str, float]
+    model: str = ""
+    why: list[str] = field(default_factory=list)
     inner: RunResult | None = field(default=None)
 
     def summary(self) -> dict[str, Any]:
-        """The common summary, with the numerical and model errors apart, the model and why."""
+        """The common summary, with the model and why."""
         out = super().summary()
-        for key in self.numerical_errors:
-            out[f"{key}_numerical_error"] = self.numerical_errors[key]
-            out[f"{key}_model_error"] = self.model_errors[key]
         out.update(model=self.model, why=self.why)
         return out
 
@@ -601,6 +595,19 @@ def bound_from_relative(relative: float, value: float) -> float:
     return relative * abs(value) / (1.0 - relative) if relative < 1.0 else math.inf
 
 
+def attach_model_errors(result: RunResult, name: str) -> RunResult:
+    """Give a model's own result the model errors ``solve`` would (where they are known),
+    so that its summary's ``<key>_error`` is the total, as solve's is.  The model errors
+    are measured on the free shear state: a run that ends in another state gets none."""
+    if not result.success or result.values.get("state", "shear") != "shear":
+        return result
+    for key in ERROR_KEYS:
+        value = result.values.get(key)
+        if isinstance(value, float) and math.isfinite(value):
+            result.model_errors[key] = _model_error(name, result.scene, key, value)
+    return result
+
+
 def _model_error(name: str, scene: Scene, key: str, value: float) -> float:
     """Absolute model error of ``value`` (NaN: unknown)."""
     if name in ("paper", "wnl"):
@@ -841,22 +848,25 @@ def solve(
             why.append(f"{name}: chosen (no rtol requested)" if model == "auto" else name)
         chosen = tuple(sorted((options or {}).items()))
         request = SolveRequest(ask, rtol, model, fid, budget_s, tuple(observables), chosen)
-        return SolveResult(
+        answer = SolveResult(
             scene=scene,
             config=request,
             success=True,
             message=why[-1],
             values=values,
-            errors={k: numeric[k] + modelled[k] for k in observables},
+            errors=numeric,
+            model_errors=modelled,
             wall_s=time.perf_counter() - t0,
             cost={"expected_cost_s": ticket.cost_s},
             dataset=_answer_dataset(inner, request, name, why),
             model=name,
             why=why,
-            numerical_errors=numeric,
-            model_errors=modelled,
             inner=inner,
         )
+        # the answer's file carries the error keys its summary prints
+        errors = answer.error_summary().items()
+        answer.dataset.attrs.update({k: v for k, v in errors if v is not None})
+        return answer
     reasons = "; ".join(why)
     msg = f"no model answers '{ask}' for {scene.describe()} within the request: {reasons}"
     raise SolveRefused(msg)

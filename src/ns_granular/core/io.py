@@ -21,6 +21,8 @@ from ns_granular.core.version import version
 logger = logging.getLogger(__name__)
 
 __all__ = [
+    "MEAN_FREE_PATH",
+    "SCALED_LENGTH",
     "VARIABLE_ATTRS",
     "annotate",
     "append_dataset",
@@ -36,6 +38,10 @@ __all__ = [
 NETCDF_ENGINE: Final = "h5netcdf"
 
 _SCALED = "scaled length l of eq. (3.1)"
+#: The units of lengths: the scaled length l of eq. (3.1) (the PDEs') and the mean free
+#: path lambda = 1/(sqrt(2) n_H S_d) (the DSMC's); both are ratios, so no UDUNITS name.
+SCALED_LENGTH = "l (scaled length, eq. 3.1)"
+MEAN_FREE_PATH = "lambda (mean free path)"
 #: CF ``units`` and ``long_name`` of every variable and coordinate the package writes
 #: ("1" is dimensionless).  :func:`write_dataset` fills them in; names are matched after
 #: removing the ``binned_`` / ``field_`` prefixes of the DSMC samplers.
@@ -43,15 +49,15 @@ VARIABLE_ATTRS: dict[str, tuple[str, str]] = {
     "s": ("1", "scaled time s of eq. (3.2)"),
     "tau": ("1", "collisions per particle (counted)"),
     "tau_approx": ("1", "collisions per particle, approximate: (2+d) s / 2, exact in the HCS"),
-    "x": ("1", f"position along x in the {_SCALED}"),
-    "y": ("1", f"position along y in the {_SCALED}"),
+    "x": (SCALED_LENGTH, f"position along x in the {_SCALED}"),
+    "y": (SCALED_LENGTH, f"position along y in the {_SCALED}"),
     "field": ("1", "field name: n/n_H, u_x/sqrt(theta/m), u_y/sqrt(theta/m), T/theta"),
     "snapshot_s": ("1", "scaled time s of the field snapshot"),
     "snapshots": ("1", "theta-rescaled fields at the snapshot times"),
     "final": ("1", "theta-rescaled fields at the end of the run"),
     "fields": ("1", "theta-rescaled fields n/n_H, u/sqrt(theta/m), T/theta"),
     "point": ("1", "index of the branch point"),
-    "x_slab": ("1", "slab centre along the gradient in mean free paths (u ~ sin k_m x)"),
+    "x_slab": (MEAN_FREE_PATH, "slab centre along the gradient in mean free paths (u ~ sin k_m x)"),
     "profile_n": ("1", "DSMC density over its mean, aligned, averaged over the window"),
     "profile_T": ("1", "DSMC temperature over theta, aligned, averaged over the window"),
     "profile_u": ("1", "DSMC flow velocity over sqrt(theta/m), aligned, averaged"),
@@ -67,7 +73,7 @@ VARIABLE_ATTRS: dict[str, tuple[str, str]] = {
     "cooling_ratio": ("1", "cooling-rate ratio zeta*_S / zeta*"),
     "energy_ratio": ("1", "energy per particle over d theta / 2"),
     "direction": ("1", "direction of the shear flow before rotation (x or y)"),
-    "phase": ("1", f"shift x0 of u_y ~ sin k_m (x - x0), in the {_SCALED}"),
+    "phase": (SCALED_LENGTH, f"shift x0 of u_y ~ sin k_m (x - x0), in the {_SCALED}"),
     "state": ("1", "state label: hcs, shear, vortex or other"),
     "rho_2km_0": ("1", "|rho_k| of the density at k = (2 k_m, 0)"),
     "rho_0_2km": ("1", "|rho_k| of the density at k = (0, 2 k_m)"),

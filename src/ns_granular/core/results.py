@@ -5,19 +5,26 @@ Every model returns a :class:`RunResult` (or a subclass) with
 * ``scene`` and ``config``: what was run;
 * ``success``, ``status`` and ``message``: whether it did what was asked, as a code
   (:data:`STATUS_SUCCESS`, :data:`STATUS_NOT_CONVERGED`) and in words;
-* ``values`` and ``errors``: the observables and, where the method can give one, an
-  absolute numerical error estimate for each (NaN where it cannot);
+* ``values``, ``errors`` and ``model_errors``: the observables, the absolute numerical
+  error bound of each where the method can give one (NaN where it cannot), and the
+  absolute model error bound where it is known (against the next more complete
+  description);
 * ``wall_s`` and ``cost``: wall time and the work done (steps, evaluations,
   particle-steps);
 * ``dataset``: an xarray Dataset with attrs, and :meth:`RunResult.summary`, the flat
   dictionary the CLI prints (JSON with ``--json``).
+
+Every summary names errors alike: ``<key>_numerical_error``, ``<key>_model_error`` and
+``<key>_error``, their sum, the total; all absolute, in the observable's units.  A part
+that is not known is ``None`` (and so is the total then); an observable with neither
+part known has no error keys.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import xarray as xr
@@ -75,6 +82,11 @@ class RunResult:
     cost: dict[str, float | int]
     dataset: xr.Dataset
     extra: dict[str, Any] = field(default_factory=dict)
+    model_errors: dict[str, float] = field(default_factory=dict)
+
+    #: Whether ``errors`` bound the numerical error; a particle run's are standard
+    #: errors, which its summary shows as ``<key>_stderr``, with no error keys.
+    errors_are_bounds: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         for key in ERROR_KEYS:
@@ -88,8 +100,33 @@ class RunResult:
         return STATUS_SUCCESS if self.success else STATUS_NOT_CONVERGED
 
     def error(self, name: str) -> float:
-        """Numerical error estimate of ``name`` (NaN if unknown)."""
+        """The error this result claims for ``name``: its numerical error bound, plus its
+        model error bound where the result carries one (NaN if unknown)."""
+        numerical = self.numerical_error(name)
+        return numerical + self.model_error(name) if name in self.model_errors else numerical
+
+    def numerical_error(self, name: str) -> float:
+        """Absolute numerical error bound of ``name`` (NaN if unknown)."""
         return float(self.errors.get(name, math.nan))
+
+    def model_error(self, name: str) -> float:
+        """Absolute model error bound of ``name`` (NaN if unknown)."""
+        return float(self.model_errors.get(name, math.nan))
+
+    def error_summary(self) -> dict[str, float | None]:
+        """The error keys of :meth:`summary` (module docstring), by observable."""
+        out: dict[str, float | None] = {}
+        if not self.errors_are_bounds:
+            return out
+        for key in self.values:
+            numerical, model = _known(self.numerical_error(key)), _known(self.model_error(key))
+            if numerical is None and model is None:
+                continue
+            total = numerical + model if numerical is not None and model is not None else None
+            out[f"{key}_error"] = total
+            out[f"{key}_numerical_error"] = numerical
+            out[f"{key}_model_error"] = model
+        return out
 
     def summary(self) -> dict[str, Any]:
         """Flat dictionary: the scene, the values with their errors, status and cost."""
@@ -106,10 +143,12 @@ class RunResult:
             self.config, "starts_from_scene_initial", False
         ):  # a run that starts from the scene's noise: echo its inputs
             out.update(noise=initial["amplitude"], seed=initial["seed"])
+        errors = self.error_summary()
         for key, value in self.values.items():
             out[key] = _plain(value)
-            if key in self.errors:
-                out[f"{key}_error"] = _plain(self.errors[key])
+            for part in ("error", "numerical_error", "model_error"):
+                if f"{key}_{part}" in errors:
+                    out[f"{key}_{part}"] = errors[f"{key}_{part}"]
         out.update({k: _plain(v) for k, v in self.extra.items()})
         out.update(success=self.success, status=self.status, message=self.message)
         out.update(self.cost)
@@ -120,3 +159,8 @@ class RunResult:
 def _plain(value: Any) -> Any:
     """A numpy scalar as the Python number it holds (summaries are plain data)."""
     return value.item() if isinstance(value, np.generic) else value
+
+
+def _known(value: float) -> float | None:
+    """A finite error as a plain float; None where it is unknown."""
+    return float(value) if math.isfinite(value) else None

@@ -193,8 +193,10 @@ class ShearStateReport:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def attrs(self) -> dict[str, Any]:
-        """The values and ``<key>_error`` bounds, flat, for a dataset's attributes."""
-        return {**self.values, **{f"{k}_error": v for k, v in self.errors.items()}}
+        """The values and ``<key>_numerical_error`` bounds, flat, for a dataset's
+        attributes (``<key>_error`` is the total, numerical plus model: the CLI adds it
+        where the model error is known)."""
+        return {**self.values, **{f"{k}_numerical_error": v for k, v in self.errors.items()}}
 
 
 def error_keys(rheology: Rheology) -> tuple[str, ...]:

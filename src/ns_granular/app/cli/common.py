@@ -127,14 +127,32 @@ def print_result(result: dict[str, Any], *, as_json: bool, title: str) -> None:
         print(f"  {key:<{width}}  {shown}")
 
 
-def emit(result: Any, args: argparse.Namespace, *, title: str, out: str | None = None) -> int:
+def emit(
+    result: Any,
+    args: argparse.Namespace,
+    *,
+    title: str,
+    out: str | None = None,
+    model: str | None = None,
+) -> int:
     """The one way results leave the CLI: write ``--out``, print, return the exit status.
 
-    A result that did not converge (``success`` false) is printed in full and exits
-    with :data:`EXIT_NOT_CONVERGED`, saying why on stderr.
+    ``model`` names the model that made ``result``: its model errors are attached, so
+    that ``<key>_error`` is the total as in ``solve``, and the netCDF file carries the
+    same error keys as the printed summary.  A result that did not converge
+    (``success`` false) is printed in full and exits with :data:`EXIT_NOT_CONVERGED`,
+    saying why on stderr.
     """
     path = out if out is not None else getattr(args, "out", None)
+    if model is not None:
+        from ns_granular.app.solve import attach_model_errors
+
+        attach_model_errors(result, model)
     summary = result.summary()
+    if path and hasattr(result, "error_summary"):
+        result.dataset.attrs.update(
+            {k: v for k, v in result.error_summary().items() if v is not None}
+        )
     write_error = None
     if path:
         from ns_granular.core.io import write_dataset

@@ -64,4 +64,6 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     from ns_granular.navier_stokes.evolve import evolve
 
     result = evolve(evolve_config(args), progress=show_progress(args))
-    return emit(result, args, title="Navier-Stokes time integration")
+    return emit(
+        result, args, title="Navier-Stokes time integration", model=f"evolve-{args.geometry}"
+    )

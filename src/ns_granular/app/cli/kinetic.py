@@ -63,7 +63,12 @@ def cmd_kinetic(args: argparse.Namespace) -> int:
         estimate_error=not args.no_errors,
     )
     if args.R_to is None:
-        return emit(solve_kinetic(cfg), args, title=f"Kinetic free shear state ({args.model})")
+        return emit(
+            solve_kinetic(cfg),
+            args,
+            title=f"Kinetic free shear state ({args.model})",
+            model="kinetic",
+        )
     ratios = np.linspace(args.L_over_Lc, args.R_to, args.points)
     branch = continue_kinetic(cfg, ratios, progress=show_progress(args))
     return emit(branch, args, title=f"Kinetic branch ({args.model})")

@@ -139,7 +139,7 @@ def print_run_table(scene: Any, ns: Any, th: Any, dsmc: Any) -> None:
     print(head)
     for name, value, theory_value in rows:
         line = (
-            f"  {name:<14} {value:>14.8g} {shown(ns.numerical_errors[name])} "
+            f"  {name:<14} {value:>14.8g} {shown(ns.errors[name])} "
             f"{shown(ns.model_errors[name])} {theory_value:>10.6g} "
             f"{value / theory_value:>10.4f}"
         )
@@ -151,7 +151,7 @@ def print_run_table(scene: Any, ns: Any, th: Any, dsmc: Any) -> None:
         f"{res.steps} steps, {res.wall_s:.2f} s (+ {res.compile_s:.2f} s compilation)"
     )
     print(
-        "  numerical: the estimated error of the discretised equations; model: "
+        "  absolute error bounds: numerical, of the discretised equations; model, "
         "Navier-Stokes against the DSMC where the DSMC measured this scene (blank: unknown)"
     )
     if dsmc is not None:

@@ -34,4 +34,4 @@ def cmd_steady(args: argparse.Namespace) -> int:
     cfg = SteadyConfig(
         scene_from_args(args), scheme=args.scheme, grid=args.grid, rheology=args.rheology
     )
-    return emit(solve_steady(cfg), args, title="Steady free shear state (Newton)")
+    return emit(solve_steady(cfg), args, title="Steady free shear state (Newton)", model="newton")
