@@ -158,7 +158,7 @@ CLI_CASES: list[tuple[list[str], str]] = [
     ([*D, "--L", "-4"], "L"),
     ([*D, "--dim", "5"], "dim"),
     ([*D, "--checkpoint", "/nonexistent-folder/c.npz"], "--checkpoint"),
-    ([*D, "--resume", "/nonexistent-file.npz"], "nonexistent-file"),
+    ([*D, "--checkpoint", "/nonexistent-file.npz", "--resume"], "nonexistent-file"),
     (["dsmc", "viscosity", "--tau", "3.5"], "tau_end"),
     # run
     (["run", "--L", "10"], "L/L_c"),
@@ -190,7 +190,7 @@ def test_cli_bad_input_is_one_clean_line(argv, word, capsys: pytest.CaptureFixtu
 def test_damaged_checkpoint_is_a_clean_error(tmp_path, capsys) -> None:
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"this is not a checkpoint")
-    assert main([*D, "--resume", str(bad)]) == 2
+    assert main([*D, "--checkpoint", str(bad), "--resume"]) == 2
     lines = _one_line(capsys.readouterr().err)
     assert len(lines) == 1 and "bad.npz" in lines[0]
 

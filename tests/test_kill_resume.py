@@ -232,8 +232,9 @@ def test_interrupt_between_run_steps_names_the_last_checkpoint(tmp_path) -> None
     ck.write_bytes(b"")
     message = interrupt_message(shear, KeyboardInterrupt())
     assert str(ck) in message and message.endswith("--resume")
+    # dsmc hcs resumes as dsmc shear does: the same command (with its --checkpoint) and --resume
     hcs = argparse.Namespace(command="dsmc", scene="hcs", checkpoint=str(ck))
-    assert interrupt_message(hcs, KeyboardInterrupt()).endswith(f"--resume {ck}")
+    assert interrupt_message(hcs, KeyboardInterrupt()).endswith("same command and --resume")
 
 
 def test_sweep_with_unconverged_members_exits_3_and_says_why(tmp_path, capsys) -> None:

@@ -18,6 +18,7 @@ from typing import Any, NoReturn
 from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.names import (
     COLLISION_NAMES,
+    DSMC_INITIAL_NAMES,
     RHEOLOGY_NAMES,
     ROUNDING_NAMES,
     SCHEME_NAMES,
@@ -73,9 +74,9 @@ def interrupt_message(args: argparse.Namespace, exc: BaseException) -> str:
 
 
 def _resume(args: argparse.Namespace, checkpoint: object) -> str:
-    if getattr(args, "scene", None) == "hcs":  # dsmc hcs resumes from a named file
-        return f"; continue with the same command and --resume {checkpoint}"
-    return "; continue with the same command and --resume"
+    given = getattr(args, "checkpoint", None) is not None
+    more = "" if given else f" --checkpoint {checkpoint}"
+    return f"; continue with the same command and{more} --resume"
 
 
 def show_progress(args: argparse.Namespace) -> bool:
@@ -201,6 +202,23 @@ def add_cells(parser: argparse.ArgumentParser, cell_size: float, dt: float) -> N
         help="DSMC collision-cell side in mean free paths",
     )
     parser.add_argument("--dt", type=float, default=dt, help="DSMC time step in mean free times")
+
+
+#: The DSMC's give-up point, in collisions per particle, of every command that runs it
+#: (as the sweep's library default, :class:`ns_granular.app.sweep.SweepConfig`).
+DSMC_TAU_MAX = 6000.0
+
+
+def add_initial(parser: argparse.ArgumentParser) -> None:
+    """``--initial``: the DSMC's start, the same default wherever it is an option."""
+    parser.add_argument(
+        "--initial",
+        choices=DSMC_INITIAL_NAMES,
+        default="theory",
+        help="DSMC start: the paper's profiles (theory: at the shear state's plateau) or a "
+        "homogeneous gas (homogeneous: give a longer --settle, the flow still grows when "
+        "the shear state is first labelled)",
+    )
 
 
 def add_collisions(parser: argparse.ArgumentParser) -> None:

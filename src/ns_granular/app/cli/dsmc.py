@@ -7,9 +7,11 @@ from typing import Any
 
 from ns_granular.app.cli.common import (
     DEFAULT_L,
+    DSMC_TAU_MAX,
     Parser,
     add_cells,
     add_collisions,
+    add_initial,
     add_parallel,
     add_rounding,
     add_scene_args,
@@ -60,9 +62,7 @@ def _add_hcs(dsub: Any) -> None:
         dest="checkpoint_every",
         help="checkpoint interval in tau (a final checkpoint is always written)",
     )
-    h.add_argument(
-        "--resume", default=None, help="continue from this checkpoint (default: none, a new run)"
-    )
+    h.add_argument("--resume", action="store_true", help="continue from --checkpoint")
     h.add_argument("--progress", action="store_true", help="show a progress bar")
     add_collisions(h)
     add_rounding(h)
@@ -131,7 +131,11 @@ def _add_shear(dsub: Any) -> None:
     sh.add_argument("--seed", type=int, default=0, help="seed of the (first) run")
     sh.add_argument("--seeds", type=int, default=1, help="seeds seed, seed+1, ...")
     sh.add_argument(
-        "--tau-max", type=float, default=5000.0, dest="tau_max", help="give up after this tau"
+        "--tau-max",
+        type=float,
+        default=DSMC_TAU_MAX,
+        dest="tau_max",
+        help="give up after this many collisions per particle",
     )
     sh.add_argument(
         "--window", type=float, default=None, help="tau averaged (default: 8 relaxations)"
@@ -142,12 +146,7 @@ def _add_shear(dsub: Any) -> None:
         default=None,
         help="tau of shear before the window (default: 4-6 relaxations)",
     )
-    sh.add_argument(
-        "--initial",
-        choices=("homogeneous", "theory"),
-        default="homogeneous",
-        help="start from a homogeneous gas or from the paper's profiles",
-    )
+    add_initial(sh)
     sh.add_argument("--slabs", type=int, default=128, help="slabs across the gradient")
     sh.add_argument(
         "--out", default=None, help="netCDF file of the run (default: none, not written)"
@@ -166,6 +165,16 @@ def _add_shear(dsub: Any) -> None:
     sh.add_argument("--progress", action="store_true", help="show a progress bar")
     add_parallel(sh)
     sh.set_defaults(handler=cmd_dsmc_shear)
+
+
+def _resume_file(args: argparse.Namespace) -> str | None:
+    """The checkpoint ``--resume`` continues from (``--checkpoint``), or None."""
+    if not args.resume:
+        return None
+    if args.checkpoint is None:
+        msg = "--resume needs --checkpoint FILE (the file written by the interrupted run)"
+        raise ValueError(msg)
+    return str(args.checkpoint)
 
 
 def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
@@ -193,7 +202,7 @@ def cmd_dsmc_hcs(args: argparse.Namespace) -> int:
         args.tau,
         checkpoint=args.checkpoint,
         checkpoint_every=args.checkpoint_every,
-        resume=args.resume,
+        resume=_resume_file(args),
         progress=show_progress(args),
     )
     res.extra.update(
@@ -240,9 +249,7 @@ def cmd_dsmc_shear(args: argparse.Namespace) -> int:
 
     check_integer(args.seeds, "seeds", minimum=1)
     check_positive(args.cell_size, "cell_size")
-    if args.resume and args.checkpoint is None:
-        msg = "--resume needs --checkpoint FILE (the file written by the interrupted run)"
-        raise ValueError(msg)
+    _resume_file(args)
     scene = scene_from_args(args, default_L=DEFAULT_L)
     scene.require_shear_box()
     options = {

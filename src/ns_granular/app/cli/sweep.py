@@ -9,13 +9,15 @@ from typing import Any
 
 from ns_granular.app.cli.common import (
     DEFAULT_DIM,
+    DSMC_TAU_MAX,
     EXIT_NOT_CONVERGED,
     add_cells,
     add_collisions,
+    add_initial,
     jsonable_tree,
     show_progress,
 )
-from ns_granular.core.names import DSMC_INITIAL_NAMES, SWEEP_MODEL_NAMES
+from ns_granular.core.names import SWEEP_MODEL_NAMES
 
 
 def add_parser(sub: Any) -> None:
@@ -50,16 +52,11 @@ def add_parser(sub: Any) -> None:
         help="DSMC particles per collision cell",
     )
     add_collisions(p)
-    p.add_argument(
-        "--initial",
-        choices=DSMC_INITIAL_NAMES,
-        default="theory",
-        help="DSMC start: a homogeneous gas or the paper's profiles",
-    )
+    add_initial(p)
     p.add_argument(
         "--tau-max",
         type=float,
-        default=6000.0,
+        default=DSMC_TAU_MAX,
         dest="tau_max",
         help="DSMC: give up after this many collisions per particle",
     )
