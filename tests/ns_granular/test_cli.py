@@ -206,7 +206,7 @@ def test_every_option_has_help_with_its_default() -> None:
             missing.append(name)
             continue
         shown = parser._get_formatter()._get_help_string(action) or ""
-        if action.default not in (None, False) and "default" not in shown:
+        if action.default not in (None, False, argparse.SUPPRESS) and "default" not in shown:
             no_default.append(name)
     assert not missing, f"options without help: {missing}"
     assert not no_default, f"options whose help hides the default: {no_default}"
@@ -295,3 +295,26 @@ def test_dsmc_help_defaults_are_the_dsmc_defaults() -> None:
     from ns_granular.app.cli.dsmc import DSMC_DEFAULT_CELL, DSMC_DEFAULT_DT
 
     assert (DSMC_DEFAULT_CELL, DSMC_DEFAULT_DT) == (DEFAULT_CELL, DEFAULT_DT)
+
+
+def test_error_keys_mean_the_same_in_every_command(tmp_path, capsys) -> None:
+    """<key>_error is the total everywhere (numerical plus model), beside its parts, in
+    JSON and in the netCDF file alike; -q works after the command too."""
+    from ns_granular.core.io import read_dataset
+
+    out = tmp_path / "s.nc"
+    assert main(["steady", "--L-over-Lc", "1.2", "--json", "--out", str(out), "-q"]) == 0
+    steady = json.loads(capsys.readouterr().out)
+    assert main(["solve", "--model", "newton", "--L-over-Lc", "1.2", "--json"]) == 0
+    solved = json.loads(capsys.readouterr().out)
+    attrs = read_dataset(out).attrs
+    for res in (steady, solved):
+        for k in ("A_n", "omega_tilde", "cooling_ratio"):
+            parts = res[f"{k}_numerical_error"] + res[f"{k}_model_error"]
+            assert res[f"{k}_error"] == pytest.approx(parts, rel=1e-12), k
+            assert res[f"{k}_numerical_error"] < 1e-6 < res[f"{k}_model_error"], k
+    for k in ("A_n", "omega_tilde", "cooling_ratio"):
+        # the same model error (the same table), numerical errors of their own grids
+        assert steady[f"{k}_model_error"] == pytest.approx(solved[f"{k}_model_error"], rel=1e-6)
+        for part in ("error", "numerical_error", "model_error"):
+            assert float(attrs[f"{k}_{part}"]) == steady[f"{k}_{part}"], (k, part)

@@ -9,6 +9,7 @@ codes.
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import sys
@@ -68,7 +69,33 @@ def build_parser() -> Parser:
     )
     for command in COMMANDS:
         command.add_parser(sub)
+    for leaf in _leaf_parsers(sub):
+        _add_output_flags(leaf)
     return parser
+
+
+def _leaf_parsers(sub: argparse._SubParsersAction) -> list[argparse.ArgumentParser]:
+    """The parsers of every (sub-)sub-command."""
+    leaves: list[argparse.ArgumentParser] = []
+    for parser in sub.choices.values():
+        nested = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        leaves.extend(_leaf_parsers(nested[0]) if nested else [parser])
+    return leaves
+
+
+def _add_output_flags(parser: argparse.ArgumentParser) -> None:
+    """``-q``, ``-v`` and ``--traceback`` after the sub-command too (``ns-granular dsmc
+    shear ... -q``); SUPPRESS keeps the value given before it."""
+    group = parser.add_argument_group("output (also before the command)")
+    group.add_argument(
+        "-v", "--verbose", action="count", default=argparse.SUPPRESS, help="more logging"
+    )
+    group.add_argument(
+        "-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress bars"
+    )
+    group.add_argument(
+        "--traceback", action="store_true", default=argparse.SUPPRESS, help="full tracebacks"
+    )
 
 
 #: Libraries whose loggers talk below WARNING (dask's scheduler, nanny and workers at
