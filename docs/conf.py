@@ -17,6 +17,9 @@ extensions = [
     "myst_parser",
     "sphinx.ext.autodoc",
     "sphinx.ext.mathjax",
+    # MathJax served from the built site itself (it works offline, and no page loads a
+    # script from the network)
+    "sphinx-mathjax-offline",
     "sphinx.ext.intersphinx",
     "numpydoc",
 ]

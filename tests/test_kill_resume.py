@@ -181,7 +181,9 @@ def test_local_sweep_ctrl_c_ends_with_one_line(tmp_path) -> None:
     """A terminal's Ctrl-C reaches the whole process group, workers included: the sweep
     exits 130 with its one line, no traceback, no worker or tracker report."""
     d = tmp_path / "sweep"
-    cmd = [*CLI, *SWEEP, "--dir", str(d), "--scheduler", "local"]
+    # members long enough (window 400) that the signal lands while they run
+    longer = [*SWEEP[: SWEEP.index("--window") + 1], "400", *SWEEP[SWEEP.index("--window") + 2 :]]
+    cmd = [*CLI, *longer, "--dir", str(d), "--scheduler", "local"]
     proc = subprocess.Popen(
         cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
@@ -189,7 +191,7 @@ def test_local_sweep_ctrl_c_ends_with_one_line(tmp_path) -> None:
     assert proc.poll() is None, "the sweep ended before it could be interrupted"
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=WAIT_S)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, (proc.returncode, err, sorted(p.name for p in d.rglob("*")))
     lines = err.splitlines()
     assert len(lines) == 1, err
     assert "interrupted" in lines[0] and "resume" in lines[0]

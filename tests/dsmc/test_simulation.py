@@ -413,15 +413,11 @@ def test_sigkill_then_resume_equals_straight_run(tmp_path, kill_after: float) ->
     if proc.poll() is None:
         os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    resumed = subprocess.run(
-        [*cmd, "--resume", str(ck)], capture_output=True, text=True, check=True
-    )
+    resumed = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, check=True)
     a, b = json.loads(straight.stdout), json.loads(resumed.stdout)
     for key in ("dlnT_dtau", "a2", "collisions", "steps", "dlnT_dtau_stderr"):
         assert a[key] == b[key], key
-    resumed_again = subprocess.run(
-        [*cmd, "--resume", str(ck)], capture_output=True, text=True, check=True
-    )
+    resumed_again = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, check=True)
     assert json.loads(resumed_again.stdout)["a2"] == a["a2"]
     assert not list(tmp_path.glob(".*.tmp"))
 
