@@ -6,7 +6,12 @@ broken reference or a malformed docstring fails; ``tests/test_docs.py`` runs it)
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 from ns_granular.core.version import version as _version
+
+sys.path.insert(0, str(Path(__file__).parent / "_ext"))
 
 project = "ns-granular"
 author = "the ns-granular developers"
@@ -22,9 +27,10 @@ extensions = [
     "sphinx-mathjax-offline",
     "sphinx.ext.intersphinx",
     "numpydoc",
+    "studies_gallery",
 ]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "data", "figures/*.txt"]
+exclude_patterns = ["_build", "_ext", "data", "figures/*.txt"]
 myst_enable_extensions = ["dollarmath", "amsmath"]
 myst_heading_anchors = 3
 
@@ -40,7 +46,18 @@ intersphinx_mapping: dict[str, tuple[str, None]] = {}
 
 html_theme = "pydata_sphinx_theme"
 html_title = "ns-granular"
-html_theme_options = {"navigation_depth": 2, "show_toc_level": 2}
+html_theme_options = {
+    "navigation_depth": 2,
+    "show_toc_level": 2,
+    "show_nav_level": 2,
+    "header_links_before_dropdown": 8,
+}
+# every page's left sidebar lists the whole site (a flat site leaves the theme's own
+# section navigation empty)
+templates_path = ["_templates"]
+html_sidebars = {"**": ["site-nav.html"]}
+html_static_path = ["_static"]
+html_css_files = ["ns-granular.css"]
 
 # every documented object has a docstring (numpydoc's GL08), and a build with -W fails
 # on one without

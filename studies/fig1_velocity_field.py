@@ -27,6 +27,9 @@ from ns_granular.core.scene import HCSNoise, Scene
 from ns_granular.core.units import tau_from_s
 from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
 
+#: The figures this study writes into docs/figures (the documentation's gallery shows them).
+FIGURE_FILES = ("fig1_velocity_field.png",)
+
 PAPER_L = 39.0  # lambda
 ALPHA = 0.95
 

@@ -38,9 +38,18 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.app.plotting import alpha_colour, draw_dsmc_points, save_figure
+from ns_granular.app.plotting import LABELS, add_legends, draw_dsmc_points, save_figure, style
 from ns_granular.app.sweep import SweepConfig, merge, run_sweep
 from ns_granular.core.io import provenance, read_dataset, write_dataset, write_json
+
+#: The figures this study writes into docs/figures (the documentation's gallery shows them).
+FIGURE_FILES = (
+    "fig4_7_panels.png",
+    "fig4_A_n.png",
+    "fig5_A_T.png",
+    "fig6_omega.png",
+    "fig7_cooling.png",
+)
 
 logger = logging.getLogger(__name__)
 DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
@@ -51,11 +60,13 @@ ALPHAS = (0.9, 0.95)
 SEEDS = 2
 #: (DSMC key, figure, axis label) of Figs. 4-7.
 FIGURES = (
-    ("A_n", "fig4_A_n", "A_n"),
-    ("A_T", "fig5_A_T", "A_T"),
-    ("omega_tilde", "fig6_omega", "omega~"),
-    ("cooling_ratio", "fig7_cooling", "zeta*_S / zeta*"),
+    ("A_n", "fig4_A_n", "Fig. 4"),
+    ("A_T", "fig5_A_T", "Fig. 5"),
+    ("omega_tilde", "fig6_omega", "Fig. 6"),
+    ("cooling_ratio", "fig7_cooling", "Fig. 7"),
 )
+#: The descriptions drawn, by their style in every figure (ns_granular.app.plotting).
+DESCRIPTIONS_DRAWN = ("dsmc", "navier_stokes", "paper", "wnl")
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
 
 
@@ -691,41 +702,38 @@ def _panel(ax, ds: xr.Dataset, key: str, label: str, fine: np.ndarray) -> None:
 
     th_key = "A" if key in ("A_n", "A_T") else key
     for a in ds["alpha"].values:
-        c = alpha_colour(a)
         p = ds.sel(alpha=a)
-        draw_dsmc_points(ax, p, key, a)
-        ax.plot(p["L_over_Lc"], p[f"newton_{key}"], "-", color=c, label=f"Navier-Stokes, {a:g}")
+        draw_dsmc_points(ax, p, key, a, ms=4)
+        ax.plot(p["L_over_Lc"], p[f"newton_{key}"], **style("navier_stokes", a))
         paper = [getattr(free_shear_state(a, 2, L_over_Lc=r), th_key) for r in fine]
         wnl = [getattr(weakly_nonlinear_shear_state(a, 2, L_over_Lc=r), th_key) for r in fine]
-        ax.plot(fine, paper, ":", color=c, lw=1)
-        ax.plot(fine, wnl, "--", color=c, lw=1)
-    ax.set_xlabel("L / L_c")
-    ax.set_ylabel(label)
+        ax.plot(fine, paper, **style("paper", a))
+        ax.plot(fine, wnl, **style("wnl", a))
+    ax.set_xlabel(LABELS["L_over_Lc"])
+    ax.set_ylabel(LABELS[key])
+    ax.set_title(f"{LABELS[key]} ({label})", fontsize=9)
+    ax.grid(alpha=0.3)
 
 
 def plot(ds: xr.Dataset, out: Path) -> list[Path]:
     """Figs. 4-7, one file each, and the four as one panel set (``fig4_7_panels.png``)."""
     paths = []
     fine = np.linspace(1.0005, max(1.6, float(ds["L_over_Lc"].max()) + 0.05), 120)
+    alphas = ds["alpha"].values
     for key, name, label in FIGURES:
-        fig = Figure(figsize=(5, 3.6), layout="constrained")
+        fig = Figure(figsize=(5.5, 4), layout="constrained")
         ax = fig.subplots()
         _panel(ax, ds, key, label, fine)
-        ax.set_title(
-            f"{label}: DSMC at the Boltzmann limit (points, error bounds), NS (solid), "
-            "paper (dotted), WNL (dashed)",
-            fontsize=7,
-        )
-        ax.legend(fontsize=6)
+        add_legends(ax, alphas, DESCRIPTIONS_DRAWN, loc="upper left")
         paths.append(save_figure(fig, out / f"{name}.png"))
     fig = Figure(figsize=(9, 6.5), layout="constrained")
     axes = fig.subplots(2, 2).ravel()
     for ax, (key, _, label) in zip(axes, FIGURES, strict=True):
         _panel(ax, ds, key, label, fine)
-    axes[0].legend(fontsize=6)
+    add_legends(axes[0], alphas, DESCRIPTIONS_DRAWN, loc="upper left")
     fig.suptitle(
-        "Hard disks: DSMC corrected to the Boltzmann limit (points, error bounds), "
-        "Navier-Stokes (solid), paper (dotted), weakly nonlinear theory (dashed)",
+        "Hard disks; DSMC corrected to the Boltzmann limit, with its error bounds "
+        "(filled: at the limit; open: bounded only)",
         fontsize=9,
     )
     paths.append(save_figure(fig, out / "fig4_7_panels.png"))

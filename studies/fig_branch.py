@@ -23,6 +23,9 @@ from ns_granular.core.io import read_dataset, write_dataset
 from ns_granular.core.scene import Scene
 from ns_granular.navier_stokes.continuation import BranchConfig, continue_branch
 
+#: The figures this study writes into docs/figures (the documentation's gallery shows them).
+FIGURE_FILES = ("fig_branch.png",)
+
 ALPHAS = (0.97, 0.95, 0.9)
 
 

@@ -30,10 +30,20 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.app.plotting import alpha_colour, draw_dsmc_points, save_figure
+from ns_granular.app.plotting import (
+    LABELS,
+    add_legends,
+    alpha_colour,
+    draw_dsmc_points,
+    save_figure,
+    style,
+)
 from ns_granular.core.io import provenance, read_dataset, write_dataset, write_json
 from ns_granular.core.scene import Scene
 from ns_granular.kinetic.steady import VALUE_KEYS, KineticConfig, solve_kinetic
+
+#: The figures this study writes into docs/figures (the documentation's gallery shows them).
+FIGURE_FILES = ("fig4_7_kinetic.png",)
 
 logger = logging.getLogger(__name__)
 ROOT = Path(__file__).resolve().parents[1]
@@ -256,25 +266,24 @@ def model_error(branches: dict, out: Path = MODEL_ERROR, model: str = "shakhov")
 
 
 def plot(branches: dict, out: Path) -> Path:
-    """Figs. 4-7 with the kinetic models' branches (Shakhov solid, BGK dashed), Navier-
-    Stokes (dotted), the DSMC's points and its Boltzmann limits (stars)."""
+    """Figs. 4-7 with the kinetic models' branches, Navier-Stokes, the DSMC's points and
+    its Boltzmann limits (stars), in the project's styles (ns_granular.app.plotting)."""
     sweep = read_dataset(SWEEP)
     fig = Figure(figsize=(9, 7), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True).ravel()
-    labels = ("A_n", "A_T", "omega~", "zeta*_S / zeta*")
     limits = boltzmann_limits()
-    for ax, key, label in zip(axes, KEYS, labels, strict=True):
+    for ax, key in zip(axes, KEYS, strict=True):
         labelled = False
         for alpha in ALPHAS:
             colour = alpha_colour(alpha)
-            for model, style in (("shakhov", "-"), ("bgk", "--")):
+            for model in ("shakhov", "bgk"):
                 b = branches.get((model, alpha))
                 if b is not None:
-                    ax.plot(b["L_over_Lc"], b[key], style, color=colour, lw=1.2)
+                    ax.plot(b["L_over_Lc"], b[key], **style(model, alpha))
             if alpha in sweep["alpha"].values:
                 s = sweep.sel(alpha=alpha)
-                ax.plot(s["L_over_Lc"], s[f"newton_{key}"], ":", color=colour, lw=1.2)
-                draw_dsmc_points(ax, s, key, alpha)
+                ax.plot(s["L_over_Lc"], s[f"newton_{key}"], **style("navier_stokes", alpha))
+                draw_dsmc_points(ax, s, key, alpha, ms=4)
             for (a, ratio), fits in limits.items():
                 if a == alpha:
                     f = fits[key]
@@ -284,11 +293,12 @@ def plot(branches: dict, out: Path) -> Path:
                         label="DSMC, Boltzmann limit" if not labelled else None,
                     )  # fmt: skip
                     labelled = True
-        ax.set_ylabel(label)
+        ax.set_ylabel(LABELS[key])
         ax.grid(alpha=0.3)
     for ax in axes[2:]:
-        ax.set_xlabel("L / L_c")
-    axes[0].legend(fontsize=7, title="DSMC; Shakhov -, BGK --, NS :", title_fontsize=7)
+        ax.set_xlabel(LABELS["L_over_Lc"])
+    add_legends(axes[0], ALPHAS, ("dsmc", "navier_stokes", "shakhov", "bgk"), loc="upper left")
+    fig.suptitle("Hard disks; stars: the DSMC's Boltzmann limits", fontsize=9)
     return save_figure(fig, out / "fig4_7_kinetic.png")
 
 

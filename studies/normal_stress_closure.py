@@ -33,7 +33,7 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from ns_granular.app.plotting import alpha_colour, draw_dsmc_points, save_figure
+from ns_granular.app.plotting import LABELS, add_legends, draw_dsmc_points, save_figure, style
 from ns_granular.core.io import read_dataset, write_dataset
 from ns_granular.core.scene import Scene
 from ns_granular.core.transport import eta_star
@@ -41,6 +41,15 @@ from ns_granular.core.units import l_per_lambda
 from ns_granular.navier_stokes.closures import get_rheology
 from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 from ns_granular.navier_stokes.problem import NewtonError
+
+#: The figures this study writes into docs/figures (the documentation's gallery shows them).
+FIGURE_FILES = (
+    "normal_stress_A_n.png",
+    "normal_stress_A_T.png",
+    "normal_stress_omega_tilde.png",
+    "normal_stress_cooling_ratio.png",
+    "normal_stress_energy_ratio.png",
+)
 
 DATA = Path(__file__).resolve().parents[1] / "docs" / "data"
 BRANCH = DATA / "normal_stress_branch.nc"
@@ -224,51 +233,35 @@ def plot(
     sweep = read_dataset(dsmc_path) if dsmc_path.exists() else None
     kinetic = kinetic_points(kinetic_dir) if kinetic_dir is not None else {}
     paths = []
-    styles = {"newtonian": "-", "maxwell": "--", "burnett": ":"}
-    for key, label in (
-        ("A_n", "A_n"),
-        ("A_T", "A_T"),
-        ("omega_tilde", "omega~"),
-        ("cooling_ratio", "zeta*_S / zeta*"),
-        ("energy_ratio", "energy ratio"),
-    ):
-        fig = Figure(figsize=(5.2, 3.8), layout="constrained")
+    # the closures' styles, as in every figure (ns_granular.app.plotting.STYLES)
+    described = {"newtonian": "navier_stokes", "maxwell": "maxwell", "burnett": "burnett"}
+    alphas = branch_ds["alpha"].values
+    for key in ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio"):
+        fig = Figure(figsize=(5.5, 4), layout="constrained")
         ax = fig.subplots()
-        for a in branch_ds["alpha"].values:
-            c = alpha_colour(a)
+        drawn = [described[rh] for rh in RHEOLOGIES]
+        for a in alphas:
             for rh in RHEOLOGIES:
                 p = branch_ds.sel(rheology=rh, alpha=a)
-                ax.plot(
-                    p["L_over_Lc"],
-                    p[key],
-                    styles[rh],
-                    color=c,
-                    lw=1,
-                    label=rh if a == branch_ds["alpha"].values[0] else None,
-                )
+                ax.plot(p["L_over_Lc"], p[key], **style(described[rh], a))
             if key == "A_T":
                 p = branch_ds.sel(rheology="maxwell", alpha=a)
-                ax.plot(
-                    p["L_over_Lc"],
-                    p["A_T_pressure_only"],
-                    "-.",
-                    color=c,
-                    lw=1,
-                    label="maxwell, pressure only" if a == branch_ds["alpha"].values[0] else None,
-                )
+                ax.plot(p["L_over_Lc"], p["A_T_pressure_only"], **style("maxwell_pressure_only", a))
             k = kinetic.get(round(float(a), 4))
             if k is not None:
-                first = a == branch_ds["alpha"].values[0]
-                ax.plot(
-                    k["L_over_Lc"], k[key], "-", color=c, lw=2.5, alpha=0.35,
-                    label="Shakhov kinetic model" if first else None,
-                )  # fmt: skip
+                ax.plot(k["L_over_Lc"], k[key], **style("shakhov", a))
             if sweep is not None and a in sweep["alpha"].values:
                 draw_dsmc_points(ax, sweep.sel(alpha=a), key, a, ms=4)
-        ax.set_xlabel("L / L_c")
-        ax.set_ylabel(label)
-        ax.set_title(f"{label}: closures (lines) and DSMC (points)", fontsize=8)
-        ax.legend(fontsize=6)
+        if key == "A_T":
+            drawn.append("maxwell_pressure_only")
+        if kinetic:
+            drawn.append("shakhov")
+        if sweep is not None:
+            drawn.append("dsmc")
+        ax.set_xlabel(LABELS["L_over_Lc"])
+        ax.set_ylabel(LABELS[key])
+        ax.grid(alpha=0.3)
+        add_legends(ax, alphas, drawn, loc="upper left")
         paths.append(save_figure(fig, out / f"normal_stress_{key}.png"))
     return paths
 

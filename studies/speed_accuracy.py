@@ -42,6 +42,9 @@ from ns_granular.core.scene import Scene
 from ns_granular.kinetic.steady import KineticConfig, solve_kinetic
 from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
+#: The figures this study writes into docs/figures (the documentation's gallery shows them).
+FIGURE_FILES = ("speed_accuracy.png",)
+
 SCENES = {
     "fig1": {"alpha": 0.95, "L": 39.0},
     "alpha0.9_R1.3": {"alpha": 0.9, "L_over_Lc": 1.3},
@@ -182,7 +185,7 @@ def plot(ds: xr.Dataset, png: Path) -> Path:
             ax.loglog(ds["wall_s"].values[m], np.maximum(rel, 1e-16), markers[model], label=model)
         ax.set_title(name, fontsize=8)
         ax.set_xlabel("wall time (s)")
-    axes[0].set_ylabel("claimed relative error of A_n")
+    axes[0].set_ylabel("claimed relative error of $A_n$")
     axes[0].legend(fontsize=6)
     return save_figure(fig, png)
 

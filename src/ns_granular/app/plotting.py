@@ -21,6 +21,10 @@ from ns_granular.core.theory import FreeShearTheory
 
 __all__ = [
     "BRANCH_KEYS",
+    "DESCRIPTIONS",
+    "LABELS",
+    "STYLES",
+    "add_legends",
     "alpha_colour",
     "draw_dsmc_points",
     "plot_branches",
@@ -28,7 +32,67 @@ __all__ = [
     "plot_velocity_fields",
     "save_figure",
     "stack_branches",
+    "style",
 ]
+
+#: One line style per description in every figure of the project: the colour says which
+#: restitution coefficient, the style which description.
+STYLES: dict[str, dict[str, Any]] = {
+    "navier_stokes": {"ls": "-", "lw": 1.4},
+    "paper": {"ls": ":", "lw": 1.4},
+    "wnl": {"ls": "--", "lw": 1.0},
+    "shakhov": {"ls": "-.", "lw": 1.2},
+    "bgk": {"ls": (0, (3, 1, 1, 1, 1, 1)), "lw": 1.0},
+    "maxwell": {"ls": (0, (6, 2)), "lw": 1.2},
+    "burnett": {"ls": (0, (8, 2, 2, 2)), "lw": 1.0},
+    "maxwell_pressure_only": {"ls": (0, (1, 2)), "lw": 1.0},
+    "dsmc": {"ls": "none", "marker": "o", "ms": 4},
+}
+#: The descriptions' names in legends.
+DESCRIPTIONS = {
+    "navier_stokes": "Navier-Stokes",
+    "paper": "paper's theory (eqs. 3.20-3.26)",
+    "wnl": "weakly nonlinear theory",
+    "shakhov": "Shakhov kinetic model",
+    "bgk": "BGK kinetic model",
+    "maxwell": "Navier-Stokes + Maxwell closure",
+    "burnett": "Navier-Stokes + Burnett closure",
+    "maxwell_pressure_only": "Maxwell closure, pressure only",
+    "dsmc": "DSMC",
+}
+#: Axis labels of the observables, as mathematics.
+LABELS = {
+    "A_n": r"$A_n$",
+    "A_T": r"$A_T$",
+    "omega_tilde": r"$\tilde\omega$",
+    "cooling_ratio": r"$\zeta^*_S/\zeta^*$",
+    "energy_ratio": r"$E/(d\theta/2)$",
+    "a_xx": r"$a_{xx}$",
+    "L_over_Lc": r"$L/L_c$",
+}
+
+
+def style(description: str, alpha: float | None = None) -> dict[str, Any]:
+    """Matplotlib keywords of ``description`` (:data:`STYLES`), coloured by ``alpha``."""
+    out = dict(STYLES[description])
+    if alpha is not None:
+        out["color"] = alpha_colour(alpha)
+    return out
+
+
+def add_legends(ax: Any, alphas: Any, descriptions: Any, *, loc: str = "best") -> None:
+    """Two legends: the colour of each alpha, and the style of each description."""
+    from matplotlib.lines import Line2D
+
+    colours = [
+        Line2D([], [], color=alpha_colour(a), lw=2, label=rf"$\alpha = {float(a):g}$")
+        for a in alphas
+    ]
+    first = ax.legend(handles=colours, fontsize=7, loc=loc)
+    ax.add_artist(first)
+    lines = [Line2D([], [], color="0.2", label=DESCRIPTIONS[d], **STYLES[d]) for d in descriptions]
+    ax.legend(handles=lines, fontsize=7, loc="lower right" if loc != "lower right" else "best")
+
 
 #: One colour per restitution coefficient in every figure of the project.
 ALPHA_COLOURS = {0.99: "C4", 0.97: "C2", 0.95: "C1", 0.9: "C0", 0.8: "C3", 0.7: "C5"}
@@ -44,7 +108,7 @@ def alpha_colour(alpha: float) -> str:
     return OTHER_COLOURS[round(a * 1e4) % len(OTHER_COLOURS)]
 
 
-def draw_dsmc_points(ax: Any, points: Any, key: str, alpha: float, **style: Any) -> None:
+def draw_dsmc_points(ax: Any, points: Any, key: str, alpha: float, **options: Any) -> None:
     """The DSMC's points of a merged sweep at one alpha against L/L_c (``points``: the
     sweep at that alpha).  A corrected sweep (``dsmc_<key>_corrected``, from
     ``studies/fig4_7_dsmc.py correct``) is drawn with its error bounds, filled where
@@ -59,7 +123,7 @@ def draw_dsmc_points(ax: Any, points: Any, key: str, alpha: float, **style: Any)
             fmt="o",
             color=colour,
             label=f"DSMC, alpha {alpha:g}",
-            **style,
+            **options,
         )
         return
     to_limit = np.asarray(points[f"dsmc_{key}_to_limit"]) == 1
@@ -73,7 +137,7 @@ def draw_dsmc_points(ax: Any, points: Any, key: str, alpha: float, **style: Any)
                 color=colour,
                 mfc=face,
                 label=f"DSMC ({what}), alpha {alpha:g}",
-                **style,
+                **options,
             )
 
 
@@ -106,11 +170,12 @@ def plot_profiles(
     xt = np.linspace(0, l_M, 400)
     prof = theory.profiles(xt - phase) if theory is not None else None
     for ax, key in zip(axes, ("n", "T", "uy"), strict=True):
-        ax.plot(x, fields[key], "o", ms=3, label="Navier-Stokes (PDE)")
+        ax.plot(x, fields[key], color="k", marker=".", label=DESCRIPTIONS["navier_stokes"],
+                **STYLES["navier_stokes"])  # fmt: skip
         for label, (xo, fo) in (others or {}).items():
-            ax.plot(xo, fo[key], "-", lw=0.8, alpha=0.8, label=label)
+            ax.plot(xo, fo[key], color="C3", label=label, **{**STYLES["dsmc"], "ms": 2.5})
         if prof is not None:
-            ax.plot(xt, prof[key], "-", lw=1.2, label="theory, eqs. 3.19-3.21")
+            ax.plot(xt, prof[key], color="k", label=DESCRIPTIONS["paper"], **STYLES["paper"])
         ax.set_ylabel(labels[key])
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -151,7 +216,9 @@ def plot_velocity_fields(
         sl = (slice(None, None, stride), slice(None, None, stride))
         scale: Any = None
         ax.quiver(X[sl], Y[sl], ux[sl] / math.sqrt(2), uy[sl] / math.sqrt(2), scale=scale)
-        ax.set_title(f"tau ~ {t:.0f}")
+        ax.set_title(rf"$\tau \approx {t:.0f}$")
+        ax.set_xlabel("$x$ (scaled length $l$)")
+        ax.set_ylabel("$y$ (scaled length $l$)")
         ax.set_aspect("equal")
         ax.set_xlim(0, l_M)
         ax.set_ylim(0, l_M)
@@ -186,33 +253,27 @@ def plot_branches(ds: xr.Dataset) -> Figure:
 
     fig = Figure(figsize=(10, 7), layout="constrained")
     axes = fig.subplots(2, 2).ravel()
-    labels = {
-        "A_n": "A_n (Fig. 4)",
-        "omega_tilde": "omega~ (Fig. 6)",
-        "cooling_ratio": "zeta*_S / zeta* (Fig. 7)",
-    }
+    keys = ("A_n", "omega_tilde", "cooling_ratio")
+    figures = {"A_n": "Fig. 4", "omega_tilde": "Fig. 6", "cooling_ratio": "Fig. 7"}
     for a in ds["alpha"].values:
         b = ds.sel(alpha=a).dropna("point", subset=["L_over_Lc"])
         R = b["L_over_Lc"].values
         Rt = np.linspace(1.0005, float(R.max()), 200)
         paper = [free_shear_state(float(a), 2, L_over_Lc=r) for r in Rt]
         wnl = [weakly_nonlinear_shear_state(float(a), 2, L_over_Lc=r) for r in Rt]
-        for ax, key in zip(axes[:3], labels, strict=False):
-            line = ax.plot(
-                R, b[key].values, "o", ms=3, color=alpha_colour(a), label=f"NS, alpha = {a}"
-            )[0]
+        for ax, key in zip(axes[:3], keys, strict=False):
+            ax.plot(R, b[key].values, **style("navier_stokes", a))
             name = "A" if key == "A_n" else key
-            for states, style in ((paper, "-"), (wnl, "--")):
-                values = [getattr(state, name) for state in states]
-                ax.plot(Rt, values, style, color=line.get_color(), lw=1)
-            ax.set_title(labels[key])
-        axes[3].plot(
-            R, b["lead_eig"].values, "o-", ms=3, color=alpha_colour(a), label=f"alpha = {a}"
-        )
+            for states, description in ((paper, "paper"), (wnl, "wnl")):
+                ax.plot(Rt, [getattr(st, name) for st in states], **style(description, a))
+            ax.set_ylabel(LABELS[key])
+            ax.set_title(f"{LABELS[key]} ({figures[key]})")
+        axes[3].plot(R, b["lead_eig"].values, marker=".", **style("navier_stokes", a))
     axes[3].axhline(0, color="k", lw=0.5)
-    axes[3].set_title("leading eigenvalue (1D, u_x included)")
-    axes[0].legend(fontsize=7, title="solid: paper, dashed: WNL", title_fontsize=7)
+    axes[3].set_ylabel("leading eigenvalue (per unit $s$)")
+    axes[3].set_title("stability of the 1D branch ($u_x$ included)")
+    add_legends(axes[0], ds["alpha"].values, ("navier_stokes", "paper", "wnl"), loc="upper left")
     for ax in axes:
-        ax.set_xlabel("L / L_c")
+        ax.set_xlabel(LABELS["L_over_Lc"])
         ax.grid(alpha=0.3)
     return fig

@@ -91,7 +91,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         phase=res.observables.phase,
         title=f"alpha = {scene.alpha}, d = {scene.dim}, L = {th.L:.4g} lambda, "
         f"L/L_c = {th.L_over_Lc:.4g}",
-        others=None if dsmc is None else {"DSMC (fast)": dsmc_profiles(dsmc, scene, res)},
+        others=None if dsmc is None else {"DSMC, one short run": dsmc_profiles(dsmc, scene, res)},
     )
     png = save_figure(fig, out / "profiles.png")
     ok = dsmc is None or dsmc.success
@@ -135,7 +135,7 @@ def print_run_table(scene: Any, ns: Any, th: Any, dsmc: Any) -> None:
         f"{'theory':>10} {'NS/theory':>10}"
     )
     if dsmc is not None:
-        head += f" {'DSMC (fast)':>12} {'+-':>8}"
+        head += f" {'DSMC':>12} {'+-':>8}"
     print(head)
     for name, value, theory_value in rows:
         line = (
