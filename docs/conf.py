@@ -50,7 +50,7 @@ html_theme_options = {
     "navigation_depth": 2,
     "show_toc_level": 2,
     "show_nav_level": 2,
-    "header_links_before_dropdown": 8,
+    "header_links_before_dropdown": 4,
 }
 # every page's left sidebar lists the whole site (a flat site leaves the theme's own
 # section navigation empty)

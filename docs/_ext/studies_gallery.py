@@ -35,15 +35,19 @@ def gallery() -> str:
         "figure is the script's own docstring: what it computes, how long it takes and the\n"
         "exact commands.\n",
     ]
-    for script in sorted(STUDIES.glob("*.py")):
-        tree = ast.parse(script.read_text())
+    trees = {script: ast.parse(script.read_text()) for script in sorted(STUDIES.glob("*.py"))}
+    # the studies that draw a figure first
+    order = sorted(trees, key=lambda script: not _figure_files(trees[script]))
+    for script in order:
+        tree = trees[script]
         doc = ast.get_docstring(tree) or ""
         title, _, body = doc.partition("\n")
         parts.append(f"## {title.strip()}\n\n`studies/{script.name}`\n")
         for name in _figure_files(tree):
             if (DOCS / "figures" / name).exists():
                 parts.append(f"```{{image}} figures/{name}\n:width: 100%\n```\n")
-        parts.append(f"```text\n{body.strip()}\n```\n")
+        # the docstring is reStructuredText (its math, literal blocks and roles)
+        parts.append(f"```{{eval-rst}}\n{body.strip()}\n```\n")
     return "\n".join(parts)
 
 

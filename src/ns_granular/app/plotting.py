@@ -206,7 +206,7 @@ def plot_velocity_fields(
     k = len(snapshots)
     cols = min(2, k)
     rows = math.ceil(k / cols)
-    fig = Figure(figsize=(4.2 * cols, 4.2 * rows))
+    fig = Figure(figsize=(4.2 * cols, 4.4 * rows), layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
     for ax, (t, ux, uy) in zip(axes, snapshots, strict=False):
         nx, ny = ux.shape
