@@ -139,7 +139,8 @@ def emit(
     """The one way results leave the CLI: write ``--out``, print, return the exit status.
 
     ``model`` names the model that made ``result``: its model errors are attached, so
-    that ``<key>_error`` is the total as in ``solve``, and the netCDF file carries the
+    that ``<key>_error`` is the total as in ``solve`` (None: no model error is known for
+    this result, as for a normal-stress closure's), and the netCDF file carries the
     same error keys as the printed summary.  A result that did not converge
     (``success`` false) is printed in full and exits with :data:`EXIT_NOT_CONVERGED`,
     saying why on stderr.

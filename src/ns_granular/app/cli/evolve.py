@@ -65,5 +65,8 @@ def cmd_evolve(args: argparse.Namespace) -> int:
 
     result = evolve(evolve_config(args), progress=show_progress(args))
     return emit(
-        result, args, title="Navier-Stokes time integration", model=f"evolve-{args.geometry}"
+        result,
+        args,
+        title="Navier-Stokes time integration",
+        model=f"evolve-{args.geometry}" if args.rheology == "newtonian" else None,
     )

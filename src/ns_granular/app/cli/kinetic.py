@@ -67,7 +67,8 @@ def cmd_kinetic(args: argparse.Namespace) -> int:
             solve_kinetic(cfg),
             args,
             title=f"Kinetic free shear state ({args.model})",
-            model="kinetic",
+            # solve's kinetic model is Shakhov's, the one measured against the DSMC
+            model="kinetic" if args.model == "shakhov" else None,
         )
     ratios = np.linspace(args.L_over_Lc, args.R_to, args.points)
     branch = continue_kinetic(cfg, ratios, progress=show_progress(args))

@@ -34,4 +34,9 @@ def cmd_steady(args: argparse.Namespace) -> int:
     cfg = SteadyConfig(
         scene_from_args(args), scheme=args.scheme, grid=args.grid, rheology=args.rheology
     )
-    return emit(solve_steady(cfg), args, title="Steady free shear state (Newton)", model="newton")
+    return emit(
+        solve_steady(cfg),
+        args,
+        title="Steady free shear state (Newton)",
+        model="newton" if args.rheology == "newtonian" else None,
+    )
