@@ -184,14 +184,22 @@ def test_local_sweep_ctrl_c_ends_with_one_line(tmp_path) -> None:
     # members long enough (window 400) that the signal lands while they run
     longer = [*SWEEP[: SWEEP.index("--window") + 1], "400", *SWEEP[SWEEP.index("--window") + 2 :]]
     cmd = [*CLI, *longer, "--dir", str(d), "--scheduler", "local"]
+    inherited = signal.getsignal(signal.SIGINT)
     proc = subprocess.Popen(
-        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        # as from a terminal: the test runner's worker may ignore SIGINT, and an ignored
+        # signal stays ignored across exec
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     _wait_for("checkpoints/*.npz", proc, d)
     assert proc.poll() is None, "the sweep ended before it could be interrupted"
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=WAIT_S)
-    assert proc.returncode == 130, (proc.returncode, err, sorted(p.name for p in d.rglob("*")))
+    assert proc.returncode == 130, (proc.returncode, err, inherited, sorted(d.rglob("*")))
     lines = err.splitlines()
     assert len(lines) == 1, err
     assert "interrupted" in lines[0] and "resume" in lines[0]
