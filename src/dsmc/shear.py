@@ -69,7 +69,7 @@ from dsmc.kernels import plane_moments, slab_moments
 from dsmc.rng import initial_generator
 from dsmc.run import TAU_BAR, CheckpointError, RunInterrupted, Runner, resume_runner
 from dsmc.samplers import Sampler
-from dsmc.statistics import Estimate, ensemble_estimate, estimate
+from dsmc.statistics import MIN_BATCHES, Estimate, ensemble_estimate, estimate
 from ns_granular.core.io import metadata
 from ns_granular.core.names import DSMC_INITIAL_NAMES
 from ns_granular.core.observables import classify_state
@@ -643,13 +643,23 @@ def _window_profiles(
     phase: NDArray[np.float64],
     in_window: NDArray[np.bool_],
     L: float,
+    min_batch: int,
 ) -> dict[str, NDArray[np.float64]]:
-    """The window's mean profiles, each sample aligned on its shear mode's phase."""
+    """The window's mean profiles, each sample aligned on its shear mode's phase, and
+    their standard errors slab by slab (``<name>_stderr``, batch means as for the
+    observables; left out when the window is too short for an error bar)."""
     stack = [
         aligned_profiles(arr["sums"][i], int(arr["axis"][i]), int(arr["flow"][i]), phase[i], L)
         for i in np.flatnonzero(in_window)
     ]
-    return {k: np.mean([p[k] for p in stack], axis=0) for k in stack[0]}
+    out = {k: np.mean([p[k] for p in stack], axis=0) for k in stack[0]}
+    if len(stack) >= 2 * MIN_BATCHES:
+        for k in list(out):
+            series = np.array([p[k] for p in stack])
+            out[f"{k}_stderr"] = np.array(
+                [estimate(series[:, j], min_batch=min_batch).stderr for j in range(series.shape[1])]
+            )
+    return out
 
 
 def _shear_result(
@@ -680,7 +690,9 @@ def _shear_result(
     rough = sorted(k for k, e in estimates.items() if e.rough)
     state = runner.sim.state
     message = _shear_message(config, tau, in_window, tau_shear, state_now, rough, stop)
-    profiles = _window_profiles(arr, obs["phase"], in_window, c.L) if done else {}
+    profiles = (
+        _window_profiles(arr, obs["phase"], in_window, c.L, config.batch_samples) if done else {}
+    )
     ds = _shear_dataset(config, tau, labels, obs, s, log_theta, in_window, profiles)
     extra = {
         "state": state_now,
@@ -818,9 +830,14 @@ def combine_seeds(config: ShearConfig, results: list[ShearResult]) -> ShearResul
         coords={"seed": seeds},
     )
     names = [str(v) for v in results[0].dataset.data_vars if str(v).startswith("profile_")]
+    means = [n for n in names if not n.endswith("_stderr")]
     parts = [per_seed]
-    if ok and names:
-        parts.append(xr.concat([r.dataset[names] for r in ok], dim="seed").mean("seed"))
+    if ok and means:
+        stacked = xr.concat([r.dataset[names] for r in ok], dim="seed")
+        parts.append(stacked[means].mean("seed"))
+        # the mean of independent seeds: its error from theirs
+        stderrs = [n for n in names if n.endswith("_stderr")]
+        parts.append((stacked[stderrs] ** 2).sum("seed") ** 0.5 / len(ok))
     ds = xr.merge(parts)
     ds.attrs.update(results[0].dataset.attrs)
     ds.attrs.update({k: values[k] for k in OBSERVABLES})

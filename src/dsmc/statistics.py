@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["Estimate", "autocorrelation_time", "ensemble_estimate", "estimate"]
+__all__ = ["MIN_BATCHES", "Estimate", "autocorrelation_time", "ensemble_estimate", "estimate"]
 
 #: Sokal's window constant: M >= c tau_int.
 SOKAL_C = 5.0

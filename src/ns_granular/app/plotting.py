@@ -162,7 +162,8 @@ def plot_profiles(
 
     ``phase`` shifts the theory so that its velocity node sits where the data's does;
     ``others`` adds profiles by label (a DSMC's: positions and fields ``n``, ``T``,
-    ``uy`` at the same phase).
+    ``uy`` at the same phase, with a band of two standard errors where the fields give
+    ``<name>_stderr``).
     """
     fig = Figure(figsize=(7.5, 6.5))
     axes = fig.subplots(3, 1, sharex=True)
@@ -174,6 +175,9 @@ def plot_profiles(
                 **STYLES["navier_stokes"])  # fmt: skip
         for label, (xo, fo) in (others or {}).items():
             ax.plot(xo, fo[key], color="C3", label=label, **{**STYLES["dsmc"], "ms": 2.5})
+            if f"{key}_stderr" in fo:  # two standard errors, slab by slab
+                band = 2 * fo[f"{key}_stderr"]
+                ax.fill_between(xo, fo[key] - band, fo[key] + band, color="C3", alpha=0.25, lw=0)
         if prof is not None:
             ax.plot(xt, prof[key], color="k", label=DESCRIPTIONS["paper"], **STYLES["paper"])
         ax.set_ylabel(labels[key])

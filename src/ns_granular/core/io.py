@@ -110,7 +110,8 @@ VARIABLE_ATTRS: dict[str, tuple[str, str]] = {
 def annotate(ds: xr.Dataset) -> list[str]:
     """Fill in ``units`` and ``long_name`` from :data:`VARIABLE_ATTRS`; return unknown names.
 
-    Attributes already set are kept.  A name not in the table gets ``units = "1"`` and
+    Attributes already set are kept.  ``<name>_stderr`` is the standard error of
+    ``<name>``, in its units.  A name not in the table gets ``units = "1"`` and
     ``long_name`` = its name, and is returned so that tests can flag it.
     """
     unknown = []
@@ -118,8 +119,11 @@ def annotate(ds: xr.Dataset) -> list[str]:
         key = str(name)
         for prefix in ("binned_", "field_"):
             key = key.removeprefix(prefix)
-        units, long_name = VARIABLE_ATTRS.get(key, ("1", str(name)))
-        if key not in VARIABLE_ATTRS:
+        base = key.removesuffix("_stderr")
+        units, long_name = VARIABLE_ATTRS.get(base, ("1", str(name)))
+        if base != key:
+            long_name = f"standard error of the {long_name}"
+        if base not in VARIABLE_ATTRS:
             unknown.append(str(name))
         attrs = ds[name].attrs
         attrs.setdefault("units", units)

@@ -89,8 +89,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         scene.l_M,
         th,
         phase=res.observables.phase,
-        title=f"alpha = {scene.alpha}, d = {scene.dim}, L = {th.L:.4g} lambda, "
-        f"L/L_c = {th.L_over_Lc:.4g}",
+        title=rf"$\alpha = {scene.alpha:g}$, $d = {scene.dim}$, $L = {th.L:.4g}\,\lambda$, "
+        rf"$L/L_c = {th.L_over_Lc:.4g}$",
         others=None if dsmc is None else {"DSMC, one short run": dsmc_profiles(dsmc, scene, res)},
     )
     png = save_figure(fig, out / "profiles.png")
@@ -171,7 +171,15 @@ def dsmc_profiles(dsmc: Any, scene: Any, ns: Any) -> tuple[Any, dict[str, Any]]:
     x = (ds["x_slab"].values * l_per_lambda(scene.dim) + ns.observables.phase) % scene.l_M
     order = np.argsort(x)  # the shift wraps around the periodic box
     names = {"n": "profile_n", "T": "profile_T", "uy": "profile_u"}
-    return x[order], {k: ds[v].values[order] for k, v in names.items()}
+    fields = {k: ds[v].values[order] for k, v in names.items()}
+    fields.update(
+        {
+            f"{k}_stderr": ds[f"{v}_stderr"].values[order]
+            for k, v in names.items()
+            if f"{v}_stderr" in ds
+        }
+    )
+    return x[order], fields
 
 
 def dsmc_column(scene: Any, args: argparse.Namespace, out: Any) -> Any:
