@@ -339,3 +339,43 @@ def test_dsmc_answer_is_corrected_to_the_boltzmann_limit() -> None:
     assert values == raw
     for k in raw:
         assert errors[k] == pytest.approx(stderr[k] + bias[k] * raw[k], rel=1e-12)
+
+
+def test_an_interrupt_is_never_a_refusal(monkeypatch, capsys) -> None:
+    """Ctrl-C inside a model stops solve (and the ladder) and the CLI exits 130; it is
+    not a failed model that a costlier one replaces."""
+    import ns_granular.app.solve as solve_module
+    from ns_granular.app.cli import main
+    from ns_granular.core.interrupts import RunInterrupted
+
+    tried = []
+
+    def interrupted(name, *args, **kwargs):
+        tried.append(name)
+        raise RunInterrupted("stopped by signal 2", checkpoint=None, tau=math.nan)
+
+    monkeypatch.setattr(solve_module, "_run", interrupted)
+    scene = Scene(0.95, 2, L_over_Lc=1.2)
+    with pytest.raises(RunInterrupted):
+        solve_module.solve(scene, model="kinetic")
+    tried.clear()
+    with pytest.raises(RunInterrupted):
+        solve_module.solve(scene, rtol=1e-3, observables=("A_n",))
+    assert len(tried) == 1, tried  # the first model that ran; the ladder stopped there
+    assert main(["solve", "--model", "kinetic", "--L-over-Lc", "1.2"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["paper", "wnl"])
+def test_the_theories_honour_the_scene_coefficients(name: str) -> None:
+    """With the BGK set the theories give the BGK values (A_n about 0.150 at alpha 0.8,
+    not the hard-particle 0.093), and their model error, measured with the hard-particle
+    set, is unknown there."""
+    from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
+
+    fn = free_shear_state if name == "paper" else weakly_nonlinear_shear_state
+    bgk = solve(Scene(0.8, 2, L_over_Lc=1.2, coefficients="bgk"), model=name)
+    granular = solve(Scene(0.8, 2, L_over_Lc=1.2), model=name)
+    assert bgk.values["A_n"] == pytest.approx(fn(0.8, 2, L_over_Lc=1.2, model="bgk").A, rel=1e-12)
+    assert bgk.values["A_n"] > 1.3 * granular.values["A_n"]
+    assert math.isnan(bgk.model_error("A_n")) and math.isfinite(granular.model_error("A_n"))

@@ -551,7 +551,9 @@ def _run(
         th = (
             free_shear_state(scene.alpha, scene.dim, L_over_Lc=R, model=scene.coefficients)
             if name == "paper"
-            else weakly_nonlinear_shear_state(scene.alpha, scene.dim, L_over_Lc=R)
+            else weakly_nonlinear_shear_state(
+                scene.alpha, scene.dim, L_over_Lc=R, model=scene.coefficients
+            )
         )
         values = {
             "A_n": th.A,
@@ -595,6 +597,10 @@ def bound_from_relative(relative: float, value: float) -> float:
     return relative * abs(value) / (1.0 - relative) if relative < 1.0 else math.inf
 
 
+#: The transport-coefficient set of every model-error table (the hard particles').
+MEASURED_COEFFICIENTS = "granular"
+
+
 def attach_model_errors(result: RunResult, name: str) -> RunResult:
     """Give a model's own result the model errors ``solve`` would (where they are known),
     so that its summary's ``<key>_error`` is the total, as solve's is.  The model errors
@@ -609,7 +615,13 @@ def attach_model_errors(result: RunResult, name: str) -> RunResult:
 
 
 def _model_error(name: str, scene: Scene, key: str, value: float) -> float:
-    """Absolute model error of ``value`` (NaN: unknown)."""
+    """Absolute model error of ``value`` (NaN: unknown).  The tables were measured with
+    the hard-particle coefficients (the Scene's default set): with another set the model
+    error is unknown."""
+    if name == "dsmc":
+        return 0.0  # the most complete description here: its error is all numerical
+    if scene.coefficients != MEASURED_COEFFICIENTS:
+        return math.nan
     if name in ("paper", "wnl"):
         # against Navier-Stokes, plus Navier-Stokes' own error where the DSMC measured
         # it (a theory is no closer to the particles than the equations it solves):
@@ -619,8 +631,6 @@ def _model_error(name: str, scene: Scene, key: str, value: float) -> float:
         if not math.isfinite(ns):
             return to_ns
         return to_ns + bound_from_relative(ns, abs(value) + to_ns)
-    if name == "dsmc":
-        return 0.0  # the most complete description here: its error is all numerical
     if name == "kinetic":
         return bound_from_relative(kinetic_model_error(scene, key), value)
     return bound_from_relative(ns_model_error(scene, key), value)

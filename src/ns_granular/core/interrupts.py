@@ -8,9 +8,13 @@ from pathlib import Path
 __all__ = ["RunInterrupted"]
 
 
-class RunInterrupted(RuntimeError):
+class RunInterrupted(KeyboardInterrupt):
     """The run was stopped by SIGINT / SIGTERM, after writing its checkpoint if it had
     one.
+
+    A :class:`KeyboardInterrupt`, not an :class:`Exception`: no model's error handling
+    catches it (a ``solve`` does not move on to the next model), and the command line
+    exits 130.
 
     Attributes
     ----------

@@ -69,8 +69,10 @@ def interrupt_message(args: argparse.Namespace, exc: BaseException) -> str:
             return "interrupted (Ctrl-C); nothing was written"
         return f"interrupted (Ctrl-C); the last checkpoint is {last}" + _resume(args, last)
     if exc.checkpoint is None:
-        return f"{exc}; to be able to resume, run with --checkpoint FILE"
-    return f"{exc}" + _resume(args, exc.checkpoint)
+        if not hasattr(args, "checkpoint"):  # a command without checkpoints
+            return f"interrupted (Ctrl-C): {exc}; nothing was written"
+        return f"interrupted (Ctrl-C): {exc}; to be able to resume, run with --checkpoint FILE"
+    return f"interrupted (Ctrl-C): {exc}" + _resume(args, exc.checkpoint)
 
 
 def _resume(args: argparse.Namespace, checkpoint: object) -> str:
