@@ -78,3 +78,41 @@ def test_import_layers_hold() -> None:
         check=False,
     )
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+#: The roots whose lazy exports (``ns_granular.solve``, ``dsmc.measure_shear``) would hide
+#: an import from import-linter: a model or core module must name the defining module.
+LAZY_ROOTS = ("ns_granular", "dsmc")
+
+
+def root_package_uses(source: str) -> list[str]:
+    """Imports of a lazy root package itself (``import ns_granular``, ``from dsmc import
+    x``): what they reach is decided at run time, out of the layer contracts' sight."""
+    uses = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            uses += [f"{node.lineno}: import {a.name}" for a in node.names if a.name in LAZY_ROOTS]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module in LAZY_ROOTS:
+            uses.append(f"{node.lineno}: from {node.module} import ...")
+    return uses
+
+
+def test_root_package_check_finds_root_imports() -> None:
+    source = (
+        "import ns_granular\nfrom dsmc import measure_shear\nfrom ns_granular.core import scene\n"
+    )
+    assert root_package_uses(source) == ["1: import ns_granular", "2: from dsmc import ..."]
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted(
+        p
+        for p in (ROOT / "src").rglob("*.py")
+        if "app" not in p.relative_to(ROOT / "src").parts and p.name != "__init__.py"
+    ),
+    ids=lambda p: str(p.relative_to(ROOT)),
+)
+def test_models_and_core_name_no_lazy_root_export(path: Path) -> None:
+    uses = root_package_uses(path.read_text())
+    assert not uses, f"{path.relative_to(ROOT)} imports a lazy root package: {uses}"

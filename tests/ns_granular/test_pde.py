@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from ns_granular.core import theory
-from ns_granular.core.initial import fields_from_array, hcs_state, hcs_with_mode, hcs_with_noise
 from ns_granular.core.scene import GivenState, HCSNoise, Scene
 from ns_granular.navier_stokes.evolve import (
     MIN_SAMPLES,
@@ -18,6 +17,12 @@ from ns_granular.navier_stokes.evolve import (
     SAMPLES_PER_EFOLD,
     EvolveConfig,
     evolve,
+)
+from ns_granular.navier_stokes.initial import (
+    fields_from_array,
+    hcs_state,
+    hcs_with_mode,
+    hcs_with_noise,
 )
 from ns_granular.navier_stokes.pde import GranularNS1D, GranularNS2D, make_grid
 from ns_granular.navier_stokes.schemes import SCHEMES

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from pde.solvers import Controller, EulerSolver, RungeKuttaSolver
 
-from ns_granular.core.initial import fields_from_array, hcs_state
+from ns_granular.navier_stokes.initial import fields_from_array, hcs_state
 from ns_granular.navier_stokes.pde import GranularNS1D, GranularNS2D, make_grid
 from ns_granular.navier_stokes.stepping import KernelSolver, euler_steps, rk4_steps
 

@@ -29,8 +29,6 @@ from ns_granular.core.units import l_per_lambda
 from ns_granular.core.validate import check_alpha, check_dim, check_integer, check_positive
 
 if TYPE_CHECKING:
-    from pde import CartesianGrid, FieldCollection
-
     from ns_granular.core.theory import FreeShearTheory
 
 __all__ = [
@@ -55,12 +53,10 @@ ELASTIC_BOX = 20.0
 # ----------------------------------------------------------------- initial conditions
 @dataclass(frozen=True)
 class InitialCondition:
-    """Base of the initial conditions; ``make(grid, scene)`` builds the py-pde state."""
+    """Base of the initial conditions: a description, which each model turns into its own
+    starting state (the PDE models: :func:`ns_granular.navier_stokes.initial.initial_state`)."""
 
     kind: ClassVar[str] = ""
-
-    def make(self, grid: CartesianGrid, scene: Scene) -> FieldCollection:  # pragma: no cover
-        raise NotImplementedError
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly description, with its ``kind``."""
@@ -87,11 +83,6 @@ class HCSNoise(InitialCondition):
         check_positive(self.amplitude, "amplitude")
         check_integer(self.seed, "seed", minimum=0)
 
-    def make(self, grid: CartesianGrid, scene: Scene) -> FieldCollection:
-        from ns_granular.core.initial import hcs_with_noise
-
-        return hcs_with_noise(grid, self.amplitude, self.seed)
-
 
 @dataclass(frozen=True)
 class HCSMode(InitialCondition):
@@ -102,27 +93,12 @@ class HCSMode(InitialCondition):
     amplitude: float = 1e-6
     mode: tuple[int, ...] = (1,)
 
-    def make(self, grid: CartesianGrid, scene: Scene) -> FieldCollection:
-        from ns_granular.core.initial import hcs_with_mode
-
-        mode = self.mode if len(self.mode) == grid.dim else (*self.mode, 0)
-        return hcs_with_mode(grid, self.field, self.amplitude, mode=mode)
-
 
 @dataclass(frozen=True)
 class AnalyticShear(InitialCondition):
     """The paper's small-amplitude free shear state (flow along y)."""
 
     kind: ClassVar[str] = "analytic_shear"
-
-    def make(self, grid: CartesianGrid, scene: Scene) -> FieldCollection:
-        from ns_granular.core.initial import analytic_shear_state
-        from ns_granular.core.theory import free_shear_state
-
-        th = free_shear_state(
-            scene.alpha, scene.dim, L_over_Lc=scene.L_over_Lc, model=scene.coefficients
-        )
-        return analytic_shear_state(grid, th)
 
 
 @dataclass(frozen=True)
@@ -131,12 +107,6 @@ class GivenState(InitialCondition):
 
     kind: ClassVar[str] = "given"
     state: Any = field(default=None, compare=False, repr=False)
-
-    def make(self, grid: CartesianGrid, scene: Scene) -> FieldCollection:
-        if self.state is None:
-            msg = "GivenState needs a state (a FieldCollection of n, ux, uy, T)"
-            raise ValueError(msg)
-        return self.state.copy()
 
     def as_dict(self) -> dict[str, Any]:
         """Its ``kind`` only: a given state is not stored in metadata."""

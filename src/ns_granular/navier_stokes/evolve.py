@@ -42,6 +42,7 @@ from ns_granular.core.theory import FreeShearTheory
 from ns_granular.core.units import tau_from_s
 from ns_granular.core.validate import ParameterError, check_integer, check_memory, check_positive
 from ns_granular.navier_stokes.closures import get_rheology
+from ns_granular.navier_stokes.initial import initial_state
 from ns_granular.navier_stokes.pde import GEOMETRIES, GranularNavierStokes, make_grid
 from ns_granular.navier_stokes.problem import SteadyProblem
 from ns_granular.navier_stokes.schemes import get_scheme
@@ -506,7 +507,7 @@ def _build_dataset(
 def _initial_state(config: EvolveConfig, eq: GranularNavierStokes) -> FieldCollection:
     """The scene's initial fields on the configuration's grid, checked."""
     grid = make_grid(config.scene.l_M, config.points, eq.grid_dim)
-    state = config.scene.initial.make(grid, config.scene)
+    state = initial_state(config.scene.initial, grid, config.scene)
     eq.check_state(state)
     if state.grid.shape != grid.shape or not np.allclose(state.grid.axes_bounds, grid.axes_bounds):
         msg = f"initial_state grid {state.grid!r} does not match the configuration's {grid!r}"

@@ -1,7 +1,10 @@
-"""Initial conditions in the theta-rescaled frame: HCS, HCS + noise, HCS + one mode, theory.
+"""Initial states of the PDE models in the theta-rescaled frame: HCS, HCS + noise, HCS +
+one mode, the paper's theory.
 
-All states satisfy the constraints of the frame exactly: mean density one, zero total
-momentum and :math:`\\langle\\tilde n\\tilde T\\rangle = 1`.
+A :class:`~ns_granular.core.scene.Scene` carries its initial condition as a description
+(:class:`~ns_granular.core.scene.InitialCondition`); :func:`initial_state` turns it into
+the py-pde state of a grid.  All states satisfy the constraints of the frame exactly:
+mean density one, zero total momentum and :math:`\\langle\\tilde n\\tilde T\\rangle = 1`.
 """
 
 from __future__ import annotations
@@ -12,7 +15,15 @@ import numpy as np
 from pde import CartesianGrid, FieldCollection, ScalarField
 
 from ns_granular.core.observables import FIELD_NAMES
-from ns_granular.core.theory import FreeShearTheory
+from ns_granular.core.scene import (
+    AnalyticShear,
+    GivenState,
+    HCSMode,
+    HCSNoise,
+    InitialCondition,
+    Scene,
+)
+from ns_granular.core.theory import FreeShearTheory, free_shear_state
 from ns_granular.core.validate import ParameterError, check_positive
 
 __all__ = [
@@ -21,6 +32,7 @@ __all__ = [
     "hcs_state",
     "hcs_with_mode",
     "hcs_with_noise",
+    "initial_state",
 ]
 
 #: Default fraction of the resolved wave numbers that seeded noise populates.
@@ -131,3 +143,24 @@ def analytic_shear_state(grid: CartesianGrid, state: FreeShearTheory) -> FieldCo
     prof = state.profiles(x)
     data = np.stack([prof[k] for k in FIELD_NAMES])
     return fields_from_array(grid, _enforce_constraints(data))
+
+
+def initial_state(initial: InitialCondition, grid: CartesianGrid, scene: Scene) -> FieldCollection:
+    """The py-pde state on ``grid`` that the description ``initial`` names."""
+    if isinstance(initial, HCSNoise):
+        return hcs_with_noise(grid, initial.amplitude, initial.seed)
+    if isinstance(initial, HCSMode):
+        mode = initial.mode if len(initial.mode) == grid.dim else (*initial.mode, 0)
+        return hcs_with_mode(grid, initial.field, initial.amplitude, mode=mode)
+    if isinstance(initial, AnalyticShear):
+        th = free_shear_state(
+            scene.alpha, scene.dim, L_over_Lc=scene.L_over_Lc, model=scene.coefficients
+        )
+        return analytic_shear_state(grid, th)
+    if isinstance(initial, GivenState):
+        if initial.state is None:
+            msg = "GivenState needs a state (a FieldCollection of n, ux, uy, T)"
+            raise ValueError(msg)
+        return initial.state.copy()
+    msg = f"no PDE initial state for the initial condition {initial.kind!r}"
+    raise ValueError(msg)
