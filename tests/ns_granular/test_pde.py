@@ -65,15 +65,15 @@ def test_new_scenes_compile_nothing(rng) -> None:
     numba keeps one specialisation per kernel, whatever the scene."""
     grid = make_grid(17.0, 25, 1)
     models = [
-        GranularNS1D(0.8, 2),
-        GranularNS1D(0.9, 2),
-        GranularNS1D(0.8, 3),
+        GranularNS1D(0.8, 2, scheme="fd2"),
+        GranularNS1D(0.9, 2, scheme="fd2"),
+        GranularNS1D(0.8, 3, scheme="fd2"),
         GranularNS1D(0.8, 2, scheme="spectral"),
     ]
     for eq, state in [
         *[(eq, _random_state(grid, rng)) for eq in models],
         (models[0], _random_state(make_grid(19.0, 33, 1), rng)),
-        (GranularNS2D(0.8, 2), _random_state(make_grid(17.0, 16, 2), rng)),
+        (GranularNS2D(0.8, 2, scheme="fd2"), _random_state(make_grid(17.0, 16, 2), rng)),
     ]:
         rhs, _ = eq.make_rate_functions(state)
         ref = eq.evolution_rate(state).data

@@ -277,7 +277,7 @@ def test_newton_never_hangs_on_a_bad_guess() -> None:
     with pytest.raises(ValueError, match="follow the branch from threshold"):
         solve_steady(SteadyConfig(Scene(0.95, 2, L_over_Lc=2.8), grid=15))
     cfg = SteadyConfig(Scene(0.95, 2, L_over_Lc=1.2), grid=15)
-    bad = SteadyProblem(0.95, 2, 15).theory_guess(1.2)
+    bad = SteadyProblem(0.95, 2, 15, scheme="spectral").theory_guess(1.2)
     bad[3 * 15] = -0.5  # a negative temperature: sqrt(T) is NaN
     with pytest.raises(NewtonError, match="not finite"):
         solve_steady(cfg, initial=bad)

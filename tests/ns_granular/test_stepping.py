@@ -41,7 +41,7 @@ def test_kernel_steppers_take_py_pdes_steps(method, model, grid_dim, scheme, rng
 
 
 def test_kernel_solver_refuses_what_it_cannot_step(rng) -> None:
-    eq = GranularNS1D(0.9, 2)
+    eq = GranularNS1D(0.9, 2, scheme="fd2")
     state = _perturbed(make_grid(17.0, 17, 1), rng)
     with pytest.raises(ValueError, match="positive time step"):
         KernelSolver(eq, euler_steps).make_stepper(state, None)

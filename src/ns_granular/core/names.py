@@ -12,7 +12,7 @@ SOLVER_NAMES = ("euler", "euler-adaptive", "implicit", "rk4", "rk45-adaptive", "
 GEOMETRY_NAMES = ("1d", "2d")
 #: Transport-coefficient sets (:data:`ns_granular.core.transport.COEFFICIENT_MODELS`).
 COEFFICIENT_NAMES = ("bgk", "elastic", "granular", "shakhov")
-#: Kinetic models (:data:`ns_granular.kinetic.models.KINETIC_MODELS`).
+#: Kinetic models (:data:`ns_granular.kinetic.model.KINETIC_MODELS`).
 KINETIC_MODEL_NAMES = ("bgk", "shakhov")
 #: Normal-stress closures (:data:`ns_granular.navier_stokes.closures.RHEOLOGIES`).
 RHEOLOGY_NAMES = ("burnett", "maxwell", "newtonian")

@@ -404,7 +404,7 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
 
     The error of each value is the sum of its differences from the solves on a grid
     coarser in x and on one coarser in v (:meth:`KineticConfig.coarser`), plus the
-    iteration's residual; :func:`tests` check it against a much finer grid.
+    iteration's residual; tests/ns_granular/test_kinetic.py checks it against a much finer grid.
     """
     t0 = time.perf_counter()
     try:

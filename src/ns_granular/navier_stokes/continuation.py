@@ -28,13 +28,12 @@ from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.validate import ParameterError, check_alpha, check_integer, check_positive
 from ns_granular.navier_stokes.problem import (
-    DEFAULT_SCHEME,
     STABILITY_TOL,
     NewtonError,
     SteadyProblem,
     newton_iterate,
 )
-from ns_granular.navier_stokes.schemes import get_scheme
+from ns_granular.navier_stokes.schemes import DEFAULT_SCHEME, get_scheme
 
 __all__ = ["BranchConfig", "BranchResult", "continue_branch", "critical_ratio"]
 

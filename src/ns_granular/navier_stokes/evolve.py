@@ -45,7 +45,7 @@ from ns_granular.navier_stokes.closures import get_rheology
 from ns_granular.navier_stokes.initial import initial_state
 from ns_granular.navier_stokes.pde import GEOMETRIES, GranularNavierStokes, make_grid
 from ns_granular.navier_stokes.problem import SteadyProblem
-from ns_granular.navier_stokes.schemes import get_scheme
+from ns_granular.navier_stokes.schemes import DEFAULT_SCHEME, get_scheme
 from ns_granular.navier_stokes.shear_state import report_shear_state, solver_profile
 from ns_granular.navier_stokes.stepping import KernelSolver, euler_steps, rk4_steps
 from ns_granular.navier_stokes.trackers import (
@@ -57,7 +57,6 @@ from ns_granular.navier_stokes.trackers import (
 )
 
 __all__ = [
-    "DEFAULT_SCHEME",
     "MIN_SAMPLES",
     "SAMPLES_PER_EFOLD",
     "SAMPLE_INTERVAL",
@@ -135,10 +134,6 @@ IMPLICIT_DT = 0.05
 #: holds at once (state, stepper and kernel temporaries, snapshots): a memory estimate.
 FIELD_BYTES = 4 * 8
 WORK_ARRAYS = 64
-
-
-#: Default spatial scheme of the time integration (see benchmarks/pde_solvers.py).
-DEFAULT_SCHEME = "spectral"
 
 
 @dataclass(frozen=True)

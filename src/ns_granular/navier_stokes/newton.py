@@ -32,12 +32,11 @@ from ns_granular.core.theory import FreeShearTheory, free_shear_state
 from ns_granular.core.validate import check_alpha, check_integer, check_positive
 from ns_granular.navier_stokes.closures import get_rheology
 from ns_granular.navier_stokes.problem import (
-    DEFAULT_SCHEME,
     NewtonError,
     SteadyProblem,
     newton_iterate,
 )
-from ns_granular.navier_stokes.schemes import get_scheme
+from ns_granular.navier_stokes.schemes import DEFAULT_SCHEME, get_scheme
 from ns_granular.navier_stokes.shear_state import ShearStateReport, report_shear_state
 
 __all__ = ["SteadyConfig", "SteadyResult", "solve_steady"]

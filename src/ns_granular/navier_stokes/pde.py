@@ -142,7 +142,7 @@ class GranularNavierStokes(PDEBase):
         dim: int,
         *,
         coefficients: str = "granular",
-        scheme: str = "fd2",
+        scheme: str,
         relaxation_rate: float = 1.0,
         pressure_smoothing: float | None = None,
     ) -> None:
@@ -330,7 +330,7 @@ class GranularNS2D(GranularNavierStokes):
         dim: int = 2,
         *,
         coefficients: str = "granular",
-        scheme: str = "fd2",
+        scheme: str,
         relaxation_rate: float = 1.0,
         pressure_smoothing: float | None = None,
     ) -> None:

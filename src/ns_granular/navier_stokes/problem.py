@@ -40,7 +40,6 @@ from ns_granular.core.validate import check_memory
 from ns_granular.navier_stokes.pde import GranularNS1D
 
 __all__ = [
-    "DEFAULT_SCHEME",
     "NewtonError",
     "SteadyProblem",
     "directional_derivative",
@@ -54,9 +53,6 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 Array = NDArray[Any]
-
-#: Default spatial scheme of the steady solvers (exponential convergence in the points).
-DEFAULT_SCHEME = "spectral"
 
 #: Relative step of the finite-difference Jacobian (central differences).
 FD_STEP = 1e-6
@@ -104,7 +100,7 @@ class SteadyProblem:
         grid: int,
         *,
         coefficients: str = "granular",
-        scheme: str = "fd2",
+        scheme: str,
     ):
         self.eq = GranularNS1D(alpha, dim, coefficients=coefficients, scheme=scheme)
         self.alpha, self.dim = float(alpha), int(dim)

@@ -52,9 +52,13 @@ from numpy.typing import NDArray
 from ns_granular.core.names import SCHEME_NAMES
 from ns_granular.core.registry import lookup, registry
 
-__all__ = ["SCHEMES", "Scheme", "get_scheme"]
+__all__ = ["DEFAULT_SCHEME", "SCHEMES", "Scheme", "get_scheme"]
 
 Array = NDArray[Any]
+
+#: The default spatial scheme of every solver (exponential convergence in the points;
+#: benchmarks/pde_solvers.py). The equations' constructors take the scheme explicitly.
+DEFAULT_SCHEME = "spectral"
 
 
 # ---------------------------------------------------------------------------- shared
