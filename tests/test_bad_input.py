@@ -70,6 +70,9 @@ CLI_CASES: list[tuple[list[str], str]] = [
     ([*SW, "d", "--per-cell", "-1"], "--per-cell"),
     ([*SW, "d", "--model", "dft"], "--model"),
     ([*SW, "d", "--scheduler", "cluster"], "--scheduler"),
+    ([*SW, "d", "--scheduler", "tcp://127.0.0.1:8786x"], "--scheduler"),
+    # the sweep has no --particles: the fix it names is its own option
+    ([*SW, "d", "--model", "dsmc", "--per-cell", "1", "--scheduler", "serial"], "--per-cell"),
     ([*SW, "d", "--dim", "5"], "dim"),
     # theory
     (["theory", "--alpha", "nan"], "alpha"),

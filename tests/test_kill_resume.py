@@ -177,9 +177,11 @@ def test_local_cluster_equals_serial_and_is_quiet(tmp_path, straight_sweep) -> N
         np.testing.assert_array_equal(merged[k], v, err_msg=k)
 
 
-def test_local_sweep_ctrl_c_ends_with_one_line(tmp_path) -> None:
-    """A terminal's Ctrl-C reaches the whole process group, workers included: the sweep
-    exits 130 with its one line, no traceback, no worker or tracker report."""
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
+def test_local_sweep_ctrl_c_ends_with_one_line(tmp_path, how: str) -> None:
+    """A terminal's Ctrl-C reaches the whole process group, workers included; a process
+    manager's SIGTERM reaches the client alone.  Either way the sweep exits 130 with its
+    one line, naming the signal, with no traceback and no worker or tracker report."""
     d = tmp_path / "sweep"
     # members long enough (window 400) that the signal lands while they run
     longer = [*SWEEP[: SWEEP.index("--window") + 1], "400", *SWEEP[SWEEP.index("--window") + 2 :]]
@@ -197,12 +199,16 @@ def test_local_sweep_ctrl_c_ends_with_one_line(tmp_path) -> None:
     )
     _wait_for("checkpoints/*.npz", proc, d)
     assert proc.poll() is None, "the sweep ended before it could be interrupted"
-    os.killpg(proc.pid, signal.SIGINT)
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        os.kill(proc.pid, signal.SIGTERM)
     _, err = proc.communicate(timeout=WAIT_S)
     assert proc.returncode == 130, (proc.returncode, err, inherited, sorted(d.rglob("*")))
     lines = err.splitlines()
     assert len(lines) == 1, err
     assert "interrupted" in lines[0] and "resume" in lines[0]
+    assert ("SIGTERM" in lines[0]) == (how == "sigterm"), lines[0]
 
 
 def test_dsmc_shear_interrupted_without_checkpoint_says_how_to_resume(capsys, monkeypatch) -> None:

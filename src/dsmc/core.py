@@ -294,8 +294,9 @@ class DSMCConfig(SceneBacked):
         if ppc < least:
             raise ParameterError(
                 f"{ppc:.3g} particles per cell is too few for the {self.collisions!r} "
-                f"partners (need >= {least:g}): use more {{particles}} (>= "
-                f"{math.ceil(least * self.n_cells)}) or a larger {{cell_size}}",
+                f"partners (need >= {least:g}): raise {{per_cell}} to {least:g} or "
+                f"{{particles}} to {math.ceil(least * self.n_cells)}, or enlarge {{cell_size}}",
+                "per_cell",
                 "particles",
                 "cell_size",
             )

@@ -186,7 +186,12 @@ class Runner:
                         else "no checkpoint was written (the run had no checkpoint file)"
                     )
                     msg = f"stopped by signal {flag['signal']} at tau = {self.sim.tau:.4g}; {kept}"
-                    raise RunInterrupted(msg, checkpoint=self.checkpoint, tau=float(self.sim.tau))
+                    raise RunInterrupted(
+                        msg,
+                        checkpoint=self.checkpoint,
+                        tau=float(self.sim.tau),
+                        signum=flag["signal"],
+                    )
         self.wall_s += time.perf_counter() - t0
         self._running_since = None
         if own_bar:

@@ -148,9 +148,10 @@ class Member:
         return f"{self.model}_a{self.alpha:.4f}_R{self.L_over_Lc:.4f}_s{self.seed}"
 
 
-def _dsmc_member(member: Member, config: SweepConfig, checkpoint: Path) -> xr.Dataset:
+def _dsmc_shear_config(member: Member, config: SweepConfig) -> Any:
+    """The DSMC run of one member (raises ParameterError on a bad setting)."""
     from dsmc.core import DSMCConfig
-    from dsmc.shear import ShearConfig, run_shear
+    from dsmc.shear import ShearConfig
     from ns_granular.core.scene import Scene
 
     scene = Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)
@@ -162,13 +163,19 @@ def _dsmc_member(member: Member, config: SweepConfig, checkpoint: Path) -> xr.Da
         seed=member.seed,
         collisions=config.collisions,
     )
-    shear = ShearConfig(
+    return ShearConfig(
         dsmc,
         tau_max=config.tau_max,
         window=config.window,
         settle=config.settle,
         initial=config.initial,
     )
+
+
+def _dsmc_member(member: Member, config: SweepConfig, checkpoint: Path) -> xr.Dataset:
+    from dsmc.shear import run_shear
+
+    shear = _dsmc_shear_config(member, config)
     res = run_shear(
         shear, checkpoint=checkpoint, resume=checkpoint if checkpoint.exists() else None
     )
@@ -248,8 +255,17 @@ def run_member(member: Member, config: SweepConfig, directory: str | Path) -> Pa
 
 def check_scheduler(scheduler: str) -> str:
     """``local``, ``serial`` or a scheduler address (``tcp://host:port`` or ``host:port``)."""
-    if scheduler in ("local", "serial") or "://" in scheduler or ":" in scheduler:
+    if scheduler in ("local", "serial"):
         return scheduler
+    if ":" in scheduler:
+        port = scheduler.rsplit(":", 1)[1]
+        if port.isdigit() and 0 < int(port) < 65536:
+            return scheduler
+        raise ParameterError(
+            f"{{scheduler}} {scheduler!r}: the port {port!r} is not a number from 1 to "
+            f"65535; give an address such as tcp://127.0.0.1:8786",
+            "scheduler",
+        )
     raise ParameterError(
         f"{{scheduler}} {scheduler!r} is neither 'local', 'serial' nor a scheduler address "
         f"such as tcp://127.0.0.1:8786",
@@ -365,9 +381,13 @@ def run_sweep(
 
     check_integer(workers, "workers", minimum=1)
     check_scheduler(scheduler)
-    root = Path(directory)
-    (root / "members").mkdir(parents=True, exist_ok=True)
+    # the client's path: a worker resolves a relative one in its own working directory
+    root = Path(directory).resolve()
     members = config.members()
+    if config.model == "dsmc":  # a bad setting is refused here, before any member runs
+        for member in members:
+            _dsmc_shear_config(member, config)
+    (root / "members").mkdir(parents=True, exist_ok=True)
     todo = [m for m in members if not (root / "members" / f"{m.name}.nc").exists()]
     logger.info("%d of %d members to run", len(todo), len(members))
     if todo:

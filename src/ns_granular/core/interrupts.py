@@ -22,9 +22,14 @@ class RunInterrupted(KeyboardInterrupt):
         The checkpoint written before stopping, or ``None`` when the run had none.
     tau
         How far the run got, in collisions per particle.
+    signum
+        The signal that stopped it (2: SIGINT, 15: SIGTERM).
     """
 
-    def __init__(self, message: str, *, checkpoint: Path | None, tau: float) -> None:
+    def __init__(
+        self, message: str, *, checkpoint: Path | None, tau: float, signum: int = 2
+    ) -> None:
         super().__init__(message)
         self.checkpoint = checkpoint
         self.tau = tau
+        self.signum = signum

@@ -12,7 +12,9 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from ns_granular.app.cli import (
@@ -117,6 +119,14 @@ def quiet_libraries(verbose: int) -> None:
         logging.getLogger(name).setLevel(logging.WARNING)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM outside a run's steps (inside them a run stops itself, as on Ctrl-C)."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script.
 
@@ -134,18 +144,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     quiet_libraries(args.verbose)
     debug = args.traceback or os.environ.get(TRACEBACK_ENV, "") not in ("", "0")
     name = f"ns-granular {args.command}"
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         check_outputs(args)
         return int(args.handler(args))
     except (KeyboardInterrupt, RunInterrupted) as exc:
         if debug:
             raise
-        print(f"{name}: {interrupt_message(args, exc)}", file=sys.stderr)
+        text = interrupt_message(args, exc)
+        if isinstance(exc, Terminated) or getattr(exc, "signum", None) == signal.SIGTERM:
+            text = text.replace("(Ctrl-C)", "(SIGTERM)")
+        print(f"{name}: {text}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except ValueError as exc:
         if debug:
             raise
-        print(f"{name}: error: {error_text(exc)}", file=sys.stderr)
+        print(f"{name}: error: {error_text(exc, args)}", file=sys.stderr)
         return EXIT_USAGE
     except MemoryError:
         if debug:

@@ -51,6 +51,8 @@ FIELD_OPTIONS = {
     "alphas": "--alpha",
     "ratios": "--L-over-Lc",
 }
+#: Library fields in words, for a command that has no option for them.
+FIELD_WORDS = {"particles": "the particle number", "per_cell": "the particles per cell"}
 #: Field names that open the library's plain ValueErrors (``grid = 32 is even``).
 OPENING_FIELDS = ("L_over_Lc", "L", "alpha", "dim", "grid", "s_max", "wall_budget_s", "seed")
 
@@ -94,10 +96,17 @@ def option_for(field: str) -> str:
     return FIELD_OPTIONS.get(field, "--" + field.replace("_", "-"))
 
 
-def error_text(exc: ValueError) -> str:
-    """A library error as the command line says it: its parameters named by option."""
+def error_text(exc: ValueError, args: argparse.Namespace | None = None) -> str:
+    """A library error as the command line says it: its parameters named by the
+    command's options, and in words where the command has no such option (``sweep``
+    sets the particle number through ``--per-cell``)."""
     if isinstance(exc, ParameterError):
-        return exc.render(option_for)
+
+        def spell(field: str) -> str:
+            known = args is None or field in FIELD_OPTIONS or hasattr(args, field)
+            return option_for(field) if known else FIELD_WORDS.get(field, field)
+
+        return exc.render(spell)
     return as_typed(str(exc))
 
 
@@ -110,7 +119,7 @@ def jsonable(value: Any) -> Any:
 
 
 def jsonable_tree(value: Any) -> Any:
-    """:func:`_jsonable` applied through dictionaries and lists."""
+    """:func:`jsonable` applied through dictionaries and lists."""
     if isinstance(value, dict):
         return {k: jsonable_tree(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
