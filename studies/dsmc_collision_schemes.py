@@ -7,7 +7,7 @@ L = 0.8 L_c, 30 particles per cell, :mod:`dsmc.viscosity`) against the cell size
 the time step, with the mean collision separation (MCS) and the cost in particle-steps
 per unit of physical time; and the homogeneous cooling state of hard spheres
 (d ln T / d tau and a2 at alpha = 0.9 and 0.8) against event-driven MD (DynamO,
-packing fraction 0.005, 12 runs, values from the issue).
+packing fraction 0.005, 12 runs: :data:`dsmc.run.MD_HCS`).
 
 Each finished row is appended to the output file atomically, so an interrupted run
 resumes where it stopped (rows already present are skipped).

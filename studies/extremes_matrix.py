@@ -59,7 +59,7 @@ ROUNDOFF = 1e-12
 #: the theories, whose claim includes their model error against them.
 NAVIER_STOKES = ("newton", "evolve-1d", "evolve-2d")
 THEORIES = ("paper", "wnl")
-#: The fraction of honest claims the issue asks for.
+#: The fraction of honest claims the matrix must reach.
 HONEST_FRACTION = 0.9
 
 
