@@ -245,7 +245,12 @@ def normal_stress_rate(
 
 
 def normal_stress_correction(
-    problem: SteadyProblem, fields: NDArray[Any], R: float, rheology: Rheology
+    problem: SteadyProblem,
+    fields: NDArray[Any],
+    R: float,
+    rheology: Rheology,
+    *,
+    jac: NDArray[Any] | None = None,
 ) -> NormalStressCorrection:
     """First-order correction of a Navier-Stokes steady state by ``rheology``.
 
@@ -259,21 +264,29 @@ def normal_stress_correction(
         L/L_c.
     rheology
         The closure.
+    jac
+        The steady Jacobian at ``fields`` (with the two zero auxiliary unknowns), where
+        the caller has it already.
     """
     N = problem.grid
     f0 = np.asarray(fields, float).reshape(-1)
     extra = np.concatenate([normal_stress_rate(problem, f0, R, rheology), [0.0, 0.0]])
     if rheology.newtonian:
-        delta = previous = np.zeros(4 * N + 2)
+        delta = np.zeros(4 * N + 2)
+        values, obs, beta = corrected_values(problem, f0, f0, R, rheology)
+        solve_change = dict.fromkeys(values, 0.0)
     else:
         z = np.concatenate([f0, [0.0, 0.0]])
         delta, previous = linear_response(
-            lambda zz: problem.residual(zz, R), problem.jacobian(z, R), z, -extra
+            lambda zz: problem.residual(zz, R),
+            problem.jacobian(z, R) if jac is None else jac,
+            z,
+            -extra,
         )
+        values, obs, beta = corrected_values(problem, f0, f0 + delta[: 4 * N], R, rheology)
+        before, _, _ = corrected_values(problem, f0, f0 + previous[: 4 * N], R, rheology)
+        solve_change = {k: abs(v - before[k]) for k, v in values.items()}
     f1 = f0 + delta[: 4 * N]
-    values, obs, beta = corrected_values(problem, f0, f1, R, rheology)
-    before, _, _ = corrected_values(problem, f0, f0 + previous[: 4 * N], R, rheology)
-    solve_change = {k: abs(v - before[k]) for k, v in values.items()}
     return NormalStressCorrection(
         f1.reshape(4, N), delta[: 4 * N].reshape(4, N), beta, values, obs, solve_change
     )

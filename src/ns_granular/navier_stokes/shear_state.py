@@ -155,15 +155,21 @@ class StateValues(NamedTuple):
 
 
 def state_values(
-    problem: SteadyProblem, fields: Array, R: float, rheology: Rheology
+    problem: SteadyProblem,
+    fields: Array,
+    R: float,
+    rheology: Rheology,
+    *,
+    jac: Array | None = None,
 ) -> StateValues:
-    """The reported values of a 1D state, closure-corrected for a non-Newtonian rheology."""
+    """The reported values of a 1D state, closure-corrected for a non-Newtonian rheology
+    (``jac``: the steady Jacobian at ``fields``, where the caller has it already)."""
     obs, beta = problem.observables(fields, R)
     values: dict[str, Any] = obs.values()
     if rheology.newtonian:
         zero = dict.fromkeys(values, 0.0)
         return StateValues(values, np.reshape(fields, (4, -1)), beta, obs, zero)
-    corr = normal_stress_correction(problem, fields, R, rheology)
+    corr = normal_stress_correction(problem, fields, R, rheology, jac=jac)
     values.update(corr.values)
     return StateValues(values, corr.fields, corr.beta, corr.observables, corr.solve_change)
 
@@ -286,7 +292,7 @@ def _error_bounds(
     except (NewtonError, np.linalg.LinAlgError) as err:
         logger.warning("no error estimate: %s", err)
         return {k: math.nan for k in keys}
-    fixed_point = state_values(problem, polished, R, rheology)
+    fixed_point = state_values(problem, polished, R, rheology, jac=jac)
     on_coarse = state_values(cprob, coarse, R, rheology).values
     # the residual left at z*, plus its floating-point floor: what one more Newton step
     # leaves is round-off (and the second order of the step)
