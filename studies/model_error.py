@@ -31,7 +31,6 @@ from ns_granular.core.io import write_dataset
 from ns_granular.core.scene import Scene
 from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
 from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
-from ns_granular.navier_stokes.problem import NewtonError
 
 ALPHAS = (0.99, 0.97, 0.95, 0.9, 0.8, 0.7, 0.5)
 RATIOS = (1.001, 1.005, 1.01, 1.02, 1.05, 1.1, 1.15, 1.2, 1.3, 1.4, 1.5, 1.7, 2.0)
@@ -69,14 +68,18 @@ def compute(alphas: list[float], ratios: list[float], out: str) -> None:
                     paper = _theory_values("paper", alpha, dim, R)
                     if paper["A_n"] > MAX_AMPLITUDE:
                         continue
-                    ns = solve_steady(
+                    res = solve_steady(
                         SteadyConfig(
                             gas.with_box(L_over_Lc=R), grid=NEWTON_POINTS, error_estimate=False
                         )
-                    ).values
-                except (ValueError, NewtonError) as exc:
+                    )
+                except ValueError as exc:
                     logging.info("skipped alpha %g d %d R %g: %s", alpha, dim, R, exc)
                     continue
+                if not res.success:
+                    logging.info("skipped alpha %g d %d R %g: %s", alpha, dim, R, res.message)
+                    continue
+                ns = res.values
                 for it, name in enumerate(THEORIES):
                     th = _theory_values(name, alpha, dim, R)
                     for io, key in enumerate(OBSERVABLES):

@@ -40,7 +40,6 @@ from ns_granular.core.transport import eta_star
 from ns_granular.core.units import l_per_lambda
 from ns_granular.navier_stokes.closures import get_rheology
 from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
-from ns_granular.navier_stokes.problem import NewtonError
 
 #: The figures this study writes into docs/figures (the documentation's gallery shows them).
 FIGURE_FILES = (
@@ -78,8 +77,11 @@ def branch(alphas=ALPHAS, ratios=RATIOS, dim: int = 2) -> xr.Dataset:
                             Scene(a, dim, L_over_Lc=float(r)), rheology=rh, error_estimate=False
                         )
                     )
-                except (NewtonError, ValueError) as err:
+                except ValueError as err:
                     logging.warning("alpha %g L/L_c %g %s: %s", a, r, rh, err)
+                    continue
+                if not res.success:
+                    logging.warning("alpha %g L/L_c %g %s: %s", a, r, rh, res.message)
                     continue
                 vals = dict(res.values)  # Navier-Stokes: no normal-stress difference
                 vals.setdefault("a_xx", 0.0)

@@ -116,3 +116,47 @@ def test_root_package_check_finds_root_imports() -> None:
 def test_models_and_core_name_no_lazy_root_export(path: Path) -> None:
     uses = root_package_uses(path.read_text())
     assert not uses, f"{path.relative_to(ROOT)} imports a lazy root package: {uses}"
+
+
+def model_name_comparisons(source: str) -> list[str]:
+    """Comparisons of a value with a registered model's name (``x == "dsmc"``,
+    ``x in ("paper", "wnl")``), by line."""
+    from ns_granular.core.names import SOLVE_MODEL_NAMES
+
+    def names_in(node: ast.expr) -> list[str]:
+        if isinstance(node, ast.Constant) and node.value in SOLVE_MODEL_NAMES:
+            return [node.value]
+        if isinstance(node, ast.Tuple | ast.List | ast.Set):
+            return [n for e in node.elts for n in names_in(e)]
+        if isinstance(node, ast.JoinedStr):  # f"evolve-{...}" compared whole
+            return [
+                str(v.value)
+                for v in node.values
+                if isinstance(v, ast.Constant)
+                and any(m.startswith(str(v.value)) for m in SOLVE_MODEL_NAMES)
+            ]
+        return []
+
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Compare):
+            for side in (node.left, *node.comparators):
+                found += [f"line {node.lineno}: {n!r}" for n in names_in(side)]
+    return found
+
+
+def test_model_name_check_finds_comparisons() -> None:
+    assert model_name_comparisons('if m == "dsmc": pass') == ["line 1: 'dsmc'"]
+    assert model_name_comparisons('ok = name in ("paper", "x")') == ["line 1: 'paper'"]
+    assert model_name_comparisons('get_model("dsmc")') == []
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted((ROOT / "src" / "ns_granular" / "app").rglob("*.py")),
+    ids=lambda p: str(p.relative_to(ROOT)),
+)
+def test_the_application_never_compares_model_names(path: Path) -> None:
+    """solve, the sweeps and the command line know models only through the registry
+    and the Model interface: behaviour that depends on the model is the model's."""
+    assert model_name_comparisons(path.read_text()) == []

@@ -20,7 +20,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NoReturn
 
 import numpy as np
 import xarray as xr
@@ -31,6 +31,7 @@ from dsmc.samplers import HCSSampler, Sampler
 from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.io import atomic_write_bytes, metadata
 from ns_granular.core.results import RunResult
+from ns_granular.core.status import STATUS_SUCCESS
 from ns_granular.core.theory import hcs_cooling_per_collision
 from ns_granular.core.transport import c_star
 from ns_granular.core.validate import ParameterError, check_positive
@@ -174,30 +175,32 @@ class Runner:
                     self.next_checkpoint += self.checkpoint_every
                     self.save(self.checkpoint)
                 if flag:
-                    if self.checkpoint is not None:
-                        self.save(self.checkpoint)
-                    self._running_since = None
                     self.wall_s += time.perf_counter() - t0
+                    self._running_since = None
                     if own_bar:
                         bar.close()
-                    kept = (
-                        f"the state is in the checkpoint {self.checkpoint}"
-                        if self.checkpoint is not None
-                        else "no checkpoint was written (the run had no checkpoint file)"
-                    )
-                    msg = f"stopped by signal {flag['signal']} at tau = {self.sim.tau:.4g}; {kept}"
-                    raise RunInterrupted(
-                        msg,
-                        checkpoint=self.checkpoint,
-                        tau=float(self.sim.tau),
-                        signum=flag["signal"],
-                    )
+                    self.stop(flag["signal"], f"stopped by signal {flag['signal']}")
         self.wall_s += time.perf_counter() - t0
         self._running_since = None
         if own_bar:
             bar.close()
         if self.checkpoint is not None and final_checkpoint:  # always a final checkpoint
             self.save(self.checkpoint)
+
+    def stop(self, signum: int, why: str) -> NoReturn:
+        """Write the checkpoint, if the run has one, and raise
+        :class:`~ns_granular.core.interrupts.RunInterrupted` saying where the state is."""
+        if self.checkpoint is not None:
+            self.save(self.checkpoint)
+        kept = (
+            f"the state is in the checkpoint {self.checkpoint}"
+            if self.checkpoint is not None
+            else "no checkpoint was written (the run had no checkpoint file)"
+        )
+        msg = f"{why} at tau = {self.sim.tau:.4g}; {kept}"
+        raise RunInterrupted(
+            msg, checkpoint=self.checkpoint, tau=float(self.sim.tau), signum=signum
+        )
 
     def save(self, path: str | Path) -> Path:
         """Write a checkpoint atomically."""
@@ -217,10 +220,7 @@ class Runner:
         data["samplers"] = np.array(json.dumps([s.name for s in self.samplers]))
         buf = io.BytesIO()
         np.savez(buf, **data)
-        target = Path(path)
-        for stale in target.parent.glob(f".{target.name}.*.tmp"):  # from a killed write
-            stale.unlink(missing_ok=True)
-        return atomic_write_bytes(target, buf.getvalue())
+        return atomic_write_bytes(path, buf.getvalue())
 
     def dataset(self, **attrs: Any) -> xr.Dataset:
         """Sampler records as a Dataset over tau, with the configuration in attrs."""
@@ -459,7 +459,7 @@ def run_hcs(
     return HCSResult(
         scene=config.scene,
         config=config,
-        success=True,
+        status=STATUS_SUCCESS,
         message=f"ran to tau = {runner.sim.tau:.6g}",
         values={"dlnT_dtau": slope, "a2": a2},
         errors={"dlnT_dtau": slope_err, "a2": a2_err},

@@ -54,7 +54,9 @@ import dataclasses
 import json
 import logging
 import math
+import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -66,6 +68,13 @@ from tqdm.auto import tqdm
 
 from dsmc.core import T0, DSMCConfig, DSMCSimulation, reference_frequency
 from dsmc.kernels import plane_moments, slab_moments
+from dsmc.protocol import (
+    BATCH_RELAXATIONS,
+    MIN_WINDOW_TAU,
+    SETTLE_RELAXATIONS,
+    WINDOW_RELAXATIONS,
+    relaxation_tau,
+)
 from dsmc.rng import initial_generator
 from dsmc.run import TAU_BAR, CheckpointError, RunInterrupted, Runner, resume_runner
 from dsmc.samplers import Sampler
@@ -74,8 +83,7 @@ from ns_granular.core.io import metadata
 from ns_granular.core.names import DSMC_INITIAL_NAMES
 from ns_granular.core.observables import classify_state
 from ns_granular.core.results import RunResult
-from ns_granular.core.scene import Scene
-from ns_granular.core.theory import free_shear_state
+from ns_granular.core.status import STATUS_STOPPED, STATUS_SUCCESS
 from ns_granular.core.transport import zeta_star
 from ns_granular.core.validate import ParameterError, check_integer, check_positive
 
@@ -113,15 +121,6 @@ OBSERVABLES = (
 )
 #: Starting states of a shear run.
 INITIAL_STATES = DSMC_INITIAL_NAMES
-#: Relaxation times 1/(2 sigma) of the shear amplitude waited, once the state is
-#: labelled shear, before averaging (the default ``settle``), by starting state.
-SETTLE_RELAXATIONS = {"homogeneous": 6.0, "theory": 4.0}
-#: Default window in relaxation times, and its floor in collisions per particle.
-WINDOW_RELAXATIONS = 8.0
-MIN_WINDOW_TAU = 200.0
-#: Batch length of the batch-means errors, in relaxation times of the amplitude
-#: (shorter batches under-estimate the error; see dsmc.statistics).
-BATCH_RELAXATIONS = 2.0
 #: Fewest particles per slab and per label bin on average.
 MIN_PER_SLAB = 100
 MIN_PER_BIN = 20
@@ -255,14 +254,6 @@ class ShearConfig:
         return out
 
 
-def relaxation_tau(scene: Scene) -> float:
-    r"""Relaxation time of the shear amplitude, :math:`1/(2\sigma)` in collisions per
-    particle (:math:`\tau \approx (2+d)s/2`), :math:`\sigma = \zeta^*(1 - (L_c/L)^2)`
-    the linear growth rate in s."""
-    sigma = float(zeta_star(scene.alpha, scene.dim)) * (1 - scene.ratio() ** -2)
-    return (2 + scene.dim) / 2 / (2 * sigma)
-
-
 def theory_particles(config: DSMCConfig) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     r"""Particles sampled from the paper's free shear state (eqs. 3.19-3.21).
 
@@ -272,7 +263,7 @@ def theory_particles(config: DSMCConfig) -> tuple[NDArray[np.float64], NDArray[n
     removes the momentum and sets the energy.  Uses the run's seed.
     """
     scene = config.scene
-    th = free_shear_state(scene.alpha, scene.dim, scene.L)
+    th = scene.theory("paper")
     rng = initial_generator(config.seed)
     n, d, L = config.particles, config.dim, config.L
     k = 2 * math.pi / L
@@ -447,6 +438,11 @@ class ShearResult(RunResult):
     #: ``errors`` are standard errors, not bounds: the summary shows ``<key>_stderr``.
     errors_are_bounds: ClassVar[bool] = False
 
+    def sweep_data(self) -> xr.Dataset:
+        """The measurement without its time series: the mean aligned profiles, and the
+        attributes of the run."""
+        return self.dataset.drop_dims("tau") if "tau" in self.dataset.dims else self.dataset
+
     def summary(self) -> dict[str, Any]:
         """The common summary, with ``<key>_stderr`` (standard errors) for every observable."""
         out = super().summary()
@@ -485,6 +481,7 @@ def run_shear(
     wall_budget_s: float | None = None,
     progress: bool = False,
     desc: str = "dsmc shear",
+    stop: Callable[[], bool] | None = None,
 ) -> ShearResult:
     """One seed of the shear-state protocol (module docstring); resumable bit for bit.
 
@@ -507,6 +504,10 @@ def run_shear(
         the window (while no shear state is labelled, the end if it came now).
     desc
         The progress bar's label.
+    stop
+        Polled after every ``check_every`` chunk: when it returns True the run writes
+        its checkpoint and raises :class:`~ns_granular.core.interrupts.RunInterrupted`
+        (a sweep's client stopping its members on another machine).
     """
     if wall_budget_s is not None:
         check_positive(wall_budget_s, "wall_budget_s")
@@ -562,6 +563,8 @@ def run_shear(
             break
         try:
             runner.run(chunk_end(runner.sim.tau), final_checkpoint=False, bar=bar)
+            if stop is not None and stop():
+                runner.stop(signal.SIGTERM, "stopped by its client")
         except RunInterrupted:
             bar.close()
             raise
@@ -573,8 +576,8 @@ def run_shear(
     bar.close()
     if checkpoint is not None or resume is not None:
         runner.save(runner.checkpoint)  # type: ignore[arg-type]
-    stop = f"the wall-time budget of {wall_budget_s:g} s" if out_of_time else None
-    return _shear_result(config, runner, sampler, done, stop)
+    budget = f"the wall-time budget of {wall_budget_s:g} s" if out_of_time else None
+    return _shear_result(config, runner, sampler, done, budget)
 
 
 def scaled_time_and_log_theta(
@@ -716,7 +719,7 @@ def _shear_result(
     return ShearResult(
         scene=c.scene,
         config=config,
-        success=done,
+        status=STATUS_SUCCESS if done else STATUS_STOPPED,
         message=message,
         values=values,
         errors=errors,
@@ -769,10 +772,11 @@ def measure_shear(
     resume: bool = False,
     wall_budget_s: float | None = None,
     progress: bool = False,
+    stop: Callable[[], bool] | None = None,
 ) -> ShearResult:
     """The shear-state measurement over ``seeds`` seeds (config's seed, seed + 1, ...).
 
-    ``wall_budget_s`` is the budget of each seed (:func:`run_shear`).
+    ``wall_budget_s`` is the budget of each seed, ``stop`` polled as in :func:`run_shear`.
 
     The ensemble values are the means over the seeds, their errors the spread over the
     seeds over sqrt(K), never below the runs' own errors combined
@@ -799,6 +803,7 @@ def measure_shear(
             wall_budget_s=wall_budget_s,
             progress=progress,
             desc=f"dsmc shear, seed {k + 1} of {seeds}" if seeds > 1 else "dsmc shear",
+            stop=stop,
         )
         results.append(res)
     if seeds == 1:
@@ -858,7 +863,7 @@ def combine_seeds(config: ShearConfig, results: list[ShearResult]) -> ShearResul
     return ShearResult(
         scene=config.dsmc.scene,
         config=config,
-        success=not failed,
+        status=STATUS_STOPPED if failed else STATUS_SUCCESS,
         message=(
             f"{len(results)} seeds, mean and ensemble error"
             if not failed

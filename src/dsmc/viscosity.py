@@ -29,6 +29,7 @@ from dsmc.core import DSMCConfig, DSMCSimulation, mean_speed
 from dsmc.kernels import rescale, velocity_sums
 from ns_granular.core.io import metadata
 from ns_granular.core.results import RunResult
+from ns_granular.core.status import STATUS_SUCCESS
 from ns_granular.core.transport import eta_star, zeta_star
 from ns_granular.core.units import l_per_lambda
 
@@ -172,7 +173,7 @@ def measure_viscosity(
     return ViscosityMeasurement(
         scene=config.scene,
         config=config,
-        success=True,
+        status=STATUS_SUCCESS,
         message=f"{seeds} seed(s) to tau = {tau_end:g}",
         values={
             "eta_eff": eta,

@@ -1,34 +1,53 @@
-r"""Sweeps over (alpha, L/L_c, seed) for every model through one interface.
+r"""Sweeps over (alpha, L/L_c, seed) for every registered model, resumable, on a cluster.
 
-A sweep is a set of *members*, one (model, alpha, L/L_c, seed) each.  A member's result
-is a small netCDF file of scalars (and, for the DSMC, the mean aligned profiles) in
-``<directory>/members``, written atomically when the member finishes; a DSMC member
-checkpoints while it runs, in ``<directory>/checkpoints``.  Running the same sweep
-again skips the finished members and resumes the started ones, bit for bit, so a sweep
-killed at any point and restarted gives the same Dataset.  :func:`merge` collects the
-members into one Dataset over (alpha, L_over_Lc, seed) with ``<name>_mean`` and
-``<name>_sem`` over the seeds (:func:`dsmc.statistics.ensemble_estimate`).
+A sweep is a set of *members*, one (model, alpha, L/L_c, seed) each, run through the
+model's :class:`~ns_granular.core.model.Model` interface.  A member *is* its full
+configuration: the model, the scene (alpha, dimension, coefficient set, L/L_c), the
+fidelity, every option, the seed and the member format.  Its file name carries a hash of
+that configuration, and the file stores it (``member_json``):
+
+``<directory>/members/<model>_a<alpha>_R<L/L_c>_s<seed>_<hash>.nc``
+
+A folder that holds members of other settings is refused, naming the setting that
+differs, unless the new members are asked to go beside the old ones (``beside``): a
+member is never reused for another configuration.
+
+Each member runs on a worker, which returns its result to the client; the client writes
+it atomically.  A cluster needs no shared filesystem for the results.  A member that
+checkpoints (the DSMC) writes its checkpoint in ``<directory>/checkpoints`` on the
+worker's filesystem, beside a lock that keeps a second process from computing it at the
+same time (a lock whose process is gone, or whose heartbeat stopped
+:data:`STALE_LOCK_S` ago, is taken over).  Running the same sweep again skips the
+finished members and resumes the started ones, bit for bit.
+
+Stopping the client (SIGINT, SIGTERM) stops its members: the client sets a stop event
+that running DSMC members poll, writing their checkpoints, cancels the rest and ends
+with one line that says what is kept.  A lost worker's members are retried on the
+others (one line each), a lost scheduler ends the sweep with one line, and a member that
+fails is reported and recorded.
 
 Members run on a ``dask.distributed`` cluster (a ``LocalCluster`` of one-thread worker
 processes by default, or the scheduler at an address) or serially in this process.
-
-Models: ``dsmc`` (:mod:`dsmc.shear`), ``kinetic`` (the Shakhov model, default grid),
-``newton`` (1D Navier-Stokes, Newton, spectral), ``paper`` (eqs. 3.20-3.26) and ``wnl``
-(the consistent weakly nonlinear theory).  Only
-the DSMC has seeds; the others run once per point (seed 0).
+:func:`merge` collects the members into one Dataset over (alpha, L_over_Lc, seed): for a
+model with seeds, ``<key>_mean`` and ``<key>_sem`` over them
+(:func:`dsmc.statistics.ensemble_estimate`); for a deterministic model, its value as
+``<key>_mean`` and its numerical error bound as ``<key>_error``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import json
 import logging
 import math
 import os
 import signal
+import socket
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,8 +56,13 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ns_granular.app.models import get_model
+from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.io import read_dataset, write_dataset
-from ns_granular.core.names import COLLISION_NAMES, SWEEP_MODEL_NAMES
+from ns_granular.core.model import Model, Request
+from ns_granular.core.names import COEFFICIENT_NAMES, COLLISION_NAMES, FIDELITY_NAMES
+from ns_granular.core.results import RunResult
+from ns_granular.core.scene import Scene
 from ns_granular.core.validate import (
     ParameterError,
     check_alpha,
@@ -47,16 +71,47 @@ from ns_granular.core.validate import (
     check_positive,
 )
 
-__all__ = ["MODELS", "Member", "SweepConfig", "merge", "run_member", "run_sweep"]
+__all__ = ["Member", "SweepConfig", "SweepError", "merge", "run_sweep"]
 
 logger = logging.getLogger(__name__)
 
-#: Models a sweep can run.
-MODELS = SWEEP_MODEL_NAMES
 #: Seconds to wait for a dask scheduler at an address before giving up.
 CONNECT_TIMEOUT_S = 5.0
-#: Observables collected from every model (the DSMC adds its pressure-tensor keys).
+#: Observables collected from every model.
 VALUE_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
+#: Version of a member file's contents (its identity and error keys).
+MEMBER_FORMAT = 2
+#: Characters of the configuration hash in a member's name.
+HASH_CHARS = 10
+#: Times dask reruns a member whose computation raised (a lost worker's members are
+#: rescheduled by the scheduler itself).
+RETRIES = 1
+#: Seconds between a running member's polls of its client's stop event.
+STOP_POLL_S = 2.0
+#: Seconds the client waits, once stopped, for running members to write checkpoints.
+STOP_GRACE_S = 30.0
+#: Seconds between a member's touches of its lock, and the age of a stale lock.
+LOCK_HEARTBEAT_S = 20.0
+STALE_LOCK_S = 300.0
+#: The options of a sweep that configure a model, where the model takes them.
+MODEL_OPTION_FIELDS = (
+    "cell_size",
+    "dt",
+    "per_cell",
+    "collisions",
+    "initial",
+    "tau_max",
+    "window",
+    "settle",
+)
+#: Options every member sets where its model takes them: one seed per member, and the
+#: raw measurement (the calibrations are built from it).
+MEMBER_FIXED_OPTIONS = {"seeds": 1, "correct": False}
+
+
+class SweepError(RuntimeError):
+    """A sweep that could not finish: its finished members are kept (the message says
+    where and how to resume)."""
 
 
 @dataclass(frozen=True)
@@ -66,15 +121,20 @@ class SweepConfig:
     Attributes
     ----------
     model
-        One of :data:`MODELS`.
+        A registered model (:data:`ns_granular.app.models.MODELS`).
     alphas, ratios
         Coefficients of restitution and box sizes L/L_c.
     dim
         Dimension.
+    coefficients
+        Transport-coefficient set of the scene (it sets L_c).
+    fidelity
+        Fidelity preset of the model (its grid; the DSMC takes the options below).
     seeds, first_seed
-        DSMC seeds per point: first_seed, first_seed + 1, ...
+        Seeds per point of a model with a random stream: first_seed, first_seed + 1, ...
     cell_size, dt, per_cell, collisions, initial, tau_max, window, settle
-        DSMC options (:class:`dsmc.shear.ShearConfig`, :class:`dsmc.core.DSMCConfig`).
+        Options of the models that take them (the DSMC: :class:`dsmc.shear.ShearConfig`,
+        :class:`dsmc.core.DSMCConfig`).
 
     Examples
     --------
@@ -89,6 +149,8 @@ class SweepConfig:
     ratios: tuple[float, ...]
     _: dataclasses.KW_ONLY
     dim: int = 2
+    coefficients: str = "granular"
+    fidelity: str = "default"
     seeds: int = 1
     first_seed: int = 0
     cell_size: float = 0.25
@@ -101,8 +163,7 @@ class SweepConfig:
     settle: float | None = None
 
     def __post_init__(self) -> None:
-        if self.model not in MODELS:
-            raise ParameterError(f"{{model}} {self.model!r} is not one of {MODELS}", "model")
+        get_model(self.model)
         if not self.alphas or not self.ratios:
             raise ParameterError(
                 "a sweep needs at least one of {alphas} and one of {ratios}", "alphas", "ratios"
@@ -115,6 +176,12 @@ class SweepConfig:
                     f"{{ratios}} {r} must exceed 1: the free shear state needs L > L_c", "ratios"
                 )
         check_dim(self.dim)
+        if self.coefficients not in COEFFICIENT_NAMES:
+            msg = f"{{coefficients}} {self.coefficients!r} is not one of {COEFFICIENT_NAMES}"
+            raise ParameterError(msg, "coefficients")
+        if self.fidelity not in FIDELITY_NAMES:
+            msg = f"{{fidelity}} {self.fidelity!r} is not one of {FIDELITY_NAMES}"
+            raise ParameterError(msg, "fidelity")
         check_integer(self.seeds, "seeds", minimum=1)
         check_integer(self.first_seed, "first_seed", minimum=0)
         check_positive(self.per_cell, "per_cell")
@@ -122,135 +189,230 @@ class SweepConfig:
             msg = f"{{collisions}} {self.collisions!r} is not one of {COLLISION_NAMES}"
             raise ParameterError(msg, "collisions")
 
+    @property
+    def model_object(self) -> Model:
+        """The registered model."""
+        return get_model(self.model)
+
     def members(self) -> list[Member]:
-        seeds = (
-            range(self.first_seed, self.first_seed + self.seeds) if self.model == "dsmc" else [0]
-        )
+        """Every member, with its identity."""
+        model = self.model_object
+        seeds = range(self.first_seed, self.first_seed + self.seeds) if model.seeded else [0]
         return [
-            Member(self.model, float(a), float(r), int(s))
+            Member(self.model, float(a), float(r), int(s), self._identity(model, a, r, s))
             for a in self.alphas
             for r in self.ratios
             for s in seeds
         ]
 
+    def _identity(self, model: Model, alpha: float, ratio: float, seed: int) -> str:
+        options = {k: getattr(self, k) for k in MODEL_OPTION_FIELDS if k in model.options}
+        options.update({k: v for k, v in MEMBER_FIXED_OPTIONS.items() if k in model.options})
+        identity = {
+            "format": MEMBER_FORMAT,
+            "model": model.name,
+            "alpha": float(alpha),
+            "dim": self.dim,
+            "coefficients": self.coefficients,
+            "L_over_Lc": float(ratio),
+            "fidelity": self.fidelity,
+            "options": dict(sorted(options.items())),
+            "seed": int(seed),
+        }
+        return json.dumps(identity, sort_keys=True)
+
 
 @dataclass(frozen=True)
 class Member:
-    """One point of a sweep."""
+    """One point of a sweep, and its full configuration as canonical JSON."""
 
     model: str
     alpha: float
     L_over_Lc: float
     seed: int
+    identity: str
+
+    @property
+    def key(self) -> str:
+        """The hash of the configuration in the member's name."""
+        return hashlib.sha256(self.identity.encode()).hexdigest()[:HASH_CHARS]
 
     @property
     def name(self) -> str:
+        return f"{self.point}_{self.key}"
+
+    @property
+    def point(self) -> str:
+        """The name without its hash: model, alpha, L/L_c and seed."""
         return f"{self.model}_a{self.alpha:.4f}_R{self.L_over_Lc:.4f}_s{self.seed}"
 
-
-def _dsmc_shear_config(member: Member, config: SweepConfig) -> Any:
-    """The DSMC run of one member (raises ParameterError on a bad setting)."""
-    from dsmc.core import DSMCConfig
-    from dsmc.shear import ShearConfig
-    from ns_granular.core.scene import Scene
-
-    scene = Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)
-    dsmc = DSMCConfig.from_per_cell(
-        scene,
-        config.per_cell,
-        cell_size=config.cell_size,
-        dt=config.dt,
-        seed=member.seed,
-        collisions=config.collisions,
-    )
-    return ShearConfig(
-        dsmc,
-        tau_max=config.tau_max,
-        window=config.window,
-        settle=config.settle,
-        initial=config.initial,
-    )
-
-
-def _dsmc_member(member: Member, config: SweepConfig, checkpoint: Path) -> xr.Dataset:
-    from dsmc.shear import run_shear
-
-    shear = _dsmc_shear_config(member, config)
-    res = run_shear(
-        shear, checkpoint=checkpoint, resume=checkpoint if checkpoint.exists() else None
-    )
-    out = res.dataset.drop_dims("tau")
-    out.attrs["success"] = int(res.success)
-    out.attrs["message"] = res.message
-    return out
-
-
-def _model_member(member: Member, config: SweepConfig) -> xr.Dataset:
-    from ns_granular.core.scene import Scene
-    from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
-
-    attrs: dict[str, Any] = {}
-    scene = Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)
-    if member.model == "newton":
-        from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
-
-        res = solve_steady(SteadyConfig(scene))
-        attrs.update({k: float(res.values[k]) for k in VALUE_KEYS})
-        attrs.update({f"{k}_stderr": res.error(k) for k in VALUE_KEYS})
-        attrs["wall_s"] = res.wall_s
-    elif member.model == "kinetic":
-        from ns_granular.kinetic.steady import KineticConfig, solve_kinetic
-
-        kin = solve_kinetic(
-            KineticConfig(Scene(member.alpha, config.dim, L_over_Lc=member.L_over_Lc))
+    def scene(self) -> Scene:
+        cfg = json.loads(self.identity)
+        return Scene(
+            self.alpha, cfg["dim"], L_over_Lc=self.L_over_Lc, coefficients=cfg["coefficients"]
         )
-        attrs.update({k: float(kin.values[k]) for k in VALUE_KEYS})
-        attrs.update({f"{k}_stderr": kin.error(k) for k in VALUE_KEYS})
-        attrs.update(wall_s=kin.wall_s, message=kin.message)
-        attrs["success"] = int(kin.success)
-        return xr.Dataset(attrs=attrs)
-    else:
-        fn = free_shear_state if member.model == "paper" else weakly_nonlinear_shear_state
-        th = fn(member.alpha, config.dim, L_over_Lc=member.L_over_Lc)
-        attrs.update(
-            A_n=th.A,
-            A_T=th.A,
-            omega_tilde=th.omega_tilde,
-            cooling_ratio=th.cooling_ratio,
-            energy_ratio=th.energy_ratio,
+
+    def request(self) -> Request:
+        cfg = json.loads(self.identity)
+        # a member runs to its end: its model's default budget does not apply
+        return Request(
+            fidelity=cfg["fidelity"],
+            budget_s=math.inf,
+            options=tuple(cfg["options"].items()),
+            seed=self.seed,
         )
-        attrs.update({f"{k}_stderr": 0.0 for k in VALUE_KEYS})
-    attrs["success"] = 1
-    return xr.Dataset(attrs=attrs)
+
+    def configure(self) -> Any:
+        """The model's configuration (ParameterError on a bad setting)."""
+        return get_model(self.model).configure(self.scene(), self.request())
 
 
-def run_member(member: Member, config: SweepConfig, directory: str | Path) -> Path:
-    """Run one member (resuming its checkpoint) and write its file atomically."""
+# ------------------------------------------------------------------ one member
+def member_dataset(member: Member, res: RunResult) -> xr.Dataset:
+    """A member's file: the result's sweep data (profiles), its values with their
+    errors (``<key>_stderr`` for standard errors, ``<key>_error`` for bounds), its
+    outcome and its identity."""
     from ns_granular.core.version import version
 
-    root = Path(directory)
-    target = root / "members" / f"{member.name}.nc"
-    if target.exists():
-        return target
-    if member.model == "dsmc":
-        ckpt = root / "checkpoints" / f"{member.name}.npz"
-        ckpt.parent.mkdir(parents=True, exist_ok=True)
-        ds = _dsmc_member(member, config, ckpt)
-    else:
-        ds = _model_member(member, config)
-    ds.attrs.update(
+    ds = res.sweep_data()
+    suffix = "_error" if res.errors_are_bounds else "_stderr"
+    attrs: dict[str, Any] = {}
+    for k in VALUE_KEYS:
+        value = res.values.get(k, math.nan)
+        attrs[k] = float(value)
+        attrs[f"{k}{suffix}"] = res.numerical_error(k)
+    identity = json.loads(member.identity)
+    attrs.update(
+        success=int(res.success),
+        status=res.status,
+        message=res.message,
+        wall_s=res.wall_s,
         model=member.model,
         alpha=member.alpha,
         L_over_Lc=member.L_over_Lc,
-        dim=config.dim,
+        dim=identity["dim"],
+        coefficients=identity["coefficients"],
         seed=member.seed,
-        sweep_json=json.dumps(dataclasses.asdict(config), default=str),
+        member_json=member.identity,
+        member_key=member.key,
+        member_format=MEMBER_FORMAT,
         ns_granular_version=version(),
     )
-    write_dataset(ds, target)
-    if member.model == "dsmc":
-        (root / "checkpoints" / f"{member.name}.npz").unlink(missing_ok=True)
-    return target
+    ds.attrs.update(attrs)
+    return ds
+
+
+def compute_member(
+    member: Member, directory: str | Path, stop_event: str | None = None
+) -> xr.Dataset | None:
+    """Run one member (resuming its checkpoint) and return its file's Dataset.
+
+    Runs where it is called: in a worker, ``stop_event`` names the client's dask Event
+    that stops it (the member then returns None, its checkpoint written).  Raises
+    :class:`MemberBusy` when another process computes it.
+    """
+    model = get_model(member.model)
+    config = member.configure()
+    if not model.checkpoints:
+        return member_dataset(member, model.run(config))
+    checkpoint = Path(directory) / "checkpoints" / f"{member.name}.npz"
+    checkpoint.parent.mkdir(parents=True, exist_ok=True)
+    with member_lock(checkpoint.with_suffix(".lock")):
+        try:
+            res = model.run(config, checkpoint=checkpoint, stop=_stop_poll(stop_event))
+        except RunInterrupted:
+            if stop_event is None:  # this process's own signal
+                raise
+            # stopped by the client, checkpoint written: no result, and nothing for dask
+            # to report or retry
+            return None
+    return member_dataset(member, res)
+
+
+def _stop_poll(name: str | None) -> Callable[[], bool] | None:
+    """A function that says, at most every :data:`STOP_POLL_S`, whether the client
+    set its stop event (None outside a dask worker)."""
+    if name is None:
+        return None
+    from distributed import Event
+
+    event = Event(name)
+    last = [time.monotonic()]
+
+    def stop() -> bool:
+        now = time.monotonic()
+        if now - last[0] < STOP_POLL_S:
+            return False
+        last[0] = now
+        try:
+            return bool(event.is_set())
+        except Exception:  # the scheduler is gone: the client cannot collect it
+            return True
+
+    return stop
+
+
+class MemberBusy(RuntimeError):
+    """Another live process computes this member."""
+
+
+@contextlib.contextmanager
+def member_lock(path: Path) -> Iterator[None]:
+    """Hold ``path`` as a lock (host and pid inside, touched every
+    :data:`LOCK_HEARTBEAT_S`), taking over a stale one (module docstring)."""
+    me = f"{socket.gethostname()} {os.getpid()}"
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            break
+        except FileExistsError:
+            holder = _stale_holder(path)
+            if holder is None:
+                msg = f"{path.stem} is being computed by {path.read_text().strip()!r}"
+                raise MemberBusy(msg) from None
+            with contextlib.suppress(FileNotFoundError):  # one taker wins the rename
+                os.replace(path, path.with_name(f"{path.name}.stale.{os.getpid()}"))
+                Path(f"{path}.stale.{os.getpid()}").unlink()
+                logger.warning("took over the stale lock of %s (%s)", path.stem, holder)
+    else:
+        msg = f"could not take the lock {path}"
+        raise MemberBusy(msg)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(me + "\n")
+    done = threading.Event()
+
+    def heartbeat() -> None:
+        while not done.wait(LOCK_HEARTBEAT_S):
+            with contextlib.suppress(OSError):
+                os.utime(path)
+
+    beat = threading.Thread(target=heartbeat, daemon=True)
+    beat.start()
+    try:
+        yield
+    finally:
+        done.set()
+        beat.join()
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+
+
+def _stale_holder(path: Path) -> str | None:
+    """The holder of a stale lock (None: the lock is live)."""
+    try:
+        holder = path.read_text().strip()
+        age = time.time() - path.stat().st_mtime
+    except FileNotFoundError:
+        return "gone"
+    host, _, pid = holder.partition(" ")
+    if host == socket.gethostname() and pid.isdigit():
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            return holder
+        except PermissionError:
+            pass
+    return holder if age > STALE_LOCK_S else None
 
 
 def check_scheduler(scheduler: str) -> str:
@@ -314,54 +476,163 @@ def _workers_ignore_sigint() -> Iterator[None]:
             os.environ["PYTHONWARNINGS"] = warnings_env
 
 
-def _executor(scheduler: str, workers: int) -> tuple[Callable[..., Iterable[Path]], Any]:
-    """A function mapping run_member over members, and what to close afterwards."""
-    if scheduler == "serial":
-
-        def serial(members: list[Member], config: SweepConfig, directory: Path) -> Iterable[Path]:
-            for m in members:
-                yield run_member(m, config, directory)
-
-        return serial, None
-    from distributed import Client, LocalCluster, as_completed
-
-    if scheduler == "local":
-        with _workers_ignore_sigint():
-            cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
-            )
-        client = Client(cluster)
+# ------------------------------------------------------------------ the folder
+def check_folder(root: Path, members: list[Member], *, beside: bool = False) -> None:
+    """Refuse a folder that holds members of other settings (module docstring), naming
+    the first setting that differs and the fix; with ``beside`` they are left alone."""
+    ours = {m.name for m in members}
+    others = [p for p in sorted((root / "members").glob("*.nc")) if p.stem not in ours]
+    if not others or beside:
+        return
+    attrs = read_dataset(others[0]).attrs
+    if "member_json" not in attrs:
+        differs = f"{others[0].name} was written by an older member format"
     else:
-        cluster = None
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
-        except (OSError, TimeoutError) as err:
-            msg = (
-                f"scheduler {scheduler}: no dask scheduler answered within "
-                f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__}); start one (dask scheduler) "
-                f"or run on a local cluster or serially"
+        old = json.loads(str(attrs["member_json"]))
+        new = _closest(members, old)
+        differs = f"{others[0].name} has " + _difference(old, json.loads(new.identity))
+    msg = (
+        f"{root / 'members'} holds {len(others)} member(s) of other settings ({differs}); "
+        f"use a new {{directory}}, or set {{beside}} to put this sweep's members beside them"
+    )
+    raise ParameterError(msg, "directory", "beside")
+
+
+def _closest(members: list[Member], old: dict[str, Any]) -> Member:
+    """The member of this sweep most like ``old`` (the same point if there is one)."""
+
+    def distance(m: Member) -> int:
+        new = json.loads(m.identity)
+        return sum(new.get(k) != old.get(k) for k in ("model", "alpha", "L_over_Lc", "seed"))
+
+    return min(members, key=distance)
+
+
+def _difference(old: dict[str, Any], new: dict[str, Any]) -> str:
+    """The first setting in which two identities differ, in words."""
+    flat_old = {**{k: v for k, v in old.items() if k != "options"}, **old.get("options", {})}
+    flat_new = {**{k: v for k, v in new.items() if k != "options"}, **new.get("options", {})}
+    for key in sorted(set(flat_old) | set(flat_new)):
+        if flat_old.get(key) != flat_new.get(key):
+            return f"{key} {flat_old.get(key)!r}, this sweep {flat_new.get(key)!r}"
+    return "the same settings"  # pragma: no cover (different hashes)
+
+
+# ------------------------------------------------------------------ running them
+class _Executor:
+    """Runs members serially or on a dask cluster and yields (member, Dataset) as they
+    finish; reports lost workers; stops its members when stopped."""
+
+    def __init__(self, scheduler: str, workers: int) -> None:
+        self.scheduler = scheduler
+        self.client: Any = None
+        self.cluster: Any = None
+        self.futures: list[Any] = []
+        self.stop_name = f"ns-granular-sweep-stop-{os.getpid()}-{time.time_ns()}"
+        if scheduler == "serial":
+            return
+        from distributed import Client, LocalCluster
+
+        if scheduler == "local":
+            with _workers_ignore_sigint():
+                self.cluster = LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+                )
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError) as err:
+                msg = (
+                    f"scheduler {scheduler}: no dask scheduler answered within "
+                    f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__}); start one (dask "
+                    f"scheduler) or run on a local cluster or serially"
+                )
+                raise ValueError(msg) from None
+        self.client.subscribe_topic("all", self._event)
+
+    def _event(self, event: tuple[float, dict[str, Any]]) -> None:
+        msg = event[1]
+        if isinstance(msg, dict) and msg.get("action") == "remove-worker":
+            if msg.get("expected"):
+                return
+            running = sorted(str(k) for k in msg.get("processing-tasks", ()))
+            logger.warning(
+                "worker %s lost; %s",
+                msg.get("worker", "?"),
+                f"members retried on the others: {', '.join(running)}"
+                if running
+                else "it ran no member",
             )
-            raise ValueError(msg) from None
 
-    def distributed(members: list[Member], config: SweepConfig, directory: Path) -> Iterable[Path]:
-        futures = [
-            client.submit(run_member, m, config, directory, key=m.name, pure=False) for m in members
+    def map(self, members: list[Member], directory: Path) -> Iterator[tuple[Member, Any]]:
+        """(member, its Dataset or the exception it raised), as they finish."""
+        if self.client is None:
+            for m in members:
+                try:
+                    yield m, compute_member(m, directory)
+                except (MemberBusy, ValueError, RuntimeError) as err:
+                    yield m, err
+            return
+        from distributed import as_completed
+
+        by_key = {m.name: m for m in members}
+        self.futures = [
+            self.client.submit(
+                compute_member,
+                m,
+                directory,
+                self.stop_name,
+                key=m.name,
+                pure=False,
+                retries=RETRIES,
+            )
+            for m in members
         ]
-        for f in as_completed(futures):
-            yield f.result()
+        for future in as_completed(self.futures):
+            member = by_key[str(future.key)]
+            if future.status == "error":
+                yield member, future.exception()
+            elif future.status == "finished":
+                result = future.result()
+                if result is not None:  # None: stopped by this client
+                    yield member, result
+            elif self.client.status != "running":
+                return
 
-    def close(interrupted: bool) -> None:
-        if interrupted and not logger.isEnabledFor(logging.INFO):
-            # the running members are cancelled: the workers' and nanny's reports of it
-            # are the expected end, not news (shown with -v)
+    def stop(self) -> int:
+        """Stop the running members (they write their checkpoints), cancel the rest;
+        return how many were still running or waiting."""
+        if self.client is None:
+            return 0
+        pending = [f for f in self.futures if not f.done()]
+        with contextlib.suppress(Exception):
+            from distributed import Event, wait
+
+            Event(self.stop_name, client=self.client).set()
+            wait(pending, timeout=STOP_GRACE_S)
+        with contextlib.suppress(Exception):
+            self.client.cancel(pending, force=True)
+        return len(pending)
+
+    def scheduler_lost(self) -> bool:
+        return self.client is not None and self.client.status not in ("running", "connecting")
+
+    def close(self, quiet: bool) -> None:
+        if self.client is None:
+            return
+        with contextlib.suppress(Exception):
+            self.client.unsubscribe_topic("all")
+        if quiet and not logger.isEnabledFor(logging.INFO):
+            # the stopped members' reports are the expected end, not news (shown with -v)
             with contextlib.suppress(Exception):
-                client.run(_quiet_shutdown)
+                self.client.run(_quiet_shutdown)
             _quiet_shutdown()
-        client.close()
-        if cluster is not None:
-            cluster.close()
-
-    return distributed, close
+        with contextlib.suppress(Exception):
+            self.client.close()
+        if self.cluster is not None:
+            with contextlib.suppress(Exception):
+                self.cluster.close()
 
 
 def run_sweep(
@@ -371,22 +642,33 @@ def run_sweep(
     scheduler: str = "local",
     workers: int = 2,
     progress: bool = False,
+    beside: bool = False,
 ) -> xr.Dataset:
     """Run the sweep's unfinished members and return :func:`merge` of all of them.
 
     ``scheduler`` is ``"local"`` (a dask LocalCluster of ``workers`` processes),
-    ``"serial"`` (this process) or the address of a dask scheduler.
+    ``"serial"`` (this process) or the address of a dask scheduler.  ``beside`` lets a
+    folder that holds members of other settings take this sweep's beside them.
+
+    Raises
+    ------
+    ParameterError
+        On a bad setting, or a folder of other settings (before anything runs).
+    SweepError
+        When members failed or the scheduler was lost (the finished ones are kept).
+    RunInterrupted
+        On SIGINT or SIGTERM, after the running members were stopped.
     """
     from tqdm.auto import tqdm
 
     check_integer(workers, "workers", minimum=1)
     check_scheduler(scheduler)
-    # the client's path: a worker resolves a relative one in its own working directory
+    # the client's path: a worker would resolve a relative one in its own directory
     root = Path(directory).resolve()
     members = config.members()
-    if config.model == "dsmc":  # a bad setting is refused here, before any member runs
-        for member in members:
-            _dsmc_shear_config(member, config)
+    for member in members:  # a bad setting is refused here, before anything runs
+        member.configure()
+    check_folder(root, members, beside=beside)
     (root / "members").mkdir(parents=True, exist_ok=True)
     todo = [m for m in members if not (root / "members" / f"{m.name}.nc").exists()]
     logger.info("%d of %d members to run", len(todo), len(members))
@@ -396,24 +678,80 @@ def run_sweep(
                 "resuming: %d of %d members done in %s", len(members) - len(todo), len(members),
                 root / "members",
             )  # fmt: skip
-        mapper, close = _executor(scheduler, workers)
-        interrupted = True
-        try:
-            for path in tqdm(mapper(todo, config, root), total=len(todo), disable=not progress):
-                logger.info("finished %s", path.name)
-            interrupted = False
-        finally:
-            if close is not None:
-                close(interrupted)
+        _run(todo, root, scheduler, workers, tqdm(total=len(todo), disable=not progress))
     return merge(root, [m.name for m in members])
+
+
+def _run(todo: list[Member], root: Path, scheduler: str, workers: int, bar: Any) -> None:
+    """Run ``todo``, writing each finished member; the faults as :func:`run_sweep` says."""
+    executor = _Executor(scheduler, workers)
+    failed: list[str] = []
+    stopped = False
+    try:
+        for member, out in executor.map(todo, root):
+            if isinstance(out, BaseException):
+                failed.append(member.name)
+                logger.error("member %s failed: %s", member.name, _one_line(out))
+            else:
+                write_dataset(out, root / "members" / f"{member.name}.nc")
+                (root / "checkpoints" / f"{member.name}.npz").unlink(missing_ok=True)
+                logger.info("finished %s", member.name)
+            bar.update()
+    except BaseException as exc:
+        stopped = True
+        lost = executor.scheduler_lost() or _is_comm_error(exc)
+        running = executor.stop()
+        done = len(list((root / "members").glob("*.nc")))
+        kept = f"{done} finished members are kept in {root / 'members'}"
+        if lost:
+            msg = f"the scheduler {scheduler} was lost; {kept}; rerun the same command to resume"
+            raise SweepError(msg) from None
+        if isinstance(exc, KeyboardInterrupt):
+            signum = getattr(exc, "signum", signal.SIGINT)
+            what = f"{running} running members were stopped (checkpointed where they checkpoint)"
+            msg = f"{kept}; {what}; rerun the same command to resume"
+            raise RunInterrupted(msg, checkpoint=None, tau=math.nan, signum=signum) from None
+        raise
+    else:
+        lost = executor.scheduler_lost()
+    finally:
+        bar.close()
+        executor.close(quiet=stopped)
+    if lost:
+        msg = f"the scheduler {scheduler} was lost; rerun the same command to resume"
+        raise SweepError(msg)
+    if failed:
+        msg = (
+            f"{len(failed)} of {len(todo)} members failed ({', '.join(failed[:3])}"
+            f"{', ...' if len(failed) > 3 else ''}); the others are kept in "
+            f"{root / 'members'}; rerun to retry them"
+        )
+        raise SweepError(msg)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}"
+
+
+def _is_comm_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is dask's loss of the connection to its scheduler."""
+    try:
+        from distributed.comm.core import CommClosedError
+    except ImportError:  # pragma: no cover
+        return False
+    return isinstance(exc, CommClosedError | OSError | TimeoutError)
 
 
 def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Dataset:
     """Members of ``directory`` (all, or those named) as one Dataset over
-    (alpha, L_over_Lc, seed), with ``<key>_mean`` and ``<key>_sem`` over the seeds.
+    (alpha, L_over_Lc, seed).
 
-    Unconverged members do not enter the means; the attribute ``unconverged`` lists
-    them (JSON: alpha, L_over_Lc, seed and the member's message), and
+    For a model with seeds, ``<key>_mean`` and ``<key>_sem`` over the seeds, from the
+    members' standard errors ``<key>_stderr``; for a deterministic model, ``<key>_mean``
+    (its value) and ``<key>_error`` (the largest numerical error bound of the point's
+    members).  Unconverged members do not enter them; the attribute ``unconverged``
+    lists them (JSON: alpha, L_over_Lc, seed and the member's message), and
     ``members_count`` counts every member of a point.
     """
     from dsmc.statistics import ensemble_estimate
@@ -432,12 +770,14 @@ def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Datas
     alphas = sorted({float(r["alpha"]) for r in rows})
     ratios = sorted({float(r["L_over_Lc"]) for r in rows})
     seeds = sorted({int(r["seed"]) for r in rows})
-    keys = [k for k in rows[0] if f"{k}_stderr" in rows[0]]
+    bounds = f"{VALUE_KEYS[0]}_error" in rows[0]
+    suffix = "_error" if bounds else "_stderr"
+    keys = [k for k in rows[0] if f"{k}{suffix}" in rows[0]]
     shape = (len(alphas), len(ratios), len(seeds))
     members = np.zeros(shape[:2], dtype=np.int64)
     unconverged = []
     data = {k: np.full(shape, np.nan) for k in keys}
-    data.update({f"{k}_stderr": np.full(shape, np.nan) for k in keys})
+    data.update({f"{k}{suffix}": np.full(shape, np.nan) for k in keys})
     for r in rows:
         idx = (
             alphas.index(float(r["alpha"])),
@@ -448,7 +788,7 @@ def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Datas
         if int(r.get("success", 1)):
             for k in keys:
                 data[k][idx] = float(r[k])
-                data[f"{k}_stderr"][idx] = float(r[f"{k}_stderr"])
+                data[f"{k}{suffix}"][idx] = float(r[f"{k}{suffix}"])
         else:
             unconverged.append(
                 {
@@ -465,16 +805,21 @@ def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Datas
     )
     for k in keys:
         mean = np.full(shape[:2], np.nan)
-        sem = np.full(shape[:2], np.nan)
+        spread = np.full(shape[:2], np.nan)
         for i in range(shape[0]):
             for j in range(shape[1]):
                 ok = np.isfinite(data[k][i, j])
-                if ok.any():
-                    mean[i, j], sem[i, j] = ensemble_estimate(
+                if not ok.any():
+                    continue
+                if bounds:
+                    mean[i, j] = float(np.mean(data[k][i, j][ok]))
+                    spread[i, j] = float(np.max(data[f"{k}_error"][i, j][ok]))
+                else:
+                    mean[i, j], spread[i, j] = ensemble_estimate(
                         data[k][i, j][ok], data[f"{k}_stderr"][i, j][ok]
                     )
         ds[f"{k}_mean"] = (dims[:2], mean)
-        ds[f"{k}_sem"] = (dims[:2], sem)
+        ds[f"{k}_error" if bounds else f"{k}_sem"] = (dims[:2], spread)
         ds[f"{k}_count"] = (dims[:2], np.isfinite(data[k]).sum(axis=2))
     ds["members_count"] = (dims[:2], members)
     ds.attrs.update(

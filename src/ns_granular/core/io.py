@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import socket
 import sys
 import tempfile
 from collections.abc import Mapping
@@ -221,10 +222,18 @@ def _umask_mode() -> int:
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename.
+
+    The temporary file, ``.<name>.<host>.<pid>.<random>.tmp`` beside the target, is this
+    process's own: several processes may write one target at once (the last rename
+    wins, every reader sees a whole file).  Temporary files that a killed write of this
+    host left behind (their process is gone) are removed; no other process's are.
+    """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    _remove_orphans(target)
+    own = f".{target.name}.{_HOST}.{os.getpid()}."
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=own, suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -236,6 +245,31 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return target
+
+
+#: This host's name in temporary file names (dots would split the name's fields).
+_HOST = socket.gethostname().replace(".", "-") or "host"
+
+
+def _remove_orphans(target: Path) -> None:
+    """Remove the temporary files of ``target`` left by dead processes of this host."""
+    for tmp in target.parent.glob(f".{target.name}.{_HOST}.*.tmp"):
+        pid = tmp.name[len(f".{target.name}.{_HOST}.") :].split(".", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            tmp.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` of this host exists (assumed, where it cannot be asked)."""
+    if os.name != "posix":
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's
+        return True
+    return True
 
 
 def provenance(script: str) -> dict[str, str]:

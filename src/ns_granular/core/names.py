@@ -26,14 +26,12 @@ ROUNDING_NAMES = ("carry", "poisson", "random")
 SAMPLER_NAMES = ("fields", "hcs", "modes", "pairs")
 #: Starts of a DSMC shear run (:data:`dsmc.shear.INITIAL_STATES`).
 DSMC_INITIAL_NAMES = ("homogeneous", "theory")
-#: Models of :func:`ns_granular.app.solve.solve` (:data:`ns_granular.app.solve.MODELS`).
+#: Registered models (:data:`ns_granular.app.models.MODELS`), cheapest first.
 SOLVE_MODEL_NAMES = ("paper", "wnl", "newton", "evolve-1d", "evolve-2d", "kinetic", "dsmc")
 #: What :func:`~ns_granular.app.solve.solve` can be asked for.
 ASK_NAMES = ("final", "transient", "field")
 #: Fidelities of a model in :func:`~ns_granular.app.solve.solve`.
 FIDELITY_NAMES = ("fast", "default", "accurate")
-#: Models of a sweep (:data:`ns_granular.app.sweep.MODELS`).
-SWEEP_MODEL_NAMES = ("dsmc", "kinetic", "newton", "paper", "wnl")
 #: Observables with an error bound in every result (:data:`ns_granular.core.results.ERROR_KEYS`).
 ERROR_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
 #: Observables every model of :func:`~ns_granular.app.solve.solve` reports.

@@ -3,8 +3,15 @@
 Every model returns a :class:`RunResult` (or a subclass) with
 
 * ``scene`` and ``config``: what was run;
-* ``success``, ``status`` and ``message``: whether it did what was asked, as a code
-  (:data:`STATUS_SUCCESS`, :data:`STATUS_NOT_CONVERGED`) and in words;
+* ``status`` and ``message``: whether it did what was asked, as a code and in words,
+  after scipy's ``OdeResult``: :data:`STATUS_SUCCESS` (0, converged or finished),
+  :data:`STATUS_STOPPED` (1, stopped early by a budget, ``s_max`` or ``tau_max``),
+  :data:`STATUS_INTERRUPTED` (2, stopped by SIGINT or SIGTERM with what it reached kept)
+  and :data:`STATUS_FAILED` (-1, the computation failed: Newton diverged, a blow-up);
+  ``success`` is ``status == 0``.  A computational failure returns a result; bad input
+  raises :class:`~ns_granular.core.validate.ParameterError`; an interrupt that keeps
+  nothing raises :class:`~ns_granular.core.interrupts.RunInterrupted`, which no model
+  catches;
 * ``values``, ``errors`` and ``model_errors``: the observables, the absolute numerical
   error bound of each where the method can give one (NaN where it cannot), and the
   absolute model error bound where it is known (against the next more complete
@@ -31,18 +38,22 @@ import xarray as xr
 
 from ns_granular.core import names
 from ns_granular.core.scene import Scene
+from ns_granular.core.status import (
+    STATUS_FAILED,
+    STATUS_INTERRUPTED,
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    STATUS_WORDS,
+)
 
 __all__ = [
     "ERROR_KEYS",
-    "STATUS_NOT_CONVERGED",
+    "STATUS_FAILED",
+    "STATUS_INTERRUPTED",
+    "STATUS_STOPPED",
     "STATUS_SUCCESS",
     "RunResult",
 ]
-
-#: The run did what was asked (converged, finished its schedule).
-STATUS_SUCCESS = 0
-#: The run stopped before converging (time, step or wall-time budget).
-STATUS_NOT_CONVERGED = 1
 
 #: Observables that carry an error estimate, as ``<name>_error`` in summaries.
 ERROR_KEYS = names.ERROR_KEYS
@@ -56,8 +67,8 @@ class RunResult:
     ----------
     scene, config
         The physical set-up and the run's numerical configuration.
-    success, message
-        Outcome, in words too; :attr:`status` follows from ``success``.
+    status, message
+        Outcome (module docstring), in words too; :attr:`success` is ``status == 0``.
     values
         Observables by name (floats, or strings for labels).
     errors
@@ -74,7 +85,7 @@ class RunResult:
 
     scene: Scene
     config: Any
-    success: bool
+    status: int
     message: str
     values: dict[str, Any]
     errors: dict[str, float]
@@ -89,15 +100,30 @@ class RunResult:
     errors_are_bounds: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
+        if self.status not in STATUS_WORDS:
+            msg = f"status {self.status!r} is not one of {sorted(STATUS_WORDS)}"
+            raise ValueError(msg)
         for key in ERROR_KEYS:
             if key in self.values:
                 self.errors.setdefault(key, math.nan)
 
     @property
-    def status(self) -> int:
-        """:data:`STATUS_SUCCESS`, or :data:`STATUS_NOT_CONVERGED` for a run that stopped
-        before doing what was asked."""
-        return STATUS_SUCCESS if self.success else STATUS_NOT_CONVERGED
+    def success(self) -> bool:
+        """Whether the run did what was asked (``status == 0``)."""
+        return self.status == STATUS_SUCCESS
+
+    def table(self, title: str) -> list[str]:
+        """The result as the command line prints it without ``--json``: ``title``, then
+        :meth:`summary` as an aligned two-column table (a result with more structure,
+        such as a branch, overrides it)."""
+        summary = self.summary()
+        width = max(len(k) for k in summary)
+        return [title, *(f"  {k:<{width}}  {_plain_text(v)}" for k, v in summary.items())]
+
+    def sweep_data(self) -> xr.Dataset:
+        """The data a sweep's member keeps of this result beside its scalars: none by
+        default (a measurement's mean profiles, where it has them)."""
+        return xr.Dataset()
 
     def error(self, name: str) -> float:
         """The error this result claims for ``name``: its numerical error bound, plus its
@@ -159,6 +185,12 @@ class RunResult:
 def _plain(value: Any) -> Any:
     """A numpy scalar as the Python number it holds (summaries are plain data)."""
     return value.item() if isinstance(value, np.generic) else value
+
+
+def _plain_text(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
 
 
 def _known(value: float) -> float | None:

@@ -19,7 +19,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, overload
 
 from ns_granular.core.names import INITIAL_CONDITION_NAMES
 from ns_granular.core.registry import registry
@@ -29,7 +29,7 @@ from ns_granular.core.units import l_per_lambda
 from ns_granular.core.validate import check_alpha, check_dim, check_integer, check_positive
 
 if TYPE_CHECKING:
-    from ns_granular.core.theory import FreeShearTheory
+    from ns_granular.core.theory import FreeShearTheory, WeaklyNonlinearShear
 
 __all__ = [
     "INITIAL_CONDITIONS",
@@ -217,16 +217,40 @@ class Scene:
     def shear_theory(self) -> FreeShearTheory | None:
         """The paper's free shear state of this box, or None where the theory does not
         apply (no box, L/L_c <= 1, A >= 1, the density mode at 2 k_m unstable)."""
-        from ns_granular.core.theory import free_shear_state
-
         if not self.has_box:
             return None
         try:
-            return free_shear_state(
-                self.alpha, self.dim, L_over_Lc=self.ratio(), model=self.coefficients
-            )
+            return self.theory("paper")
         except ValueError:
             return None
+
+    @overload
+    def theory(self, kind: Literal["paper"] = "paper", *, warn: bool = True) -> FreeShearTheory: ...
+    @overload
+    def theory(self, kind: Literal["wnl"], *, warn: bool = True) -> WeaklyNonlinearShear: ...
+    @overload
+    def theory(self, kind: str, *, warn: bool = True) -> FreeShearTheory | WeaklyNonlinearShear: ...
+
+    def theory(
+        self, kind: str = "paper", *, warn: bool = True
+    ) -> FreeShearTheory | WeaklyNonlinearShear:
+        """The analytic free shear state of this gas and box, with the scene's own
+        coefficient set: ``paper`` (eqs. 3.20-3.26) or ``wnl`` (the consistent weakly
+        nonlinear theory, with its paper-normalised amplitude).  The one place a theory
+        is built from a scene; raises ValueError where the theory does not apply."""
+        from ns_granular.core.theory import free_shear_state, weakly_nonlinear_shear_state
+
+        R = self.ratio()
+        if kind == "paper":
+            return free_shear_state(
+                self.alpha, self.dim, L_over_Lc=R, model=self.coefficients, warn=warn
+            )
+        if kind == "wnl":
+            return weakly_nonlinear_shear_state(
+                self.alpha, self.dim, L_over_Lc=R, model=self.coefficients
+            )
+        msg = f"unknown theory {kind!r}; the theories are 'paper' and 'wnl'"
+        raise ValueError(msg)
 
     @property
     def clusters_at_every_length(self) -> bool:

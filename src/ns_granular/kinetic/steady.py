@@ -36,6 +36,7 @@ from ns_granular.core.io import annotate, metadata
 from ns_granular.core.observables import shear_observables
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
+from ns_granular.core.status import STATUS_FAILED, STATUS_STOPPED, STATUS_SUCCESS
 from ns_granular.core.theory import free_shear_state
 from ns_granular.core.validate import ParameterError
 from ns_granular.kinetic.kernels import derivative_matrix, local_terms
@@ -404,7 +405,8 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
 
     The error of each value is the sum of its differences from the solves on a grid
     coarser in x and on one coarser in v (:meth:`KineticConfig.coarser`), plus the
-    iteration's residual; tests/ns_granular/test_kinetic.py checks it against a much finer grid.
+    iteration's residual; tests/ns_granular/kinetic/test_kinetic_steady.py checks it against a
+    much finer grid.
     """
     t0 = time.perf_counter()
     try:
@@ -441,7 +443,12 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
         cost["coarse_v_iterations"] = coarse[1].cost["iterations"]
     state = values["state"]
     edge = cutoff_fraction(f, config.grid)
-    success = ok and state == "shear" and edge <= CUTOFF_TOLERANCE
+    if ok and state == "shear" and edge <= CUTOFF_TOLERANCE:
+        status = STATUS_SUCCESS
+    elif ok or stop == "diverged":  # steady, but not a shear state within the velocity box
+        status = STATUS_FAILED
+    else:
+        status = STATUS_STOPPED
     message = (
         f"steady after {steps} iterations (residual {residual:.1e}), state {state!r}"
         if ok
@@ -468,7 +475,7 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
     res = KineticResult(
         scene=config.scene,
         config=config,
-        success=success,
+        status=status,
         message=message,
         values={k: values[k] for k in (*VALUE_KEYS, "state", "direction")},
         errors=errors,
@@ -518,32 +525,22 @@ def _predict(done: list[KineticResult], R: float) -> Array | None:
     return guess if abs(shift[0] - shift[1]) < PHASE_AGREEMENT else None
 
 
-@dataclass
-class KineticBranch:
-    """A branch of kinetic shear states in L/L_c (continuation).
+@dataclass(kw_only=True)
+class KineticBranch(RunResult):
+    """A branch of kinetic shear states in L/L_c (continuation; the common
+    :class:`~ns_granular.core.results.RunResult`, whose ``values`` and ``errors`` are
+    the last point's).
+
+    Its status is the worst of its points' (failed before stopped early), and its
+    message names each point that did not converge.
 
     Attributes
     ----------
     results
         One :class:`KineticResult` per ratio, in the order asked.
-    dataset
-        The values and errors over ``L_over_Lc``, with the configuration's metadata.
     """
 
     results: list[KineticResult]
-    dataset: xr.Dataset
-
-    @property
-    def success(self) -> bool:
-        """Whether every point converged to a shear state."""
-        return all(r.success for r in self.results)
-
-    @property
-    def message(self) -> str:
-        """What failed, point by point (empty when every point converged)."""
-        return "; ".join(
-            f"L/L_c {r.scene.ratio():.4g}: {r.message}" for r in self.results if not r.success
-        )
 
     def summary(self) -> dict[str, Any]:
         """The branch as lists over L/L_c (JSON friendly), with its outcome."""
@@ -551,7 +548,8 @@ class KineticBranch:
         out: dict[str, Any] = {"L_over_Lc": [float(x) for x in ds["L_over_Lc"].values]}
         for name in ds.data_vars:
             out[str(name)] = [v.item() for v in ds[name].values]
-        out.update(success=self.success, message=self.message or "every point converged")
+        out.update(status=self.status, success=self.success, message=self.message)
+        out["wall_s"] = self.wall_s
         return out
 
 
@@ -587,4 +585,20 @@ def continue_kinetic(
         attrs=metadata(config, wall_s=time.perf_counter() - t0, points=len(results)),
     )
     annotate(ds)
-    return KineticBranch(results, ds)
+    statuses = [r.status for r in results]
+    failed = "; ".join(
+        f"L/L_c {r.scene.ratio():.4g}: {r.message}" for r in results if not r.success
+    )
+    last = results[-1]
+    return KineticBranch(
+        scene=last.scene,
+        config=config,
+        status=min(statuses) if min(statuses) < 0 else max(statuses),
+        message=failed or "every point converged",
+        values=dict(last.values),
+        errors=dict(last.errors),
+        wall_s=time.perf_counter() - t0,
+        cost={"iterations": sum(int(r.cost["iterations"]) for r in results)},
+        dataset=ds,
+        results=results,
+    )

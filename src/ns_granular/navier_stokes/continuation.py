@@ -26,6 +26,7 @@ from tqdm.auto import tqdm
 from ns_granular.core.io import annotate, metadata
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
+from ns_granular.core.status import STATUS_INTERRUPTED, STATUS_STOPPED, STATUS_SUCCESS
 from ns_granular.core.validate import ParameterError, check_alpha, check_integer, check_positive
 from ns_granular.navier_stokes.problem import (
     STABILITY_TOL,
@@ -199,8 +200,8 @@ class BranchResult(RunResult):
             "points": self.points(),
         }
 
-    def table(self) -> list[str]:
-        """The branch as a text table (the CLI without ``--json``)."""
+    def table(self, title: str = "") -> list[str]:
+        """The branch as a text table (the CLI without ``--json``; its own title)."""
         cfg = self.config
         lines = [
             f"Shear branch, {self.scene.describe()}, {cfg.scheme} on {cfg.grid} points; "
@@ -394,7 +395,7 @@ def _branch_result(
     return BranchResult(
         scene=config.scene,
         config=config,
-        success=done,
+        status=STATUS_INTERRUPTED if interrupted else (STATUS_SUCCESS if done else STATUS_STOPPED),
         message=stop,
         values={k: points[-1][k] for k in LAST_POINT_KEYS},
         errors={},

@@ -38,6 +38,7 @@ from ns_granular.core.observables import ShearObservables, shear_observables
 from ns_granular.core.registry import lookup, registry
 from ns_granular.core.results import ERROR_KEYS, RunResult
 from ns_granular.core.scene import Scene, SceneBacked
+from ns_granular.core.status import STATUS_INTERRUPTED, STATUS_STOPPED, STATUS_SUCCESS
 from ns_granular.core.theory import FreeShearTheory
 from ns_granular.core.units import tau_from_s
 from ns_granular.core.validate import ParameterError, check_integer, check_memory, check_positive
@@ -435,27 +436,44 @@ class EvolveResult(RunResult):
         Observables of the final state.
     theory
         Small-amplitude predictions, ``None`` below threshold.
-    converged
-        Whether the steady-state criterion was met (``status == 0``).
-    stop_reason
-        Why the run ended: ``steady``, ``s_max``, ``step_budget``, ``wall_budget`` or
-        ``interrupted`` (Ctrl-C: the state reached so far is kept).
-    s_final, steps, compile_s, residual, beta
-        Final scaled time, solver steps, compilation time before the run (the scheme
-        kernel's and the fixed-step stepper's, not in ``wall_s``; py-pde's own solvers
-        compile within ``wall_s``), final max-norm residual, :math:`d\\ln\\theta/ds`.
+    beta
+        :math:`d\\ln\\theta/ds` of the final state.
+
+    The steady-state criterion was met when ``status == 0`` (:attr:`success`); why the
+    run ended is :attr:`stop_reason`; the work done is in ``cost``.
     """
 
     state: FieldCollection
     observables: ShearObservables
     theory: FreeShearTheory | None
-    converged: bool
-    stop_reason: str
-    s_final: float
-    steps: int
-    compile_s: float
-    residual: float
     beta: float
+
+    @property
+    def stop_reason(self) -> str:
+        """Why the run ended: ``steady``, ``s_max``, ``step_budget``, ``wall_budget`` or
+        ``interrupted`` (Ctrl-C: the state reached so far is kept)."""
+        return str(self.extra["stop_reason"])
+
+    @property
+    def residual(self) -> float:
+        """Max-norm residual of the final state."""
+        return float(self.extra["residual"])
+
+    @property
+    def s_final(self) -> float:
+        """Final scaled time."""
+        return float(self.cost["s_final"])
+
+    @property
+    def steps(self) -> int:
+        """Solver steps."""
+        return int(self.cost["steps"])
+
+    @property
+    def compile_s(self) -> float:
+        """Compilation time before the run (the scheme kernel's and the fixed-step
+        stepper's, not in ``wall_s``; py-pde's own solvers compile within ``wall_s``)."""
+        return float(self.cost["compile_s"])
 
 
 def _expected_flow(config: EvolveConfig) -> float:
@@ -554,6 +572,10 @@ def _integrate(
         raise
     assert final is not None
     return final
+
+
+#: The status of a run by why it ended (the rest stopped early).
+STOP_STATUS = {"steady": STATUS_SUCCESS, "interrupted": STATUS_INTERRUPTED}
 
 
 def _stop_reason(
@@ -662,7 +684,7 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
     obs = _observe(final.data, config, beta, zeta_star)
     converged = stop_reason == "steady"
     values, errors, report_extra = _report(config, final, obs, converged)
-    extra = {"stop_reason": stop_reason, "residual": residual, "converged": converged}
+    extra = {"stop_reason": stop_reason, "residual": residual}
     extra.update(report_extra)
     message = _stop_message(config, stop_reason, str(info.get("stop_reason", "")), residual)
     if not converged:
@@ -682,7 +704,7 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
     return EvolveResult(
         scene=scene,
         config=config,
-        success=converged,
+        status=STOP_STATUS.get(stop_reason, STATUS_STOPPED),
         message=message,
         values=values,
         errors=errors,
@@ -700,11 +722,5 @@ def evolve(config: EvolveConfig, *, progress: bool = False) -> EvolveResult:
         state=final,
         observables=obs,
         theory=scene.shear_theory,
-        converged=converged,
-        stop_reason=stop_reason,
-        s_final=s_final,
-        steps=steps,
-        compile_s=compile_s,
-        residual=residual,
         beta=beta,
     )

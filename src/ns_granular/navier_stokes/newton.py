@@ -16,6 +16,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -28,6 +29,7 @@ from ns_granular.core.io import annotate, metadata
 from ns_granular.core.observables import ShearObservables
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
+from ns_granular.core.status import STATUS_FAILED, STATUS_SUCCESS
 from ns_granular.core.theory import FreeShearTheory, free_shear_state
 from ns_granular.core.validate import check_alpha, check_integer, check_positive
 from ns_granular.navier_stokes.closures import get_rheology
@@ -102,7 +104,11 @@ class SteadyConfig:
 
 @dataclass(kw_only=True)
 class SteadyResult(RunResult):
-    """A converged steady state (the common :class:`~ns_granular.core.results.RunResult`).
+    """A steady state (the common :class:`~ns_granular.core.results.RunResult`).
+
+    A failed solve (Newton did not converge, or converged to a state that is not a
+    shear state) has ``status`` :data:`~ns_granular.core.status.STATUS_FAILED`, the
+    reason in ``message``, no values and ``None`` for the state's attributes.
 
     Attributes
     ----------
@@ -114,20 +120,26 @@ class SteadyResult(RunResult):
         Shear observables of the state.
     theory
         The paper's small-amplitude predictions for the same scene.
-    residual, iterations, residual_history
-        Final max-norm residual, Newton iterations and the residual after each.
-    converged
-        Always true: a failed solve raises :class:`NewtonError` instead.
+    residual_history
+        The max-norm residual after each Newton iteration (``cost`` holds their
+        number, ``extra`` the last).
     """
 
-    fields: Array
+    fields: Array | None
     beta: float
-    observables: ShearObservables
+    observables: ShearObservables | None
     theory: FreeShearTheory
-    residual: float
-    iterations: int
     residual_history: list[float]
-    converged: bool
+
+    @property
+    def residual(self) -> float:
+        """Final max-norm residual (NaN for a failed solve)."""
+        return self.residual_history[-1] if self.residual_history else math.nan
+
+    @property
+    def iterations(self) -> int:
+        """Newton iterations."""
+        return int(self.cost["iterations"])
 
 
 def solve_steady(
@@ -149,10 +161,16 @@ def solve_steady(
         A :class:`~ns_granular.navier_stokes.problem.SteadyProblem` to reuse (same
         alpha, dim, grid, scheme).
 
+    Returns
+    -------
+    SteadyResult
+        With ``status`` :data:`~ns_granular.core.status.STATUS_FAILED` when Newton does
+        not converge, or converges to a state that is not a shear state.
+
     Raises
     ------
-    NewtonError
-        When Newton does not converge, or converges to a state that is not a shear state.
+    ValueError
+        When ``initial`` has the wrong size.
     """
     t0 = time.perf_counter()
     scene = config.scene
@@ -168,14 +186,18 @@ def solve_steady(
     if guess.size != prob.size:
         msg = f"initial fields must have {prob.size} values (4 x grid), got {guess.size}"
         raise ValueError(msg)
-    z, hist = newton_iterate(
-        lambda z: prob.residual(z, R),
-        lambda z: prob.jacobian(z, R),
-        np.concatenate([guess, [0.0, 0.0]]),
-        tol=config.tol,
-        max_iter=config.max_iter,
-        what=f"L/L_c = {R}",
-    )
+    theory = free_shear_state(scene.alpha, scene.dim, L_over_Lc=R, model=scene.coefficients)
+    try:
+        z, hist = newton_iterate(
+            lambda z: prob.residual(z, R),
+            lambda z: prob.jacobian(z, R),
+            np.concatenate([guess, [0.0, 0.0]]),
+            tol=config.tol,
+            max_iter=config.max_iter,
+            what=f"L/L_c = {R}",
+        )
+    except NewtonError as err:
+        return _failed(config, str(err), theory, t0)
     fields = z[: prob.size]
     obs, _ = prob.observables(fields, R)
     if obs.state != "shear":
@@ -183,7 +205,7 @@ def solve_steady(
             f"Newton converged to a '{obs.state}' state, not a shear state, at "
             f"L/L_c = {R}; start from a shear-state guess"
         )
-        raise NewtonError(msg)
+        return _failed(config, msg, theory, t0, iterations=len(hist) - 1)
     report = report_shear_state(
         prob,
         fields,
@@ -196,22 +218,41 @@ def solve_steady(
     return SteadyResult(
         scene=scene,
         config=config,
-        success=True,
+        status=STATUS_SUCCESS,
         message=f"converged in {len(hist) - 1} Newton iterations",
         values=report.values,
         errors=report.errors,
         wall_s=wall_s,
         cost={"iterations": len(hist) - 1},
         dataset=_steady_dataset(config, prob, report, wall_s),
-        extra={"beta": report.beta, "residual": hist[-1], "converged": True, **report.extra},
+        extra={"beta": report.beta, "residual": hist[-1], **report.extra},
         fields=report.fields,
         beta=report.beta,
         observables=report.observables,
-        theory=free_shear_state(scene.alpha, scene.dim, L_over_Lc=R, model=scene.coefficients),
-        residual=hist[-1],
-        iterations=len(hist) - 1,
+        theory=theory,
         residual_history=hist,
-        converged=True,
+    )
+
+
+def _failed(
+    config: SteadyConfig, message: str, theory: FreeShearTheory, t0: float, iterations: int = 0
+) -> SteadyResult:
+    """The result of a solve that found no shear state: the reason, no values."""
+    return SteadyResult(
+        scene=config.scene,
+        config=config,
+        status=STATUS_FAILED,
+        message=message,
+        values={},
+        errors={},
+        wall_s=time.perf_counter() - t0,
+        cost={"iterations": iterations},
+        dataset=xr.Dataset(attrs=metadata(config, message=message)),
+        fields=None,
+        beta=math.nan,
+        observables=None,
+        theory=theory,
+        residual_history=[],
     )
 
 

@@ -122,6 +122,8 @@ def quiet_libraries(verbose: int) -> None:
 class Terminated(KeyboardInterrupt):
     """SIGTERM outside a run's steps (inside them a run stops itself, as on Ctrl-C)."""
 
+    signum = signal.SIGTERM
+
 
 def _terminate(signum: int, frame: object) -> None:
     raise Terminated

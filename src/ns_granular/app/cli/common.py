@@ -13,7 +13,7 @@ import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.names import (
@@ -24,7 +24,17 @@ from ns_granular.core.names import (
     SCHEME_NAMES,
     SHEAR_OBSERVABLE_NAMES,
 )
+from ns_granular.core.status import (
+    STATUS_FAILED,
+    STATUS_INTERRUPTED,
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    STATUS_WORDS,
+)
 from ns_granular.core.validate import ParameterError
+
+if TYPE_CHECKING:
+    from ns_granular.core.results import RunResult
 
 #: Observables of the main job's table.
 ERROR_OBSERVABLES = SHEAR_OBSERVABLE_NAMES
@@ -39,6 +49,13 @@ EXIT_USAGE = 2
 EXIT_NOT_CONVERGED = 3
 #: Ctrl-C or SIGTERM.
 EXIT_INTERRUPTED = 130
+#: The exit status of a command by its result's status (:mod:`ns_granular.core.results`).
+EXIT_STATUS = {
+    STATUS_SUCCESS: 0,
+    STATUS_STOPPED: EXIT_NOT_CONVERGED,
+    STATUS_INTERRUPTED: EXIT_INTERRUPTED,
+    STATUS_FAILED: EXIT_USAGE,
+}
 
 #: Library field names whose option is not ``--`` and the name with dashes.
 FIELD_OPTIONS = {
@@ -50,6 +67,7 @@ FIELD_OPTIONS = {
     "wall_budget_s": "--wall-budget",
     "alphas": "--alpha",
     "ratios": "--L-over-Lc",
+    "directory": "--dir",
 }
 #: Library fields in words, for a command that has no option for them.
 FIELD_WORDS = {"particles": "the particle number", "per_cell": "the particles per cell"}
@@ -61,8 +79,12 @@ def interrupt_message(args: argparse.Namespace, exc: BaseException) -> str:
     """What a stopped command kept, and what the user can do next (only what works)."""
     if args.command == "sweep":
         return (
-            f"interrupted (Ctrl-C); finished members are kept in {args.dir}/members; "
-            f"run the same command to resume"
+            f"interrupted (Ctrl-C); {exc}"
+            if isinstance(exc, RunInterrupted)
+            else (
+                f"interrupted (Ctrl-C); finished members are kept in {args.dir}/members; "
+                f"run the same command to resume"
+            )
         )
     if not isinstance(exc, RunInterrupted):
         # outside the run's steps: what the last periodic checkpoint holds is kept
@@ -140,7 +162,7 @@ def print_result(result: dict[str, Any], *, as_json: bool, title: str) -> None:
 
 
 def emit(
-    result: Any,
+    result: RunResult,
     args: argparse.Namespace,
     *,
     title: str,
@@ -152,46 +174,40 @@ def emit(
     ``model`` names the model that made ``result``: its model errors are attached, so
     that ``<key>_error`` is the total as in ``solve`` (None: no model error is known for
     this result, as for a normal-stress closure's), and the netCDF file carries the
-    same error keys as the printed summary.  A result that did not converge
-    (``success`` false) is printed in full and exits with :data:`EXIT_NOT_CONVERGED`,
-    saying why on stderr.
+    same error keys as the printed summary.  The exit status follows the result's
+    ``status`` (:data:`EXIT_STATUS`); a result that is not a success says why on stderr.
     """
     path = out if out is not None else getattr(args, "out", None)
     if model is not None:
         from ns_granular.app.solve import attach_model_errors
 
         attach_model_errors(result, model)
-    summary = result.summary()
-    if path and hasattr(result, "error_summary"):
-        result.dataset.attrs.update(
-            {k: v for k, v in result.error_summary().items() if v is not None}
-        )
     write_error = None
     if path:
         from ns_granular.core.io import write_dataset
 
+        result.dataset.attrs.update(
+            {k: v for k, v in result.error_summary().items() if v is not None}
+        )
         try:
             write_dataset(result.dataset, path)
-            summary["netcdf"] = str(path)
+            result.extra["netcdf"] = str(path)
         except OSError as err:  # a full disk: the result is printed all the same
             write_error = f"could not write {path}: {err}"
     if args.json:
-        print(json.dumps(jsonable_tree(summary), default=str))
-    elif callable(getattr(result, "table", None)):
-        print("\n".join(result.table()))
+        print(json.dumps(jsonable_tree(result.summary()), default=str))
     else:
-        print_result(summary, as_json=False, title=title)
+        print("\n".join(result.table(title)))
     if write_error is not None:
         print(f"ns-granular {args.command}: error: {write_error}", file=sys.stderr)
         return EXIT_USAGE
-    if getattr(result, "stop_reason", None) == "interrupted":
-        kept = f"; kept the state reached so far in {path}" if path and not write_error else ""
+    if result.status == STATUS_INTERRUPTED:
+        kept = f"; kept the state reached so far in {path}" if path else ""
         print(f"ns-granular {args.command}: interrupted (Ctrl-C){kept}", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    if not getattr(result, "success", True):
-        print(f"ns-granular {args.command}: not converged: {result.message}", file=sys.stderr)
-        return EXIT_NOT_CONVERGED
-    return 0
+    elif not result.success:
+        words = STATUS_WORDS[result.status]
+        print(f"ns-granular {args.command}: {words}: {result.message}", file=sys.stderr)
+    return EXIT_STATUS[result.status]
 
 
 def add_parallel(parser: argparse.ArgumentParser) -> None:

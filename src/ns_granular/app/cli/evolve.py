@@ -68,5 +68,5 @@ def cmd_evolve(args: argparse.Namespace) -> int:
         result,
         args,
         title="Navier-Stokes time integration",
-        model=f"evolve-{args.geometry}" if args.rheology == "newtonian" else None,
+        model=f"evolve-{args.geometry}",
     )

@@ -67,8 +67,7 @@ def cmd_kinetic(args: argparse.Namespace) -> int:
             solve_kinetic(cfg),
             args,
             title=f"Kinetic free shear state ({args.model})",
-            # solve's kinetic model is Shakhov's, the one measured against the DSMC
-            model="kinetic" if args.model == "shakhov" else None,
+            model="kinetic",
         )
     ratios = np.linspace(args.L_over_Lc, args.R_to, args.points)
     branch = continue_kinetic(cfg, ratios, progress=show_progress(args))

@@ -53,8 +53,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
+    from dsmc.interface import dsmc_fidelity_description
     from ns_granular.app.plotting import plot_profiles, save_figure
-    from ns_granular.app.solve import SolveRefused, dsmc_fidelity_description, solve
+    from ns_granular.app.solve import SolveRefused, solve
     from ns_granular.core.io import write_dataset
     from ns_granular.core.theory import free_shear_state
     from ns_granular.navier_stokes.evolve import EvolveResult
@@ -117,7 +118,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def print_run_table(scene: Any, ns: Any, th: Any, dsmc: Any) -> None:
     """The main job's text table: Navier-Stokes (``solve``'s answer ``ns``) with its
     numerical and model errors, the theory ``th`` and the DSMC column, if any."""
-    from ns_granular.app.solve import dsmc_fidelity_description
+    from dsmc.interface import dsmc_fidelity_description
 
     res = ns.inner
     o = res.observables

@@ -38,5 +38,5 @@ def cmd_steady(args: argparse.Namespace) -> int:
         solve_steady(cfg),
         args,
         title="Steady free shear state (Newton)",
-        model="newton" if args.rheology == "newtonian" else None,
+        model="newton",
     )

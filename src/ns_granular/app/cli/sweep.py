@@ -17,7 +17,7 @@ from ns_granular.app.cli.common import (
     jsonable_tree,
     show_progress,
 )
-from ns_granular.core.names import SWEEP_MODEL_NAMES
+from ns_granular.core.names import COEFFICIENT_NAMES, FIDELITY_NAMES, SOLVE_MODEL_NAMES
 
 
 def add_parser(sub: Any) -> None:
@@ -25,9 +25,15 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("sweep", help="a model over (alpha, L/L_c, seed) on dask.distributed")
     p.add_argument(
         "--model",
-        choices=SWEEP_MODEL_NAMES,
+        choices=SOLVE_MODEL_NAMES,
         default="dsmc",
         help="the description run at every point",
+    )
+    p.add_argument(
+        "--fidelity",
+        choices=FIDELITY_NAMES,
+        default="default",
+        help="the model's resolution preset (the DSMC takes the options below)",
     )
     p.add_argument("--alpha", type=float, nargs="+", required=True, help="restitution coefficients")
     p.add_argument(
@@ -40,6 +46,12 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument(
         "--dim", type=int, default=DEFAULT_DIM, help="2 (hard disks) or 3 (hard spheres)"
+    )
+    p.add_argument(
+        "--coefficients",
+        choices=COEFFICIENT_NAMES,
+        default="granular",
+        help="transport-coefficient set of the scene (it sets L_c)",
     )
     p.add_argument("--seeds", type=int, default=1, help="DSMC seeds per point")
     p.add_argument("--seed", type=int, default=0, help="first seed")
@@ -75,6 +87,12 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--dir", required=True, help="folder of the members (resumable)")
     p.add_argument(
+        "--beside",
+        action="store_true",
+        help="add this sweep's members beside members of other settings in --dir "
+        "(refused otherwise)",
+    )
+    p.add_argument(
         "--scheduler",
         default="local",
         help="'local' (a dask LocalCluster), 'serial', or a dask scheduler address",
@@ -96,6 +114,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         tuple(args.alpha),
         tuple(args.L_over_Lc),
         dim=args.dim,
+        coefficients=args.coefficients,
+        fidelity=args.fidelity,
         seeds=args.seeds,
         first_seed=args.seed,
         cell_size=args.cell_size,
@@ -107,14 +127,24 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         window=args.window,
         settle=args.settle,
     )
-    ds = run_sweep(
-        cfg, args.dir, scheduler=args.scheduler, workers=args.workers, progress=show_progress(args)
-    )
+    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    with logging_redirect_tqdm():  # a fault's one line keeps the progress bar whole
+        ds = run_sweep(
+            cfg,
+            args.dir,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            progress=show_progress(args),
+            beside=args.beside,
+        )
     if args.out:
         from ns_granular.core.io import write_dataset
 
         write_dataset(ds, args.out)
     unconverged = json.loads(ds.attrs["unconverged"])
+    # seeded models: mean +- sem over the seeds; deterministic: value +- error bound
+    spread = "_sem" if "A_n_sem" in ds else "_error"
     rows = []
     for a in ds["alpha"].values:
         for r in ds["L_over_Lc"].values:
@@ -122,7 +152,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             row: dict[str, Any] = {"alpha": float(a), "L_over_Lc": float(r)}
             for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio"):
                 row[k] = float(p[f"{k}_mean"])
-                row[f"{k}_sem"] = float(p[f"{k}_sem"])
+                row[k + spread] = float(p[k + spread])
             row["members"] = int(p["members_count"])
             row["converged"] = int(p["A_n_count"])
             row["stopped"] = [
@@ -136,11 +166,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         payload = {"model": args.model, "dir": str(args.dir), "points": rows}
         print(json.dumps(jsonable_tree(payload)))
     else:
-        over = "mean +- sem over the converged seeds" if args.model == "dsmc" else "one member"
+        over = (
+            "mean +- sem over the converged seeds"
+            if spread == "_sem"
+            else "one member, +- its numerical error bound"
+        )
         print(f"Sweep of {args.model} in {args.dir} ({over} per point)")
         for row in rows:
             vals = "  ".join(
-                f"{k} {row[k]:.5g} +- {row[k + '_sem']:.2g}"
+                f"{k} {row[k]:.5g} +- {row[k + spread]:.2g}"
                 for k in ("A_n", "A_T", "omega_tilde", "cooling_ratio")
             )
             count = f"{row['converged']} of {row['members']}"

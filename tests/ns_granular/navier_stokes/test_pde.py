@@ -188,7 +188,7 @@ def test_longitudinal_mode_linear_rate(scheme: str) -> None:
 def test_below_threshold_returns_to_hcs() -> None:
     cfg = _cfg(0.9, noise=1e-2, seed=3, scheme="fd2", grid=32, s_max=3000, steady_tol=1e-9)
     res = evolve(cfg)
-    assert res.converged
+    assert res.success
     assert res.observables.state == "hcs"
     final = res.state.data
     # residual 1e-9 over the slowest decay rate zeta*(1/R^2 - 1) = 0.011 bounds |u| by 1e-7
@@ -215,7 +215,7 @@ THEORY_TOL = 0.05
 
 def test_shear_state_from_noise(shear_run) -> None:
     res = shear_run
-    assert res.converged and res.stop_reason == "steady"
+    assert res.success and res.stop_reason == "steady"
     o, th = res.observables, res.theory
     assert o.state == "shear"
     assert o.A_n == pytest.approx(th.A, rel=THEORY_TOL)
@@ -266,7 +266,7 @@ def test_step_budget_ends_run() -> None:
     res = evolve(cfg)
     assert res.stop_reason == "step_budget"
     assert res.steps <= 501
-    assert not res.converged
+    assert not res.success
     assert not res.success and res.status == 1
     assert "step_budget" in res.message
     assert np.isnan(res.error("A_n"))  # no error estimate for an unconverged state

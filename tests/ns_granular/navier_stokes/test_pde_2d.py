@@ -34,7 +34,7 @@ def fig1_runs(request):
 
 def test_fig1_two_band_shear_state(fig1_runs) -> None:
     one, two = fig1_runs
-    assert two.converged
+    assert two.success
     assert two.observables.state == "shear"
     labels = list(two.dataset["state"].values)
     assert labels[0] == "hcs" and labels[-1] == "shear"

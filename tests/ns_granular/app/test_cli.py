@@ -90,7 +90,7 @@ def test_evolve_not_converged_exits_3(capsys: pytest.CaptureFixture[str]) -> Non
     assert main(argv) == 3
     captured = capsys.readouterr()
     assert json.loads(captured.out)["success"] is False
-    assert "not converged: s_max" in captured.err
+    assert "stopped early: s_max" in captured.err
 
 
 def test_help_does_not_import_numba() -> None:
@@ -166,7 +166,7 @@ def test_run_json(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["run", "--grid", "15", "--out-dir", str(tmp_path), "--json", "--no-dsmc"]
     assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["converged"] is True
+    assert res["status"] == 0 and res["success"] is True
     assert res["A_n"] == pytest.approx(res["theory"]["A_n"], rel=0.05)
     assert "dsmc" not in res
 
@@ -256,8 +256,8 @@ def test_run_places_the_dsmc_profiles_at_the_pde_phase() -> None:
 
 
 def test_kinetic_point_and_branch(capsys: pytest.CaptureFixture[str]) -> None:
-    """One kinetic state with its errors, a branch, and a cut-off too small for the flow,
-    which exits 3 and says to raise --c-max."""
+    """One kinetic state with its errors, a branch, and a cut-off too small for the flow:
+    a failed computation (exit 2) that says to raise --c-max."""
     assert main(["kinetic", "--alpha", "0.95", "--L-over-Lc", "1.2", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["A_T"] > res["A_n"] > 0 and 0 < res["A_n_numerical_error"] < 1e-4
@@ -266,7 +266,7 @@ def test_kinetic_point_and_branch(capsys: pytest.CaptureFixture[str]) -> None:
     branch = json.loads(capsys.readouterr().out)
     assert branch["L_over_Lc"] == [1.1, 1.2] and branch["success"] is True
     small = ["kinetic", "--alpha", "0.95", "--L-over-Lc", "1.2", "--c-max", "6", "--nv", "27"]
-    assert main([*small, "--no-errors", "--json"]) == 3
+    assert main([*small, "--no-errors", "--json"]) == 2
     assert "raise c_max" in capsys.readouterr().err
 
 

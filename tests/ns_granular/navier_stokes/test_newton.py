@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -11,10 +12,11 @@ import pytest
 from ns_granular.app.cli import main
 from ns_granular.core import theory
 from ns_granular.core.scene import Scene
+from ns_granular.core.status import STATUS_FAILED
 from ns_granular.navier_stokes.continuation import BranchConfig, continue_branch, critical_ratio
 from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
 from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
-from ns_granular.navier_stokes.problem import NewtonError, SteadyProblem
+from ns_granular.navier_stokes.problem import SteadyProblem
 
 #: Newton vs long-time limit of evolve at matched grids (issue requirement).
 MATCH = 1e-6
@@ -43,7 +45,7 @@ def test_newton_equals_long_time_limit(R: float, dim: int, scheme: str, grid: in
     scene = Scene(0.95, dim, L_over_Lc=R)
     newton = solve_steady(SteadyConfig(scene, scheme=scheme, grid=grid))
     timed = evolve(EvolveConfig(scene, scheme=scheme, grid=grid, steady_tol=1e-11, s_max=20000))
-    assert timed.converged
+    assert timed.success
     for key in ("A_n", "omega_tilde", "cooling_ratio"):
         a, b = getattr(newton.observables, key), getattr(timed.observables, key)
         assert a == pytest.approx(b, rel=MATCH), key
@@ -163,8 +165,12 @@ def test_pressure_uniform_so_AT_equals_An() -> None:
 
 
 def test_newton_failure_reports_history() -> None:
-    with pytest.raises(NewtonError, match=r"residual history: .*smaller continuation step"):
-        solve_steady(_fd2(1.2, max_iter=1))
+    """A solve that does not converge returns a failed result, its residual history in
+    the message, and no values."""
+    res = solve_steady(_fd2(1.2, max_iter=1))
+    assert res.status == STATUS_FAILED and not res.success
+    assert re.search(r"residual history: .*smaller continuation step", res.message)
+    assert res.values == {} and res.fields is None
 
 
 def test_below_threshold_error() -> None:
@@ -273,14 +279,14 @@ def test_no_coarser_grid_means_unknown_error() -> None:
 
 def test_newton_never_hangs_on_a_bad_guess() -> None:
     """At L/L_c = 2.8 the theory has A > 1 (negative density): refused, pointing to the
-    branch; a guess with negative temperature is a clear NewtonError, not an endless loop."""
+    branch; a guess with negative temperature is a clear failure, not an endless loop."""
     with pytest.raises(ValueError, match="follow the branch from threshold"):
         solve_steady(SteadyConfig(Scene(0.95, 2, L_over_Lc=2.8), grid=15))
     cfg = SteadyConfig(Scene(0.95, 2, L_over_Lc=1.2), grid=15)
     bad = SteadyProblem(0.95, 2, 15, scheme="spectral").theory_guess(1.2)
     bad[3 * 15] = -0.5  # a negative temperature: sqrt(T) is NaN
-    with pytest.raises(NewtonError, match="not finite"):
-        solve_steady(cfg, initial=bad)
+    res = solve_steady(cfg, initial=bad)
+    assert res.status == STATUS_FAILED and "not finite" in res.message
 
 
 def test_branch_config_rejects_nonsense() -> None:

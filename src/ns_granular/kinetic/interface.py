@@ -1,0 +1,90 @@
+r"""The kinetic model as a :class:`~ns_granular.core.model.Model`: ``kinetic``, the Shakhov
+equation solved deterministically for its steady shear state (:mod:`.steady`).
+
+Its model error is its distance from the DSMC where the DSMC measured it
+(``data/kinetic_vs_dsmc.json``, ``studies/kinetic_vs_dsmc.py``), for the Shakhov model
+only; it is known before the run, so a request whose ``rtol`` it cannot meet is refused
+without solving.  Importing this module imports no numba.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ClassVar
+
+from ns_granular.core.accuracy import kinetic_model_error, measured_bound
+from ns_granular.core.model import Model, Request
+from ns_granular.core.names import SOLVE_OBSERVABLE_NAMES
+from ns_granular.core.results import RunResult
+from ns_granular.core.scene import Scene
+
+__all__ = ["KINETIC", "KineticModel"]
+
+#: Share of a budget given to the kinetic iteration itself (the error estimate's two
+#: coarser solves take the rest).
+KINETIC_BUDGET_SHARE = 0.5
+#: The kinetic model whose model error was measured against the DSMC.
+MEASURED_KINETIC_MODEL = "shakhov"
+
+
+class KineticModel(Model):
+    """The Shakhov kinetic model, steady, deterministic."""
+
+    name: ClassVar[str] = "kinetic"
+    equations: ClassVar[str] = "kinetic"
+    reports: ClassVar[tuple[str, ...]] = SOLVE_OBSERVABLE_NAMES
+    options: ClassVar[tuple[str, ...]] = ("model", "nx", "nv", "c_max", "tol", "max_iter")
+    #: Typical wall time on the project's 2-core machine, in seconds.
+    typical_cost_s: ClassVar[float] = 20.0
+
+    def refusal(self, scene: Scene, request: Request) -> str | None:
+        """The default refusals, and an ``rtol`` that its measured model error alone
+        exceeds (``e / (1 - e)`` relative), or where that error is unknown."""
+        reason = super().refusal(scene, request)
+        if reason is not None or request.rtol is None:
+            return reason
+        if request.option_dict.get("model", MEASURED_KINETIC_MODEL) != MEASURED_KINETIC_MODEL:
+            return "the model error of this kinetic model is unknown (not measured)"
+        for key in request.observables:
+            e = kinetic_model_error(scene, key)
+            if not math.isfinite(e):
+                return f"the model error of {key} is unknown here (not measured against the DSMC)"
+            if e >= 1 or e / (1 - e) > request.rtol:
+                return f"{key} model error {e:.2g} > rtol {request.rtol:g} (before solving)"
+        return None
+
+    def configure(self, scene: Scene, request: Request) -> Any:
+        from ns_granular.kinetic.steady import KineticConfig
+
+        self.check_options(request)
+        fields = request.option_dict
+        if request.budget_s is not None:
+            fields.setdefault("wall_budget_s", KINETIC_BUDGET_SHARE * request.budget_s)
+        return KineticConfig(scene, **fields)
+
+    def cost_s(self, config: Any) -> float:
+        return self.typical_cost_s
+
+    def run(
+        self,
+        config: Any,
+        *,
+        progress: bool = False,
+        checkpoint: Path | None = None,
+        stop: Callable[[], bool] | None = None,
+    ) -> RunResult:
+        from ns_granular.kinetic.steady import solve_kinetic
+
+        return solve_kinetic(config)
+
+    def model_error(self, result: RunResult, observable: str) -> float:
+        if result.config.model != MEASURED_KINETIC_MODEL:
+            return math.nan
+        value = float(result.values[observable])
+        return measured_bound(result.scene, kinetic_model_error(result.scene, observable), value)
+
+
+#: The Shakhov kinetic model.
+KINETIC = KineticModel()
