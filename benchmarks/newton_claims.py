@@ -23,7 +23,7 @@ from ns_granular.core.names import RHEOLOGY_NAMES
 from ns_granular.core.scene import Scene
 from ns_granular.navier_stokes.closures import get_rheology
 from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
-from ns_granular.navier_stokes.shear_state import error_keys
+from ns_granular.navier_stokes.shear_state import coarse_grids, error_from_pair, error_keys
 
 GRIDS = (13, 15, 17, 21, 25)
 REFERENCE_GRID = 41
@@ -34,7 +34,7 @@ KEYS = ("A_n", "omega_tilde", "cooling_ratio", "a_xx")
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--alpha", type=float, default=0.95)
-    p.add_argument("--L-over-Lc", type=float, default=1.2)
+    p.add_argument("--L-over-Lc", type=float, default=1.2, dest="L_over_Lc")
     p.add_argument("--grids", type=int, nargs="+", default=list(GRIDS))
     args = p.parse_args(argv)
     scene = Scene(args.alpha, 2, L_over_Lc=args.L_over_Lc)
@@ -52,12 +52,17 @@ def main(argv: list[str] | None = None) -> int:
         keys = [k for k in KEYS if k in error_keys(get_rheology(rheology))]
         for grid in args.grids:
             res = solve_steady(SteadyConfig(scene, grid=grid, rheology=rheology))
-            coarse = solve_steady(
-                SteadyConfig(scene, grid=grid - 4, rheology=rheology, error_estimate=False)
-            )
+            coarse = [
+                (nc, solve_steady(
+                    SteadyConfig(scene, grid=nc, rheology=rheology, error_estimate=False)
+                ).values)
+                for nc in coarse_grids("spectral", grid)
+            ]  # fmt: skip
             for k in keys:
                 claim, true = res.error(k), abs(res.values[k] - ref.values[k])
-                grid_part = 2.0 * abs(res.values[k] - coarse.values[k])
+                grid_part = max(
+                    error_from_pair("spectral", res.values[k], c[k], grid / nc) for nc, c in coarse
+                )
                 dominant = "grid" if grid_part > claim / 2 else "floor"
                 dishonest += claim < true
                 print(

@@ -9,14 +9,14 @@ averaged along the flow: :func:`solver_profile`) together with the values it mea
    to the run's own state;
 2. polishes the profile by Newton on the run's grid to ``tol`` (:math:`z^*`, residual
    :math:`r^*`), takes one more Newton step (:math:`z^* + \delta`) and solves again on
-   a coarser grid (:func:`coarse_grid`);
+   the coarser grids (:func:`coarse_grids`);
 3. bounds the error of every value Q by
 
    .. math::
        |Q_\text{run} - Q(z^*)|
        + s_N\,\bigl(\|J^{-T}\nabla Q\|_1\,(\|r^*\|_\infty + \|r(z^* + \delta)\|_\infty)
        + \Delta_\text{closure}\bigr)
-       + \epsilon_h\bigl(Q(z^*), Q_\text{coarse}\bigr) + 4N\,u\,|Q| ,
+       + \max_c \epsilon_h\bigl(Q(z^*), Q_c\bigr) + 4N\,u\,|Q| ,
 
    the run's distance from the discrete fixed point; the largest change of Q that the
    residual left at :math:`z^*` can make, whatever its sign pattern
@@ -24,7 +24,8 @@ averaged along the flow: :func:`solver_profile`) together with the values it mea
    more Newton step leaves); a closure's linear solve, by the change over its last
    refinement step (:func:`ns_granular.navier_stokes.problem.linear_response`;
    :data:`SOLVER_SAFETY` :math:`= s_N` on both first-order estimates); the
-   discretisation error (:func:`error_from_pair`); and the round-off of evaluating Q
+   discretisation error, the largest estimate from the fine/coarse pairs
+   (:func:`error_from_pair`); and the round-off of evaluating Q
    from the :math:`4N` field values (:data:`EVALUATION_ROUNDOFF` :math:`= u`, the unit
    round-off).
 
@@ -71,7 +72,7 @@ __all__ = [
     "SPECTRAL_SAFETY",
     "ShearStateReport",
     "StateValues",
-    "coarse_grid",
+    "coarse_grids",
     "error_from_pair",
     "report_shear_state",
     "residual_sensitivity",
@@ -86,9 +87,12 @@ Array = NDArray[Any]
 #: Safety factor on a two-grid Richardson estimate of a finite-order scheme (Roache's
 #: grid convergence index uses 1.25 with an observed order; the order here is known).
 RICHARDSON_SAFETY = 1.25
-#: A spectral scheme's error is estimated by a grid of this many fewer points, whose
-#: error is about a hundred times the fine grid's ...
-SPECTRAL_COARSE_STEP = 4
+#: A spectral scheme's error is estimated by the grids of these many fewer points, whose
+#: errors are typically ten to a hundred times the fine grid's: spectral errors
+#: oscillate in sign with the number of points, so that one coarse grid can fall near
+#: a zero of its error (alpha 0.97, L/L_c 1.5: the cooling ratio's error is 3.9e-10 on
+#: 13 points, 6.7e-10 on 17, 3.3e-8 on 15), and the two together bound it ...
+SPECTRAL_COARSE_STEPS = (2, 4)
 #: ... times this safety factor on the difference: spectral errors may change sign
 #: between grids, so the difference alone can fall short of the coarse grid's error.
 SPECTRAL_SAFETY = 2.0
@@ -105,16 +109,19 @@ EVALUATION_ROUNDOFF = float(np.finfo(float).eps) / 2
 GRADIENT_STEP = 1e-6
 
 
-def coarse_grid(scheme: str, points: int) -> int | None:
-    """The coarser grid of the error estimate: half (fd2) or 4 points fewer (spectral).
+def coarse_grids(scheme: str, points: int) -> tuple[int, ...]:
+    """The coarser grids of the error estimate: half the points (fd2), or 2 and 4
+    points fewer (spectral, :data:`SPECTRAL_COARSE_STEPS`).
 
-    ``None`` when no valid coarser grid exists (fewer than 8 points, or an even one for
+    Empty when no valid coarser grid exists (fewer than 8 points, or an even one for
     a spectral scheme): the error is then unknown, not zero.
     """
     sch = get_scheme(scheme)
-    coarse = points - SPECTRAL_COARSE_STEP if sch.odd_points else points // 2
-    coarse = max(coarse, MIN_POINTS + 1 if sch.odd_points else MIN_POINTS)
-    return coarse if coarse < points else None
+    smallest = MIN_POINTS + 1 if sch.odd_points else MIN_POINTS
+    candidates = (
+        [points - step for step in SPECTRAL_COARSE_STEPS] if sch.odd_points else [points // 2]
+    )
+    return tuple(sorted({max(c, smallest) for c in candidates if max(c, smallest) < points}))
 
 
 def error_from_pair(scheme: str, fine: float, coarse: float, ratio: float) -> float:
@@ -270,8 +277,8 @@ def _error_bounds(
 ) -> dict[str, float]:
     keys = error_keys(rheology)
     scheme = problem.eq.scheme.name
-    nc = coarse_grid(scheme, problem.grid)
-    if nc is None:
+    grids = coarse_grids(scheme, problem.grid)
+    if not grids:
         logger.info("no error estimate: no grid coarser than %d points", problem.grid)
         return {k: math.nan for k in keys}
     try:
@@ -280,20 +287,11 @@ def _error_bounds(
         jac = problem.jacobian(z, R)
         r_star = problem.residual(z, R)
         stepped = z + np.linalg.solve(jac, -r_star)
-        cprob = SteadyProblem(
-            problem.alpha,
-            problem.dim,
-            nc,
-            coefficients=problem.eq.coefficients.model,
-            scheme=scheme,
-        )
-        cguess = resample_profile(polished.reshape(4, -1), nc, problem.l_M(R)).ravel()
-        coarse, _ = newton_polish(cprob, cguess, R, tol)
+        on_coarse = [_coarse_values(problem, polished, R, rheology, tol, nc) for nc in grids]
     except (NewtonError, np.linalg.LinAlgError) as err:
         logger.warning("no error estimate: %s", err)
         return {k: math.nan for k in keys}
     fixed_point = state_values(problem, polished, R, rheology, jac=jac)
-    on_coarse = state_values(cprob, coarse, R, rheology).values
     # the residual left at z*, plus its floating-point floor: what one more Newton step
     # leaves is round-off (and the second order of the step)
     residual = float(np.max(np.abs(r_star))) + float(np.max(np.abs(problem.residual(stepped, R))))
@@ -305,10 +303,29 @@ def _error_bounds(
         out[k] = (
             abs(float(values[k]) - q)
             + SOLVER_SAFETY * (sensitivity[k] * residual + fixed_point.solve_change[k])
-            + error_from_pair(scheme, q, float(on_coarse[k]), problem.grid / nc)
+            + max(
+                error_from_pair(scheme, q, float(c[k]), problem.grid / nc)
+                for nc, c in zip(grids, on_coarse, strict=True)
+            )
             + EVALUATION_ROUNDOFF * problem.size * abs(q)
         )
     return out
+
+
+def _coarse_values(
+    problem: SteadyProblem, fields: Array, R: float, rheology: Rheology, tol: float, points: int
+) -> dict[str, Any]:
+    """The values of the same state solved on ``points`` points."""
+    coarse = SteadyProblem(
+        problem.alpha,
+        problem.dim,
+        points,
+        coefficients=problem.eq.coefficients.model,
+        scheme=problem.eq.scheme.name,
+    )
+    guess = resample_profile(fields.reshape(4, -1), points, problem.l_M(R)).ravel()
+    solved, _ = newton_polish(coarse, guess, R, tol)
+    return state_values(coarse, solved, R, rheology).values
 
 
 def residual_sensitivity(

@@ -138,3 +138,17 @@ def test_the_cheap_models_answer_with_the_scene_coefficients(name: str) -> None:
     granular = solve(Scene(0.8, 2, L_over_Lc=1.2), model=name, observables=("A_n",))
     assert bgk.values["A_n"] > 1.3 * granular.values["A_n"]
     assert math.isnan(bgk.model_error("A_n"))
+
+
+def test_the_user_guide_example_runs(capsys) -> None:
+    """The worked example of docs/models.md, run as written: its model answers with its
+    option (twice the weakly nonlinear amplitude) and is gone after the block."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[3] / "docs" / "models.md").read_text()
+    code = text.split("```python\n", 1)[1].split("```", 1)[0]
+    exec(compile(code, "docs/models.md", "exec"), {})
+    printed = capsys.readouterr().out
+    wnl = FIG1.theory("wnl").A
+    assert f"'A_n': {2 * wnl!r}" in printed.replace("np.float64(", "").replace(")", "")
+    assert "scaled" not in MODELS
