@@ -1,7 +1,8 @@
 """Sphinx configuration of the ns-granular documentation.
 
-Build: ``sphinx-build -W -b html docs docs/_build/html`` (warnings are errors, so a
-broken reference or a malformed docstring fails; ``tests/test_docs.py`` runs it).
+Build: ``sphinx-build -n -W -b html docs docs/_build/html`` (warnings are errors and
+every cross-reference must resolve, so a stale reference or a malformed docstring
+fails; ``tests/test_docs.py`` runs it).
 """
 
 from __future__ import annotations
@@ -38,9 +39,11 @@ autodoc_typehints = "none"
 autodoc_member_order = "bysource"
 numpydoc_show_class_members = False
 numpydoc_xref_param_type = False
-# the docstrings' cross-references point at the project's own objects; those of other
-# packages resolve through intersphinx where it can be reached, and are not required
-nitpicky = False
+# every cross-reference of the docstrings and pages must resolve (sphinx -n)
+nitpicky = True
+# py-pde and numba publish no inventory this offline build can read: their names stay
+# unlinked (every other reference must resolve, so that a stale one fails the build)
+nitpick_ignore_regex = [(r"py:.*", r"(pde|numba)(\..*)?")]
 
 intersphinx_mapping: dict[str, tuple[str, None]] = {}
 

@@ -2,7 +2,7 @@ r"""The DSMC shear observables at the Boltzmann limit: a designed set of runs an
 
 At each design point (alpha, L/L_c), hard disks, the production setting of
 ``studies/fig4_7_dsmc.py`` (cells lambda/4, dt 0.1 mean free times, 10 particles per
-cell) is varied one or two parameters at a time (:data:`DESIGN`).  Each observable Q is
+cell) is varied one or two parameters at a time (``DESIGN``).  Each observable Q is
 fitted, by weighted least squares with the members' standard errors, to
 
 .. math::

@@ -1,6 +1,6 @@
 """DSMC collision-partner schemes: viscosity against cell size and time step, and the HCS.
 
-For each scheme of :data:`dsmc.core.COLLISION_SCHEMES` (``cell``: uniformly random
+For each scheme of ``dsmc.core.COLLISION_SCHEMES`` (``cell``: uniformly random
 partner in the cell; ``nearest``: nearest neighbour, no immediate repeat), the
 effective shear viscosity from the decay of a seeded shear wave (alpha = 0.95, disks,
 L = 0.8 L_c, 30 particles per cell, :mod:`dsmc.viscosity`) against the cell size and

@@ -1,7 +1,7 @@
 """The extremes matrix of ``solve``: every model at the edges of the parameter space.
 
 alpha in {0.99, 0.95, 0.7, 0.5, 0.3}, L/L_c in {0.95, 1.001, 1.01, 1.3, 1.7, 2.5},
-d = 2 and 3, every model of :data:`ns_granular.app.solve.MODELS` at the ``fast`` fidelity,
+d = 2 and 3, every model of :data:`ns_granular.app.models.MODELS` at the ``fast`` fidelity,
 each within a wall-time budget.  Every cell must end in one of three ways:
 
 * ``result``: values with a finite numerical error estimate (no NaN value);

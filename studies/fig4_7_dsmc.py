@@ -2,7 +2,7 @@
 
 The DSMC free shear state (:mod:`dsmc.shear`, the theory start, cells lambda/4,
 dt 0.1 mean free times, 10 particles per cell, 4 seeds per point) for alpha = 0.9,
-0.95 and 0.97, hard disks, corrected to the Boltzmann limit (:func:`correct`), beside
+0.95 and 0.97, hard disks, corrected to the Boltzmann limit (``correct``), beside
 1D Navier-Stokes (Newton), the paper's theory and the weakly nonlinear theory.
 
 Steps (each resumable; ``compute`` skips finished members and resumes started ones):

@@ -2,7 +2,7 @@
 
 Three scenes (hard disks): the paper's default (alpha 0.95, L = 39 lambda), alpha 0.9 at
 L/L_c = 1.3, and alpha 0.99 at L/L_c = 1.05.  For each model of
-:data:`ns_granular.app.solve.MODELS` and each fidelity it records the wall time, the claimed
+:data:`ns_granular.app.models.MODELS` and each fidelity it records the wall time, the claimed
 error of A_n (numerical plus model, absolute) and the true error, measured against the
 most accurate description available:
 

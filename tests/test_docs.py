@@ -21,6 +21,7 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
             sys.executable,
             "-m",
             "sphinx",
+            "-n",
             "-W",
             "-q",
             "-b",

@@ -227,15 +227,15 @@ class DSMCConfig(SceneBacked):
     seed
         Seed of the initial state and of the collision stream.
     collisions
-        Collision-partner selection, a name in :data:`COLLISION_SCHEMES`.
+        Collision-partner selection, a name in ``COLLISION_SCHEMES``.
     rounding
         Rounding of each cell's expected number of candidates, a name in
-        :data:`CANDIDATE_ROUNDINGS` (their biases at few candidates a cell a step are
+        ``CANDIDATE_ROUNDINGS`` (their biases at few candidates a cell a step are
         in the validation record).
     parallel
         Run the step on numba's threads (``NUMBA_NUM_THREADS`` or
         :func:`numba.set_num_threads`).  The collisions then run in
-        :data:`PARALLEL_BLOCKS` blocks of cells, each with its own random stream: the
+        ``PARALLEL_BLOCKS`` blocks of cells, each with its own random stream: the
         result is the same bit for bit for every number of threads, but it is another
         realisation than the serial run's with the same seed.  It pays for one large
         run (the benchmarks page); ensembles are better run one seed per core.
@@ -366,7 +366,8 @@ class DSMCConfig(SceneBacked):
         return self.dt / mean_speed(T0, self.dim)
 
     def as_dict(self) -> dict[str, Any]:
-        """JSON-friendly description (the scene as :meth:`Scene.as_dict`)."""
+        """JSON-friendly description (the scene as
+        :meth:`~ns_granular.core.scene.Scene.as_dict` writes it)."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["scene"] = self.scene.as_dict()
         return out

@@ -328,7 +328,7 @@ class DSMCModel(Model):
     )
     seeded: ClassVar[bool] = True
     checkpoints: ClassVar[bool] = True
-    default_budget_s: ClassVar[float | None] = DSMC_DEFAULT_BUDGET_S
+    default_budget_s: ClassVar[float] = DSMC_DEFAULT_BUDGET_S
 
     def refusal(self, scene: Scene, request: Request) -> str | None:
         """The default refusals, and a discretisation bias that alone exceeds ``rtol``."""
@@ -371,9 +371,8 @@ class DSMCModel(Model):
         for k in DISCRETISATION:
             options.pop(k, None)
         window, settle, start = _dsmc_window(scene, f)
-        budget = request.budget_s if request.budget_s is not None else self.default_budget_s
-        if budget is not None and not math.isfinite(budget):
-            budget = None  # unlimited (a sweep's members)
+        given = request.budget_s if request.budget_s is not None else self.default_budget_s
+        budget = given if math.isfinite(given) else None  # None: unlimited (a sweep's members)
         protocol: dict[str, Any] = {"initial": start, "window": window, "settle": settle}
         if budget is not None:
             # a seed that does not reach and hold the shear state stops when the budget

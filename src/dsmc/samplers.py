@@ -1,7 +1,7 @@
 """Samplers: measurements of a running DSMC, recorded on a schedule in tau.
 
 Each sampler returns one record (a dict of floats or arrays) per call; the records are
-kept so that they can be checkpointed and turned into an :class:`xarray.Dataset`.
+kept so that they can be checkpointed and turned into an ``xarray.Dataset``.
 Samplers are looked up by name in :data:`SAMPLERS`.
 """
 
@@ -187,7 +187,7 @@ def pair_correlations(
     direction kernel's mean of :math:`(\hat g\cdot s)^2` is a constant), so the energy
     lost per collision is proportional to :math:`\sum|g|^3/\sum|g|` over the
     candidates.  The ``dissipation_*`` entries compare that ratio with its value over
-    :data:`FAR_SHIFTS` n pairs of particles far apart in the (cell-sorted) particle
+    ``FAR_SHIFTS`` n pairs of particles far apart in the (cell-sorted) particle
     list: different cells, independent.  They describe the pairs at the moment of
     sampling; a run's cooling bias has the same sign but is smaller, and not in a
     fixed ratio (``studies/dsmc_pair_correlation.py``).

@@ -6,7 +6,7 @@ Protocol (the paper's, section IV)
    sampled from the paper's profiles (``initial="theory"``), which skips the growth of
    the shear mode from noise and ends in the same state.
 2. Every ``sample_every`` collisions per particle, sum the particles' velocity moments in
-   ``slabs`` thin slabs across every axis (:func:`dsmc.kernels.slab_moments`), find the
+   ``slabs`` thin slabs across every axis (``dsmc.kernels.slab_moments``), find the
    shear: the gradient axis ``a`` and flow component ``f`` whose slab profile
    :math:`u_f(x_a)` carries most energy in the fundamental mode; and label the state
    (:func:`ns_granular.core.observables.classify_state` on a ``bins`` x ``bins`` grid in the
@@ -141,11 +141,11 @@ class ShearConfig:
     tau_max
         Collisions per particle after which the run stops in whatever state it is.
     window
-        Collisions per particle averaged (default: :data:`WINDOW_RELAXATIONS`
-        relaxation times of the amplitude, at least :data:`MIN_WINDOW_TAU`).
+        Collisions per particle averaged (default: ``WINDOW_RELAXATIONS``
+        relaxation times of the amplitude, at least ``MIN_WINDOW_TAU``).
     settle
         Collisions per particle of shear state waited before the window (default:
-        :data:`SETTLE_RELAXATIONS` relaxation times).
+        ``SETTLE_RELAXATIONS`` relaxation times).
     initial
         ``"homogeneous"`` (the paper's start) or ``"theory"`` (the paper's profiles).
     slabs
@@ -425,9 +425,9 @@ def _shear_run(labels: NDArray[Any], pairs: NDArray[np.int64]) -> int:
 
 @dataclass(kw_only=True)
 class ShearResult(RunResult):
-    """A DSMC free-shear-state measurement (the common :class:`RunResult`).
+    """A DSMC free-shear-state measurement (a :class:`~ns_granular.core.results.RunResult`).
 
-    ``values`` holds the observables of :data:`OBSERVABLES` (NaN when the shear state
+    ``values`` holds the observables of ``OBSERVABLES`` (NaN when the shear state
     was not reached and held), ``errors`` their standard errors, and ``extra`` the
     state, ``tau_shear`` (when the shear state formed), ``tau_final``, the collisions
     and the mean collision separation.
@@ -776,7 +776,7 @@ def measure_shear(
 ) -> ShearResult:
     """The shear-state measurement over ``seeds`` seeds (config's seed, seed + 1, ...).
 
-    ``wall_budget_s`` is the budget of each seed, ``stop`` polled as in :func:`run_shear`.
+    ``wall_budget_s`` is the budget of each seed, ``stop`` polled as in ``run_shear``.
 
     The ensemble values are the means over the seeds, their errors the spread over the
     seeds over sqrt(K), never below the runs' own errors combined

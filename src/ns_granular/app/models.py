@@ -4,10 +4,8 @@ sweeps and the command line can run, cheapest first.
 The entries are the :class:`~ns_granular.core.model.Model` objects themselves, each from
 its family's package; their names are :data:`ns_granular.core.names.SOLVE_MODEL_NAMES`.
 :func:`registered` adds a model for the duration of a block (a model of one's own, a
-test's toy).
+test's toy).  In order:
 
-Examples
---------
 >>> from ns_granular.app.models import MODELS
 >>> [m.name for m in MODELS.values()][:3]
 ['paper', 'wnl', 'newton']

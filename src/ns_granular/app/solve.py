@@ -168,7 +168,7 @@ def _over_budget(model: Model, config: Any, request: Request) -> str | None:
     """Why a configured model costs more than the budget (None: it fits)."""
     budget = request.budget_s if request.budget_s is not None else model.default_budget_s
     cost = model.cost_s(config)
-    if budget is None or cost <= budget:
+    if cost <= budget:
         return None
     return f"needs about {model.describe_cost(config)}, over the {budget:g} s budget"
 
@@ -193,12 +193,13 @@ def solve(
         Gas and box (L/L_c > 1 for a shear state).
     ask
         ``final`` (the steady observables), ``transient`` (time series) or ``field``
-        (2D fields); see :data:`ASKS`.
+        (2D fields); see ``ASKS``.
     rtol
         Largest relative total (numerical + model) error of each of ``observables``;
         ``None``: no error request, the default model for the question.
     model
-        ``auto`` or a name in :data:`MODELS` (then used as is, its errors reported).
+        ``auto`` or a name in :data:`~ns_granular.app.models.MODELS` (then used as is,
+        its errors reported).
     fidelity
         ``fast``, ``default`` or ``accurate`` (the grid, or the DSMC's resolution).
     budget_s

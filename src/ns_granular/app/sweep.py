@@ -17,7 +17,7 @@ it atomically.  A cluster needs no shared filesystem for the results.  A member 
 checkpoints (the DSMC) writes its checkpoint in ``<directory>/checkpoints`` on the
 worker's filesystem, beside a lock that keeps a second process from computing it at the
 same time (a lock whose process is gone, or whose heartbeat stopped
-:data:`STALE_LOCK_S` ago, is taken over).  Running the same sweep again skips the
+``STALE_LOCK_S`` ago, is taken over).  Running the same sweep again skips the
 finished members and resumes the started ones, bit for bit.
 
 Stopping the client (SIGINT, SIGTERM) stops its members: the client sets a stop event

@@ -12,7 +12,7 @@ Each model
 * names itself (:attr:`Model.name`, from :mod:`ns_granular.core.names`), says what it
   can be asked (:attr:`Model.asks`) and what it reports (:attr:`Model.reports`);
 * says whether it applies to a scene and a request, and if not why
-  (:meth:`Model.refusal`);
+  (:meth:`~.Model.refusal`);
 * builds its configuration from a Scene, a fidelity preset and options
   (:meth:`Model.configure`) and estimates its cost before it runs
   (:meth:`Model.cost_s`);
@@ -112,9 +112,10 @@ class Request:
 class Model(ABC):
     """A description of the free shear state (module docstring).
 
-    A subclass sets the class attributes and implements :meth:`configure`,
-    :meth:`cost_s` and :meth:`run`; :meth:`refusal` and :meth:`model_error` have
-    defaults (the ask, the reports and the 1D threshold; no model error known).
+    A subclass sets the class attributes and implements :meth:`~.Model.configure`,
+    :meth:`~.Model.cost_s` and :meth:`~.Model.run`; :meth:`~.Model.refusal` and
+    :meth:`~.Model.model_error` have defaults (the ask, the reports and the 1D
+    threshold; no model error known).
     """
 
     #: Its name in :data:`~ns_granular.core.names.SOLVE_MODEL_NAMES`.
@@ -132,10 +133,10 @@ class Model(ABC):
     options: ClassVar[tuple[str, ...]] = ()
     #: Whether it has a random stream (a sweep runs it once per seed).
     seeded: ClassVar[bool] = False
-    #: Whether :meth:`run` checkpoints (and resumes) given a file.
+    #: Whether :meth:`~.Model.run` checkpoints (and resumes) given a file.
     checkpoints: ClassVar[bool] = False
-    #: Budget of a run given none, in seconds (``None``: unlimited).
-    default_budget_s: ClassVar[float | None] = None
+    #: Budget of a run given none, in seconds.
+    default_budget_s: ClassVar[float] = math.inf
 
     def __repr__(self) -> str:
         return f"<model {self.name!r}>"
@@ -188,7 +189,7 @@ class Model(ABC):
 
     @abstractmethod
     def cost_s(self, config: Any) -> float:
-        """Expected wall time of :meth:`run` with ``config``, in seconds."""
+        """Expected wall time of :meth:`~.Model.run` with ``config``, in seconds."""
 
     def describe_cost(self, config: Any) -> str:
         """The expected cost in words (a refusal over the budget quotes it)."""
@@ -205,7 +206,7 @@ class Model(ABC):
     ) -> RunResult:
         """Run, and return the result (its status says whether it succeeded).
 
-        ``checkpoint``: where a model that :attr:`checkpoints` writes (and resumes
+        ``checkpoint``: where a model that :attr:`~.Model.checkpoints` writes (and resumes
         from) its state; ``stop``: polled by such a model, which writes its checkpoint
         and raises :class:`~ns_granular.core.interrupts.RunInterrupted` when it returns
         True.  The other models ignore both.

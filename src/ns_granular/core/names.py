@@ -6,7 +6,7 @@ from __future__ import annotations
 
 #: Spatial discretisations (:data:`ns_granular.navier_stokes.schemes.SCHEMES`).
 SCHEME_NAMES = ("fd2", "spectral")
-#: Time integrators (:data:`ns_granular.navier_stokes.evolve.SOLVERS`).
+#: Time integrators (``ns_granular.navier_stokes.evolve.SOLVERS``).
 SOLVER_NAMES = ("euler", "euler-adaptive", "implicit", "rk4", "rk45-adaptive", "scipy-bdf")
 #: Geometries of the PDE (:data:`ns_granular.navier_stokes.pde.GEOMETRIES`).
 GEOMETRY_NAMES = ("1d", "2d")
@@ -16,15 +16,15 @@ COEFFICIENT_NAMES = ("bgk", "elastic", "granular", "shakhov")
 KINETIC_MODEL_NAMES = ("bgk", "shakhov")
 #: Normal-stress closures (:data:`ns_granular.navier_stokes.closures.RHEOLOGIES`).
 RHEOLOGY_NAMES = ("burnett", "maxwell", "newtonian")
-#: Initial conditions of a scene (:data:`ns_granular.core.scene.INITIAL_CONDITIONS`).
+#: Initial conditions of a scene (``ns_granular.core.scene.INITIAL_CONDITIONS``).
 INITIAL_CONDITION_NAMES = ("analytic_shear", "given", "hcs_mode", "hcs_noise")
-#: DSMC collision-partner schemes (:data:`dsmc.core.COLLISION_SCHEMES`).
+#: DSMC collision-partner schemes (``dsmc.core.COLLISION_SCHEMES``).
 COLLISION_NAMES = ("cell", "nearest", "sbt")
-#: DSMC roundings of the candidate numbers (:data:`dsmc.core.CANDIDATE_ROUNDINGS`).
+#: DSMC roundings of the candidate numbers (``dsmc.core.CANDIDATE_ROUNDINGS``).
 ROUNDING_NAMES = ("carry", "poisson", "random")
 #: DSMC samplers (:data:`dsmc.samplers.SAMPLERS`).
 SAMPLER_NAMES = ("fields", "hcs", "modes", "pairs")
-#: Starts of a DSMC shear run (:data:`dsmc.shear.INITIAL_STATES`).
+#: Starts of a DSMC shear run (``dsmc.shear.INITIAL_STATES``).
 DSMC_INITIAL_NAMES = ("homogeneous", "theory")
 #: Registered models (:data:`ns_granular.app.models.MODELS`), cheapest first.
 SOLVE_MODEL_NAMES = ("paper", "wnl", "newton", "evolve-1d", "evolve-2d", "kinetic", "dsmc")

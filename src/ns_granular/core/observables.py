@@ -100,9 +100,9 @@ def classify_state(
     """Label the state ``hcs``, ``shear``, ``vortex`` (Fig. 1 two-vortex state) or ``other``.
 
     ``shear`` means pure shear profiles (u_y(x) or u_x(y)) carry at least
-    :data:`SHEAR_ENERGY_FRACTION` of the kinetic energy with one of them dominant;
+    ``SHEAR_ENERGY_FRACTION`` of the kinetic energy with one of them dominant;
     ``vortex`` means both carry it together, in comparable amounts (their superposition
-    is the two-vortex flow).  Use :func:`shear_direction` for the direction.
+    is the two-vortex flow).  Use ``shear_direction`` for the direction.
 
     ``particles_per_bin`` (binned particle data) removes the sampling noise of the bin
     velocities from the energies: a bin mean of N particles has the variance T/N per

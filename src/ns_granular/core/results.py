@@ -4,10 +4,10 @@ Every model returns a :class:`RunResult` (or a subclass) with
 
 * ``scene`` and ``config``: what was run;
 * ``status`` and ``message``: whether it did what was asked, as a code and in words,
-  after scipy's ``OdeResult``: :data:`STATUS_SUCCESS` (0, converged or finished),
-  :data:`STATUS_STOPPED` (1, stopped early by a budget, ``s_max`` or ``tau_max``),
-  :data:`STATUS_INTERRUPTED` (2, stopped by SIGINT or SIGTERM with what it reached kept)
-  and :data:`STATUS_FAILED` (-1, the computation failed: Newton diverged, a blow-up);
+  after scipy's ``OdeResult``: :data:`~.status.STATUS_SUCCESS` (0, converged or finished),
+  :data:`~.status.STATUS_STOPPED` (1, stopped early by a budget, ``s_max`` or ``tau_max``),
+  :data:`~.status.STATUS_INTERRUPTED` (2, stopped by SIGINT or SIGTERM with what it reached kept)
+  and :data:`~.status.STATUS_FAILED` (-1, the computation failed: Newton diverged, a blow-up);
   ``success`` is ``status == 0``.  A computational failure returns a result; bad input
   raises :class:`~ns_granular.core.validate.ParameterError`; an interrupt that keeps
   nothing raises :class:`~ns_granular.core.interrupts.RunInterrupted`, which no model

@@ -337,7 +337,7 @@ class Scene:
 
         Below the shear instability the HCS stays homogeneous.  The side is rounded to a
         whole number of cells of ``cell_size`` (lambda); an elastic gas (no L_c) gets
-        :data:`ELASTIC_BOX`.  Raises if the rounding would reach L_c.
+        ``ELASTIC_BOX``.  Raises if the rounding would reach L_c.
         """
         check_positive(cell_size, "cell_size")
         gas = cls(alpha, dim, coefficients=coefficients)

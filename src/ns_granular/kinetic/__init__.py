@@ -2,6 +2,6 @@
 
 ``model`` (the models, their registry, the phase-space grid and the numpy operator),
 ``steady`` (the steady shear state, its error and its dataset).  Built on
-:mod:`ns_granular.core` only; independent of :mod:`ns_granular.navier_stokes` and
-:mod:`dsmc`.
+``ns_granular.core`` only; independent of ``ns_granular.navier_stokes`` and
+``dsmc``.
 """

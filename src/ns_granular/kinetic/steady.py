@@ -96,10 +96,10 @@ class KineticConfig:
     nx
         Spatial points (odd).
     nv
-        Velocity points per axis; None: a spacing of :data:`VELOCITY_SPACING`.
+        Velocity points per axis; None: a spacing of ``VELOCITY_SPACING``.
     c_max
         Velocity cut-off in units of :math:`\\sqrt{\\theta/m}`; None: the theory's
-        flow amplitude plus :data:`THERMAL_WIDTHS` thermal speeds (at least 9).
+        flow amplitude plus ``THERMAL_WIDTHS`` thermal speeds (at least 9).
     dt
         Pseudo-time step of the iteration (changes the path, not the fixed point).
     tol
@@ -182,12 +182,13 @@ class KineticConfig:
 
 @dataclass
 class KineticResult(RunResult):
-    """A kinetic steady state: :class:`RunResult` plus the converged distribution.
+    """A kinetic steady state: a :class:`~ns_granular.core.results.RunResult` with the
+    converged distribution.
 
     Attributes
     ----------
     f
-        The distribution on :attr:`grid`, shape ``grid.shape``.
+        The distribution on ``grid``, shape ``grid.shape``.
     grid
         The phase-space grid.
     beta
@@ -400,7 +401,7 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
 
     ``initial`` is a state on ``config.grid`` to start from (a neighbour on a branch);
     None starts from the small-amplitude theory with the model's coefficients.  A
-    distribution that reaches the velocity cut-off (more than :data:`CUTOFF_TOLERANCE`
+    distribution that reaches the velocity cut-off (more than ``CUTOFF_TOLERANCE``
     of its peak there) is reported as a failure that names ``c_max``.
 
     The error of each value is the sum of its differences from the solves on a grid

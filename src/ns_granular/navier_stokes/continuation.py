@@ -301,18 +301,12 @@ def continue_branch(config: BranchConfig, *, progress: bool = False) -> BranchRe
     """Follow the free-shear branch from its bifurcation to ``R_to`` (or a fold or end).
 
     Records the points from ``R_from`` on.  ``success`` is false (status
-    :data:`~ns_granular.core.results.STATUS_NOT_CONVERGED`) when the continuation ended
+    :data:`~ns_granular.core.status.STATUS_STOPPED`) when the continuation ended
     before ``R_to`` (a fold, the point budget or a step below ``ds_min``).
     """
     t0 = time.perf_counter()
     scene = config.scene
-    prob = SteadyProblem(
-        scene.alpha,
-        scene.dim,
-        config.points,
-        coefficients=scene.coefficients,
-        scheme=config.scheme,
-    )
+    prob = SteadyProblem.for_scene(scene, config.points, scheme=config.scheme)
     R_c = critical_ratio(prob)
     stepper = _ArclengthStepper(prob, config)
     Z, tangent = stepper.start(R_c)

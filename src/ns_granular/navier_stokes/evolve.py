@@ -155,16 +155,16 @@ class EvolveConfig(SceneBacked):
     s_max
         Largest scaled time to integrate to.
     solver
-        Name in :data:`SOLVERS`.
+        Name in ``SOLVERS``.
     dt
-        Time step (s units); ``None`` picks :data:`DT_SAFETY` of the stability limit.
+        Time step (s units); ``None`` picks ``DT_SAFETY`` of the stability limit.
     steady_tol
         Max-norm of the evolution rate at which the run counts as steady.
     sample_interval
         Interval in s between recorded observables (and steady-state checks); ``None``
-        takes :data:`SAMPLE_INTERVAL`, or :data:`SAMPLES_PER_EFOLD` samples per
+        takes ``SAMPLE_INTERVAL``, or ``SAMPLES_PER_EFOLD`` samples per
         e-folding time of the shear mode where that is longer, at least
-        :data:`MIN_SAMPLES` up to ``s_max``.
+        ``MIN_SAMPLES`` up to ``s_max``.
     snapshot_interval
         Interval in s between field snapshots.
     wall_budget_s
@@ -613,13 +613,7 @@ def _report(
     shear = converged and obs.state == "shear"
     if shear and (config.error_estimate or not rheology.newtonian):
         scene = config.scene
-        prob = SteadyProblem(
-            scene.alpha,
-            scene.dim,
-            config.points,
-            coefficients=scene.coefficients,
-            scheme=config.scheme,
-        )
+        prob = SteadyProblem.for_scene(scene, config.points, scheme=config.scheme)
         profile = solver_profile(final.data, obs, config.points, config.l_M)
         report = report_shear_state(
             prob,

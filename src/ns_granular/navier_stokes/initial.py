@@ -2,7 +2,7 @@
 one mode, the paper's theory.
 
 A :class:`~ns_granular.core.scene.Scene` carries its initial condition as a description
-(:class:`~ns_granular.core.scene.InitialCondition`); :func:`initial_state` turns it into
+(``ns_granular.core.scene.InitialCondition``); :func:`initial_state` turns it into
 the py-pde state of a grid.  All states satisfy the constraints of the frame exactly:
 mean density one, zero total momentum and :math:`\\langle\\tilde n\\tilde T\\rangle = 1`.
 """
@@ -23,7 +23,7 @@ from ns_granular.core.scene import (
     InitialCondition,
     Scene,
 )
-from ns_granular.core.theory import FreeShearTheory, free_shear_state
+from ns_granular.core.theory import FreeShearTheory
 from ns_granular.core.validate import ParameterError, check_positive
 
 __all__ = [
@@ -153,10 +153,7 @@ def initial_state(initial: InitialCondition, grid: CartesianGrid, scene: Scene) 
         mode = initial.mode if len(initial.mode) == grid.dim else (*initial.mode, 0)
         return hcs_with_mode(grid, initial.field, initial.amplitude, mode=mode)
     if isinstance(initial, AnalyticShear):
-        th = free_shear_state(
-            scene.alpha, scene.dim, L_over_Lc=scene.L_over_Lc, model=scene.coefficients
-        )
-        return analytic_shear_state(grid, th)
+        return analytic_shear_state(grid, scene.theory("paper"))
     if isinstance(initial, GivenState):
         if initial.state is None:
             msg = "GivenState needs a state (a FieldCollection of n, ux, uy, T)"

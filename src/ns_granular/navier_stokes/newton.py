@@ -30,7 +30,7 @@ from ns_granular.core.observables import ShearObservables
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.status import STATUS_FAILED, STATUS_SUCCESS
-from ns_granular.core.theory import FreeShearTheory, free_shear_state
+from ns_granular.core.theory import FreeShearTheory
 from ns_granular.core.validate import check_alpha, check_integer, check_positive
 from ns_granular.navier_stokes.closures import get_rheology
 from ns_granular.navier_stokes.problem import (
@@ -174,19 +174,13 @@ def solve_steady(
     """
     t0 = time.perf_counter()
     scene = config.scene
-    prob = problem or SteadyProblem(
-        scene.alpha,
-        scene.dim,
-        config.points,
-        coefficients=scene.coefficients,
-        scheme=config.scheme,
-    )
+    prob = problem or SteadyProblem.for_scene(scene, config.points, scheme=config.scheme)
     R = config.L_over_Lc
     guess = prob.theory_guess(R) if initial is None else np.asarray(initial, float).ravel()
     if guess.size != prob.size:
         msg = f"initial fields must have {prob.size} values (4 x grid), got {guess.size}"
         raise ValueError(msg)
-    theory = free_shear_state(scene.alpha, scene.dim, L_over_Lc=R, model=scene.coefficients)
+    theory = scene.theory("paper")
     try:
         z, hist = newton_iterate(
             lambda z: prob.residual(z, R),

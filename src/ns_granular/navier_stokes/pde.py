@@ -35,7 +35,7 @@ terms vanish on the constraint manifold, so steady states are those of the equat
 
 Public kernel API
 -----------------
-:meth:`GranularNavierStokes.kernel_params` and :attr:`GranularNavierStokes.scheme`
+:meth:`GranularNavierStokes.kernel_params` and ``GranularNavierStokes.scheme``
 (whose ``kernel(data, out, lx, ly, params) -> beta`` works on raw ``(4, Nx, Ny)``
 arrays for any box size) are what other modules (the Newton solver) build on;
 :meth:`GranularNavierStokes.rates` is the numpy reference on raw arrays.

@@ -34,6 +34,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from ns_granular.core.observables import ShearObservables, shear_observables
+from ns_granular.core.scene import Scene
 from ns_granular.core.theory import critical_length_for, free_shear_state
 from ns_granular.core.units import l_per_lambda
 from ns_granular.core.validate import check_memory
@@ -115,6 +116,22 @@ class SteadyProblem:
         self._out = np.empty((4, grid, 1))
         i = np.arange(grid)
         self._phase = np.cos(2 * math.pi * (i + 0.5) / grid) / grid
+
+    @classmethod
+    def for_scene(cls, scene: Scene, grid: int, *, scheme: str) -> SteadyProblem:
+        """The problem of a scene's gas (alpha, dimension, coefficient set): the one place
+        a model builds it from a scene."""
+        return cls(scene.alpha, scene.dim, grid, coefficients=scene.coefficients, scheme=scheme)
+
+    def on_grid(self, grid: int) -> SteadyProblem:
+        """The same gas and scheme on ``grid`` points."""
+        return SteadyProblem(
+            self.alpha,
+            self.dim,
+            grid,
+            coefficients=self.eq.coefficients.model,
+            scheme=self.eq.scheme.name,
+        )
 
     @property
     def size(self) -> int:
@@ -226,7 +243,7 @@ def linear_response(fun: Any, jac: Array, z: Array, b: Array) -> tuple[Array, Ar
     Jacobian ``jac``.
 
     The solve with ``jac`` alone inherits its relative error (round-off over
-    :data:`FD_STEP`, about 1e-10, times the conditioning), which differs between
+    ``FD_STEP``, about 1e-10, times the conditioning), which differs between
     processors in its last bits.  Iterative refinement with the fourth-order
     :func:`directional_derivative` removes it.  The steps before the last use half the
     stencil's step (twice its round-off), so the last step's size also measures the
@@ -257,7 +274,7 @@ def newton_iterate(
     """Damped Newton iteration (backtracking on the max-norm); raises NewtonError.
 
     Every loop is bounded: at most ``max_iter`` Newton steps, each with at most
-    :data:`MAX_BACKTRACK` halvings of the step.  A non-finite residual (at the start,
+    ``MAX_BACKTRACK`` halvings of the step.  A non-finite residual (at the start,
     or after every halving) or a singular Jacobian ends the solve with a
     :class:`NewtonError` that says so.
     """

@@ -28,14 +28,14 @@ Schemes (:data:`SCHEMES`)
     derivative has no kernel but the constants, so there is no odd-even mode and no
     smoothing term.  Errors decay exponentially with the number of points for the
     smooth fields of this problem.
-    The kernel applies dense differentiation matrices (:func:`_dmatrix`); the numpy
+    The kernel applies dense differentiation matrices (``_dmatrix``); the numpy
     reference uses FFTs, so the two are independent implementations.  No dealiasing:
     the fields are smooth and viscously damped, so aliasing errors decay as fast as
     the truncation error (the benchmarks page has the convergence).
 
 The constraint terms (:math:`\beta` from :math:`d\langle\tilde n\tilde T\rangle/ds =
 -r(\langle\tilde n\tilde T\rangle - 1)` and the uniform acceleration that relaxes the
-momentum) are shared by all schemes (:func:`_constraints`).
+momentum) are shared by all schemes (``_constraints``).
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ def _constraints(data: Array, out: Array, r: float) -> float:
 
 
 def _constraints_numpy(data: Array, rate: Array, r: float) -> tuple[Array, float]:
-    """Numpy version of :func:`_constraints` (returns a new rate array)."""
+    """Numpy version of ``_constraints`` (returns a new rate array)."""
     n, ux, uy, T = data
     rate_n, rate_ux, rate_uy, rate_T = (np.array(f) for f in rate)
     mean_nT = (n * T).mean()

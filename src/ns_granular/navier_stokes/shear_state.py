@@ -111,7 +111,7 @@ GRADIENT_STEP = 1e-6
 
 def coarse_grids(scheme: str, points: int) -> tuple[int, ...]:
     """The coarser grids of the error estimate: half the points (fd2), or 2 and 4
-    points fewer (spectral, :data:`SPECTRAL_COARSE_STEPS`).
+    points fewer (spectral, ``SPECTRAL_COARSE_STEPS``).
 
     Empty when no valid coarser grid exists (fewer than 8 points, or an even one for
     a spectral scheme): the error is then unknown, not zero.
@@ -150,7 +150,7 @@ def solver_profile(data: Array, obs: ShearObservables, points: int, length: floa
 class StateValues(NamedTuple):
     """The reported values of a 1D state (:func:`state_values`)."""
 
-    #: The observables (and :data:`NORMAL_STRESS_KEYS` with a closure).
+    #: The observables (and ``NORMAL_STRESS_KEYS`` with a closure).
     values: dict[str, Any]
     #: The reported fields ``(4, N)``.
     fields: Array
@@ -190,7 +190,7 @@ class ShearStateReport:
     values
         The observables (and the closure's normal stresses).
     errors
-        An absolute error bound of each value in :attr:`error_keys` (NaN: unknown).
+        An absolute error bound of each value in ``error_keys`` (NaN: unknown).
     fields, beta, observables
         The reported state ``(4, N)`` (closure-corrected with a closure), its
         :math:`d\\ln\\theta/ds` and its shear observables.
@@ -316,13 +316,7 @@ def _coarse_values(
     problem: SteadyProblem, fields: Array, R: float, rheology: Rheology, tol: float, points: int
 ) -> dict[str, Any]:
     """The values of the same state solved on ``points`` points."""
-    coarse = SteadyProblem(
-        problem.alpha,
-        problem.dim,
-        points,
-        coefficients=problem.eq.coefficients.model,
-        scheme=problem.eq.scheme.name,
-    )
+    coarse = problem.on_grid(points)
     guess = resample_profile(fields.reshape(4, -1), points, problem.l_M(R)).ravel()
     solved, _ = newton_polish(coarse, guess, R, tol)
     return state_values(coarse, solved, R, rheology).values

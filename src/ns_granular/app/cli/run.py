@@ -57,14 +57,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ns_granular.app.plotting import plot_profiles, save_figure
     from ns_granular.app.solve import SolveRefused, solve
     from ns_granular.core.io import write_dataset
-    from ns_granular.core.theory import free_shear_state
     from ns_granular.navier_stokes.evolve import EvolveResult
     from ns_granular.navier_stokes.schemes import get_scheme
 
     scene = scene_from_args(args, default_L=DEFAULT_L)
-    th = free_shear_state(
-        scene.alpha, scene.dim, L_over_Lc=scene.require_shear_box(), model=scene.coefficients
-    )
+    scene.require_shear_box()
+    th = scene.theory("paper")
     # the grid --grid's help names (the scheme's default), not solve's fidelity preset
     grid = get_scheme(args.scheme).default_grid if args.grid is None else args.grid
     options = {"scheme": args.scheme, "grid": grid}
