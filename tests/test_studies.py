@@ -377,3 +377,18 @@ def test_dsmc_sbt_study(
     monkeypatch.setattr(study, "LIMITS", limits)
     study.main(["table", "--root", str(tmp_path)])
     assert re.search(r"\| sbt_per_cell_5 \| 5 \| 0\.1 \| 1 \| -1\.0% \(", capsys.readouterr().out)
+
+
+@pytest.mark.filterwarnings("ignore:the expected mean collision")  # coarse cells: a smoke test
+def test_vortex_residence_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A coarse seed from the symmetric vortex: both shear modes start equal (the
+    exchange symmetry), and a rerun skips the finished seed."""
+    study = _load("vortex_residence")
+    argv = ["compute", "--seeds", "1", "--tau-max", "30", "--cell-size", "1.0"]
+    study.main([*argv, "--dir", str(tmp_path)])
+    seed = json.loads((tmp_path / "seed_0.json").read_text())
+    assert seed["a_x"][0] == pytest.approx(seed["a_y"][0], rel=0.05)
+    assert seed["settings"]["L_over_Lc"] == pytest.approx(1.205, rel=1e-3)
+    study.main([*argv, "--dir", str(tmp_path)])  # finished: skipped
+    study.main(["summary", "--dir", str(tmp_path)])
+    assert json.loads(capsys.readouterr().out)["seeds"] == 1

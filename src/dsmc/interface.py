@@ -28,7 +28,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -38,7 +38,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dsmc.protocol import SETTLE_RELAXATIONS, relaxation_tau
-from ns_granular.core.model import Model, Request
+from ns_granular.core.model import QUIET, Model, Request, RunControl
 from ns_granular.core.names import SOLVE_OBSERVABLE_NAMES
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
@@ -399,24 +399,17 @@ class DSMCModel(Model):
             f"of {plan.per_seed_s / 60:.2g} min) at this rtol"
         )
 
-    def run(
-        self,
-        config: DSMCRun,
-        *,
-        progress: bool = False,
-        checkpoint: Path | None = None,
-        stop: Callable[[], bool] | None = None,
-    ) -> RunResult:
+    def run(self, config: DSMCRun, control: RunControl = QUIET) -> RunResult:
         from dsmc.shear import measure_shear
 
         res = measure_shear(
             config.shear,
             seeds=config.seeds,
-            checkpoint=checkpoint,
-            resume=checkpoint is not None and _resumable(checkpoint, config.seeds),
+            checkpoint=control.checkpoint,
+            resume=control.checkpoint is not None and _resumable(control.checkpoint, config.seeds),
             wall_budget_s=config.wall_budget_s,
-            progress=progress,
-            stop=stop,
+            progress=control.progress,
+            stop=control.stop,
         )
         if not config.correct:
             return res

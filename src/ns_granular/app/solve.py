@@ -60,7 +60,7 @@ import xarray as xr
 
 from ns_granular.app.models import MODELS, get_model
 from ns_granular.core.io import metadata
-from ns_granular.core.model import Model, Request
+from ns_granular.core.model import Model, Request, RunControl
 from ns_granular.core.names import ASK_NAMES, FIDELITY_NAMES, SOLVE_DEFAULT_OBSERVABLES
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
@@ -252,7 +252,7 @@ def solve(
         if refusal is not None:
             why.append(f"{m.name}: {refusal}")
             continue
-        inner = m.run(config, progress=progress)
+        inner = m.run(config, RunControl(progress=progress))
         if not inner.success:
             why.append(f"{m.name}: {STATUS_WORDS[inner.status]}: {inner.message}")
             continue

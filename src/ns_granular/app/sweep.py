@@ -59,7 +59,7 @@ import xarray as xr
 from ns_granular.app.models import get_model
 from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.io import read_dataset, write_dataset
-from ns_granular.core.model import Model, Request
+from ns_granular.core.model import Model, Request, RunControl
 from ns_granular.core.names import COEFFICIENT_NAMES, COLLISION_NAMES, FIDELITY_NAMES
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
@@ -93,16 +93,9 @@ STOP_GRACE_S = 30.0
 #: Seconds between a member's touches of its lock, and the age of a stale lock.
 LOCK_HEARTBEAT_S = 20.0
 STALE_LOCK_S = 300.0
-#: The options of a sweep that configure a model, where the model takes them.
-MODEL_OPTION_FIELDS = (
-    "cell_size",
-    "dt",
-    "per_cell",
-    "collisions",
-    "initial",
-    "tau_max",
-    "window",
-    "settle",
+#: The fields of a sweep that say what it sweeps (the rest are its models' options).
+SWEEP_FIELDS = frozenset(
+    ("model", "alphas", "ratios", "dim", "coefficients", "fidelity", "seeds", "first_seed")
 )
 #: Options every member sets where its model takes them: one seed per member, and the
 #: raw measurement (the calibrations are built from it).
@@ -206,7 +199,10 @@ class SweepConfig:
         ]
 
     def _identity(self, model: Model, alpha: float, ratio: float, seed: int) -> str:
-        options = {k: getattr(self, k) for k in MODEL_OPTION_FIELDS if k in model.options}
+        # the sweep's option fields that the model takes (the DSMC's discretisation and
+        # protocol), and the fixed ones
+        fields = {f.name for f in dataclasses.fields(self)} - SWEEP_FIELDS
+        options = {k: getattr(self, k) for k in model.options if k in fields}
         options.update({k: v for k, v in MEMBER_FIXED_OPTIONS.items() if k in model.options})
         identity = {
             "format": MEMBER_FORMAT,
@@ -319,7 +315,7 @@ def compute_member(
     checkpoint.parent.mkdir(parents=True, exist_ok=True)
     with member_lock(checkpoint.with_suffix(".lock")):
         try:
-            res = model.run(config, checkpoint=checkpoint, stop=_stop_poll(stop_event))
+            res = model.run(config, RunControl(checkpoint=checkpoint, stop=_stop_poll(stop_event)))
         except RunInterrupted:
             if stop_event is None:  # this process's own signal
                 raise

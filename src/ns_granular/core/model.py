@@ -48,7 +48,7 @@ from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.validate import ParameterError
 
-__all__ = ["Model", "Request"]
+__all__ = ["Model", "Request", "RunControl"]
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,31 @@ class Request:
     def option_dict(self) -> dict[str, Any]:
         """The options as a dictionary."""
         return dict(self.options)
+
+
+@dataclass(frozen=True)
+class RunControl:
+    """How a run is watched and kept, apart from what it computes.
+
+    Attributes
+    ----------
+    progress
+        Show a progress bar.
+    checkpoint
+        Where a model that checkpoints (:attr:`~.Model.checkpoints`) writes its state and
+        resumes from; the others ignore it.
+    stop
+        Polled by such a model: when it returns True the run writes its checkpoint and
+        raises :class:`~ns_granular.core.interrupts.RunInterrupted`.
+    """
+
+    progress: bool = False
+    checkpoint: Path | None = None
+    stop: Callable[[], bool] | None = None
+
+
+#: A run's control when none is given: no progress bar, no checkpoint.
+QUIET = RunControl()
 
 
 class Model(ABC):
@@ -196,21 +221,9 @@ class Model(ABC):
         return f"{self.cost_s(config):g} s"
 
     @abstractmethod
-    def run(
-        self,
-        config: Any,
-        *,
-        progress: bool = False,
-        checkpoint: Path | None = None,
-        stop: Callable[[], bool] | None = None,
-    ) -> RunResult:
-        """Run, and return the result (its status says whether it succeeded).
-
-        ``checkpoint``: where a model that :attr:`~.Model.checkpoints` writes (and resumes
-        from) its state; ``stop``: polled by such a model, which writes its checkpoint
-        and raises :class:`~ns_granular.core.interrupts.RunInterrupted` when it returns
-        True.  The other models ignore both.
-        """
+    def run(self, config: Any, control: RunControl = QUIET) -> RunResult:
+        """Run, and return the result (its status says whether it succeeded);
+        ``control``: its progress bar, checkpoint and stop (:class:`RunControl`)."""
 
     def model_error(self, result: RunResult, observable: str) -> float:
         """Absolute model error of ``result``'s ``observable`` (NaN: unknown)."""

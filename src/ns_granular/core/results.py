@@ -31,12 +31,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Self
 
 import numpy as np
 import xarray as xr
 
 from ns_granular.core import names
+from ns_granular.core.io import metadata
 from ns_granular.core.scene import Scene
 from ns_granular.core.status import (
     STATUS_FAILED,
@@ -119,6 +120,24 @@ class RunResult:
         summary = self.summary()
         width = max(len(k) for k in summary)
         return [title, *(f"  {k:<{width}}  {_plain_text(v)}" for k, v in summary.items())]
+
+    @classmethod
+    def failed(cls, config: Any, message: str, wall_s: float, **fields: Any) -> Self:
+        """The result of a computation that failed (status
+        :data:`~.status.STATUS_FAILED`): its reason, no values, and a dataset holding the
+        configuration; ``fields``: a subclass's own."""
+        return cls(
+            scene=config.scene,
+            config=config,
+            status=STATUS_FAILED,
+            message=message,
+            values={},
+            errors={},
+            wall_s=wall_s,
+            cost=fields.pop("cost", {}),
+            dataset=xr.Dataset(attrs=metadata(config, message=message)),
+            **fields,
+        )
 
     def sweep_data(self) -> xr.Dataset:
         """The data a sweep's member keeps of this result beside its scalars: none by

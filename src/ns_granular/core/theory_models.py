@@ -12,9 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import ClassVar
 
 import xarray as xr
@@ -26,10 +24,10 @@ from ns_granular.core.accuracy import (
     theory_model_error,
 )
 from ns_granular.core.io import metadata
-from ns_granular.core.model import Model, Request
+from ns_granular.core.model import QUIET, Model, Request, RunControl
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
-from ns_granular.core.status import STATUS_FAILED, STATUS_SUCCESS
+from ns_granular.core.status import STATUS_SUCCESS
 
 __all__ = ["PAPER", "WNL", "TheoryConfig", "TheoryModel"]
 
@@ -59,19 +57,12 @@ class TheoryModel(Model):
     def cost_s(self, config: TheoryConfig) -> float:
         return 1e-5
 
-    def run(
-        self,
-        config: TheoryConfig,
-        *,
-        progress: bool = False,
-        checkpoint: Path | None = None,
-        stop: Callable[[], bool] | None = None,
-    ) -> RunResult:
+    def run(self, config: TheoryConfig, control: RunControl = QUIET) -> RunResult:
         t0 = time.perf_counter()
         try:
             th = config.scene.theory(self.name)
         except ValueError as err:  # past the theory's range (A >= 1, B >= 4, ...)
-            return _result(config, STATUS_FAILED, str(err), {}, t0)
+            return RunResult.failed(config, str(err), time.perf_counter() - t0)
         values = {
             "A_n": th.A,
             "A_T": th.A,
@@ -79,7 +70,17 @@ class TheoryModel(Model):
             "cooling_ratio": th.cooling_ratio,
             "energy_ratio": th.energy_ratio,
         }
-        return _result(config, STATUS_SUCCESS, f"the {self.name} theory", values, t0)
+        return RunResult(
+            scene=config.scene,
+            config=config,
+            status=STATUS_SUCCESS,
+            message=f"the {self.name} theory",
+            values=values,
+            errors=dict.fromkeys(values, 0.0),
+            wall_s=time.perf_counter() - t0,
+            cost={},
+            dataset=xr.Dataset(attrs=metadata(config, **values)),
+        )
 
     def model_error(self, result: RunResult, observable: str) -> float:
         # |theory - DSMC| <= |theory - NS| + |NS - DSMC|, with |NS| <= |theory| + the first
@@ -89,22 +90,6 @@ class TheoryModel(Model):
         if not math.isfinite(ns) or not math.isfinite(to_ns):
             return to_ns
         return to_ns + bound_from_relative(ns, abs(value) + to_ns)
-
-
-def _result(
-    config: TheoryConfig, status: int, message: str, values: dict[str, float], t0: float
-) -> RunResult:
-    return RunResult(
-        scene=config.scene,
-        config=config,
-        status=status,
-        message=message,
-        values=values,
-        errors=dict.fromkeys(values, 0.0),
-        wall_s=time.perf_counter() - t0,
-        cost={},
-        dataset=xr.Dataset(attrs=metadata(config, **values)),
-    )
 
 
 #: The paper's small-amplitude theory.

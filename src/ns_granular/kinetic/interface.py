@@ -10,12 +10,10 @@ without solving.  Importing this module imports no numba.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from pathlib import Path
 from typing import Any, ClassVar
 
 from ns_granular.core.accuracy import kinetic_model_error, measured_bound
-from ns_granular.core.model import Model, Request
+from ns_granular.core.model import QUIET, Model, Request, RunControl
 from ns_granular.core.names import SOLVE_OBSERVABLE_NAMES
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
@@ -67,14 +65,7 @@ class KineticModel(Model):
     def cost_s(self, config: Any) -> float:
         return self.typical_cost_s
 
-    def run(
-        self,
-        config: Any,
-        *,
-        progress: bool = False,
-        checkpoint: Path | None = None,
-        stop: Callable[[], bool] | None = None,
-    ) -> RunResult:
+    def run(self, config: Any, control: RunControl = QUIET) -> RunResult:
         from ns_granular.kinetic.steady import solve_kinetic
 
         return solve_kinetic(config)

@@ -15,18 +15,12 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
-from pathlib import Path
 from typing import Any, ClassVar
 
-import xarray as xr
-
 from ns_granular.core.accuracy import measured_bound, ns_model_error, presets
-from ns_granular.core.io import metadata
-from ns_granular.core.model import Model, Request
+from ns_granular.core.model import QUIET, Model, Request, RunControl
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
-from ns_granular.core.status import STATUS_FAILED
 
 __all__ = [
     "EVOLVE_1D",
@@ -99,14 +93,7 @@ class NewtonModel(_NavierStokes):
         self.check_options(request)
         return SteadyConfig(scene, **{"grid": self._grid(request), **request.option_dict})
 
-    def run(
-        self,
-        config: Any,
-        *,
-        progress: bool = False,
-        checkpoint: Path | None = None,
-        stop: Callable[[], bool] | None = None,
-    ) -> RunResult:
+    def run(self, config: Any, control: RunControl = QUIET) -> RunResult:
         from ns_granular.navier_stokes.newton import solve_steady
 
         return solve_steady(config)
@@ -152,32 +139,15 @@ class EvolveModel(_NavierStokes):
         fields.setdefault("s_max", evolve_s_max(scene))
         return EvolveConfig(scene, geometry=self.geometry, **fields)
 
-    def run(
-        self,
-        config: Any,
-        *,
-        progress: bool = False,
-        checkpoint: Path | None = None,
-        stop: Callable[[], bool] | None = None,
-    ) -> RunResult:
+    def run(self, config: Any, control: RunControl = QUIET) -> RunResult:
         from ns_granular.navier_stokes.evolve import evolve
         from ns_granular.navier_stokes.trackers import SimulationBlowUp
 
         t0 = time.perf_counter()
         try:
-            return evolve(config, progress=progress)
+            return evolve(config, progress=control.progress)
         except SimulationBlowUp as err:
-            return RunResult(
-                scene=config.scene,
-                config=config,
-                status=STATUS_FAILED,
-                message=str(err),
-                values={},
-                errors={},
-                wall_s=time.perf_counter() - t0,
-                cost={},
-                dataset=xr.Dataset(attrs=metadata(config, message=str(err))),
-            )
+            return RunResult.failed(config, str(err), time.perf_counter() - t0)
 
 
 #: Newton on the steady 1D equations.

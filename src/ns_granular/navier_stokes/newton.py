@@ -29,7 +29,7 @@ from ns_granular.core.io import annotate, metadata
 from ns_granular.core.observables import ShearObservables
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
-from ns_granular.core.status import STATUS_FAILED, STATUS_SUCCESS
+from ns_granular.core.status import STATUS_SUCCESS
 from ns_granular.core.theory import FreeShearTheory
 from ns_granular.core.validate import check_alpha, check_integer, check_positive
 from ns_granular.navier_stokes.closures import get_rheology
@@ -232,16 +232,11 @@ def _failed(
     config: SteadyConfig, message: str, theory: FreeShearTheory, t0: float, iterations: int = 0
 ) -> SteadyResult:
     """The result of a solve that found no shear state: the reason, no values."""
-    return SteadyResult(
-        scene=config.scene,
-        config=config,
-        status=STATUS_FAILED,
-        message=message,
-        values={},
-        errors={},
-        wall_s=time.perf_counter() - t0,
+    return SteadyResult.failed(
+        config,
+        message,
+        time.perf_counter() - t0,
         cost={"iterations": iterations},
-        dataset=xr.Dataset(attrs=metadata(config, message=message)),
         fields=None,
         beta=math.nan,
         observables=None,

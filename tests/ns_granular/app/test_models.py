@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import pytest
 import xarray as xr
@@ -14,7 +13,7 @@ import xarray as xr
 from ns_granular.app.models import MODELS, get_model, registered
 from ns_granular.app.solve import SolveRefused, solve
 from ns_granular.app.sweep import SweepConfig, run_sweep
-from ns_granular.core.model import Model, Request
+from ns_granular.core.model import QUIET, Model, Request, RunControl
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 from ns_granular.core.status import STATUS_FAILED, STATUS_SUCCESS
@@ -44,7 +43,7 @@ class Toy(Model):
     def cost_s(self, config: ToyConfig) -> float:
         return 1.0
 
-    def run(self, config: ToyConfig, **kwargs: Any) -> RunResult:
+    def run(self, config: ToyConfig, control: RunControl = QUIET) -> RunResult:
         t0 = time.perf_counter()
         try:
             th = config.scene.theory("wnl")

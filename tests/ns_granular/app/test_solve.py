@@ -194,7 +194,7 @@ def test_an_interrupt_is_never_a_refusal(monkeypatch, capsys) -> None:
     tried = []
 
     def interrupted(name):
-        def run(config, **kwargs):
+        def run(config, control=None):
             tried.append(name)
             raise RunInterrupted("stopped by signal 2", checkpoint=None, tau=math.nan)
 
