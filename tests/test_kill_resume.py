@@ -211,6 +211,73 @@ def test_local_sweep_ctrl_c_ends_with_one_line(tmp_path, how: str) -> None:
     assert ("SIGTERM" in lines[0]) == (how == "sigterm"), lines[0]
 
 
+def test_a_lost_worker_is_one_line_and_its_member_is_retried(tmp_path, straight_sweep) -> None:
+    """A worker process killed while it computes a member: the client says so in one
+    line naming the member, the member is rerun on a worker (resumed from its
+    checkpoint), and the merged sweep is the serial one bit for bit."""
+    import psutil
+
+    d, out = tmp_path / "sweep", tmp_path / "m.nc"
+    cmd = [*CLI, *SWEEP, "--dir", str(d), "--scheduler", "local", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    _wait_for("checkpoints/*.npz", proc, d)
+    assert proc.poll() is None, "the sweep ended before a worker could be lost"
+    # the local cluster's nannies live in the client; each spawns its worker process
+    workers = [
+        p
+        for p in psutil.Process(proc.pid).children(recursive=True)
+        if "spawn_main" in " ".join(p.cmdline())
+    ]
+    assert workers, "no worker process found"
+    workers[0].kill()
+    _, err = proc.communicate(timeout=WAIT_S)
+    assert proc.returncode == 0, err
+    lost = [line for line in err.splitlines() if "lost" in line]
+    assert len(lost) == 1 and "worker" in lost[0], err
+    assert "Traceback" not in err, err
+    merged = _merged(out)
+    for k, v in straight_sweep.items():
+        np.testing.assert_array_equal(merged[k], v, err_msg=k)
+
+
+@pytest.mark.slow
+def test_a_lost_scheduler_is_one_line_that_says_what_is_kept(tmp_path) -> None:
+    """A sweep on a scheduler that is killed mid-member ends with exit 2 and one line:
+    the scheduler was lost, what is kept, how to resume; no dask traceback."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m"]
+    scheduler = subprocess.Popen(
+        [*dask, "distributed.cli.dask_scheduler", "--port", str(port), "--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    worker = subprocess.Popen(
+        [*dask, "distributed.cli.dask_worker", address, "--nthreads", "1", "--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        d = tmp_path / "sweep"
+        longer = [*SWEEP[: SWEEP.index("--window") + 1], "3000", "--tau-max", "9000"]
+        longer += SWEEP[SWEEP.index("--window") + 2 :]
+        cmd = [*CLI, *longer, "--dir", str(d), "--scheduler", address]
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        _wait_for("checkpoints/*.npz", proc, d)
+        scheduler.kill()
+        _, err = proc.communicate(timeout=WAIT_S)
+    finally:
+        scheduler.kill()
+        worker.kill()
+    assert proc.returncode == 2, err
+    assert err.splitlines() == [err.strip()], err
+    assert "scheduler" in err and "was lost" in err and "resume" in err, err
+
+
 def test_dsmc_shear_interrupted_without_checkpoint_says_how_to_resume(capsys, monkeypatch) -> None:
     """Ctrl-C with no checkpoint file: the message says that none was written and how
     to ask for one, never to resume from nothing."""

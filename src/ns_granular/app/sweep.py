@@ -17,8 +17,8 @@ it atomically.  A cluster needs no shared filesystem for the results.  A member 
 checkpoints (the DSMC) writes its checkpoint in ``<directory>/checkpoints`` on the
 worker's filesystem, beside a lock that keeps a second process from computing it at the
 same time (a lock whose process is gone, or whose heartbeat stopped
-``STALE_LOCK_S`` ago, is taken over).  Running the same sweep again skips the
-finished members and resumes the started ones, bit for bit.
+:data:`~ns_granular.app.cluster.STALE_LOCK_S` ago, is taken over).  Running the same
+sweep again skips the finished members and resumes the started ones, bit for bit.
 
 Stopping the client (SIGINT, SIGTERM) stops its members: the client sets a stop event
 that running DSMC members poll, writing their checkpoints, cancels the rest and ends
@@ -36,19 +36,13 @@ model with seeds, ``<key>_mean`` and ``<key>_sem`` over them
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import json
 import logging
 import math
-import os
 import signal
-import socket
-import sys
-import threading
-import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,6 +50,14 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ns_granular.app.cluster import (
+    Executor,
+    SweepError,
+    check_scheduler,
+    is_comm_error,
+    member_lock,
+    stop_poll,
+)
 from ns_granular.app.models import get_model
 from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.io import read_dataset, write_dataset
@@ -75,24 +77,12 @@ __all__ = ["Member", "SweepConfig", "SweepError", "merge", "run_sweep"]
 
 logger = logging.getLogger(__name__)
 
-#: Seconds to wait for a dask scheduler at an address before giving up.
-CONNECT_TIMEOUT_S = 5.0
 #: Observables collected from every model.
 VALUE_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "energy_ratio")
 #: Version of a member file's contents (its identity and error keys).
 MEMBER_FORMAT = 2
 #: Characters of the configuration hash in a member's name.
 HASH_CHARS = 10
-#: Times dask reruns a member whose computation raised (a lost worker's members are
-#: rescheduled by the scheduler itself).
-RETRIES = 1
-#: Seconds between a running member's polls of its client's stop event.
-STOP_POLL_S = 2.0
-#: Seconds the client waits, once stopped, for running members to write checkpoints.
-STOP_GRACE_S = 30.0
-#: Seconds between a member's touches of its lock, and the age of a stale lock.
-LOCK_HEARTBEAT_S = 20.0
-STALE_LOCK_S = 300.0
 #: The fields of a sweep that say what it sweeps (the rest are its models' options).
 SWEEP_FIELDS = frozenset(
     ("model", "alphas", "ratios", "dim", "coefficients", "fidelity", "seeds", "first_seed")
@@ -100,11 +90,6 @@ SWEEP_FIELDS = frozenset(
 #: Options every member sets where its model takes them: one seed per member, and the
 #: raw measurement (the calibrations are built from it).
 MEMBER_FIXED_OPTIONS = {"seeds": 1, "correct": False}
-
-
-class SweepError(RuntimeError):
-    """A sweep that could not finish: its finished members are kept (the message says
-    where and how to resume)."""
 
 
 @dataclass(frozen=True)
@@ -315,7 +300,7 @@ def compute_member(
     checkpoint.parent.mkdir(parents=True, exist_ok=True)
     with member_lock(checkpoint.with_suffix(".lock")):
         try:
-            res = model.run(config, RunControl(checkpoint=checkpoint, stop=_stop_poll(stop_event)))
+            res = model.run(config, RunControl(checkpoint=checkpoint, stop=stop_poll(stop_event)))
         except RunInterrupted:
             if stop_event is None:  # this process's own signal
                 raise
@@ -323,153 +308,6 @@ def compute_member(
             # to report or retry
             return None
     return member_dataset(member, res)
-
-
-def _stop_poll(name: str | None) -> Callable[[], bool] | None:
-    """A function that says, at most every :data:`STOP_POLL_S`, whether the client
-    set its stop event (None outside a dask worker)."""
-    if name is None:
-        return None
-    from distributed import Event
-
-    event = Event(name)
-    last = [time.monotonic()]
-
-    def stop() -> bool:
-        now = time.monotonic()
-        if now - last[0] < STOP_POLL_S:
-            return False
-        last[0] = now
-        try:
-            return bool(event.is_set())
-        except Exception:  # the scheduler is gone: the client cannot collect it
-            return True
-
-    return stop
-
-
-class MemberBusy(RuntimeError):
-    """Another live process computes this member."""
-
-
-@contextlib.contextmanager
-def member_lock(path: Path) -> Iterator[None]:
-    """Hold ``path`` as a lock (host and pid inside, touched every
-    :data:`LOCK_HEARTBEAT_S`), taking over a stale one (module docstring)."""
-    me = f"{socket.gethostname()} {os.getpid()}"
-    for _ in range(2):
-        try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            break
-        except FileExistsError:
-            holder = _stale_holder(path)
-            if holder is None:
-                msg = f"{path.stem} is being computed by {path.read_text().strip()!r}"
-                raise MemberBusy(msg) from None
-            with contextlib.suppress(FileNotFoundError):  # one taker wins the rename
-                os.replace(path, path.with_name(f"{path.name}.stale.{os.getpid()}"))
-                Path(f"{path}.stale.{os.getpid()}").unlink()
-                logger.warning("took over the stale lock of %s (%s)", path.stem, holder)
-    else:
-        msg = f"could not take the lock {path}"
-        raise MemberBusy(msg)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(me + "\n")
-    done = threading.Event()
-
-    def heartbeat() -> None:
-        while not done.wait(LOCK_HEARTBEAT_S):
-            with contextlib.suppress(OSError):
-                os.utime(path)
-
-    beat = threading.Thread(target=heartbeat, daemon=True)
-    beat.start()
-    try:
-        yield
-    finally:
-        done.set()
-        beat.join()
-        with contextlib.suppress(FileNotFoundError):
-            path.unlink()
-
-
-def _stale_holder(path: Path) -> str | None:
-    """The holder of a stale lock (None: the lock is live)."""
-    try:
-        holder = path.read_text().strip()
-        age = time.time() - path.stat().st_mtime
-    except FileNotFoundError:
-        return "gone"
-    host, _, pid = holder.partition(" ")
-    if host == socket.gethostname() and pid.isdigit():
-        try:
-            os.kill(int(pid), 0)
-        except ProcessLookupError:
-            return holder
-        except PermissionError:
-            pass
-    return holder if age > STALE_LOCK_S else None
-
-
-def check_scheduler(scheduler: str) -> str:
-    """``local``, ``serial`` or a scheduler address (``tcp://host:port`` or ``host:port``)."""
-    if scheduler in ("local", "serial"):
-        return scheduler
-    if ":" in scheduler:
-        port = scheduler.rsplit(":", 1)[1]
-        if port.isdigit() and 0 < int(port) < 65536:
-            return scheduler
-        raise ParameterError(
-            f"{{scheduler}} {scheduler!r}: the port {port!r} is not a number from 1 to "
-            f"65535; give an address such as tcp://127.0.0.1:8786",
-            "scheduler",
-        )
-    raise ParameterError(
-        f"{{scheduler}} {scheduler!r} is neither 'local', 'serial' nor a scheduler address "
-        f"such as tcp://127.0.0.1:8786",
-        "scheduler",
-    )
-
-
-def _quiet_shutdown() -> None:
-    """Report only errors from dask's loggers, in the process that runs it, and drop the
-    report of a dask client that finds its event loop already closed when it is
-    collected (a cancelled worker's, at its exit)."""
-    logging.getLogger("distributed").setLevel(logging.ERROR)
-    previous = sys.unraisablehook
-
-    def hook(unraisable: Any) -> None:
-        owner = getattr(unraisable.object, "__qualname__", "")
-        if isinstance(unraisable.exc_value, RuntimeError) and owner == "Client.__del__":
-            return
-        previous(unraisable)
-
-    sys.unraisablehook = hook
-
-
-@contextlib.contextmanager
-def _workers_ignore_sigint() -> Iterator[None]:
-    """Start processes that ignore SIGINT: a terminal's Ctrl-C reaches the whole process
-    group, and the workers are stopped by the client (which keeps the finished members)
-    rather than each printing its own traceback."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # killed workers leave semaphores that multiprocessing's tracker cleans up, with a
-    # warning of its own process about it
-    warnings_env = os.environ.get("PYTHONWARNINGS")
-    os.environ["PYTHONWARNINGS"] = ",".join(
-        filter(None, [warnings_env, "ignore:resource_tracker:UserWarning"])
-    )
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if warnings_env is None:
-            del os.environ["PYTHONWARNINGS"]
-        else:
-            os.environ["PYTHONWARNINGS"] = warnings_env
 
 
 # ------------------------------------------------------------------ the folder
@@ -515,122 +353,6 @@ def _difference(old: dict[str, Any], new: dict[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------ running them
-class _Executor:
-    """Runs members serially or on a dask cluster and yields (member, Dataset) as they
-    finish; reports lost workers; stops its members when stopped."""
-
-    def __init__(self, scheduler: str, workers: int) -> None:
-        self.scheduler = scheduler
-        self.client: Any = None
-        self.cluster: Any = None
-        self.futures: list[Any] = []
-        self.stop_name = f"ns-granular-sweep-stop-{os.getpid()}-{time.time_ns()}"
-        if scheduler == "serial":
-            return
-        from distributed import Client, LocalCluster
-
-        if scheduler == "local":
-            with _workers_ignore_sigint():
-                self.cluster = LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
-                )
-            self.client = Client(self.cluster)
-        else:
-            try:
-                self.client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
-            except (OSError, TimeoutError) as err:
-                msg = (
-                    f"scheduler {scheduler}: no dask scheduler answered within "
-                    f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__}); start one (dask "
-                    f"scheduler) or run on a local cluster or serially"
-                )
-                raise ValueError(msg) from None
-        self.client.subscribe_topic("all", self._event)
-
-    def _event(self, event: tuple[float, dict[str, Any]]) -> None:
-        msg = event[1]
-        if isinstance(msg, dict) and msg.get("action") == "remove-worker":
-            if msg.get("expected"):
-                return
-            running = sorted(str(k) for k in msg.get("processing-tasks", ()))
-            logger.warning(
-                "worker %s lost; %s",
-                msg.get("worker", "?"),
-                f"members retried on the others: {', '.join(running)}"
-                if running
-                else "it ran no member",
-            )
-
-    def map(self, members: list[Member], directory: Path) -> Iterator[tuple[Member, Any]]:
-        """(member, its Dataset or the exception it raised), as they finish."""
-        if self.client is None:
-            for m in members:
-                try:
-                    yield m, compute_member(m, directory)
-                except (MemberBusy, ValueError, RuntimeError) as err:
-                    yield m, err
-            return
-        from distributed import as_completed
-
-        by_key = {m.name: m for m in members}
-        self.futures = [
-            self.client.submit(
-                compute_member,
-                m,
-                directory,
-                self.stop_name,
-                key=m.name,
-                pure=False,
-                retries=RETRIES,
-            )
-            for m in members
-        ]
-        for future in as_completed(self.futures):
-            member = by_key[str(future.key)]
-            if future.status == "error":
-                yield member, future.exception()
-            elif future.status == "finished":
-                result = future.result()
-                if result is not None:  # None: stopped by this client
-                    yield member, result
-            elif self.client.status != "running":
-                return
-
-    def stop(self) -> int:
-        """Stop the running members (they write their checkpoints), cancel the rest;
-        return how many were still running or waiting."""
-        if self.client is None:
-            return 0
-        pending = [f for f in self.futures if not f.done()]
-        with contextlib.suppress(Exception):
-            from distributed import Event, wait
-
-            Event(self.stop_name, client=self.client).set()
-            wait(pending, timeout=STOP_GRACE_S)
-        with contextlib.suppress(Exception):
-            self.client.cancel(pending, force=True)
-        return len(pending)
-
-    def scheduler_lost(self) -> bool:
-        return self.client is not None and self.client.status not in ("running", "connecting")
-
-    def close(self, quiet: bool) -> None:
-        if self.client is None:
-            return
-        with contextlib.suppress(Exception):
-            self.client.unsubscribe_topic("all")
-        if quiet and not logger.isEnabledFor(logging.INFO):
-            # the stopped members' reports are the expected end, not news (shown with -v)
-            with contextlib.suppress(Exception):
-                self.client.run(_quiet_shutdown)
-            _quiet_shutdown()
-        with contextlib.suppress(Exception):
-            self.client.close()
-        if self.cluster is not None:
-            with contextlib.suppress(Exception):
-                self.cluster.close()
-
-
 def run_sweep(
     config: SweepConfig,
     directory: str | Path,
@@ -680,11 +402,11 @@ def run_sweep(
 
 def _run(todo: list[Member], root: Path, scheduler: str, workers: int, bar: Any) -> None:
     """Run ``todo``, writing each finished member; the faults as :func:`run_sweep` says."""
-    executor = _Executor(scheduler, workers)
+    executor = Executor(scheduler, workers)
     failed: list[str] = []
     stopped = False
     try:
-        for member, out in executor.map(todo, root):
+        for member, out in executor.map(compute_member, todo, root, key=_name):
             if isinstance(out, BaseException):
                 failed.append(member.name)
                 logger.error("member %s failed: %s", member.name, _one_line(out))
@@ -695,7 +417,7 @@ def _run(todo: list[Member], root: Path, scheduler: str, workers: int, bar: Any)
             bar.update()
     except BaseException as exc:
         stopped = True
-        lost = executor.scheduler_lost() or _is_comm_error(exc)
+        lost = executor.scheduler_lost() or is_comm_error(exc)
         running = executor.stop()
         done = len(list((root / "members").glob("*.nc")))
         kept = f"{done} finished members are kept in {root / 'members'}"
@@ -725,18 +447,13 @@ def _run(todo: list[Member], root: Path, scheduler: str, workers: int, bar: Any)
         raise SweepError(msg)
 
 
+def _name(member: Member) -> str:
+    return member.name
+
+
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return f"{type(exc).__name__}: {text[0] if text else ''}"
-
-
-def _is_comm_error(exc: BaseException) -> bool:
-    """Whether ``exc`` is dask's loss of the connection to its scheduler."""
-    try:
-        from distributed.comm.core import CommClosedError
-    except ImportError:  # pragma: no cover
-        return False
-    return isinstance(exc, CommClosedError | OSError | TimeoutError)
 
 
 def merge(directory: str | Path, names: Iterable[str] | None = None) -> xr.Dataset:

@@ -11,13 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from ns_granular.app.sweep import (
-    STALE_LOCK_S,
-    MemberBusy,
-    SweepConfig,
-    member_lock,
-    run_sweep,
-)
+from ns_granular.app.cluster import STALE_LOCK_S, MemberBusy, member_lock
+from ns_granular.app.sweep import SweepConfig, run_sweep
 from ns_granular.core.io import atomic_write_bytes, read_dataset
 from ns_granular.core.validate import ParameterError
 

@@ -38,6 +38,7 @@ from ns_granular.app.cli.common import (
     error_text,
     interrupt_message,
 )
+from ns_granular.app.cluster import SweepError
 from ns_granular.core.interrupts import RunInterrupted
 
 __all__ = ["build_parser", "main"]
@@ -163,6 +164,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug:
             raise
         print(f"{name}: error: {error_text(exc, args)}", file=sys.stderr)
+        return EXIT_USAGE
+    except SweepError as exc:  # its message says what is kept and how to resume
+        if debug:
+            raise
+        print(f"{name}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except MemoryError:
         if debug:
