@@ -278,6 +278,43 @@ def test_a_lost_scheduler_is_one_line_that_says_what_is_kept(tmp_path) -> None:
     assert "scheduler" in err and "was lost" in err and "resume" in err, err
 
 
+def test_ctrl_c_of_a_local_sweep_stops_its_members(tmp_path, straight_sweep) -> None:
+    """Ctrl-C of the client mid-member: it exits 130, no process of the sweep is left
+    and nothing is written after it exits; the rerun gives the serial dataset bit for
+    bit."""
+    import psutil
+
+    d, out = tmp_path / "sweep", tmp_path / "m.nc"
+    cmd = [*CLI, *SWEEP, "--dir", str(d), "--scheduler", "local"]
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    _wait_for("checkpoints/*.npz", proc, d)
+    assert proc.poll() is None, "the sweep ended before it could be interrupted"
+    children = psutil.Process(proc.pid).children(recursive=True)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=WAIT_S)
+    assert proc.returncode == 130, err
+    _, alive = psutil.wait_procs(children, timeout=10)
+    assert not alive, alive
+
+    def files() -> dict[str, tuple[int, int]]:
+        return {str(p): (p.stat().st_mtime_ns, p.stat().st_size) for p in d.rglob("*")}
+
+    before = files()
+    time.sleep(3)
+    assert files() == before
+    _run([*SWEEP, "--dir", str(d), "--scheduler", "serial", "--out", str(out)])
+    merged = _merged(out)
+    for k, v in straight_sweep.items():
+        np.testing.assert_array_equal(merged[k], v, err_msg=k)
+
+
 def test_dsmc_shear_interrupted_without_checkpoint_says_how_to_resume(capsys, monkeypatch) -> None:
     """Ctrl-C with no checkpoint file: the message says that none was written and how
     to ask for one, never to resume from nothing."""

@@ -22,6 +22,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from ns_granular.core.names import JOBQUEUE_NAMES
 from ns_granular.core.validate import ParameterError
 
 __all__ = [
@@ -31,12 +32,18 @@ __all__ = [
     "SweepError",
     "check_scheduler",
     "is_comm_error",
+    "jobqueue_cluster",
     "member_lock",
     "stop_poll",
 ]
 
 logger = logging.getLogger(__name__)
 
+#: The dask-jobqueue cluster class of each batch system.
+JOBQUEUE_CLASSES = dict(zip(JOBQUEUE_NAMES, ("PBSCluster", "SLURMCluster"), strict=True))
+#: What every batch job runs unless told otherwise: one-thread worker processes (the
+#: members are single-threaded), one per core.
+JOBQUEUE_DEFAULTS = {"cores": 1, "processes": 1, "memory": "2GB", "walltime": "24:00:00"}
 #: Seconds to wait for a dask scheduler at an address before giving up.
 CONNECT_TIMEOUT_S = 5.0
 #: Times dask reruns an item whose computation raised (a lost worker's items are
@@ -46,8 +53,9 @@ RETRIES = 1
 STOP_POLL_S = 2.0
 #: Seconds the client waits, once stopped, for running items to write checkpoints.
 STOP_GRACE_S = 30.0
-#: Seconds between a holder's touches of its lock, and the age of a stale lock.
+#: Seconds between a holder's touches of its lock.
 LOCK_HEARTBEAT_S = 20.0
+#: Age in seconds of a lock whose holder is taken to be gone.
 STALE_LOCK_S = 300.0
 
 
@@ -137,9 +145,37 @@ def _stale_holder(path: Path) -> str | None:
     return holder if age > STALE_LOCK_S else None
 
 
+def jobqueue_cluster(kind: str, options: dict[str, Any] | None = None) -> Any:
+    """The dask-jobqueue cluster of batch system ``kind`` (``slurm``: ``SLURMCluster``,
+    ``pbs``: ``PBSCluster``), not yet scaled: nothing is submitted until it is.
+
+    ``options`` are the cluster class's own (``queue``, ``account``, ``cores``,
+    ``memory``, ``walltime``, ``job_extra_directives``, ...) over
+    :data:`JOBQUEUE_DEFAULTS`; with ``cores`` and no ``processes``, one one-thread worker
+    process per core.  Raises ParameterError when dask-jobqueue is not installed (the
+    ``hpc`` extra) or an option is not the class's.
+    """
+    try:
+        import dask_jobqueue
+    except ImportError:
+        msg = f"{{scheduler}} {kind!r} needs dask-jobqueue: pip install 'ns-granular[hpc]'"
+        raise ParameterError(msg, "scheduler") from None
+    given = dict(options or {})
+    if "cores" in given and "processes" not in given:
+        given["processes"] = given["cores"]
+    cls = getattr(dask_jobqueue, JOBQUEUE_CLASSES[kind])
+    try:
+        return cls(**{**JOBQUEUE_DEFAULTS, **given})
+    except (TypeError, ValueError) as err:  # an option the class does not take
+        reason = str(err).splitlines()[0].replace("{", "{{").replace("}", "}}")
+        msg = f"{{cluster_options}} {sorted(given)}: {reason}"
+        raise ParameterError(msg, "cluster_options") from None
+
+
 def check_scheduler(scheduler: str) -> str:
-    """``local``, ``serial`` or a scheduler address (``tcp://host:port`` or ``host:port``)."""
-    if scheduler in ("local", "serial"):
+    """``local``, ``serial``, a batch system (``slurm``, ``pbs``: :func:`jobqueue_cluster`)
+    or a scheduler address (``tcp://host:port`` or ``host:port``)."""
+    if scheduler in ("local", "serial", *JOBQUEUE_NAMES):
         return scheduler
     if ":" in scheduler:
         port = scheduler.rsplit(":", 1)[1]
@@ -151,8 +187,8 @@ def check_scheduler(scheduler: str) -> str:
             "scheduler",
         )
     raise ParameterError(
-        f"{{scheduler}} {scheduler!r} is neither 'local', 'serial' nor a scheduler address "
-        f"such as tcp://127.0.0.1:8786",
+        f"{{scheduler}} {scheduler!r} is neither 'local', 'serial', a batch system "
+        f"({', '.join(JOBQUEUE_NAMES)}) nor a scheduler address such as tcp://127.0.0.1:8786",
         "scheduler",
     )
 
@@ -210,9 +246,11 @@ class SchedulerLost(RuntimeError):
 class Executor:
     """Runs a function over items serially or on a dask cluster and yields (item,
     result or the exception it raised) as they finish; reports lost workers; stops the
-    running items when stopped (they poll :func:`stop_poll` of :attr:`stop_name`)."""
+    running items when stopped (they poll :func:`stop_poll` of ``stop_name``)."""
 
-    def __init__(self, scheduler: str, workers: int) -> None:
+    def __init__(
+        self, scheduler: str, workers: int, cluster_options: dict[str, Any] | None = None
+    ) -> None:
         self.scheduler = scheduler
         self.client: Any = None
         self.cluster: Any = None
@@ -235,6 +273,10 @@ class Executor:
                 self.cluster = LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
                 )
+            self.client = Client(self.cluster)
+        elif scheduler in JOBQUEUE_NAMES:
+            self.cluster = jobqueue_cluster(scheduler, cluster_options)
+            self.cluster.scale(jobs=workers)  # ``workers`` batch jobs
             self.client = Client(self.cluster)
         else:
             try:

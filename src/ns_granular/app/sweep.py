@@ -361,11 +361,15 @@ def run_sweep(
     workers: int = 2,
     progress: bool = False,
     beside: bool = False,
+    cluster_options: dict[str, Any] | None = None,
 ) -> xr.Dataset:
     """Run the sweep's unfinished members and return :func:`merge` of all of them.
 
     ``scheduler`` is ``"local"`` (a dask LocalCluster of ``workers`` processes),
-    ``"serial"`` (this process) or the address of a dask scheduler.  ``beside`` lets a
+    ``"serial"`` (this process), ``"slurm"`` or ``"pbs"`` (``workers`` batch jobs of a
+    dask-jobqueue cluster built from ``cluster_options``:
+    :func:`~ns_granular.app.cluster.jobqueue_cluster`) or the address of a dask
+    scheduler.  ``beside`` lets a
     folder that holds members of other settings take this sweep's beside them.
 
     Raises
@@ -396,13 +400,14 @@ def run_sweep(
                 "resuming: %d of %d members done in %s", len(members) - len(todo), len(members),
                 root / "members",
             )  # fmt: skip
-        _run(todo, root, scheduler, workers, tqdm(total=len(todo), disable=not progress))
+        bar = tqdm(total=len(todo), disable=not progress)
+        _run(todo, root, Executor(scheduler, workers, cluster_options), bar)
     return merge(root, [m.name for m in members])
 
 
-def _run(todo: list[Member], root: Path, scheduler: str, workers: int, bar: Any) -> None:
+def _run(todo: list[Member], root: Path, executor: Executor, bar: Any) -> None:
     """Run ``todo``, writing each finished member; the faults as :func:`run_sweep` says."""
-    executor = Executor(scheduler, workers)
+    scheduler = executor.scheduler
     failed: list[str] = []
     stopped = False
     try:

@@ -28,6 +28,8 @@ SAMPLER_NAMES = ("fields", "hcs", "modes", "pairs")
 DSMC_INITIAL_NAMES = ("homogeneous", "theory")
 #: Registered models (:data:`ns_granular.app.models.MODELS`), cheapest first.
 SOLVE_MODEL_NAMES = ("paper", "wnl", "newton", "evolve-1d", "evolve-2d", "kinetic", "dsmc")
+#: Batch systems of a sweep's workers (:func:`ns_granular.app.cluster.jobqueue_cluster`).
+JOBQUEUE_NAMES = ("pbs", "slurm")
 #: What :func:`~ns_granular.app.solve.solve` can be asked for.
 ASK_NAMES = ("final", "transient", "field")
 #: Fidelities of a model in :func:`~ns_granular.app.solve.solve`.

@@ -117,3 +117,34 @@ def test_concurrent_atomic_writes_never_lose_a_file(tmp_path: Path) -> None:
     data = Path(target).read_bytes()
     assert data in (b"a" * 1000, b"b" * 1000)
     assert list(tmp_path.glob(".f.bin.*.tmp")) == []
+
+
+def test_a_batch_cluster_is_built_from_options_without_a_queue() -> None:
+    """``--scheduler slurm``/``pbs`` build dask-jobqueue clusters from the options; the
+    job script carries them (one one-thread worker process per core), and nothing is
+    submitted until the sweep scales it."""
+    from ns_granular.app.cli.sweep import cluster_options
+    from ns_granular.app.cluster import jobqueue_cluster
+
+    options = cluster_options(
+        ["queue=normal", "account=granular", "cores=8", "memory=16GB", "walltime=02:00:00"]
+    )
+    assert options["cores"] == 8
+    slurm = jobqueue_cluster("slurm", options)
+    try:
+        script = slurm.job_script()
+        for line in ("#SBATCH -p normal", "#SBATCH -A granular", "#SBATCH -t 02:00:00"):
+            assert line in script, script
+        assert "--nworkers 8" in script and "--nthreads 1" in script
+        assert len(slurm.workers) == 0  # nothing submitted
+    finally:
+        slurm.close()
+    pbs = jobqueue_cluster("pbs", {"queue": "workq"})
+    try:
+        assert "#PBS -q workq" in pbs.job_script()
+    finally:
+        pbs.close()
+    with pytest.raises(ParameterError, match="cluster_options"):
+        jobqueue_cluster("slurm", {"no_such_option": 1})
+    with pytest.raises(ValueError, match="not KEY=VALUE"):
+        cluster_options(["queue"])

@@ -184,15 +184,18 @@ def dsmc_profiles(dsmc: Any, scene: Any, ns: Any) -> tuple[Any, dict[str, Any]]:
 
 
 def dsmc_column(scene: Any, args: argparse.Namespace, out: Any) -> Any:
-    """The main job's DSMC column: ``solve``'s DSMC model at the fast fidelity."""
+    """The main job's DSMC column: ``solve``'s DSMC model at the fast fidelity, the
+    measurement uncorrected (its standard errors)."""
     from ns_granular.app.solve import solve
     from ns_granular.core.io import write_dataset
 
+    # the run itself, with its standard errors: the column shows the measurement
     inner = solve(
         scene,
         model="dsmc",
         fidelity="fast",
         observables=ERROR_OBSERVABLES,
+        options={"correct": False},
         progress=show_progress(args),
     ).inner
     assert inner is not None  # the DSMC model always keeps its run

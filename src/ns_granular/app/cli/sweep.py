@@ -95,14 +95,42 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--scheduler",
         default="local",
-        help="'local' (a dask LocalCluster), 'serial', or a dask scheduler address",
+        help="'local' (a dask LocalCluster), 'serial', 'slurm' or 'pbs' (batch jobs of "
+        "dask-jobqueue: pip install 'ns-granular[hpc]'), or a dask scheduler address",
     )
-    p.add_argument("--workers", type=int, default=2, help="worker processes of 'local'")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="worker processes of 'local', batch jobs of 'slurm' or 'pbs'",
+    )
+    p.add_argument(
+        "--cluster-option",
+        action="append",
+        default=[],
+        dest="cluster_options",
+        metavar="KEY=VALUE",
+        help="an option of the batch cluster, repeatable: queue=normal, account=granular, "
+        "cores=16 (one worker process per core), memory=32GB, walltime=12:00:00 "
+        "(default: 1 core, 2GB, 24:00:00)",
+    )
     p.add_argument(
         "--out", default=None, help="netCDF file of the merged sweep (default: none, not written)"
     )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=cmd_sweep)
+
+
+def cluster_options(pairs: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs as the batch cluster's options (integers as integers)."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            msg = f"--cluster-option {pair!r} is not KEY=VALUE (e.g. queue=normal)"
+            raise ValueError(msg)
+        out[key.replace("-", "_")] = int(value) if value.isdigit() else value
+    return out
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -137,6 +165,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             workers=args.workers,
             progress=show_progress(args),
             beside=args.beside,
+            cluster_options=cluster_options(args.cluster_options),
         )
     if args.out:
         from ns_granular.core.io import write_dataset
