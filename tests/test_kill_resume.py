@@ -65,6 +65,20 @@ def _wait_for(path_or_glob, proc: subprocess.Popen, root: Path | None = None) ->
         time.sleep(0.05)
 
 
+def _as_from_a_terminal(cmd: list[str]) -> subprocess.Popen:
+    """``cmd`` in a process group of its own, its stderr piped, SIGINT as from a terminal:
+    the test runner's worker may ignore SIGINT, and an ignored signal stays ignored
+    across exec."""
+    return subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
 def _run(args: list[str]) -> dict:
     out = subprocess.run([*CLI, *args], capture_output=True, text=True, check=True)
     return json.loads(out.stdout)
@@ -187,16 +201,7 @@ def test_local_sweep_ctrl_c_ends_with_one_line(tmp_path, how: str) -> None:
     longer = [*SWEEP[: SWEEP.index("--window") + 1], "400", *SWEEP[SWEEP.index("--window") + 2 :]]
     cmd = [*CLI, *longer, "--dir", str(d), "--scheduler", "local"]
     inherited = signal.getsignal(signal.SIGINT)
-    proc = subprocess.Popen(
-        cmd,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        # as from a terminal: the test runner's worker may ignore SIGINT, and an ignored
-        # signal stays ignored across exec
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
+    proc = _as_from_a_terminal(cmd)
     _wait_for("checkpoints/*.npz", proc, d)
     assert proc.poll() is None, "the sweep ended before it could be interrupted"
     if how == "ctrl-c":
@@ -285,15 +290,7 @@ def test_ctrl_c_of_a_local_sweep_stops_its_members(tmp_path, straight_sweep) -> 
     import psutil
 
     d, out = tmp_path / "sweep", tmp_path / "m.nc"
-    cmd = [*CLI, *SWEEP, "--dir", str(d), "--scheduler", "local"]
-    proc = subprocess.Popen(
-        cmd,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
+    proc = _as_from_a_terminal([*CLI, *SWEEP, "--dir", str(d), "--scheduler", "local"])
     _wait_for("checkpoints/*.npz", proc, d)
     assert proc.poll() is None, "the sweep ended before it could be interrupted"
     children = psutil.Process(proc.pid).children(recursive=True)
