@@ -392,3 +392,19 @@ def test_vortex_residence_study(tmp_path: Path, capsys: pytest.CaptureFixture[st
     study.main([*argv, "--dir", str(tmp_path)])  # finished: skipped
     study.main(["summary", "--dir", str(tmp_path)])
     assert json.loads(capsys.readouterr().out)["seeds"] == 1
+
+
+def test_vortex_escape_ns_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Two epsilons a decade apart on the coarse grid: the escape time grows by
+    ln(10)/lambda with a rate a few times the HCS shear mode's (a saddle), and the
+    comparison with the committed DSMC seeds runs."""
+    study = _load("vortex_escape_ns")
+    out = tmp_path / "escape.json"
+    study.main(["compute", "--out", str(out), "--grids", "15", "--epsilons", "1e-2", "1e-3"])
+    data = json.loads(out.read_text())
+    assert 2 < data["rate"] / data["hcs_shear_rate"] < 8
+    s1, s2 = data["grids"]["15"]["escape_s"]
+    assert s2 - s1 == pytest.approx(math.log(10) / data["rate"], rel=1e-9)
+    capsys.readouterr()
+    study.main(["compare", "--data", str(out)])
+    assert json.loads(capsys.readouterr().out)["dsmc_seeds"] == 16
