@@ -103,7 +103,7 @@ def member_lock(path: Path) -> Iterator[None]:
             with contextlib.suppress(FileNotFoundError):  # one taker wins the rename
                 os.replace(path, path.with_name(f"{path.name}.stale.{os.getpid()}"))
                 Path(f"{path}.stale.{os.getpid()}").unlink()
-                logger.warning("took over the stale lock of %s (%s)", path.stem, holder)
+                logger.info("took over the stale lock of %s (%s)", path.stem, holder)
     else:
         msg = f"could not take the lock {path}"
         raise MemberBusy(msg)
