@@ -408,3 +408,20 @@ def test_vortex_escape_ns_study(tmp_path: Path, capsys: pytest.CaptureFixture[st
     capsys.readouterr()
     study.main(["compare", "--data", str(out)])
     assert json.loads(capsys.readouterr().out)["dsmc_seeds"] == 16
+
+
+def test_shear_stability_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """On a coarse grid: the 1D shear state is a steady state of the 2D equations to
+    round-off, with two neutral modes; stable at L/L_c 1.2, unstable by 1.8 through an
+    oscillatory mode along the bands; the boundary lies between."""
+    study = _load("shear_stability_2d")
+    out = tmp_path / "stability.json"
+    argv = ["compute", "--out", str(out), "--alphas", "0.95", "--grids", "11"]
+    study.main([*argv, "--ratios", "1.2", "1.8", "--ratio-tol", "0.2"])
+    (row,) = json.loads(out.read_text())["rows"]
+    low, high = row["scan"]
+    assert low["residual_2d"] < 1e-10 and low["neutral"] == 2
+    assert low["leading_real"] < 0 < high["leading_real"]
+    assert 1.2 < row["boundary"] < 1.8 and row["mode"]["m"] == 1 and row["mode"]["frequency"] > 0
+    study.main(["table", "--data", str(out)])
+    assert "0.95" in capsys.readouterr().out

@@ -13,7 +13,7 @@ import pytest
 
 from ns_granular.app.cluster import STALE_LOCK_S, MemberBusy, member_lock
 from ns_granular.app.sweep import SweepConfig, run_sweep
-from ns_granular.core.io import atomic_write_bytes, read_dataset
+from ns_granular.core.io import atomic_write_bytes, read_dataset, write_dataset
 from ns_granular.core.validate import ParameterError
 
 
@@ -55,7 +55,7 @@ def test_an_old_format_folder_is_refused(tmp_path: Path) -> None:
     ds = read_dataset(path).load()
     del ds.attrs["member_json"]
     path.unlink()
-    ds.to_netcdf(tmp_path / "members" / "paper_a0.9000_R1.2000_s0.nc")
+    write_dataset(ds, tmp_path / "members" / "paper_a0.9000_R1.2000_s0.nc")
     with pytest.raises(ParameterError, match="older member format"):
         run_sweep(SweepConfig("paper", (0.9,), (1.2,)), tmp_path, scheduler="serial")
 
