@@ -48,6 +48,8 @@ FD_STEP = 1e-6
 #: Eigenvalues below this in size are the neutral modes.
 NEUTRAL = 1e-5
 OUT = Path("docs/data/shear_stability_2d.json")
+#: The boundary as ``solve`` reads it (``export``).
+PACKAGE_TABLE = Path("src/ns_granular/data/shear_stability_2d.json")
 #: No figure: ``table`` prints the boundary.
 FIGURE_FILES: tuple[str, ...] = ()
 
@@ -146,6 +148,36 @@ def compute(
     return payload
 
 
+def export(data: Path, out: Path) -> dict[str, Any]:
+    """The finest grid's boundary by alpha, with the grids' difference, for
+    :func:`ns_granular.core.accuracy.stability_ratio`."""
+    rows = json.loads(data.read_text())["rows"]
+    alphas = sorted({r["alpha"] for r in rows})
+    table_rows = []
+    for a in alphas:
+        by_grid = sorted((r for r in rows if r["alpha"] == a), key=lambda r: r["grid"])
+        table_rows.append(
+            {
+                "alpha": a,
+                "boundary": by_grid[-1]["boundary"],
+                "grid_difference": abs(by_grid[-1]["boundary"] - by_grid[0]["boundary"]),
+                "mode": by_grid[-1]["mode"],
+            }
+        )
+    payload = {
+        "description": "L/L_c at which the 1D free shear state of hard disks (granular "
+        "coefficients, square box) becomes unstable in 2D, by alpha; bisection "
+        f"resolution {RATIO_TOL}",
+        "dim": 2,
+        "coefficients": "granular",
+        "ratio_tolerance": RATIO_TOL,
+        "rows": table_rows,
+        **provenance("studies/shear_stability_2d.py export"),
+    }
+    write_json(out, payload)
+    return payload
+
+
 def table(data: Path) -> list[str]:
     rows = json.loads(data.read_text())["rows"]
     lines = ["alpha  points  boundary L/L_c  mode m  frequency (per s)  HCS clustering L/L_c"]
@@ -171,9 +203,14 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--ratio-tol", type=float, default=RATIO_TOL, dest="tol")
     t = sub.add_parser("table", help="the boundary by alpha and grid")
     t.add_argument("--data", type=Path, default=OUT)
+    e = sub.add_parser("export", help="the finest grid's boundary, for solve's refusals")
+    e.add_argument("--data", type=Path, default=OUT)
+    e.add_argument("--out", type=Path, default=PACKAGE_TABLE)
     args = p.parse_args(argv)
     if args.cmd == "compute":
         compute(args.out, tuple(args.alphas), tuple(args.grids), tuple(args.ratios), args.tol)
+    elif args.cmd == "export":
+        export(args.data, args.out)
     else:
         print("\n".join(table(args.data)))
 

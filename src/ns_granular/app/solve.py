@@ -41,8 +41,10 @@ observable's units):
   :math:`e|x|/(1 - e)` (:func:`ns_granular.core.accuracy.bound_from_relative`).
 
 Each model says why it refuses a request (:meth:`~ns_granular.core.model.Model.refusal`):
-the 1D models refuse above the clustering threshold, and wherever
-:math:`\kappa^* \le \mu^*` (the HCS clusters at every length).  ``options`` sets an
+the 1D models refuse where the 1D shear state is unstable in 2D (where that boundary
+was computed: :func:`~ns_granular.core.accuracy.stability_ratio`), above the HCS's
+clustering threshold, and wherever :math:`\kappa^* \le \mu^*` (the HCS clusters at
+every length).  ``options`` sets an
 explicitly named model's configuration over its fidelity preset.  A model that fails
 (a negative status) or stops early is passed over with its reason; an interrupt is not
 a failure: it stops ``solve``.

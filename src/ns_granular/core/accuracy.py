@@ -36,6 +36,7 @@ __all__ = [
     "kinetic_model_error",
     "ns_model_error",
     "presets",
+    "stability_ratio",
     "theory_model_error",
 ]
 
@@ -151,3 +152,32 @@ def measured_bound(scene: Scene, relative: float, value: float) -> float:
     if scene.coefficients != MEASURED_COEFFICIENTS:
         return math.nan
     return bound_from_relative(relative, value)
+
+
+@cache
+def _stability_table() -> dict[str, Any]:
+    path = resources.files("ns_granular") / "data" / "shear_stability_2d.json"
+    return dict(json.loads(path.read_text()))
+
+
+def stability_ratio(scene: Scene) -> float | None:
+    """L/L_c above which the 1D shear state is unstable in 2D (``data/shear_stability_2d.json``,
+    ``studies/shear_stability_2d.py``), or None where it was not computed (another
+    dimension or coefficient set, alpha outside the table).
+
+    Between two tabulated alphas the smaller boundary, less the bisection's resolution
+    and the grids' difference: a box is called stable only where both neighbours are.
+    """
+    table = _stability_table()
+    if scene.dim != table["dim"] or scene.coefficients != table["coefficients"]:
+        return None
+    rows = sorted(table["rows"], key=lambda r: r["alpha"])
+    alphas = [r["alpha"] for r in rows]
+    if not (alphas[0] - 1e-12 <= scene.alpha <= alphas[-1] + 1e-12):
+        return None
+    near = [r for r in rows if abs(r["alpha"] - scene.alpha) <= 1e-12]
+    if not near:
+        i = int(np.searchsorted(alphas, scene.alpha))
+        near = rows[i - 1 : i + 1]
+    margin = table["ratio_tolerance"]
+    return min(float(r["boundary"]) - margin - float(r["grid_difference"]) for r in near)

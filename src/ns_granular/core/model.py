@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
+from ns_granular.core.accuracy import stability_ratio
 from ns_granular.core.names import (
     ASK_NAMES,
     ERROR_KEYS,
@@ -170,7 +171,10 @@ class Model(ABC):
         """Why the model cannot answer ``request`` about ``scene`` at all (None: it can).
 
         The default refuses an ask or an observable it does not have, and a 1D model a
-        box past the HCS's clustering threshold or a gas that clusters at every length.
+        gas that clusters at every length, a box past the 2D stability boundary of the
+        shear state where it was computed
+        (:func:`~ns_granular.core.accuracy.stability_ratio`), and one past the HCS's
+        clustering threshold.
         """
         if request.ask not in self.asks:
             return f"cannot answer '{request.ask}' (it answers {', '.join(self.asks)})"
@@ -187,6 +191,13 @@ class Model(ABC):
                 f"clustering length), so the 1D shear ansatz fails"
             )
         R, clustering = scene.ratio(), scene.clustering_ratio
+        stable = stability_ratio(scene)
+        if stable is not None and R > stable:
+            return (
+                f"L/L_c = {R:.4g} exceeds {stable:.4g}, where the 1D shear state becomes "
+                f"unstable in 2D (an oscillatory mode along the bands): the gas does not "
+                f"stay in it"
+            )
         if clustering is not None and R > clustering:
             return (
                 f"L/L_c = {R:.4g} exceeds the longitudinal threshold "

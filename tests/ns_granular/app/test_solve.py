@@ -226,3 +226,24 @@ def test_the_theories_honour_the_scene_coefficients(name: str) -> None:
     assert bgk.values["A_n"] == pytest.approx(fn(0.8, 2, L_over_Lc=1.2, model="bgk").A, rel=1e-12)
     assert bgk.values["A_n"] > 1.3 * granular.values["A_n"]
     assert math.isnan(bgk.model_error("A_n")) and math.isfinite(granular.model_error("A_n"))
+
+
+def test_the_1d_models_refuse_past_the_2d_stability_boundary() -> None:
+    """At alpha 0.95 the 1D shear state is unstable in 2D from L/L_c 1.568: the 1D
+    models refuse at 1.6 (they answered up to the HCS threshold 1.91), the 2D models
+    may still be asked; below the boundary, and outside the computed alphas, the 1D
+    models answer as before."""
+    from ns_granular.app.models import get_model
+    from ns_granular.core.accuracy import stability_ratio
+    from ns_granular.core.model import Request
+
+    past = Scene(0.95, 2, L_over_Lc=1.6)
+    assert 1.56 < stability_ratio(past) < 1.568
+    with pytest.raises(SolveRefused, match=r"unstable in 2D \(an oscillatory mode"):
+        solve(past, model="newton")
+    assert get_model("evolve-2d").refusal(past, Request()) is None
+    assert solve(Scene(0.95, 2, L_over_Lc=1.5), model="newton").success
+    # between tabulated alphas the smaller neighbour's boundary
+    assert stability_ratio(Scene(0.96, 2, L_over_Lc=1.5)) < 1.54
+    assert stability_ratio(Scene(0.8, 2, L_over_Lc=1.5)) is None
+    assert stability_ratio(Scene(0.95, 3, L_over_Lc=1.5)) is None
