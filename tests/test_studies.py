@@ -425,3 +425,19 @@ def test_shear_stability_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert 1.2 < row["boundary"] < 1.8 and row["mode"]["m"] == 1 and row["mode"]["frequency"] > 0
     study.main(["table", "--data", str(out)])
     assert "0.95" in capsys.readouterr().out
+
+
+def test_vortex_state_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """On a coarse grid Newton converges quadratically to the symmetric two-vortex
+    state, a saddle with one unstable mode, antisymmetric under the exchange, whose rate
+    is the escape rate of the vortex (0.064 per s on the fine grids)."""
+    study = _load("vortex_state_2d")
+    out = tmp_path / "vortex.json"
+    study.main(["compute", "--out", str(out), "--grids", "11"])
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["residual_history"][-1] < 1e-11 and len(row["residual_history"]) <= 5
+    assert row["unstable"] == 1 and row["leading_exchange_eigenvalue"] == pytest.approx(
+        -1, abs=1e-6
+    )
+    assert row["a_x"] == pytest.approx(row["a_y"], rel=1e-9)
+    assert 0.05 < row["leading_eigenvalue"] < 0.08
