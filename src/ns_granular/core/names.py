@@ -8,6 +8,8 @@ from __future__ import annotations
 SCHEME_NAMES = ("fd2", "spectral")
 #: Time integrators (``ns_granular.navier_stokes.evolve.SOLVERS``).
 SOLVER_NAMES = ("euler", "euler-adaptive", "implicit", "rk4", "rk45-adaptive", "scipy-bdf")
+#: Steady states of the 2D equations (:func:`ns_granular.navier_stokes.steady_2d.solve_steady_2d`).
+STATE_2D_NAMES = ("shear", "vortex")
 #: Geometries of the PDE (:data:`ns_granular.navier_stokes.pde.GEOMETRIES`).
 GEOMETRY_NAMES = ("1d", "2d")
 #: Transport-coefficient sets (:data:`ns_granular.core.transport.COEFFICIENT_MODELS`).

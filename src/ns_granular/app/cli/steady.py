@@ -12,6 +12,7 @@ from ns_granular.app.cli.common import (
     emit,
     scene_from_args,
 )
+from ns_granular.core.names import GEOMETRY_NAMES, STATE_2D_NAMES
 
 
 def add_parser(sub: Any) -> None:
@@ -23,12 +24,27 @@ def add_parser(sub: Any) -> None:
     )
     add_numerics(p, "spectral")
     add_rheology(p)
+    p.add_argument(
+        "--geometry",
+        choices=GEOMETRY_NAMES,
+        default="1d",
+        help="1d: the shear state's profiles; 2d: the square box of disks, with the "
+        "spectrum (spectral only, 15 points by default)",
+    )
+    p.add_argument(
+        "--state",
+        choices=STATE_2D_NAMES,
+        default="shear",
+        help="2d: the shear state or the two-vortex state (symmetric under exchanging x and y)",
+    )
     p.add_argument("--out", default=None, help="netCDF output file (default: none, not written)")
     p.set_defaults(handler=cmd_steady)
 
 
 def cmd_steady(args: argparse.Namespace) -> int:
     """``ns-granular steady``: Newton solve of the free shear state (1D model)."""
+    if args.geometry == "2d":
+        return _steady_2d(args)
     from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
     cfg = SteadyConfig(
@@ -40,3 +56,21 @@ def cmd_steady(args: argparse.Namespace) -> int:
         title="Steady free shear state (Newton)",
         model="newton",
     )
+
+
+def _steady_2d(args: argparse.Namespace) -> int:
+    """``steady --geometry 2d``: Newton on the 2D discretisation, with its spectrum."""
+    from ns_granular.core.validate import ParameterError
+    from ns_granular.navier_stokes.steady_2d import Steady2DConfig, solve_steady_2d
+
+    if args.rheology != "newtonian" or args.scheme != "spectral":
+        msg = (
+            "{geometry} 2d solves Navier-Stokes on the spectral grid: leave {rheology} and {scheme}"
+        )
+        raise ParameterError(msg, "geometry", "rheology", "scheme")
+    cfg = Steady2DConfig(
+        scene_from_args(args),
+        state=args.state,
+        grid=15 if args.grid is None else args.grid,
+    )
+    return emit(solve_steady_2d(cfg), args, title=f"Steady 2D {args.state} state (Newton)")

@@ -1,0 +1,300 @@
+r"""Steady states of the 2D equations in the square box, by Newton, with their spectra.
+
+The unknowns are the four fields on the 2D spectral grid of ``evolve --geometry 2d``
+(the :math:`\theta`-rescaled equations, lengths in the scaled unit ``l``, time in ``s``),
+and the equations their 2D rate, which vanishes at a steady state.  Newton's Jacobian
+is formed whole, by centred differences; the translations and the conserved total make
+it singular, so each step is the least-squares one (``scipy.linalg.lstsq``), which does
+not move along the neutral directions.  Two states are found:
+
+* ``shear``: the 1D free shear state (:func:`~ns_granular.navier_stokes.newton.solve_steady`
+  on the same number of points), constant along the bands, a steady state of the 2D
+  discretisation to round-off;
+* ``vortex``: the two-vortex state, steady in the subspace symmetric under the exchange
+  of x and y (with :math:`u_x` and :math:`u_y`), reached by integrating the symmetric
+  flow :math:`\mathbf u = a(\sin k_m y, \sin k_m x)` for ``approach_s`` and polishing
+  with Newton.
+
+The spectrum of the Jacobian at the state gives ``leading_eigenvalue``: the largest real
+part among the modes that are not neutral (:data:`NEUTRAL`), with its eigenvector's
+symmetry (the mode number along the bands of the shear state, the exchange's eigenvalue
+at the vortex state).  Each value's error is the larger of its differences from the
+same state on 2 and 4 points fewer, times the spectral safety factor of the 1D bound
+(:func:`~ns_granular.navier_stokes.shear_state.error_from_pair`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import xarray as xr
+from numpy.typing import NDArray
+
+from ns_granular.core.io import metadata
+from ns_granular.core.names import STATE_2D_NAMES
+from ns_granular.core.observables import shear_observables
+from ns_granular.core.results import RunResult
+from ns_granular.core.scene import GivenState, Scene
+from ns_granular.core.status import STATUS_SUCCESS
+from ns_granular.core.validate import ParameterError, check_integer, check_positive
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve, make_model
+from ns_granular.navier_stokes.initial import fields_from_array
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
+from ns_granular.navier_stokes.pde import make_grid
+from ns_granular.navier_stokes.shear_state import coarse_grids, error_from_pair
+
+__all__ = ["NEUTRAL", "Steady2DConfig", "Steady2DResult", "solve_steady_2d"]
+
+Array = NDArray[Any]
+
+#: Centred-difference step of the Jacobian.
+FD_STEP = 1e-6
+#: Least-squares cut-off of Newton's steps (relative singular value).
+LSTSQ_COND = 1e-10
+#: Eigenvalues below this in size (per unit s) are the neutral modes.
+NEUTRAL = 1e-4
+#: The 2D rate at which the vortex state's symmetric approach hands over to Newton.
+APPROACH_TOL = 1e-5
+#: The values with an error estimate.
+ERROR_VALUES = ("A_n", "omega_tilde", "cooling_ratio", "energy_x", "energy_y")
+
+
+@dataclass(frozen=True)
+class Steady2DConfig:
+    """A steady 2D state of a square box of hard disks.
+
+    Attributes
+    ----------
+    scene
+        Gas and box (d = 2, L/L_c > 1); its initial condition is not used.
+    state
+        ``shear`` or ``vortex`` (module docstring).
+    grid
+        Points per side (odd, spectral).
+    tol
+        Max-norm of the 2D rate at convergence.
+    max_iter
+        Newton iteration budget.
+    approach_s
+        Scaled time of the symmetric integration that starts the vortex state's Newton.
+    error_estimate
+        Also solve on the coarser grids and report the discretisation error.
+    spectrum
+        Also compute the spectrum (``leading_eigenvalue``; NaN without it).
+    """
+
+    scene: Scene
+    _: dataclasses.KW_ONLY
+    state: str = "shear"
+    grid: int = 15
+    tol: float = 1e-11
+    max_iter: int = 12
+    approach_s: float = 200.0
+    error_estimate: bool = True
+    spectrum: bool = True
+
+    def __post_init__(self) -> None:
+        if self.scene.dim != 2:
+            msg = f"the 2D states are of hard disks: {{dim}} must be 2, got {self.scene.dim}"
+            raise ParameterError(msg, "dim")
+        if self.state not in STATE_2D_NAMES:
+            msg = f"{{state}} {self.state!r} is not one of {STATE_2D_NAMES}"
+            raise ParameterError(msg, "state")
+        self.scene.require_shear_box()
+        check_integer(self.grid, "grid", minimum=9)
+        if self.grid % 2 == 0:
+            raise ParameterError(f"{{grid}} = {self.grid} must be odd (spectral)", "grid")
+        check_positive(self.tol, "tol")
+        check_integer(self.max_iter, "max_iter", minimum=1)
+        check_positive(self.approach_s, "approach_s")
+
+
+@dataclass(kw_only=True)
+class Steady2DResult(RunResult):
+    """A steady 2D state (the common :class:`~ns_granular.core.results.RunResult`): its
+    ``values`` hold the observables, ``energy_x`` and ``energy_y`` (the mean kinetic
+    energies :math:`\\langle n u_x^2\\rangle/2` and :math:`\\langle n u_y^2\\rangle/2`),
+    ``leading_eigenvalue`` and ``leading_symmetry``.
+
+    Attributes
+    ----------
+    fields
+        (4, N, N) array of n, u_x, u_y, T; ``None`` for a failed solve.
+    eigenvalues
+        The whole spectrum (per unit s); empty for a failed solve.
+    """
+
+    fields: Array | None
+    eigenvalues: Array
+
+
+def _exchange(v: Array) -> Array:
+    """The exchange of x and y (with u_x and u_y) of fields (4, N, N)."""
+    n, ux, uy, T = v
+    return np.stack([n.T, uy.T, ux.T, T.T])
+
+
+class _Problem:
+    """The 2D rate of a scene on a grid, as a function of the flattened fields."""
+
+    def __init__(self, scene: Scene, grid: int) -> None:
+        self.scene, self.grid = scene, grid
+        self.config = EvolveConfig(scene, geometry="2d", grid=grid)
+        self.eq = make_model(self.config)
+        self.mesh = make_grid(scene.l_M, self.config.points, self.eq.grid_dim)
+        self.shape = (4, grid, grid)
+        self.rate, self.beta = self.eq.make_rate_functions(
+            fields_from_array(self.mesh, np.ones(self.shape))
+        )
+
+    def f(self, v: Array) -> Array:
+        return np.asarray(self.rate(v.reshape(self.shape), 0.0)).reshape(-1)
+
+    def jacobian(self, v: Array) -> Array:
+        jac = np.empty((v.size, v.size))
+        for j in range(v.size):
+            step = np.zeros_like(v)
+            step[j] = FD_STEP
+            jac[:, j] = (self.f(v + step) - self.f(v - step)) / (2 * FD_STEP)
+        return jac
+
+    def start(self, state: str, approach_s: float) -> Array | str:
+        """The state Newton starts from, or why there is none."""
+        if state == "shear":
+            one_d = solve_steady(SteadyConfig(self.scene, grid=self.grid, error_estimate=False))
+            if one_d.fields is None:
+                return f"no 1D shear state: {one_d.message}"
+            return np.repeat(one_d.fields[:, :, None], self.grid, axis=2).reshape(-1)
+        x, y = self.mesh.cell_coords[..., 0], self.mesh.cell_coords[..., 1]
+        k, a = self.scene.k_m, self.scene.theory("paper").omega_tilde
+        ones = np.ones_like(x)
+        flow = np.stack([ones, a * np.sin(k * y), a * np.sin(k * x), ones])
+        run = EvolveConfig(
+            self.scene.with_initial(GivenState(state=fields_from_array(self.mesh, flow))),
+            geometry="2d",
+            grid=self.grid,
+            s_max=approach_s,
+            # near enough for Newton: it stops there, or at approach_s (with a warning)
+            steady_tol=APPROACH_TOL,
+        )
+        return np.asarray(evolve(run).state.data).reshape(-1)
+
+    def newton(self, v: Array, tol: float, max_iter: int) -> tuple[Array, list[float]]:
+        history = [float(np.max(np.abs(self.f(v))))]
+        while history[-1] > tol and len(history) <= max_iter:
+            v = v + scipy.linalg.lstsq(self.jacobian(v), -self.f(v), cond=LSTSQ_COND)[0]
+            history.append(float(np.max(np.abs(self.f(v)))))
+        return v, history
+
+    def values(self, v: Array) -> dict[str, float]:
+        fields = v.reshape(self.shape)
+        beta = float(self.beta(fields))
+        n, ux, uy, T = fields
+        zeta_star = self.eq.coefficients.zeta_star
+        obs = shear_observables(n, ux, uy, T, self.scene.l_M, 2, beta=beta, zeta_star=zeta_star)
+        return {
+            "A_n": obs.A_n,
+            "A_T": obs.A_T,
+            "omega_tilde": obs.omega_tilde,
+            "cooling_ratio": obs.cooling_ratio,
+            "energy_x": float(np.mean(n * ux**2) / 2),
+            "energy_y": float(np.mean(n * uy**2) / 2),
+        }
+
+
+def _spectrum(problem: _Problem, v: Array, state: str) -> tuple[Array, float, str]:
+    """The spectrum, the leading non-neutral real part and its mode's symmetry."""
+    values, vectors = np.linalg.eig(problem.jacobian(v))
+    neutral = np.abs(values) < NEUTRAL
+    lead = int(np.argmax(np.where(neutral, -np.inf, values.real)))
+    mode = vectors[:, lead].reshape(problem.shape)
+    if state == "vortex":
+        real = mode.real
+        exchange = float(np.sum(real * _exchange(real)) / np.sum(real * real))
+        symmetry = "antisymmetric under the exchange" if exchange < 0 else "symmetric"
+    else:  # the shear state is uniform along the bands: one Fourier mode along y
+        power = (np.abs(np.fft.fft(mode, axis=2)) ** 2).sum(axis=(0, 1))
+        m = int(np.argmax(power))
+        symmetry = f"m = {min(m, problem.grid - m)} along the bands"
+    freq = abs(values[lead].imag)
+    if freq > NEUTRAL:
+        symmetry += f", oscillatory ({freq:.4g} per s)"
+    return values, float(values[lead].real), symmetry
+
+
+def solve_steady_2d(config: Steady2DConfig) -> Steady2DResult:
+    """The steady 2D state of ``config`` with its spectrum and error estimates.
+
+    A solve that does not converge, or a 1D state that does not exist, returns a
+    result with status :data:`~ns_granular.core.status.STATUS_FAILED`.
+    """
+    t0 = time.perf_counter()
+    problem = _Problem(config.scene, config.grid)
+    start = problem.start(config.state, config.approach_s)
+    if isinstance(start, str):
+        return Steady2DResult.failed(
+            config, start, time.perf_counter() - t0, fields=None, eigenvalues=np.empty(0)
+        )
+    v, history = problem.newton(start, config.tol, config.max_iter)
+    if history[-1] > config.tol:
+        msg = f"Newton did not converge in {config.max_iter} iterations: residuals {history}"
+        return Steady2DResult.failed(
+            config, msg, time.perf_counter() - t0, fields=None, eigenvalues=np.empty(0)
+        )
+    values: dict[str, Any] = problem.values(v)
+    eigenvalues, leading, symmetry = np.empty(0), math.nan, "not computed"
+    if config.spectrum:
+        eigenvalues, leading, symmetry = _spectrum(problem, v, config.state)
+    errors = {k: math.nan for k in ERROR_VALUES}
+    if config.error_estimate:
+        errors = _errors(config, values)
+    values.update(leading_eigenvalue=leading, leading_symmetry=symmetry, state=config.state)
+    wall = time.perf_counter() - t0
+    ds = xr.Dataset(
+        {"fields": (("field", "x", "y"), v.reshape(problem.shape))},
+        coords={"field": list(problem.eq.field_names)},
+        attrs=metadata(config, wall_s=wall, **{k: v for k, v in values.items()}),
+    )
+    return Steady2DResult(
+        scene=config.scene,
+        config=config,
+        status=STATUS_SUCCESS,
+        message=f"converged in {len(history) - 1} Newton iterations (residual {history[-1]:.1e})",
+        values=values,
+        errors=errors,
+        wall_s=wall,
+        cost={"iterations": len(history) - 1, "unknowns": v.size},
+        dataset=ds,
+        extra={
+            "residual": history[-1],
+            "neutral_modes": int(np.sum(np.abs(eigenvalues) < NEUTRAL)),
+        },
+        fields=v.reshape(problem.shape),
+        eigenvalues=eigenvalues,
+    )
+
+
+def _errors(config: Steady2DConfig, values: dict[str, float]) -> dict[str, float]:
+    """The larger of the differences from the same state on the coarser grids, times
+    the spectral safety factor (NaN where a coarse solve fails)."""
+    out = dict.fromkeys(ERROR_VALUES, 0.0)
+    for points in coarse_grids("spectral", config.grid):
+        coarse = dataclasses.replace(config, grid=points, error_estimate=False)
+        problem = _Problem(coarse.scene, points)
+        start = problem.start(coarse.state, coarse.approach_s)
+        if isinstance(start, str):
+            return dict.fromkeys(ERROR_VALUES, math.nan)
+        v, history = problem.newton(start, coarse.tol, coarse.max_iter)
+        if history[-1] > coarse.tol:
+            return dict.fromkeys(ERROR_VALUES, math.nan)
+        on_coarse = problem.values(v)
+        for k in ERROR_VALUES:
+            pair = error_from_pair("spectral", values[k], on_coarse[k], config.grid / points)
+            out[k] = max(out[k], pair)
+    return out

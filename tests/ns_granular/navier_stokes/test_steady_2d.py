@@ -1,0 +1,77 @@
+"""Steady 2D states by Newton: the 1D shear state embedded in 2D, the two-vortex saddle,
+their spectra and their error claims."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ns_granular.app.cli import main
+from ns_granular.core.scene import Scene
+from ns_granular.core.validate import ParameterError
+from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
+from ns_granular.navier_stokes.steady_2d import Steady2DConfig, solve_steady_2d
+
+FIG1 = Scene(0.95, 2, L_over_Lc=1.205)
+#: The 1D state embedded in 2D against the 1D solve on the same points: the two
+#: discretisations agree to round-off of the 2D rate (1e-14) over the Jacobian's
+#: conditioning.
+EMBEDDED_MATCH = 1e-10
+
+
+def test_the_shear_state_in_2d_is_the_1d_state_and_stable_at_the_fig1_box() -> None:
+    res = solve_steady_2d(Steady2DConfig(FIG1, grid=11, error_estimate=False))
+    one_d = solve_steady(SteadyConfig(FIG1, grid=11, error_estimate=False))
+    assert res.success and res.extra["residual"] < 1e-11
+    for k in ("A_n", "omega_tilde", "cooling_ratio"):
+        assert res.values[k] == pytest.approx(one_d.values[k], abs=EMBEDDED_MATCH), k
+    assert res.values["energy_x"] < 1e-20 < res.values["energy_y"]
+    assert res.values["leading_eigenvalue"] < 0 and res.extra["neutral_modes"] == 2
+
+
+@pytest.mark.claims
+def test_the_2d_shear_state_claims_bound_a_finer_grid() -> None:
+    """The claimed errors on 11 points bound the distance from the 17-point values."""
+    coarse = solve_steady_2d(Steady2DConfig(FIG1, grid=11, spectrum=False))
+    fine = solve_steady_2d(Steady2DConfig(FIG1, grid=17, error_estimate=False, spectrum=False))
+    for k in ("A_n", "omega_tilde", "cooling_ratio", "energy_y"):
+        assert abs(coarse.values[k] - fine.values[k]) <= coarse.errors[k], k
+
+
+def test_the_vortex_state_is_a_saddle_with_one_antisymmetric_unstable_mode() -> None:
+    """The two-vortex state: both shear modes alike, one unstable mode, antisymmetric
+    under the exchange, at the rate the escape times measure (0.064 per s)."""
+    res = solve_steady_2d(Steady2DConfig(FIG1, state="vortex", grid=11, error_estimate=False))
+    assert res.success and res.extra["residual"] < 1e-11
+    assert res.values["energy_x"] == pytest.approx(res.values["energy_y"], rel=1e-10)
+    assert 0.05 < res.values["leading_eigenvalue"] < 0.08
+    assert res.values["leading_symmetry"] == "antisymmetric under the exchange"
+    assert res.extra["neutral_modes"] == 3
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"scene": Scene(0.95, 3, L_over_Lc=1.2)}, "must be 2"),
+        ({"state": "spiral"}, "is not one of"),
+        ({"grid": 12}, "must be odd"),
+        ({"scene": Scene(0.95, 2, L_over_Lc=0.9)}, "only the HCS exists"),
+    ],
+)
+def test_bad_2d_configurations_are_refused(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        Steady2DConfig(**{"scene": FIG1, **kwargs})
+
+
+def test_cli_steady_2d(capsys) -> None:
+    argv = ["steady", "--geometry", "2d", "--L-over-Lc", "1.205", "--grid", "11", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("A_n", "omega_tilde", "cooling_ratio", "energy_x", "energy_y"):
+        assert key in out and f"{key}_numerical_error" in out
+    assert out["leading_eigenvalue"] < 0 and out["leading_symmetry"].startswith("m = ")
+    assert main([*argv[:-1], "--rheology", "maxwell"]) == 2
+    assert "leave --rheology" in capsys.readouterr().err
+    with pytest.raises(ParameterError):
+        Steady2DConfig(FIG1, state="magic")
