@@ -4,12 +4,12 @@ question, Sec. V): the spectrum of the 2D equations about the 1D shear state.
 The 1D shear state (Newton, spectral, N points) embedded in the square 2D box, constant
 along the bands, is a steady state of the 2D spectral discretisation of
 ``evolve --geometry 2d`` (its 2D rate vanishes to round-off).  The Jacobian of that
-rate (centred differences, step ``FD_STEP``) gives the whole spectrum in s units.  The
-state does not vary along y, so every eigenvector is a single Fourier mode
-:math:`e^{i m k_m y}` along the bands: ``m`` is reported with each eigenvalue.  The
-neutral modes (translation along x, and the mode of the conserved total) have
-eigenvalues of size below ``NEUTRAL``; the leading eigenvalue is the largest real part
-among the others.  ``compute`` scans L/L_c at alpha 0.9, 0.95 and 0.97 and finds where
+rate gives the whole spectrum in s units
+(:func:`ns_granular.navier_stokes.steady_2d.solve_steady_2d`).  The state does not vary
+along y, so every eigenvector is a single Fourier mode :math:`e^{i m k_m y}` along the
+bands: ``m`` is reported with the leading eigenvalue, the largest real part among the
+modes that are not neutral (translation along x, the conserved total).  ``compute``
+scans L/L_c at alpha 0.9, 0.95 and 0.97 and finds where
 the leading real part crosses zero (bisection to ``RATIO_TOL``) on two grids, whose
 difference is the grid's error, beside the HCS's clustering threshold.
 
@@ -30,23 +30,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ns_granular.core.io import provenance, write_json
 from ns_granular.core.scene import Scene
-from ns_granular.navier_stokes.evolve import EvolveConfig, make_model
-from ns_granular.navier_stokes.initial import fields_from_array
-from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
-from ns_granular.navier_stokes.pde import make_grid
+from ns_granular.navier_stokes.steady_2d import Steady2DConfig, solve_steady_2d
 
 ALPHAS = (0.9, 0.95, 0.97)
 GRIDS = (15, 21)
 #: The scan's box sizes, and the bisection's tolerance on the crossing.
 RATIOS = (1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8)
 RATIO_TOL = 2e-3
-FD_STEP = 1e-6
-#: Eigenvalues below this in size are the neutral modes.
-NEUTRAL = 1e-5
 OUT = Path("docs/data/shear_stability_2d.json")
 #: The boundary as ``solve`` reads it (``export``).
 PACKAGE_TABLE = Path("src/ns_granular/data/shear_stability_2d.json")
@@ -56,40 +48,19 @@ FIGURE_FILES: tuple[str, ...] = ()
 
 def spectrum(alpha: float, ratio: float, grid: int) -> dict[str, Any]:
     """The leading non-neutral eigenvalue of the 2D equations about the 1D shear state,
-    its mode number along the bands, the neutral count and the 2D residual."""
+    its mode number along the bands, the neutral count and the 2D residual
+    (:func:`ns_granular.navier_stokes.steady_2d.solve_steady_2d`)."""
     scene = Scene(alpha, 2, L_over_Lc=ratio)
-    steady = solve_steady(SteadyConfig(scene, grid=grid, error_estimate=False))
-    if not steady.success or steady.fields is None:
-        return {"ratio": ratio, "message": steady.message}
-    config = EvolveConfig(scene, geometry="2d", grid=grid)
-    eq = make_model(config)
-    g = make_grid(scene.l_M, config.points, eq.grid_dim)
-    state = fields_from_array(g, np.repeat(steady.fields[:, :, None], grid, axis=2))
-    rate, _ = eq.make_rate_functions(state)
-    z = state.data.reshape(-1).copy()
-    shape = state.data.shape
-
-    def f(v: np.ndarray) -> np.ndarray:
-        return np.asarray(rate(v.reshape(shape), 0.0)).reshape(-1)
-
-    jac = np.empty((z.size, z.size))
-    for j in range(z.size):
-        step = np.zeros_like(z)
-        step[j] = FD_STEP
-        jac[:, j] = (f(z + step) - f(z - step)) / (2 * FD_STEP)
-    values, vectors = np.linalg.eig(jac)
-    power = (np.abs(np.fft.fft(vectors.reshape(4, grid, grid, -1), axis=2)) ** 2).sum(axis=(0, 1))
-    peak = np.argmax(power, axis=0)
-    modes = np.minimum(peak, grid - peak)
-    neutral = np.abs(values) < NEUTRAL
-    lead = int(np.argmax(np.where(neutral, -np.inf, values.real)))
+    res = solve_steady_2d(Steady2DConfig(scene, state="shear", grid=grid, error_estimate=False))
+    if not res.success:
+        return {"ratio": ratio, "message": res.message}
     return {
         "ratio": ratio,
-        "leading_real": float(values[lead].real),
-        "leading_imag": float(abs(values[lead].imag)),
-        "leading_m": int(modes[lead]),
-        "neutral": int(neutral.sum()),
-        "residual_2d": float(np.max(np.abs(f(z)))),
+        "leading_real": res.values["leading_eigenvalue"],
+        "leading_imag": res.extra["leading_frequency"],
+        "leading_m": res.extra["leading_m"],
+        "neutral": res.extra["neutral_modes"],
+        "residual_2d": res.extra["residual"],
     }
 
 

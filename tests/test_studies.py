@@ -439,5 +439,5 @@ def test_vortex_state_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert row["unstable"] == 1 and row["leading_exchange_eigenvalue"] == pytest.approx(
         -1, abs=1e-6
     )
-    assert row["a_x"] == pytest.approx(row["a_y"], rel=1e-9)
+    assert row["energy_x"] == pytest.approx(row["energy_y"], rel=1e-9)
     assert 0.05 < row["leading_eigenvalue"] < 0.08

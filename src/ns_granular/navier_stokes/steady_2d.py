@@ -128,6 +128,10 @@ class Steady2DResult(RunResult):
         (4, N, N) array of n, u_x, u_y, T; ``None`` for a failed solve.
     eigenvalues
         The whole spectrum (per unit s); empty for a failed solve.
+
+    ``extra`` holds the leading mode's frequency, the unstable and neutral modes'
+    counts, and its symmetry in numbers (``leading_m`` along the bands of the shear
+    state, ``leading_exchange`` at the vortex state).
     """
 
     fields: Array | None
@@ -185,11 +189,26 @@ class _Problem:
         )
         return np.asarray(evolve(run).state.data).reshape(-1)
 
+    def mass_error(self, v: Array) -> float:
+        """The mean density's distance from one (the steady states form a family in it)."""
+        return float(np.mean(v.reshape(self.shape)[0]) - 1.0)
+
     def newton(self, v: Array, tol: float, max_iter: int) -> tuple[Array, list[float]]:
-        history = [float(np.max(np.abs(self.f(v))))]
+        """Least-squares Newton on the rate with the mean density held at one (a row
+        of the bordered system): a time integration's start may carry a drift of it,
+        and the state depends on it."""
+        row = np.zeros(v.size)
+        row[: self.grid**2] = 1.0 / self.grid**2  # d <n> / d v
+
+        def size(v: Array) -> float:
+            return max(float(np.max(np.abs(self.f(v)))), abs(self.mass_error(v)))
+
+        history = [size(v)]
         while history[-1] > tol and len(history) <= max_iter:
-            v = v + scipy.linalg.lstsq(self.jacobian(v), -self.f(v), cond=LSTSQ_COND)[0]
-            history.append(float(np.max(np.abs(self.f(v)))))
+            jac = np.vstack([self.jacobian(v), row])
+            rhs = np.concatenate([-self.f(v), [-self.mass_error(v)]])
+            v = v + scipy.linalg.lstsq(jac, rhs, cond=LSTSQ_COND)[0]
+            history.append(size(v))
         return v, history
 
     def values(self, v: Array) -> dict[str, float]:
@@ -208,24 +227,34 @@ class _Problem:
         }
 
 
-def _spectrum(problem: _Problem, v: Array, state: str) -> tuple[Array, float, str]:
-    """The spectrum, the leading non-neutral real part and its mode's symmetry."""
+def _spectrum(problem: _Problem, v: Array, state: str) -> tuple[Array, dict[str, Any]]:
+    """The spectrum, and its leading non-neutral mode: real part, frequency, symmetry
+    (the mode number along the bands of the shear state, the exchange's eigenvalue at
+    the vortex state) in numbers and in words."""
     values, vectors = np.linalg.eig(problem.jacobian(v))
     neutral = np.abs(values) < NEUTRAL
     lead = int(np.argmax(np.where(neutral, -np.inf, values.real)))
     mode = vectors[:, lead].reshape(problem.shape)
+    out: dict[str, Any] = {
+        "leading_eigenvalue": float(values[lead].real),
+        "leading_frequency": float(abs(values[lead].imag)),
+        "unstable_modes": int(np.sum((values.real > 0) & ~neutral)),
+        "neutral_modes": int(neutral.sum()),
+    }
     if state == "vortex":
         real = mode.real
         exchange = float(np.sum(real * _exchange(real)) / np.sum(real * real))
+        out["leading_exchange"] = exchange
         symmetry = "antisymmetric under the exchange" if exchange < 0 else "symmetric"
     else:  # the shear state is uniform along the bands: one Fourier mode along y
         power = (np.abs(np.fft.fft(mode, axis=2)) ** 2).sum(axis=(0, 1))
         m = int(np.argmax(power))
-        symmetry = f"m = {min(m, problem.grid - m)} along the bands"
-    freq = abs(values[lead].imag)
-    if freq > NEUTRAL:
-        symmetry += f", oscillatory ({freq:.4g} per s)"
-    return values, float(values[lead].real), symmetry
+        out["leading_m"] = min(m, problem.grid - m)
+        symmetry = f"m = {out['leading_m']} along the bands"
+    if out["leading_frequency"] > NEUTRAL:
+        symmetry += f", oscillatory ({out['leading_frequency']:.4g} per s)"
+    out["leading_symmetry"] = symmetry
+    return values, out
 
 
 def solve_steady_2d(config: Steady2DConfig) -> Steady2DResult:
@@ -248,13 +277,18 @@ def solve_steady_2d(config: Steady2DConfig) -> Steady2DResult:
             config, msg, time.perf_counter() - t0, fields=None, eigenvalues=np.empty(0)
         )
     values: dict[str, Any] = problem.values(v)
-    eigenvalues, leading, symmetry = np.empty(0), math.nan, "not computed"
+    eigenvalues = np.empty(0)
+    spectrum: dict[str, Any] = {"leading_eigenvalue": math.nan, "leading_symmetry": "none"}
     if config.spectrum:
-        eigenvalues, leading, symmetry = _spectrum(problem, v, config.state)
+        eigenvalues, spectrum = _spectrum(problem, v, config.state)
     errors = {k: math.nan for k in ERROR_VALUES}
     if config.error_estimate:
         errors = _errors(config, values)
-    values.update(leading_eigenvalue=leading, leading_symmetry=symmetry, state=config.state)
+    values.update(
+        leading_eigenvalue=spectrum.pop("leading_eigenvalue"),
+        leading_symmetry=spectrum.pop("leading_symmetry"),
+        state=config.state,
+    )
     wall = time.perf_counter() - t0
     ds = xr.Dataset(
         {"fields": (("field", "x", "y"), v.reshape(problem.shape))},
@@ -271,10 +305,7 @@ def solve_steady_2d(config: Steady2DConfig) -> Steady2DResult:
         wall_s=wall,
         cost={"iterations": len(history) - 1, "unknowns": v.size},
         dataset=ds,
-        extra={
-            "residual": history[-1],
-            "neutral_modes": int(np.sum(np.abs(eigenvalues) < NEUTRAL)),
-        },
+        extra={"residual": history[-1], "residual_history": history, **spectrum},
         fields=v.reshape(problem.shape),
         eigenvalues=eigenvalues,
     )
