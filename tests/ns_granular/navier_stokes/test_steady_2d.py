@@ -75,3 +75,20 @@ def test_cli_steady_2d(capsys) -> None:
     assert "leave --rheology" in capsys.readouterr().err
     with pytest.raises(ParameterError):
         Steady2DConfig(FIG1, state="magic")
+
+
+def test_the_vortex_state_does_not_depend_on_its_approach() -> None:
+    """The steady states form a family in the mean density, which a time integration's
+    start drifts: Newton holds it at one, so the state and its rate are the same from an
+    approach stopped at s = 100 or at a rate of 1e-5."""
+    short, default = (
+        solve_steady_2d(
+            Steady2DConfig(FIG1, state="vortex", grid=11, error_estimate=False, approach_s=s)
+        )
+        for s in (100.0, 200.0)
+    )
+    for res in (short, default):
+        assert res.fields is not None and res.fields[0].mean() == pytest.approx(1, abs=1e-13)
+    assert short.values["leading_eigenvalue"] == pytest.approx(
+        default.values["leading_eigenvalue"], abs=1e-8
+    )
