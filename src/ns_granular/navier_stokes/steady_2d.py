@@ -128,6 +128,9 @@ class Steady2DResult(RunResult):
         (4, N, N) array of n, u_x, u_y, T; ``None`` for a failed solve.
     eigenvalues
         The whole spectrum (per unit s); empty for a failed solve.
+    leading_mode
+        (4, N, N) real part of the leading non-neutral mode's eigenvector (unit
+        max-norm); ``None`` without a spectrum.
 
     ``extra`` holds the leading mode's frequency, the unstable and neutral modes'
     counts, and its symmetry in numbers (``leading_m`` along the bands of the shear
@@ -136,6 +139,7 @@ class Steady2DResult(RunResult):
 
     fields: Array | None
     eigenvalues: Array
+    leading_mode: Array | None = None
 
 
 def _exchange(v: Array) -> Array:
@@ -254,6 +258,8 @@ def _spectrum(problem: _Problem, v: Array, state: str) -> tuple[Array, dict[str,
     if out["leading_frequency"] > NEUTRAL:
         symmetry += f", oscillatory ({out['leading_frequency']:.4g} per s)"
     out["leading_symmetry"] = symmetry
+    real = mode.real if np.abs(mode.real).max() > 0 else mode.imag
+    out["leading_mode"] = real / np.abs(real).max()
     return values, out
 
 
@@ -289,6 +295,7 @@ def solve_steady_2d(config: Steady2DConfig) -> Steady2DResult:
         leading_symmetry=spectrum.pop("leading_symmetry"),
         state=config.state,
     )
+    leading_mode = spectrum.pop("leading_mode", None)
     wall = time.perf_counter() - t0
     ds = xr.Dataset(
         {"fields": (("field", "x", "y"), v.reshape(problem.shape))},
@@ -308,6 +315,7 @@ def solve_steady_2d(config: Steady2DConfig) -> Steady2DResult:
         extra={"residual": history[-1], "residual_history": history, **spectrum},
         fields=v.reshape(problem.shape),
         eigenvalues=eigenvalues,
+        leading_mode=leading_mode,
     )
 
 

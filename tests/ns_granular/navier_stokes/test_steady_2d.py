@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from ns_granular.app.cli import main
@@ -18,6 +19,10 @@ FIG1 = Scene(0.95, 2, L_over_Lc=1.205)
 #: discretisations agree to round-off of the 2D rate (1e-14) over the Jacobian's
 #: conditioning.
 EMBEDDED_MATCH = 1e-10
+#: A mode of relative size 1e-6 against its linear rate: the nonlinear correction is of
+#: that order, the time step's (rk4, dt 0.05) far below; the finite-difference
+#: Jacobian's eigenvalue carries about 1e-6 of its own.
+RATE_MATCH = 1e-3
 
 
 def test_the_shear_state_in_2d_is_the_1d_state_and_stable_at_the_fig1_box() -> None:
@@ -92,3 +97,36 @@ def test_the_vortex_state_does_not_depend_on_its_approach() -> None:
     assert short.values["leading_eigenvalue"] == pytest.approx(
         default.values["leading_eigenvalue"], abs=1e-8
     )
+
+
+@pytest.mark.parametrize(("state", "ratio"), [("shear", 1.2), ("vortex", 1.205)])
+def test_a_small_leading_mode_grows_or_decays_at_its_eigenvalue(state: str, ratio: float) -> None:
+    """2D time integration from the state plus 1e-6 of its leading mode: the
+    perturbation's size changes at the computed rate (the shear state's leading mode at
+    L/L_c 1.2 is real and decays; the vortex's grows), within :data:`RATE_MATCH` over
+    s = 30 (they agree to a few 1e-6 here)."""
+    from ns_granular.core.scene import GivenState
+    from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+    from ns_granular.navier_stokes.initial import fields_from_array
+    from ns_granular.navier_stokes.pde import make_grid
+
+    scene = Scene(0.95, 2, L_over_Lc=ratio)
+    res = solve_steady_2d(Steady2DConfig(scene, state=state, grid=11, error_estimate=False))
+    assert res.fields is not None and res.leading_mode is not None
+    lam, eps, s_end = res.values["leading_eigenvalue"], 1e-6, 30.0
+    grid = make_grid(scene.l_M, 11, 2)
+    start = fields_from_array(grid, res.fields + eps * res.leading_mode)
+    run = evolve(
+        EvolveConfig(
+            scene.with_initial(GivenState(state=start)),
+            geometry="2d",
+            grid=11,
+            s_max=s_end,
+            steady_tol=1e-30,
+            dt=0.05,
+            solver="rk4",
+        )
+    )
+    grown = float(np.max(np.abs(run.state.data - res.fields)))
+    measured = np.log(grown / eps) / run.s_final
+    assert measured == pytest.approx(lam, rel=RATE_MATCH)
