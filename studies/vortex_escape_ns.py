@@ -38,9 +38,8 @@ import numpy as np
 
 from ns_granular.core.io import provenance, write_json
 from ns_granular.core.scene import GivenState, Scene
-from ns_granular.navier_stokes.evolve import EvolveConfig, evolve, make_model
-from ns_granular.navier_stokes.initial import fields_from_array
-from ns_granular.navier_stokes.pde import make_grid
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+from ns_granular.navier_stokes.steady_2d import vortex_flow
 
 ALPHA = 0.95
 PAPER_L = 39.0
@@ -64,14 +63,8 @@ def scene() -> Scene:
 def escape_time(epsilon: float, grid: int, s_max: float = S_MAX) -> float | None:
     """The escape time in s from the vortex with antisymmetric perturbation epsilon."""
     base = scene()
-    config = EvolveConfig(base, geometry="2d", grid=grid)
-    g = make_grid(base.l_M, config.points, make_model(config).grid_dim)
-    x, y = g.cell_coords[..., 0], g.cell_coords[..., 1]
-    k, a = base.k_m, base.theory("paper").omega_tilde
-    ones = np.ones_like(x)
-    ux = a * np.sin(k * y) * (1 + epsilon)
-    uy = a * np.sin(k * x) * (1 - epsilon)
-    start = fields_from_array(g, np.stack([ones, ux, uy, ones]))
+    k = base.k_m
+    start = vortex_flow(base, grid, epsilon)
     run = EvolveConfig(
         base.with_initial(GivenState(state=start)),
         geometry="2d",

@@ -100,9 +100,10 @@ def member_lock(path: Path) -> Iterator[None]:
             if holder is None:
                 msg = f"{path.stem} is being computed by {path.read_text().strip()!r}"
                 raise MemberBusy(msg) from None
+            stale = path.with_name(f"{path.name}.stale.{os.getpid()}")
             with contextlib.suppress(FileNotFoundError):  # one taker wins the rename
-                os.replace(path, path.with_name(f"{path.name}.stale.{os.getpid()}"))
-                Path(f"{path}.stale.{os.getpid()}").unlink()
+                os.replace(path, stale)
+                stale.unlink()
                 logger.info("took over the stale lock of %s (%s)", path.stem, holder)
     else:
         msg = f"could not take the lock {path}"

@@ -35,6 +35,7 @@ import numpy as np
 import scipy.linalg
 import xarray as xr
 from numpy.typing import NDArray
+from pde import FieldCollection
 
 from ns_granular.core.io import metadata
 from ns_granular.core.names import STATE_2D_NAMES
@@ -49,7 +50,7 @@ from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 from ns_granular.navier_stokes.pde import make_grid
 from ns_granular.navier_stokes.shear_state import coarse_grids, error_from_pair
 
-__all__ = ["NEUTRAL", "Steady2DConfig", "Steady2DResult", "solve_steady_2d"]
+__all__ = ["NEUTRAL", "Steady2DConfig", "Steady2DResult", "solve_steady_2d", "vortex_flow"]
 
 Array = NDArray[Any]
 
@@ -148,6 +149,22 @@ def _exchange(v: Array) -> Array:
     return np.stack([n.T, uy.T, ux.T, T.T])
 
 
+def vortex_flow(scene: Scene, grid: int, epsilon: float = 0.0) -> FieldCollection:
+    """The two-vortex flow :math:`(u_x, u_y) = a(\\sin k_m y\\,(1 + \\epsilon),
+    \\sin k_m x\\,(1 - \\epsilon))` at uniform density and temperature on the 2D grid,
+    ``a`` the paper's :math:`\\tilde\\omega` (thermal units): symmetric under the
+    exchange for ``epsilon`` 0, an antisymmetric perturbation of relative size
+    ``epsilon`` otherwise."""
+    config = EvolveConfig(scene, geometry="2d", grid=grid)
+    mesh = make_grid(scene.l_M, config.points, make_model(config).grid_dim)
+    x, y = mesh.cell_coords[..., 0], mesh.cell_coords[..., 1]
+    k, a = scene.k_m, scene.theory("paper").omega_tilde
+    ones = np.ones_like(x)
+    ux = a * np.sin(k * y) * (1 + epsilon)
+    uy = a * np.sin(k * x) * (1 - epsilon)
+    return fields_from_array(mesh, np.stack([ones, ux, uy, ones]))
+
+
 class _Problem:
     """The 2D rate of a scene on a grid, as a function of the flattened fields."""
 
@@ -179,12 +196,8 @@ class _Problem:
             if one_d.fields is None:
                 return f"no 1D shear state: {one_d.message}"
             return np.repeat(one_d.fields[:, :, None], self.grid, axis=2).reshape(-1)
-        x, y = self.mesh.cell_coords[..., 0], self.mesh.cell_coords[..., 1]
-        k, a = self.scene.k_m, self.scene.theory("paper").omega_tilde
-        ones = np.ones_like(x)
-        flow = np.stack([ones, a * np.sin(k * y), a * np.sin(k * x), ones])
         run = EvolveConfig(
-            self.scene.with_initial(GivenState(state=fields_from_array(self.mesh, flow))),
+            self.scene.with_initial(GivenState(state=vortex_flow(self.scene, self.grid))),
             geometry="2d",
             grid=self.grid,
             s_max=approach_s,
@@ -324,16 +337,11 @@ def _errors(config: Steady2DConfig, values: dict[str, float]) -> dict[str, float
     the spectral safety factor (NaN where a coarse solve fails)."""
     out = dict.fromkeys(ERROR_VALUES, 0.0)
     for points in coarse_grids("spectral", config.grid):
-        coarse = dataclasses.replace(config, grid=points, error_estimate=False)
-        problem = _Problem(coarse.scene, points)
-        start = problem.start(coarse.state, coarse.approach_s)
-        if isinstance(start, str):
+        coarse = dataclasses.replace(config, grid=points, error_estimate=False, spectrum=False)
+        res = solve_steady_2d(coarse)
+        if not res.success:
             return dict.fromkeys(ERROR_VALUES, math.nan)
-        v, history = problem.newton(start, coarse.tol, coarse.max_iter)
-        if history[-1] > coarse.tol:
-            return dict.fromkeys(ERROR_VALUES, math.nan)
-        on_coarse = problem.values(v)
         for k in ERROR_VALUES:
-            pair = error_from_pair("spectral", values[k], on_coarse[k], config.grid / points)
+            pair = error_from_pair("spectral", values[k], res.values[k], config.grid / points)
             out[k] = max(out[k], pair)
     return out
