@@ -81,7 +81,10 @@ __all__ = [
     "homogeneous_cooling_state",
     "homogeneous_rhs",
     "linearised_hcs",
+    "local_terms",
+    "precondition_rate",
     "restore_moments",
+    "sponge",
 ]
 
 #: Kernel exponents: hard disks, and the Maxwell gas of the BKW solution.
@@ -101,6 +104,13 @@ QUADRATURE_MARGIN = 16
 EDGE_WIDTH = 2.0
 #: Halvings of the HCS iteration's step after a divergence.
 HCS_HALVINGS = 3
+#: The sponge (:func:`sponge`): its rate (per unit s) on the velocities farther than
+#: the cut-off less this many thermal speeds from the origin.  The truncated operator
+#: gives velocities beyond R of the distribution no partners, so modes live there
+#: undamped, and the dilation drives them (0.041 +- 1.17i per s at alpha 0.95, 32
+#: points, c_max 8, above the shear mode's 0.0486 at k = 0).
+SPONGE_MARGIN = 2.5
+SPONGE_RATE = 100.0
 
 Complex = NDArray[np.complex128]
 
@@ -327,6 +337,37 @@ class BoltzmannOperator:
         return restore_moments(Q, f, grid, self.energy_loss(f[0]))
 
 
+def sponge(
+    operator: BoltzmannOperator,
+    grid: PhaseGrid,
+    *,
+    margin: float = SPONGE_MARGIN,
+    rate: float = SPONGE_RATE,
+) -> Array:
+    """The sponge's rate per velocity point (nv, nv): ``rate`` where the speed exceeds
+    the operator's cut-off less ``margin``, zero inside."""
+    radius = np.hypot(grid.c[:, None], grid.c[None, :])
+    return rate * (radius > float(operator.cutoff) - margin)  # type: ignore[arg-type]
+
+
+def local_terms(
+    f: Array, operator: BoltzmannOperator, grid: PhaseGrid, damping: Array
+) -> tuple[Array, Array]:
+    r"""The local terms of the theta frame at :math:`\beta = 0` and their
+    :math:`\beta` derivative (:func:`dilation`), for a state (component, position,
+    c_x, c_y).
+
+    The first is the collision operator plus the sponge ``damping`` (:func:`sponge`)
+    relaxing to the local Maxwellian, :math:`\tilde Q - \sigma\,(f - f_M)`, with the
+    moments of :meth:`BoltzmannOperator.__call__`: the sponge, where the truncated
+    operator has no collisions, changes neither mass, momentum nor the energy loss.
+    """
+    frame = LocalFrame.of(f, grid)
+    Q = operator.bilinear(f[0], f[0])[None] - damping * (f - frame.maxwellian[None])
+    Q = restore_moments(Q, f, grid, operator.energy_loss(f[0]))
+    return Q, dilation(frame, f, grid)
+
+
 def restore_moments(Q: Array, f: Array, grid: PhaseGrid, energy: Array) -> Array:
     """``Q`` plus the local Maxwellian of ``f`` times (1, V, V^2) that sets its mass and
     peculiar momentum to zero and its energy moment to ``energy`` (per position)."""
@@ -412,20 +453,28 @@ def _relax(
     return f, beta, residual
 
 
-def precondition_rate(f: Array, operator: BoltzmannOperator, grid: PhaseGrid, beta: float) -> Array:
+def precondition_rate(
+    f: Array,
+    operator: BoltzmannOperator,
+    grid: PhaseGrid,
+    beta: float,
+    damping: Array | float = 0.0,
+) -> Array:
     r"""The rate that divides each pseudo-time step, per velocity point (nv, nv).
 
-    The loss frequency :math:`\nu(c)` of the first position, raised where the explicit
-    dilation needs it: a drift mode of rate :math:`i\lambda` on top of a damping
-    :math:`\nu` is damped by the step for every :math:`\Delta s` when the rate exceeds
-    :math:`(\lambda^2 + \nu^2)/(2\nu)`; the spectral dilation reaches
+    The largest loss frequency :math:`\nu(c)` over the positions, raised where the
+    explicit dilation needs it: a drift mode of rate :math:`i\lambda` on top of a
+    damping :math:`\nu` is damped by the step for every :math:`\Delta s` when the rate
+    exceeds :math:`(\lambda^2 + \nu^2)/(2\nu)` (with the smallest :math:`\nu` over the
+    positions); the spectral dilation reaches
     :math:`\lambda = (\pi/h)\,|\beta|/2\,(|c_x| + |c_y|)` (as the kinetic models'
-    iteration, ``DRIFT_MARGIN``).
+    iteration, ``DRIFT_MARGIN``).  The sponge's ``damping`` comes on top.
     """
-    nu = operator.loss_frequency(f[0, 0])
+    nu = operator.loss_frequency(f[0])
+    low, high = nu.min(axis=0), nu.max(axis=0)
     w = edge_window(grid) * np.abs(grid.c)
     drift = math.pi / grid.h * abs(beta) / 2 * (w[:, None] + w[None, :])
-    return np.maximum(nu, DRIFT_MARGIN * (drift**2 + nu**2) / (2 * nu))
+    return damping + np.maximum(high, DRIFT_MARGIN * (drift**2 + low**2) / (2 * low))
 
 
 def homogeneous_cooling_state(
@@ -477,13 +526,6 @@ def homogeneous_cooling_state(
 JACOBIAN_BATCH = 256
 #: Central-difference step of the Jacobian, relative to the largest value of the HCS.
 JACOBIAN_STEP = 1e-6
-#: The linearisation's sponge: its rate (per unit s) on the velocities farther than
-#: the cut-off less this many thermal speeds from the origin.  The truncated operator
-#: gives velocities beyond R of the distribution no partners, so modes live there
-#: undamped, and the dilation drives them (0.041 +- 1.17i per s at alpha 0.95, 32
-#: points, c_max 8, above the shear mode's 0.0486 at k = 0).
-SPONGE_MARGIN = 2.5
-SPONGE_RATE = 100.0
 
 
 def linearised_hcs(operator: BoltzmannOperator, state: HomogeneousState) -> LinearisedHCS:
@@ -514,9 +556,7 @@ def linearised_hcs(operator: BoltzmannOperator, state: HomogeneousState) -> Line
         frame = LocalFrame.of(f, grid)
         local = (operator(f, grid) + beta * dilation(frame, f, grid)).reshape(grid.nx, size)
         jac[:, cols] = ((local[cols.size : 2 * cols.size] - local[: cols.size]) / (2 * eps)).T
-    radius = np.hypot(g1.c[:, None], g1.c[None, :]).ravel()
-    sponge = radius > float(operator.cutoff) - SPONGE_MARGIN  # type: ignore[arg-type]
-    jac[np.diag_indices(size)] -= SPONGE_RATE * sponge
+    jac[np.diag_indices(size)] -= sponge(operator, g1).ravel()
     c = transport_coefficients(operator.alpha, g1.dim)
     return LinearisedHCS(
         jac,

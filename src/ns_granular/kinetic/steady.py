@@ -24,12 +24,14 @@ from __future__ import annotations
 import logging
 import math
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
+from tqdm.auto import tqdm
 
 from ns_granular.core.interrupts import RunInterrupted
 from ns_granular.core.io import annotate, metadata
@@ -52,7 +54,19 @@ from ns_granular.kinetic.model import (
     streaming,
 )
 
-__all__ = ["KineticBranch", "KineticConfig", "KineticResult", "continue_kinetic", "solve_kinetic"]
+__all__ = [
+    "KineticBranch",
+    "KineticConfig",
+    "KineticResult",
+    "PseudoTimeIteration",
+    "check_start",
+    "continue_kinetic",
+    "iterate",
+    "shear_values",
+    "solve_kinetic",
+    "start_from",
+    "steady_result",
+]
 
 logger = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -134,6 +148,8 @@ class KineticConfig:
     estimate_error: bool = True
     wall_budget_s: float = math.inf
     kinetic: KineticModel = field(init=False, repr=False, compare=False)
+    #: Names of the error estimate's solves, in the order of :meth:`coarser`.
+    variants: ClassVar[tuple[str, ...]] = ("coarse_x", "coarse_v")
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -230,18 +246,26 @@ def grid_mass(f: Array, grid: PhaseGrid) -> float:
     return float(grid.weight * np.sum(f[0]) / grid.nx)
 
 
-class _Iteration:
-    """The preconditioned pseudo-time map of the module docstring."""
+class PseudoTimeIteration(ABC):
+    """The preconditioned pseudo-time map of the module docstring, for any local terms:
+    a subclass gives them (:meth:`terms`) and the preconditioner's rate
+    (:meth:`relaxation`).
 
-    def __init__(self, config: KineticConfig) -> None:
-        self.model = config.kinetic
-        self.grid = config.grid
-        self.dt = config.dt
+    Parameters
+    ----------
+    grid
+        The phase-space grid.
+    dt
+        Pseudo-time step.
+    beta
+        The first guess of beta (the HCS's).
+    """
+
+    def __init__(self, grid: PhaseGrid, dt: float, beta: float) -> None:
+        self.grid = grid
+        self.dt = dt
+        self.beta = beta
         g = self.grid
-        self.derivative = derivative_matrix(g.nv, g.h)
-        self.beta = -2 * self.model.zeta_star  # the HCS's, until the first step
-        self.local = np.empty(g.shape)
-        self.dilation = np.empty(g.shape)
         self.kc = g.k[None, :, None, None] * g.c[None, None, :, None]
         w = np.exp(-(g.c[:, None] ** 2 + g.c[None, :] ** 2) / 2)
         cx, cy = np.meshgrid(g.c, g.c, indexing="ij")
@@ -255,13 +279,10 @@ class _Iteration:
 
     def step(self, f: Array) -> tuple[Array, float, float]:
         """One step: the new state, the step's beta and the residual at ``f``."""
-        g, dt, m = self.grid, self.dt, self.model
-        local, dilation = self.local, self.dilation
-        local_terms(
-            f, g.c, self.derivative, m.nu_star, m.zeta_star, m.prandtl, g.dim, local, dilation
-        )
+        g, dt = self.grid, self.dt
+        local, dilation = self.terms(f)
         r0 = streaming(f, g) + local
-        rbar = self._relaxation(f)
+        rbar = self.relaxation(f)
         inverse = 1 / (1 + dt * (1j * self.kc + rbar))
 
         def precondition(F: Array) -> Array:
@@ -278,7 +299,51 @@ class _Iteration:
             new[0] -= p * shape
         return new, beta, residual
 
-    def _relaxation(self, f: Array) -> Array:
+    @abstractmethod
+    def terms(self, f: Array) -> tuple[Array, Array]:
+        """The local terms at beta = 0 and their beta derivative (the dilation)."""
+
+    @abstractmethod
+    def relaxation(self, f: Array) -> Array:
+        """The preconditioner's rate, broadcastable to the rfft of a state in l."""
+
+    def _beta(self, f0: Array, df: Array) -> float:
+        """The beta with <n T>(f0 + beta df) = 1: the moments are linear in beta, so
+        Newton runs on their sums (a smooth scalar function, a few steps)."""
+        g = self.grid
+        q0, dq = conserved(f0, g), conserved(df, g)
+        beta = self.beta
+        for _ in range(20):
+            w0 = thermal_energy(q0 + beta * dq, g.dim) - 1
+            slope = (thermal_energy(q0 + (beta + 1e-4) * dq, g.dim) - 1 - w0) / 1e-4
+            if not slope or not math.isfinite(slope):  # a degenerate state: no correction
+                break
+            beta -= w0 / slope
+            if abs(w0) < 1e-15:
+                break
+        return beta
+
+
+class _KineticIteration(PseudoTimeIteration):
+    """The pseudo-time map of a BGK-type model (the compiled local terms)."""
+
+    def __init__(self, config: KineticConfig) -> None:
+        self.model = config.kinetic
+        super().__init__(config.grid, config.dt, -2 * self.model.zeta_star)
+        g = self.grid
+        self.derivative = derivative_matrix(g.nv, g.h)
+        self.local = np.empty(g.shape)
+        self.dilation = np.empty(g.shape)
+
+    def terms(self, f: Array) -> tuple[Array, Array]:
+        g, m = self.grid, self.model
+        local_terms(
+            f, g.c, self.derivative, m.nu_star, m.zeta_star, m.prandtl, g.dim,
+            self.local, self.dilation,
+        )  # fmt: skip
+        return self.local, self.dilation
+
+    def relaxation(self, f: Array) -> Array:
         r"""The preconditioner's rate :math:`\bar R`: the largest local relaxation rate,
         raised where the explicit drift needs it.
 
@@ -296,22 +361,6 @@ class _Iteration:
         drift = math.pi / g.h * (A * speed + B)  # the drift's rate where a packet sits
         low, high = 2 * m.nu_star * float(np.min(rate)), 2 * m.nu_star * float(np.max(rate))
         return np.maximum(high, DRIFT_MARGIN * (drift**2 + low**2) / (2 * low))[None, None]
-
-    def _beta(self, f0: Array, df: Array) -> float:
-        """The beta with <n T>(f0 + beta df) = 1: the moments are linear in beta, so
-        Newton runs on their sums (a smooth scalar function, a few steps)."""
-        g = self.grid
-        q0, dq = conserved(f0, g), conserved(df, g)
-        beta = -2 * self.model.zeta_star
-        for _ in range(20):
-            w0 = thermal_energy(q0 + beta * dq, g.dim) - 1
-            slope = (thermal_energy(q0 + (beta + 1e-4) * dq, g.dim) - 1 - w0) / 1e-4
-            if not slope or not math.isfinite(slope):  # a degenerate state: no correction
-                break
-            beta -= w0 / slope
-            if abs(w0) < 1e-15:
-                break
-        return beta
 
 
 class _Anderson:
@@ -343,43 +392,69 @@ class _Anderson:
         return (G[-1] - gamma @ dG).reshape(g.shape)
 
 
-def _iterate(config: KineticConfig, initial: Array | None) -> tuple[Array, float, float, int, str]:
-    """Iterate from ``initial`` (None: the theory's state); return (f, beta, residual,
-    steps, why it stopped: ``converged``, ``diverged``, ``wall_budget`` or ``max_iter``)."""
+def iterate(
+    config: Any,
+    it: PseudoTimeIteration,
+    start: Array,
+    *,
+    plain: NDArray[np.bool_] | None = None,
+    progress: str | None = None,
+) -> tuple[Array, float, float, int, str]:
+    """Iterate ``it`` from ``start`` with the ``tol``, ``max_iter``, ``anderson`` and
+    ``wall_budget_s`` of ``config``; return (f, beta, residual, steps, why it stopped:
+    ``converged``, ``diverged``, ``wall_budget`` or ``max_iter``).
+
+    ``plain`` (nv, nv) marks the velocities that take the plain step, not the mixed
+    one: a fast local relaxation there (the Boltzmann operator's sponge) converges by
+    itself, and stale iterates would only feed it back.  ``progress``: the description
+    of a progress bar in the residual's decades (None: no bar)."""
     deadline = time.perf_counter() + config.wall_budget_s
-    it = _Iteration(config)
-    f = initial_state(config) if initial is None else initial.copy()
+    f = start.copy()
     mixer = _Anderson(config.anderson)
     beta, residual = math.nan, math.inf
-    for n in range(1, config.max_iter + 1):
-        new, beta, residual = it.step(f)
-        if residual < config.tol:
-            return f, beta, residual, n, "converged"
-        if not np.isfinite(residual):
-            return f, beta, residual, n, "diverged"
-        if time.perf_counter() > deadline:
-            return f, beta, residual, n, "wall_budget"
-        if config.anderson:
-            mixed = mixer.mix(f, new)
-            # a mixed iterate more negative than the plain step left the physical set
-            # (a coarse grid's converged state may itself dip below zero)
-            floor = min(0.0, float(np.min(new[0])))
-            if np.min(mixed[0]) < floor - MIXING_NEGATIVITY * np.max(new[0]):
-                mixer.clear()
-            else:
-                new = mixed
-        f = new
-    return f, beta, residual, config.max_iter, "max_iter"
+    decades = -math.log10(config.tol)
+    with tqdm(
+        total=round(decades, 1),
+        disable=progress is None,
+        desc=progress,
+        leave=False,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}{postfix}",
+    ) as bar:
+        for n in range(1, config.max_iter + 1):
+            new, beta, residual = it.step(f)
+            if math.isfinite(residual) and residual > 0:
+                bar.set_postfix_str(f"residual {residual:.1e}", refresh=False)
+                bar.update(round(min(max(-math.log10(residual), 0.0), decades), 1) - bar.n)
+            if residual < config.tol:
+                return f, beta, residual, n, "converged"
+            if not np.isfinite(residual):
+                return f, beta, residual, n, "diverged"
+            if time.perf_counter() > deadline:
+                return f, beta, residual, n, "wall_budget"
+            if config.anderson:
+                mixed = mixer.mix(f, new)
+                # a mixed iterate more negative than the plain step left the physical set
+                # (a coarse grid's converged state may itself dip below zero)
+                floor = min(0.0, float(np.min(new[0])))
+                if np.min(mixed[0]) < floor - MIXING_NEGATIVITY * np.max(new[0]):
+                    mixer.clear()
+                else:
+                    if plain is not None:
+                        mixed[..., plain] = new[..., plain]
+                    new = mixed
+            f = new
+        return f, beta, residual, config.max_iter, "max_iter"
 
 
-def _values(f: Array, grid: PhaseGrid, beta: float, model: KineticModel) -> dict[str, Any]:
-    """The shear-state observables and normal stresses of a converged state."""
+def shear_values(f: Array, grid: PhaseGrid, beta: float, zeta_star: float) -> dict[str, Any]:
+    """The shear-state observables and normal stresses of a converged state; the
+    cooling ratio is over the HCS's ``zeta_star`` (Appendix A's, as the DSMC's)."""
     fl = fields(f, grid)
     # the frame's theta is one only to the iteration's tolerance: read beta in it
     beta_true = beta / math.sqrt(fl["theta"])
     obs = shear_observables(
         fl["n"], fl["ux"], fl["uy"], fl["T"], grid.l_M, grid.dim,
-        beta=beta_true, zeta_star=model.zeta_star,
+        beta=beta_true, zeta_star=zeta_star,
     )  # fmt: skip
     cos2 = np.cos(4 * math.pi * (grid.x - obs.phase) / grid.l_M)
     p = fl["n"] * fl["T"]
@@ -409,40 +484,73 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
     much finer grid.
     """
     t0 = time.perf_counter()
+    zeta = config.kinetic.zeta_star
     try:
-        if initial is not None and initial.shape != config.grid.shape:
-            msg = f"initial state of shape {initial.shape}, the grid's is {config.grid.shape}"
-            raise ValueError(msg)
-        f, beta, residual, steps, stop = _iterate(config, initial)
+        check_start(initial, config.grid)
+        start = initial_state(config) if initial is None else initial
+        f, beta, residual, steps, stop = iterate(config, _KineticIteration(config), start)
         if (
             stop == "converged"
             and config.anderson
-            and _values(f, config.grid, beta, config.kinetic)["state"] == "hcs"
+            and shear_values(f, config.grid, beta, zeta)["state"] == "hcs"
         ):
             # mixing converges to any fixed point, the unstable HCS too; the plain
             # iteration follows the instability out of it
             logger.info("mixing reached the HCS; plain iteration from the theory's state")
             plain = replace(config, anderson=0, estimate_error=False)
-            f, beta, residual, more, stop = _iterate(plain, None)
+            again = iterate(plain, _KineticIteration(plain), initial_state(plain))
+            f, beta, residual, more, stop = again
             steps += more
     except KeyboardInterrupt:
         msg = "kinetic solve interrupted; nothing was kept"
         raise RunInterrupted(msg, checkpoint=None, tau=math.nan) from None
+    coarse: list[KineticResult] = []
+    values = shear_values(f, config.grid, beta, zeta)
+    if stop == "converged" and config.estimate_error and values["state"] == "shear":
+        # started from this state: the same fixed point, reached in fewer iterations
+        for c in config.coarser():
+            coarse.append(solve_kinetic(c, initial=start_from(f, config.grid, c.grid)))
+    return steady_result(config, f, beta, residual, steps, stop, zeta, coarse, t0)
+
+
+def check_start(initial: Array | None, grid: PhaseGrid) -> None:
+    """Refuse a start that is not a state on ``grid``."""
+    if initial is not None and initial.shape != grid.shape:
+        msg = f"initial state of shape {initial.shape}, the grid's is {grid.shape}"
+        raise ValueError(msg)
+
+
+def steady_result(
+    config: Any,
+    f: Array,
+    beta: float,
+    residual: float,
+    steps: int,
+    stop: str,
+    zeta_star: float,
+    coarse: list[KineticResult],
+    t0: float,
+) -> KineticResult:
+    """The result of an iteration that stopped for ``stop`` at ``f`` (:func:`iterate`).
+
+    The error of each value is the sum of its differences from the ``coarse`` solves
+    plus the residual (none without them).  ``config`` holds the ``scene``, ``grid``,
+    ``tol``, ``dt``, ``c_max`` and ``wall_budget_s`` of the solve."""
     ok = stop == "converged"
-    grid, model = config.grid, config.kinetic
-    values = _values(f, grid, beta, model)
+    grid = config.grid
+    values = shear_values(f, grid, beta, zeta_star)
     errors = {k: math.nan for k in VALUE_KEYS}
     cost: dict[str, Any] = {"iterations": steps, "residual": residual}
-    if ok and config.estimate_error and values["state"] == "shear":
-        # started from this state: the same fixed point, reached in fewer iterations
-        coarse = [solve_kinetic(c, initial=_start_from(f, grid, c)) for c in config.coarser()]
+    if coarse:
         errors = {
             k: sum(abs(values[k] - c.values[k]) for c in coarse) + residual for k in VALUE_KEYS
         }
-        cost["coarse_x_iterations"] = coarse[0].cost["iterations"]
-        cost["coarse_v_iterations"] = coarse[1].cost["iterations"]
+        for name, c in zip(config.variants, coarse, strict=True):
+            cost[f"{name}_iterations"] = c.cost["iterations"]
+            if not c.success:
+                errors = {k: math.nan for k in VALUE_KEYS}
     state = values["state"]
-    edge = cutoff_fraction(f, config.grid)
+    edge = cutoff_fraction(f, grid)
     if ok and state == "shear" and edge <= CUTOFF_TOLERANCE:
         status = STATUS_SUCCESS
     elif ok or stop == "diverged":  # steady, but not a shear state within the velocity box
@@ -470,9 +578,12 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
             f"{edge:.1e} of its peak at c_max = {config.c_max:g}): raise c_max (and nv "
             f"with it)"
         )
+    if coarse and not all(c.success for c in coarse):
+        failed = [n for n, c in zip(config.variants, coarse, strict=True) if not c.success]
+        message += f"; no error estimate: the {', '.join(failed)} solve did not converge"
     flat = {k: values[k] for k in (*VALUE_KEYS, "state", "phase")}
     flat.update({f"{k}_error": v for k, v in errors.items()})
-    res = KineticResult(
+    return KineticResult(
         scene=config.scene,
         config=config,
         status=status,
@@ -487,18 +598,17 @@ def solve_kinetic(config: KineticConfig, *, initial: Array | None = None) -> Kin
         grid=grid,
         beta=beta,
     )
-    return res
 
 
-def _start_from(f: Array, grid: PhaseGrid, config: KineticConfig) -> Array:
-    """``f`` on ``config``'s grid, with the mass of ``f`` (the iteration keeps the mass of
+def start_from(f: Array, grid: PhaseGrid, target: PhaseGrid) -> Array:
+    """``f`` on the ``target`` grid, with the mass of ``f`` (the iteration keeps the mass of
     its start, and the mass sets the box in mean free paths: another mass is another
     problem)."""
-    new = resample(f, grid, config.grid)
-    return new * (grid_mass(f, grid) / grid_mass(new, config.grid))
+    new = resample(f, grid, target)
+    return new * (grid_mass(f, grid) / grid_mass(new, target))
 
 
-def _dataset(config: KineticConfig, f: Array, beta: float, flat: dict[str, Any]) -> xr.Dataset:
+def _dataset(config: Any, f: Array, beta: float, flat: dict[str, Any]) -> xr.Dataset:
     """The profiles of a kinetic state, with its values, errors and parameters."""
     grid = config.grid
     fl = fields(f, grid)
