@@ -1,7 +1,9 @@
-"""The kinetic models beside Navier-Stokes and the DSMC: Figs. 4-7 and the 15-point table.
+"""The kinetic descriptions beside Navier-Stokes and the DSMC: Figs. 4-7 and the tables.
 
-The Shakhov and BGK models (:mod:`ns_granular.kinetic`) at points in L/L_c at
-alpha 0.9, 0.95 and 0.97 (hard disks), each point with its numerical error; Figs. 4-7
+The Shakhov and BGK models (:mod:`ns_granular.kinetic`) and the Boltzmann equation itself
+(:mod:`ns_granular.kinetic.boltzmann_steady`) at points in L/L_c at alpha 0.9, 0.95 and
+0.97 (hard disks), and the Boltzmann equation at the held-out point (0.9, 1.3), each
+point with its numerical error; Figs. 4-7
 with the DSMC's points corrected to the Boltzmann limit
 (``docs/data/shear_sweep_corrected.nc``, ``studies/fig4_7_dsmc.py correct``) and
 Navier-Stokes; the table of the kinetic models against the corrected DSMC at the 15
@@ -13,6 +15,7 @@ sweep points (A_n, A_T, omega~, the cooling ratio; a_xx from
 Steps (``compute`` writes one file per point and skips those that exist)::
 
     python studies/kinetic_vs_dsmc.py compute        # 1-3 CPU hours (1.5: 10-30 min)
+    python studies/kinetic_vs_dsmc.py compute --models boltzmann   # 22 points, 30 min
     python studies/kinetic_vs_dsmc.py plot --out docs/figures     # fig4_7_kinetic.png
     python studies/kinetic_vs_dsmc.py table                       # Markdown, to stdout
     python studies/kinetic_vs_dsmc.py model-error                 # solve's data file
@@ -40,7 +43,8 @@ from ns_granular.app.plotting import (
 )
 from ns_granular.core.io import provenance, read_dataset, write_dataset, write_json
 from ns_granular.core.scene import Scene
-from ns_granular.kinetic.steady import VALUE_KEYS, KineticConfig, solve_kinetic
+from ns_granular.kinetic.boltzmann_steady import BoltzmannConfig, solve_boltzmann
+from ns_granular.kinetic.steady import VALUE_KEYS, KineticConfig, KineticResult, solve_kinetic
 
 #: The figures this study writes into docs/figures (the documentation's gallery shows them).
 FIGURE_FILES = ("fig4_7_kinetic.png",)
@@ -53,8 +57,10 @@ SWEEP = DATA / "shear_sweep_corrected.nc"
 NORMAL_STRESS = DATA / "normal_stress_dsmc.nc"
 MODEL_ERROR = ROOT / "src" / "ns_granular" / "data" / "kinetic_vs_dsmc.json"
 ALPHAS = (0.9, 0.95, 0.97)
-MODELS = ("shakhov", "bgk")
+MODELS = ("shakhov", "bgk", "boltzmann")
 RATIOS = (1.05, 1.1, 1.15, 1.2, 1.275, 1.35, 1.5)
+#: Points of one model outside the grid of ratios: the held-out check of issue 37.
+EXTRA_POINTS = {"boltzmann": ((0.9, 1.3),)}
 SWEEP_RATIOS = (1.05, 1.1, 1.2, 1.35, 1.5)
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
 LIMITS = DATA / "boltzmann_limits.json"
@@ -74,18 +80,27 @@ def compute(models=MODELS, alphas=ALPHAS, ratios=RATIOS, out_dir: Path = OUT_DIR
     """
     order = sorted(ratios, key=lambda R: (R not in SWEEP_RATIOS, R))
     for model in models:
-        for R in order:
-            for alpha in alphas:
-                path = point_path(model, alpha, R, out_dir)
-                if path.exists():
-                    continue
-                res = solve_kinetic(KineticConfig(Scene(alpha, 2, L_over_Lc=R), model=model))
-                logger.info("%s alpha %g L/L_c %g: %s", model, alpha, R, res.message)
-                row = {k: ("L_over_Lc", [res.values[k]]) for k in VALUE_KEYS}
-                row.update({f"{k}_error": ("L_over_Lc", [res.errors[k]]) for k in VALUE_KEYS})
-                row["success"] = ("L_over_Lc", [int(res.success)])
-                ds = xr.Dataset(row, coords={"L_over_Lc": [R]}, attrs=res.dataset.attrs)
-                write_dataset(ds.assign_attrs(alpha=alpha, kinetic_model=model), path)
+        points = [(a, R) for R in order for a in alphas] + list(EXTRA_POINTS.get(model, ()))
+        for alpha, R in points:
+            path = point_path(model, alpha, R, out_dir)
+            if path.exists():
+                continue
+            res = solve_point(model, alpha, R)
+            logger.info("%s alpha %g L/L_c %g: %s", model, alpha, R, res.message)
+            row = {k: ("L_over_Lc", [res.values[k]]) for k in VALUE_KEYS}
+            row.update({f"{k}_error": ("L_over_Lc", [res.errors[k]]) for k in VALUE_KEYS})
+            row["success"] = ("L_over_Lc", [int(res.success)])
+            row["wall_s"] = ("L_over_Lc", [res.wall_s])
+            ds = xr.Dataset(row, coords={"L_over_Lc": [R]}, attrs=res.dataset.attrs)
+            write_dataset(ds.assign_attrs(alpha=alpha, kinetic_model=model), path)
+
+
+def solve_point(model: str, alpha: float, ratio: float) -> KineticResult:
+    """One point of ``model`` on its default grid, with its numerical error."""
+    scene = Scene(alpha, 2, L_over_Lc=ratio)
+    if model == "boltzmann":
+        return solve_boltzmann(BoltzmannConfig(scene))
+    return solve_kinetic(KineticConfig(scene, model=model))
 
 
 def load(out_dir: Path = OUT_DIR) -> dict[tuple[str, float], xr.Dataset]:
@@ -276,7 +291,7 @@ def plot(branches: dict, out: Path) -> Path:
         labelled = False
         for alpha in ALPHAS:
             colour = alpha_colour(alpha)
-            for model in ("shakhov", "bgk"):
+            for model in MODELS:
                 b = branches.get((model, alpha))
                 if b is not None:
                     ax.plot(b["L_over_Lc"], b[key], **style(model, alpha))
@@ -297,7 +312,7 @@ def plot(branches: dict, out: Path) -> Path:
         ax.grid(alpha=0.3)
     for ax in axes[2:]:
         ax.set_xlabel(LABELS["L_over_Lc"])
-    add_legends(axes[0], ALPHAS, ("dsmc", "navier_stokes", "shakhov", "bgk"), loc="upper left")
+    add_legends(axes[0], ALPHAS, ("dsmc", "navier_stokes", *MODELS), loc="upper left")
     fig.suptitle("Hard disks; stars: the DSMC's Boltzmann limits", fontsize=9)
     return save_figure(fig, out / "fig4_7_kinetic.png")
 

@@ -21,7 +21,7 @@ from ns_granular.core.model import Model
 from ns_granular.core.names import SOLVE_MODEL_NAMES
 from ns_granular.core.registry import lookup, registry
 from ns_granular.core.theory_models import PAPER, WNL
-from ns_granular.kinetic.interface import KINETIC
+from ns_granular.kinetic.interface import BOLTZMANN, KINETIC
 from ns_granular.navier_stokes.interface import EVOLVE_1D, EVOLVE_2D, NEWTON
 
 __all__ = ["MODELS", "get_model", "registered"]
@@ -30,7 +30,7 @@ __all__ = ["MODELS", "get_model", "registered"]
 MODELS: dict[str, Model] = registry(
     "model",
     SOLVE_MODEL_NAMES,
-    {m.name: m for m in (PAPER, WNL, NEWTON, EVOLVE_1D, EVOLVE_2D, KINETIC, DSMC)},
+    {m.name: m for m in (PAPER, WNL, NEWTON, EVOLVE_1D, EVOLVE_2D, KINETIC, BOLTZMANN, DSMC)},
 )
 
 

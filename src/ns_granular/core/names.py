@@ -29,7 +29,9 @@ SAMPLER_NAMES = ("fields", "hcs", "modes", "pairs")
 #: Starts of a DSMC shear run (``dsmc.shear.INITIAL_STATES``).
 DSMC_INITIAL_NAMES = ("homogeneous", "theory")
 #: Registered models (:data:`ns_granular.app.models.MODELS`), cheapest first.
-SOLVE_MODEL_NAMES = ("paper", "wnl", "newton", "evolve-1d", "evolve-2d", "kinetic", "dsmc")
+SOLVE_MODEL_NAMES = (
+    "paper", "wnl", "newton", "evolve-1d", "evolve-2d", "kinetic", "boltzmann", "dsmc",
+)  # fmt: skip
 #: Batch systems of a sweep's workers (:func:`ns_granular.app.cluster.jobqueue_cluster`).
 JOBQUEUE_NAMES = ("pbs", "slurm")
 #: What :func:`~ns_granular.app.solve.solve` can be asked for.
@@ -41,7 +43,7 @@ ERROR_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
 #: Observables every model of :func:`~ns_granular.app.solve.solve` reports.
 SHEAR_OBSERVABLE_NAMES = (*ERROR_KEYS, "energy_ratio")
 #: Observables :func:`~ns_granular.app.solve.solve` can hold to ``rtol``; a_xx (the
-#: normal-stress amplitude) only the kinetic model and the DSMC report.
+#: normal-stress amplitude) only the kinetic models and the DSMC report.
 SOLVE_OBSERVABLE_NAMES = (*SHEAR_OBSERVABLE_NAMES, "a_xx")
 #: The observables :func:`~ns_granular.app.solve.solve` holds to ``rtol`` unless told.
 SOLVE_DEFAULT_OBSERVABLES = ("A_n", "omega_tilde", "cooling_ratio")

@@ -117,7 +117,7 @@ class BoltzmannConfig:
     >>> from ns_granular.core.scene import Scene
     >>> c = BoltzmannConfig(Scene(0.95, 2, L_over_Lc=1.2))
     >>> c.nv, c.c_max
-    (42, 10.3)
+    (41, 10.0)
     """
 
     scene: Scene

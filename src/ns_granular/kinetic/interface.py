@@ -1,10 +1,14 @@
-r"""The kinetic model as a :class:`~ns_granular.core.model.Model`: ``kinetic``, the Shakhov
-equation solved deterministically for its steady shear state (:mod:`.steady`).
+r"""The kinetic descriptions as :class:`~ns_granular.core.model.Model` objects: ``kinetic``,
+the Shakhov equation solved deterministically for its steady shear state
+(:mod:`.steady`), and ``boltzmann``, the inelastic Boltzmann equation of hard disks
+itself (:mod:`.boltzmann_steady`).
 
 Its model error is its distance from the DSMC where the DSMC measured it
 (``data/kinetic_vs_dsmc.json``, ``studies/kinetic_vs_dsmc.py``), for the Shakhov model
 only; it is known before the run, so a request whose ``rtol`` it cannot meet is refused
-without solving.  Importing this module imports no numba.
+without solving.  The Boltzmann equation is the DSMC's limit, with no free parameter:
+its model error is zero, and its numerical error is its error against that equation.
+Importing this module imports no numba.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from ns_granular.core.names import SOLVE_OBSERVABLE_NAMES
 from ns_granular.core.results import RunResult
 from ns_granular.core.scene import Scene
 
-__all__ = ["KINETIC", "KineticModel"]
+__all__ = ["BOLTZMANN", "KINETIC", "BoltzmannModel", "KineticModel"]
 
 #: Share of a budget given to the kinetic iteration itself (the error estimate's two
 #: coarser solves take the rest).
@@ -79,3 +83,47 @@ class KineticModel(Model):
 
 #: The Shakhov kinetic model.
 KINETIC = KineticModel()
+
+
+class BoltzmannModel(Model):
+    """The inelastic Boltzmann equation of hard disks, steady, deterministic."""
+
+    name: ClassVar[str] = "boltzmann"
+    equations: ClassVar[str] = "boltzmann"
+    reports: ClassVar[tuple[str, ...]] = SOLVE_OBSERVABLE_NAMES
+    options: ClassVar[tuple[str, ...]] = (
+        "nx", "nv", "c_max", "angles", "phi_points", "tol", "max_iter",
+    )  # fmt: skip
+    #: Typical wall time on the project's 2-core machine, in seconds, error estimate
+    #: included (``benchmarks/boltzmann_speed.py``).
+    typical_cost_s: ClassVar[float] = 90.0
+
+    def refusal(self, scene: Scene, request: Request) -> str | None:
+        """The default refusals, and a gas other than disks."""
+        if scene.dim != 2:
+            return f"the Boltzmann solver is built for hard disks (d = 2), not d = {scene.dim}"
+        return super().refusal(scene, request)
+
+    def configure(self, scene: Scene, request: Request) -> Any:
+        from ns_granular.kinetic.boltzmann_steady import BoltzmannConfig
+
+        self.check_options(request)
+        fields = request.option_dict
+        if request.budget_s is not None:
+            fields.setdefault("wall_budget_s", KINETIC_BUDGET_SHARE * request.budget_s)
+        return BoltzmannConfig(scene, **fields)
+
+    def cost_s(self, config: Any) -> float:
+        return self.typical_cost_s
+
+    def run(self, config: Any, control: RunControl = QUIET) -> RunResult:
+        from ns_granular.kinetic.boltzmann_steady import solve_boltzmann
+
+        return solve_boltzmann(config, progress=control.progress)
+
+    def model_error(self, result: RunResult, observable: str) -> float:
+        return 0.0  # the DSMC's limit itself: its error is all numerical
+
+
+#: The inelastic Boltzmann equation of hard disks.
+BOLTZMANN = BoltzmannModel()

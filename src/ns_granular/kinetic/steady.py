@@ -294,10 +294,22 @@ class PseudoTimeIteration(ABC):
         beta = self.beta = self._beta(f + dt * d0, dt * d1)
         residual = float(np.max(np.abs(r0 + beta * dilation)) / np.max(np.abs(f)))
         new = f + dt * (d0 + beta * d1)
-        total = conserved(new, g)[1:3].mean(axis=1)
-        for shape, p in zip(self.momentum_shapes, total, strict=True):
-            new[0] -= p * shape
+        self.remove_momentum(new)
         return new, beta, residual
+
+    def remove_momentum(self, f: Array) -> None:
+        """Set the total momentum of ``f`` to zero, in place (the frame anti-damps it)."""
+        total = conserved(f, self.grid)[1:3].mean(axis=1)
+        for shape, p in zip(self.momentum_shapes, total, strict=True):
+            f[0] -= p * shape
+
+    def splice(self, mixed: Array, new: Array, plain: NDArray[np.bool_]) -> Array:
+        """``mixed`` with ``new``'s values at the ``plain`` velocities, and with the mass
+        of ``new`` and no momentum."""
+        mixed[..., plain] = new[..., plain]
+        mixed[0] -= (grid_mass(mixed, self.grid) - grid_mass(new, self.grid)) * self.mass_shape
+        self.remove_momentum(mixed)
+        return mixed
 
     @abstractmethod
     def terms(self, f: Array) -> tuple[Array, Array]:
@@ -439,9 +451,7 @@ def iterate(
                 if np.min(mixed[0]) < floor - MIXING_NEGATIVITY * np.max(new[0]):
                     mixer.clear()
                 else:
-                    if plain is not None:
-                        mixed[..., plain] = new[..., plain]
-                    new = mixed
+                    new = mixed if plain is None else it.splice(mixed, new, plain)
             f = new
         return f, beta, residual, config.max_iter, "max_iter"
 

@@ -58,7 +58,8 @@ def add_parser(sub: Any) -> None:
         nargs="+",
         default=list(SOLVE_DEFAULT_OBSERVABLES),
         choices=SOLVE_OBSERVABLE_NAMES,
-        help="the observables whose error must meet --rtol (a_xx: kinetic and dsmc only; "
+        help="the observables whose error must meet --rtol (a_xx: kinetic, boltzmann and dsmc "
+        "only; "
         f"default: {' '.join(SOLVE_DEFAULT_OBSERVABLES)})",
     )
     p.add_argument(

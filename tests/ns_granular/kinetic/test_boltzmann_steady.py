@@ -1,0 +1,115 @@
+"""The Boltzmann free shear state against physics: the DSMC's Boltzmann limit (an
+independent method for the same equation), the frame's constraints, and its error bound
+against a finer solution."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ns_granular.core.model import Request
+from ns_granular.core.scene import Scene
+from ns_granular.core.validate import ParameterError
+from ns_granular.kinetic.boltzmann_steady import BoltzmannConfig, solve_boltzmann
+from ns_granular.kinetic.interface import BOLTZMANN
+from ns_granular.kinetic.model import conserved
+from ns_granular.kinetic.steady import KineticResult, thermal_energy
+
+ROOT = Path(__file__).resolve().parents[3]
+KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "a_xx")
+#: The default velocity grid with fewer points in x: the sponge 5 thermal speeds beyond
+#: the flow, an error estimate of a few 1e-4, half a minute.
+COARSE = {"nx": 11}
+#: The frame's constraints hold to the iteration's tolerance; the mean density is the
+#: start's to round-off.
+CONSTRAINT_TOL = 1e-6
+#: Checked errors of the DSMC's limit the deterministic state may lie from it: one, and
+#: two for a_xx, whose limit fit has chi2/dof 2.0 (26.5/13) and which the deterministic
+#: solver puts 1.7 checked errors below it, converged to 1e-5 in every numerical
+#: parameter (docs/validation/boltzmann_shear.md).
+DSMC_ERRORS = {"A_n": 1.0, "A_T": 1.0, "omega_tilde": 1.0, "cooling_ratio": 1.0, "a_xx": 2.0}
+
+
+def limits() -> dict[tuple[float, float], dict[str, dict[str, float]]]:
+    data = json.loads((ROOT / "docs/data/boltzmann_limits.json").read_text())
+    return {(p["alpha"], p["L_over_Lc"]): p for p in data["points"]}
+
+
+@cache
+def coarse_state() -> KineticResult:
+    return solve_boltzmann(BoltzmannConfig(Scene(0.95, 2, L_over_Lc=1.2), **COARSE))
+
+
+def test_coarse_state_agrees_with_the_dsmc_limit_and_keeps_the_frames_constraints() -> None:
+    """Two methods for one equation: at (0.95, 1.2) the deterministic state lies within
+    the DSMC limit's checked error plus its own numerical error, for every observable.
+    The state has mean density one, no total momentum and <n T> = 1, and A_T > A_n as
+    the DSMC's (Navier-Stokes has them equal)."""
+    res = coarse_state()
+    assert res.success, res.message
+    dsmc = limits()[(0.95, 1.2)]
+    for key in KEYS:
+        err = res.errors[key]
+        assert 0 < err < 1e-3, (key, err)
+        gap = abs(res.values[key] - dsmc[key]["limit"])
+        bound = DSMC_ERRORS[key] * dsmc[key]["checked_error"] + err
+        assert gap <= bound, (key, res.values[key], dsmc[key])
+    assert res.f is not None and res.grid is not None
+    q = conserved(res.f, res.grid)
+    assert abs(np.mean(q[0]) - 1) < CONSTRAINT_TOL
+    assert np.max(np.abs(q[1:3].mean(axis=1))) < CONSTRAINT_TOL
+    assert abs(thermal_energy(q, 2) - 1) < CONSTRAINT_TOL
+    assert res.values["A_T"] > res.values["A_n"] > 0
+    assert BOLTZMANN.model_error(res, "A_n") == 0.0
+
+
+@pytest.mark.slow
+def test_error_bounds_the_error_against_a_finer_solution() -> None:
+    """The default grid's reported error bounds its distance from a grid finer in every
+    respect (x, velocity spacing, box)."""
+    scene = Scene(0.95, 2, L_over_Lc=1.2)
+    res = solve_boltzmann(BoltzmannConfig(scene))
+    c = res.config
+    finer = dataclasses.replace(c, nx=c.nx + 6, nv=c.nv + 8, c_max=c.c_max + 1.0)
+    ref = solve_boltzmann(dataclasses.replace(finer, estimate_error=False))
+    assert res.success and ref.success
+    for key in KEYS:
+        assert abs(res.values[key] - ref.values[key]) <= res.errors[key], key
+        assert res.errors[key] < 1e-3 * abs(res.values[key]) + 2e-5, key
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("point", [(0.9, 1.2), (0.97, 1.2), (0.95, 1.1), (0.95, 1.5)])
+def test_default_state_agrees_with_the_dsmc_limits(point: tuple[float, float]) -> None:
+    res = solve_boltzmann(BoltzmannConfig(Scene(point[0], 2, L_over_Lc=point[1])))
+    assert res.success, res.message
+    dsmc = limits()[point]
+    for key in KEYS:
+        gap = abs(res.values[key] - dsmc[key]["limit"])
+        error = dsmc[key].get("checked_error", dsmc[key]["limit_error"])
+        assert gap <= 2 * error + res.errors[key], (key, res.values[key], dsmc[key])
+
+
+def test_bad_configurations_are_refused() -> None:
+    scene = Scene(0.95, 2, L_over_Lc=1.2)
+    with pytest.raises(ParameterError, match="d = 2"):
+        BoltzmannConfig(Scene(0.95, 3, L_over_Lc=1.2))
+    for bad in ({"dt": 0.0}, {"tol": 2.0}, {"angles": 2}, {"nx": 10}, {"max_iter": 0}):
+        with pytest.raises(ParameterError):
+            BoltzmannConfig(scene, **bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="shape"):
+        solve_boltzmann(BoltzmannConfig(scene, **COARSE), initial=np.ones((1, 3, 4, 4)))
+
+
+def test_model_refuses_spheres() -> None:
+    reason = BOLTZMANN.refusal(Scene(0.95, 3, L_over_Lc=1.2), Request())
+    assert reason is not None and "d = 2" in reason
+    scene = Scene(0.95, 2, L_over_Lc=1.2)
+    assert BOLTZMANN.refusal(scene, Request()) is None
+    assert math.isfinite(BOLTZMANN.cost_s(BOLTZMANN.configure(scene, Request())))
