@@ -9,6 +9,7 @@ import json
 import math
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -25,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[3]
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "a_xx")
 #: The default velocity grid with fewer points in x: the sponge 5 thermal speeds beyond
 #: the flow, an error estimate of a few 1e-4, half a minute.
-COARSE = {"nx": 11}
+COARSE_NX = 11
 #: The frame's constraints hold to the iteration's tolerance; the mean density is the
 #: start's to round-off.
 CONSTRAINT_TOL = 1e-6
@@ -43,7 +44,7 @@ def limits() -> dict[tuple[float, float], dict[str, dict[str, float]]]:
 
 @cache
 def coarse_state() -> KineticResult:
-    return solve_boltzmann(BoltzmannConfig(Scene(0.95, 2, L_over_Lc=1.2), **COARSE))
+    return solve_boltzmann(BoltzmannConfig(Scene(0.95, 2, L_over_Lc=1.2), nx=COARSE_NX))
 
 
 def test_coarse_state_agrees_with_the_dsmc_limit_and_keeps_the_frames_constraints() -> None:
@@ -100,11 +101,12 @@ def test_bad_configurations_are_refused() -> None:
     scene = Scene(0.95, 2, L_over_Lc=1.2)
     with pytest.raises(ParameterError, match="d = 2"):
         BoltzmannConfig(Scene(0.95, 3, L_over_Lc=1.2))
+    bad: dict[str, Any]
     for bad in ({"dt": 0.0}, {"tol": 2.0}, {"angles": 2}, {"nx": 10}, {"max_iter": 0}):
         with pytest.raises(ParameterError):
-            BoltzmannConfig(scene, **bad)  # type: ignore[arg-type]
+            BoltzmannConfig(scene, **bad)
     with pytest.raises(ValueError, match="shape"):
-        solve_boltzmann(BoltzmannConfig(scene, **COARSE), initial=np.ones((1, 3, 4, 4)))
+        solve_boltzmann(BoltzmannConfig(scene, nx=COARSE_NX), initial=np.ones((1, 3, 4, 4)))
 
 
 def test_model_refuses_spheres() -> None:
