@@ -354,13 +354,14 @@ def local_terms(
     f: Array, operator: BoltzmannOperator, grid: PhaseGrid, damping: Array
 ) -> tuple[Array, Array]:
     r"""The local terms of the theta frame at :math:`\beta = 0` and their
-    :math:`\beta` derivative (:func:`dilation`), for a state (component, position,
+    :math:`\beta` derivative (the frame's dilation), for a state (component, position,
     c_x, c_y).
 
     The first is the collision operator plus the sponge ``damping`` (:func:`sponge`)
     relaxing to the local Maxwellian, :math:`\tilde Q - \sigma\,(f - f_M)`, with the
-    moments of :meth:`BoltzmannOperator.__call__`: the sponge, where the truncated
-    operator has no collisions, changes neither mass, momentum nor the energy loss.
+    moments of the operator's call (:class:`BoltzmannOperator`): the sponge, where the
+    truncated operator has no collisions, changes neither mass, momentum nor the energy
+    loss.
     """
     frame = LocalFrame.of(f, grid)
     Q = operator.bilinear(f[0], f[0])[None] - damping * (f - frame.maxwellian[None])

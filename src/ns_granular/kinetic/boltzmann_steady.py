@@ -9,7 +9,7 @@ The equation is that of :mod:`.boltzmann`, with the streaming of the kinetic mod
 
 in the units of :mod:`.steady` (lengths in the scaled length of eq. (3.1), times in
 :math:`s` of eq. (3.2)), :math:`\mathcal D` the frame's dilation
-(:func:`~.boltzmann.dilation`) and :math:`\sigma` the sponge (:func:`~.boltzmann.sponge`)
+(``boltzmann.dilation``) and :math:`\sigma` the sponge (:func:`~.boltzmann.sponge`)
 that damps the velocities beyond the truncated operator's reach towards the local
 Maxwellian, without touching mass, momentum or the energy loss.  The steady state is
 the fixed point of the pseudo-time map of :mod:`.steady`, preconditioned with the exact

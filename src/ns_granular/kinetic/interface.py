@@ -1,9 +1,9 @@
-r"""The kinetic descriptions as :class:`~ns_granular.core.model.Model` objects: ``kinetic``,
-the Shakhov equation solved deterministically for its steady shear state
-(:mod:`.steady`), and ``boltzmann``, the inelastic Boltzmann equation of hard disks
-itself (:mod:`.boltzmann_steady`).
+r"""The kinetic descriptions as :class:`~ns_granular.core.model.Model` objects:
+``kinetic``, the Shakhov equation solved deterministically for its steady shear state
+(:mod:`ns_granular.kinetic.steady`), and ``boltzmann``, the inelastic Boltzmann equation
+of hard disks itself (:mod:`ns_granular.kinetic.boltzmann_steady`).
 
-Its model error is its distance from the DSMC where the DSMC measured it
+The Shakhov model's model error is its distance from the DSMC where the DSMC measured it
 (``data/kinetic_vs_dsmc.json``, ``studies/kinetic_vs_dsmc.py``), for the Shakhov model
 only; it is known before the run, so a request whose ``rtol`` it cannot meet is refused
 without solving.  The Boltzmann equation is the DSMC's limit, with no free parameter:

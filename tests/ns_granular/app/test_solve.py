@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import pytest
 
@@ -39,9 +40,20 @@ def test_cheapest_model_meeting_rtol_is_chosen() -> None:
 
 def test_A_T_needs_beyond_navier_stokes() -> None:
     """A_T at 1e-2: Navier-Stokes is 34% below the DSMC there (51% of its own value), so
-    nothing qualifies."""
-    with pytest.raises(SolveRefused, match=r"newton: A_T error 0.51 > rtol 0.01"):
-        solve(FIG1, rtol=1e-2, observables=("A_T",))
+    nothing qualifies within half a minute (the Boltzmann equation needs more)."""
+    with pytest.raises(SolveRefused, match=r"newton: A_T error 0.51 > rtol 0.01") as refused:
+        solve(FIG1, rtol=1e-2, observables=("A_T",), budget_s=30)
+    assert re.search(r"boltzmann: needs about \d+ s, over the 30 s budget", str(refused.value))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("key", ["A_T", "omega_tilde"])
+def test_boltzmann_answers_beyond_navier_stokes_and_shakhov(key: str) -> None:
+    """omega~ and A_T at 1e-2 at (0.95, 1.2): Navier-Stokes and the Shakhov model miss the
+    DSMC by more; the Boltzmann equation answers, before the DSMC."""
+    r = solve(Scene(0.95, 2, L_over_Lc=1.2), rtol=1e-2, observables=(key,))
+    assert r.model == "boltzmann", r.why
+    assert r.model_errors[key] == 0.0 and r.errors[key] < 1e-2 * abs(r.values[key])
 
 
 def test_unknown_model_error_is_never_chosen_for_rtol() -> None:
