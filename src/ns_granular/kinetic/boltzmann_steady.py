@@ -16,10 +16,11 @@ the fixed point of the pseudo-time map of :mod:`.steady`, preconditioned with th
 inverse of streaming plus the largest loss frequency (:func:`~.boltzmann.precondition_rate`),
 accelerated by Anderson mixing, from the Shakhov model's shear state on the same grid.
 
-The numerical error of each value is the sum of its differences from four coarser
+The numerical error of each value is the sum of its differences from five variant
 solves, each started from the converged state: fewer points in x, a coarser velocity
-spacing, a box one thermal speed smaller, and the operator's angular and radial rules
-at two thirds of their points; plus the residual.
+spacing, one velocity point more (the other parity), a box one thermal speed smaller,
+and the operator's angular and radial rules at two thirds of their points; plus the
+residual.
 """
 
 from __future__ import annotations
@@ -103,10 +104,13 @@ class BoltzmannConfig:
         Largest residual of the right-hand side, relative to the largest value of f.
     max_iter
         Iterations before giving up.
+    stall_window
+        Iterations over which the residual must fall by a tenth, or the solve stops
+        (the residual's floor, 1e-8 to 1e-6, is the discretisation's).
     anderson
         Iterates mixed by Anderson acceleration (0: plain iteration).
     estimate_error
-        Also solve the four variants of the module docstring, and report the sum of
+        Also solve the five variants of the module docstring, and report the sum of
         the differences as the numerical error.
     wall_budget_s
         Wall-time budget in seconds of the iteration from the start (the variants come
@@ -127,13 +131,14 @@ class BoltzmannConfig:
     angles: int | None = None
     phi_points: int | None = None
     dt: float = 4.0
-    tol: float = 1e-7
+    tol: float = 1e-6
     max_iter: int = 2000
+    stall_window: int = 200
     anderson: int = 16
     estimate_error: bool = True
     wall_budget_s: float = math.inf
     #: Names of the error estimate's solves, in the order of :meth:`coarser`.
-    variants: ClassVar[tuple[str, ...]] = ("coarse_x", "coarse_v", "box", "quadrature")
+    variants: ClassVar[tuple[str, ...]] = ("coarse_x", "coarse_v", "parity", "box", "quadrature")
 
     def __post_init__(self) -> None:
         if self.scene.dim != 2:
@@ -156,9 +161,12 @@ class BoltzmannConfig:
         if not self.wall_budget_s > 0:
             msg = f"{{wall_budget_s}} = {self.wall_budget_s}: must be positive"
             raise ParameterError(msg, "wall_budget_s")
-        if self.max_iter < 1 or self.anderson < 0:
-            msg = f"{{max_iter}} = {self.max_iter}, {{anderson}} = {self.anderson}: need >= 1, >= 0"
-            raise ParameterError(msg, "max_iter", "anderson")
+        if self.max_iter < 1 or self.anderson < 0 or self.stall_window < 1:
+            msg = (
+                f"{{max_iter}} = {self.max_iter}, {{anderson}} = {self.anderson}, "
+                f"{{stall_window}} = {self.stall_window}: need >= 1, >= 0, >= 1"
+            )
+            raise ParameterError(msg, "max_iter", "anderson", "stall_window")
         for name in ("angles", "phi_points"):
             value = getattr(self, name)
             if value is not None and value < 4:
@@ -179,7 +187,10 @@ class BoltzmannConfig:
         return _operator(self.scene.alpha, g.nv, g.h, self.angles, self.phi_points)
 
     def coarser(self) -> tuple[BoltzmannConfig, ...]:
-        """The configurations of the error estimate, in the order of ``variants``."""
+        """The configurations of the error estimate, in the order of ``variants``: the
+        velocity grid changes twice, coarser at the same parity, and by one point (a
+        point at c = 0 or not: the state moves by up to 1e-4 between neighbours in nv,
+        more than the spacing's own trend)."""
         g, op = self.grid, self.operator
         nx = max(3, (self.nx * 2 // 3) | 1)
         box = round(2 * BOX_STEP / g.h)
@@ -192,6 +203,7 @@ class BoltzmannConfig:
             for fields in (
                 {"nx": nx},
                 {"nv": g.nv - VELOCITY_STEP},
+                {"nv": g.nv + 1},
                 {"nv": g.nv - box, "c_max": g.c_max - box * g.h / 2},
                 quadrature,
             )
@@ -254,7 +266,9 @@ def solve_boltzmann(
         it = _BoltzmannIteration(config, beta)
         damped = it.damping > 0
         desc = "boltzmann" if progress else None
-        f, beta, residual, steps, stop = iterate(config, it, initial, plain=damped, progress=desc)
+        f, beta, residual, steps, stop = iterate(
+            config, it, initial, plain=damped, progress=desc, stall_window=config.stall_window
+        )
     except KeyboardInterrupt:
         msg = "Boltzmann solve interrupted; nothing was kept"
         raise RunInterrupted(msg, checkpoint=None, tau=math.nan) from None

@@ -89,6 +89,8 @@ CUTOFF_TOLERANCE = 1e-10
 #: How far below the plain step's minimum, relative to its peak, a mixed iterate may
 #: reach before the mixing is restarted.
 MIXING_NEGATIVITY = 1e-3
+#: The least fall of the residual, as a factor, over a stall window of :func:`iterate`.
+STALL_FALL = 0.9
 #: Cos(2 k_m x) amplitudes and means of the normal stresses, beside the shear observables.
 STRESS_KEYS = ("a_xx", "a_yy", "Txx_over_T", "Tyy_over_T")
 #: Observables a kinetic result reports, each with an error.
@@ -411,20 +413,24 @@ def iterate(
     *,
     plain: NDArray[np.bool_] | None = None,
     progress: str | None = None,
+    stall_window: int | None = None,
 ) -> tuple[Array, float, float, int, str]:
     """Iterate ``it`` from ``start`` with the ``tol``, ``max_iter``, ``anderson`` and
     ``wall_budget_s`` of ``config``; return (f, beta, residual, steps, why it stopped:
-    ``converged``, ``diverged``, ``wall_budget`` or ``max_iter``).
+    ``converged``, ``diverged``, ``stalled``, ``wall_budget`` or ``max_iter``).
 
     ``plain`` (nv, nv) marks the velocities that take the plain step, not the mixed
     one: a fast local relaxation there (the Boltzmann operator's sponge) converges by
     itself, and stale iterates would only feed it back.  ``progress``: the description
-    of a progress bar in the residual's decades (None: no bar)."""
+    of a progress bar in the residual's decades (None: no bar).  ``stall_window``: stop
+    (``stalled``) when the residual has not fallen by ``STALL_FALL`` over that many
+    iterations (None: never)."""
     deadline = time.perf_counter() + config.wall_budget_s
     f = start.copy()
     mixer = _Anderson(config.anderson)
     beta, residual = math.nan, math.inf
     decades = -math.log10(config.tol)
+    history: list[float] = []
     with tqdm(
         total=round(decades, 1),
         disable=progress is None,
@@ -443,6 +449,11 @@ def iterate(
                 return f, beta, residual, n, "diverged"
             if time.perf_counter() > deadline:
                 return f, beta, residual, n, "wall_budget"
+            history.append(residual)
+            if stall_window is not None and n > stall_window:
+                before = min(history[: n - stall_window])
+                if residual > STALL_FALL * before:
+                    return f, beta, residual, n, "stalled"
             if config.anderson:
                 mixed = mixer.mix(f, new)
                 # a mixed iterate more negative than the plain step left the physical set
@@ -572,6 +583,12 @@ def steady_result(
         if ok
         else f"not steady after {steps} iterations (residual {residual:.1e} > {config.tol})"
     )
+    if stop == "stalled":
+        message += (
+            f": it stalled (the residual fell by less than {1 - STALL_FALL:.0%} over "
+            f"the last {config.stall_window} iterations), a floor of the discretisation "
+            f"above tol: raise tol"
+        )
     if stop == "wall_budget":
         message += (
             f": stopped at the wall-time budget of {config.wall_budget_s:g} s; "
