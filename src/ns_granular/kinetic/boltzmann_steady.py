@@ -68,6 +68,10 @@ logger = logging.getLogger(__name__)
 BOLTZMANN_SPACING = 0.5
 #: Thermal speeds between the largest flow velocity and the sponge.
 SPONGE_WIDTHS = 5.0
+#: Smallest default cut-off, in thermal speeds: the error estimate's box variant, one
+#: thermal speed smaller, keeps its sponge beyond 5.7 thermal speeds (closer, the
+#: iteration stalls above 1e-6: at alpha 0.97, L/L_c 1.05, a cut-off of 7.9).
+MIN_CUTOFF = 10.0
 #: Residual of the Shakhov start.
 START_TOL = 1e-7
 #: The quadrature variant's share of the operator's angular and radial points.
@@ -94,7 +98,7 @@ class BoltzmannConfig:
     c_max
         Velocity cut-off in units of :math:`\\sqrt{\\theta/m}`; None: the sponge starts
         ``SPONGE_WIDTHS`` thermal speeds beyond the theory's flow amplitude (times
-        ``FLOW_MARGIN``).
+        ``FLOW_MARGIN``), and the cut-off is at least ``MIN_CUTOFF``.
     angles, phi_points
         Points of the operator's angular and radial rules; None: the operator's
         defaults (:class:`~.boltzmann.BoltzmannOperator`).
@@ -150,7 +154,7 @@ class BoltzmannConfig:
             reach = flow + SPONGE_WIDTHS * math.sqrt(1 + th.A) + SPONGE_MARGIN
             # the operator's cut-off is its share of the half period, c_max + h/2
             c_max = reach / CUTOFF_OVER_HALF_PERIOD - BOLTZMANN_SPACING / 2
-            object.__setattr__(self, "c_max", round(c_max, 1))
+            object.__setattr__(self, "c_max", max(MIN_CUTOFF, round(c_max, 1)))
         if self.nv is None:
             nv = math.ceil(2 * float(self.c_max) / BOLTZMANN_SPACING) + 1  # type: ignore[arg-type]
             object.__setattr__(self, "nv", nv)
