@@ -23,6 +23,7 @@ from dataclasses import replace
 from ns_granular.core.names import ERROR_KEYS
 from ns_granular.core.scene import Scene
 from ns_granular.kinetic import boltzmann_steady as bs
+from ns_granular.kinetic.boltzmann import BoltzmannOperator
 
 #: Iterations timed per component.
 REPEATS = 10
@@ -42,7 +43,7 @@ def per_iteration(
 ) -> dict[str, float]:
     """Median seconds per iteration of the step and of its parts."""
     op = config.operator
-    it = bs._BoltzmannIteration(config, beta)
+    it = bs.BoltzmannIteration(config, beta)
     parts = {
         "step": _median_s(lambda: it.step(f), repeats),
         "collision sum": _median_s(lambda: op.bilinear(f[0], f[0]), repeats),
@@ -63,23 +64,22 @@ def main(argv: list[str] | None = None) -> None:
     for alpha in args.alpha:
         scene = Scene(alpha, 2, L_over_Lc=1.2)
         t0 = time.perf_counter()
-        config = bs.BoltzmannConfig(scene)
+        full = bs.solve_boltzmann(bs.BoltzmannConfig(scene))
+        wall = time.perf_counter() - t0
+        worst = max(full.errors[k] / abs(full.values[k]) for k in ERROR_KEYS)
+        config = replace(full.config, estimate_error=False)
+        t0 = time.perf_counter()
+        _ = BoltzmannOperator(alpha, config.grid.nv, config.grid.h).weights
         weights = time.perf_counter() - t0
         t0 = time.perf_counter()
-        start, beta = bs._shakhov_start(config)
+        start, beta = bs.shakhov_start(config)
         shakhov = time.perf_counter() - t0
-        main_only = replace(config, estimate_error=False)
         t0 = time.perf_counter()
-        res = bs.solve_boltzmann(main_only, initial=start)
+        res = bs.solve_boltzmann(config, initial=start)
         iteration = time.perf_counter() - t0
         steps = res.cost["iterations"]
         assert res.f is not None
         parts = per_iteration(config, res.f, beta, args.repeats)
-        t0 = time.perf_counter()
-        bs._operator.cache_clear()
-        full = bs.solve_boltzmann(config)
-        wall = time.perf_counter() - t0
-        worst = max(full.errors[k] / abs(full.values[k]) for k in ERROR_KEYS)
         g = config.grid
         print(f"alpha {alpha:g}, L/L_c 1.2: nx {g.nx}, nv {g.nv}, c_max {g.c_max:g}")
         print(f"  operator weights        {weights:6.2f} s")

@@ -7,7 +7,7 @@ error of A_n (numerical plus model, absolute) and the true error, measured again
 most accurate description available:
 
 * the numerical part against Newton on 41 spectral points (the kinetic model's against
-  itself on a finer grid);
+  itself on a finer grid; the Boltzmann equation's is checked by its tests);
 * for the theories, the whole claim (their model error against Navier-Stokes) against
   the same Newton solution;
 * the whole error against the DSMC where the DSMC measured the scene (the sweep's
@@ -107,7 +107,8 @@ def compute(scenes=SCENES, models=tuple(MODELS), fidelities=FIDELITIES) -> xr.Da
                 num, mod = res.errors["A_n"], res.model_errors["A_n"]
                 theory = model in ("paper", "wnl")
                 # each model's numerical error against its own equations' finer solution
-                own = {"paper": math.nan, "wnl": math.nan, "dsmc": math.nan}
+                # (the Boltzmann solve's: tests/ns_granular/kinetic/test_boltzmann_steady.py)
+                own = {"paper": math.nan, "wnl": math.nan, "boltzmann": math.nan, "dsmc": math.nan}
                 true_num = abs(v - {**own, "kinetic": kinetic_ref}.get(model, ref))
                 true_ns = abs(v - ref) if theory else math.nan
                 true_total = abs(v - dsmc) if math.isfinite(dsmc) else math.nan
@@ -174,7 +175,7 @@ def plot(ds: xr.Dataset, png: Path) -> Path:
     # one time axis for all scenes: comparable panels, and decade ticks even where a
     # scene's times span less than a decade
     axes = fig.subplots(1, 3, sharex=True, sharey=True)
-    markers = dict(zip(MODELS, "osD^v*P", strict=True))
+    markers = dict(zip(MODELS, "osD^v*XP", strict=True))
     for ax, name in zip(axes, SCENES, strict=True):
         sel = ds["scene"].values == name
         for model in MODELS:

@@ -60,7 +60,7 @@ from ns_granular.kinetic.steady import (
     steady_result,
 )
 
-__all__ = ["BoltzmannConfig", "solve_boltzmann"]
+__all__ = ["BoltzmannConfig", "BoltzmannIteration", "shakhov_start", "solve_boltzmann"]
 
 logger = logging.getLogger(__name__)
 
@@ -223,8 +223,9 @@ def _operator(
     return op
 
 
-class _BoltzmannIteration(PseudoTimeIteration):
-    """The pseudo-time map of the module docstring."""
+class BoltzmannIteration(PseudoTimeIteration):
+    """The pseudo-time map of the module docstring on ``config``'s grid, from a first
+    guess of ``beta``."""
 
     def __init__(self, config: BoltzmannConfig, beta: float) -> None:
         super().__init__(config.grid, config.dt, beta)
@@ -266,8 +267,8 @@ def solve_boltzmann(
         check_start(initial, config.grid)
         beta = -2 * zeta
         if initial is None:
-            initial, beta = _shakhov_start(config)
-        it = _BoltzmannIteration(config, beta)
+            initial, beta = shakhov_start(config)
+        it = BoltzmannIteration(config, beta)
         damped = it.damping > 0
         desc = "boltzmann" if progress else None
         f, beta, residual, steps, stop = iterate(
@@ -289,7 +290,7 @@ def solve_boltzmann(
     return steady_result(config, f, beta, residual, steps, stop, zeta, coarse, t0)
 
 
-def _shakhov_start(config: BoltzmannConfig) -> tuple[Array, float]:
+def shakhov_start(config: BoltzmannConfig) -> tuple[Array, float]:
     """The Shakhov model's shear state on the solve's grid, and its beta."""
     shakhov = KineticConfig(
         config.scene,
