@@ -78,6 +78,11 @@ START_TOL = 1e-7
 QUADRATURE_SHARE = 2 / 3
 #: Thermal speeds the box variant's cut-off is below the solve's.
 BOX_STEP = 1.0
+#: The variants' tolerance over the solve's: a coarser grid's residual floor lies higher
+#: (at alpha 0.9, L/L_c 1.5 the coarser velocity grid stalls above 1e-6), and their
+#: iteration error (7e-6 on A_n between 1e-5 and 1e-6 at alpha 0.9) is a small part of
+#: their difference from the solve.
+VARIANT_TOL_FACTOR = 10.0
 #: Points per axis fewer of the velocity variant, at the same cut-off.
 VELOCITY_STEP = 6
 
@@ -203,7 +208,7 @@ class BoltzmannConfig:
             "phi_points": max(4, round(QUADRATURE_SHARE * int(op.phi_points))),  # type: ignore[arg-type]
         }
         return tuple(
-            replace(self, estimate_error=False, **fields)
+            replace(self, estimate_error=False, tol=VARIANT_TOL_FACTOR * self.tol, **fields)
             for fields in (
                 {"nx": nx},
                 {"nv": g.nv - VELOCITY_STEP},
