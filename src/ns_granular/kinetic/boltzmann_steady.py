@@ -52,6 +52,7 @@ from ns_granular.kinetic.steady import (
     KineticConfig,
     KineticResult,
     PseudoTimeIteration,
+    check_iteration,
     check_start,
     iterate,
     shear_values,
@@ -163,19 +164,10 @@ class BoltzmannConfig:
         if self.nv is None:
             nv = math.ceil(2 * float(self.c_max) / BOLTZMANN_SPACING) + 1  # type: ignore[arg-type]
             object.__setattr__(self, "nv", nv)
-        if not self.dt > 0:
-            raise ParameterError(f"{{dt}} = {self.dt}: must be positive", "dt")
-        if not 0 < self.tol < 1:
-            raise ParameterError(f"{{tol}} = {self.tol}: must lie in (0, 1)", "tol")
-        if not self.wall_budget_s > 0:
-            msg = f"{{wall_budget_s}} = {self.wall_budget_s}: must be positive"
-            raise ParameterError(msg, "wall_budget_s")
-        if self.max_iter < 1 or self.anderson < 0 or self.stall_window < 1:
-            msg = (
-                f"{{max_iter}} = {self.max_iter}, {{anderson}} = {self.anderson}, "
-                f"{{stall_window}} = {self.stall_window}: need >= 1, >= 0, >= 1"
-            )
-            raise ParameterError(msg, "max_iter", "anderson", "stall_window")
+        check_iteration(self)
+        if self.stall_window < 1:
+            msg = f"{{stall_window}} = {self.stall_window}: at least one iteration"
+            raise ParameterError(msg, "stall_window")
         for name in ("angles", "phi_points"):
             value = getattr(self, name)
             if value is not None and value < 4:

@@ -31,14 +31,32 @@ KINETIC_BUDGET_SHARE = 0.5
 MEASURED_KINETIC_MODEL = "shakhov"
 
 
-class KineticModel(Model):
+class _SteadyKinetic(Model):
+    """What the steady kinetic solves share: a fixed typical cost, and a budget of
+    which the iteration gets its share."""
+
+    #: Typical wall time on the project's 2-core machine, in seconds.
+    typical_cost_s: ClassVar[float]
+
+    def config_fields(self, request: Request) -> dict[str, Any]:
+        """The request's options, checked, with the iteration's share of the budget."""
+        self.check_options(request)
+        fields = request.option_dict
+        if request.budget_s is not None:
+            fields.setdefault("wall_budget_s", KINETIC_BUDGET_SHARE * request.budget_s)
+        return fields
+
+    def cost_s(self, config: Any) -> float:
+        return self.typical_cost_s
+
+
+class KineticModel(_SteadyKinetic):
     """The Shakhov kinetic model, steady, deterministic."""
 
     name: ClassVar[str] = "kinetic"
     equations: ClassVar[str] = "kinetic"
     reports: ClassVar[tuple[str, ...]] = SOLVE_OBSERVABLE_NAMES
     options: ClassVar[tuple[str, ...]] = ("model", "nx", "nv", "c_max", "tol", "max_iter")
-    #: Typical wall time on the project's 2-core machine, in seconds.
     typical_cost_s: ClassVar[float] = 20.0
 
     def refusal(self, scene: Scene, request: Request) -> str | None:
@@ -60,14 +78,7 @@ class KineticModel(Model):
     def configure(self, scene: Scene, request: Request) -> Any:
         from ns_granular.kinetic.steady import KineticConfig
 
-        self.check_options(request)
-        fields = request.option_dict
-        if request.budget_s is not None:
-            fields.setdefault("wall_budget_s", KINETIC_BUDGET_SHARE * request.budget_s)
-        return KineticConfig(scene, **fields)
-
-    def cost_s(self, config: Any) -> float:
-        return self.typical_cost_s
+        return KineticConfig(scene, **self.config_fields(request))
 
     def run(self, config: Any, control: RunControl = QUIET) -> RunResult:
         from ns_granular.kinetic.steady import solve_kinetic
@@ -85,7 +96,7 @@ class KineticModel(Model):
 KINETIC = KineticModel()
 
 
-class BoltzmannModel(Model):
+class BoltzmannModel(_SteadyKinetic):
     """The inelastic Boltzmann equation of hard disks, steady, deterministic."""
 
     name: ClassVar[str] = "boltzmann"
@@ -94,8 +105,8 @@ class BoltzmannModel(Model):
     options: ClassVar[tuple[str, ...]] = (
         "nx", "nv", "c_max", "angles", "phi_points", "tol", "max_iter",
     )  # fmt: skip
-    #: Typical wall time on the project's 2-core machine, in seconds, error estimate
-    #: included (``benchmarks/boltzmann_speed.py``).
+    #: Error estimate included (``benchmarks/boltzmann_speed.py``): 30-40 s at L/L_c
+    #: 1.2, up to two minutes at 1.5.
     typical_cost_s: ClassVar[float] = 90.0
 
     def refusal(self, scene: Scene, request: Request) -> str | None:
@@ -107,14 +118,7 @@ class BoltzmannModel(Model):
     def configure(self, scene: Scene, request: Request) -> Any:
         from ns_granular.kinetic.boltzmann_steady import BoltzmannConfig
 
-        self.check_options(request)
-        fields = request.option_dict
-        if request.budget_s is not None:
-            fields.setdefault("wall_budget_s", KINETIC_BUDGET_SHARE * request.budget_s)
-        return BoltzmannConfig(scene, **fields)
-
-    def cost_s(self, config: Any) -> float:
-        return self.typical_cost_s
+        return BoltzmannConfig(scene, **self.config_fields(request))
 
     def run(self, config: Any, control: RunControl = QUIET) -> RunResult:
         from ns_granular.kinetic.boltzmann_steady import solve_boltzmann

@@ -59,6 +59,7 @@ __all__ = [
     "KineticConfig",
     "KineticResult",
     "PseudoTimeIteration",
+    "check_iteration",
     "check_start",
     "continue_kinetic",
     "iterate",
@@ -167,16 +168,7 @@ class KineticConfig:
         if self.nv is None:
             nv = math.ceil(2 * float(self.c_max) / VELOCITY_SPACING) + 1  # type: ignore[arg-type]
             object.__setattr__(self, "nv", nv)
-        if not self.dt > 0:
-            raise ParameterError(f"{{dt}} = {self.dt}: must be positive", "dt")
-        if not 0 < self.tol < 1:
-            raise ParameterError(f"{{tol}} = {self.tol}: must lie in (0, 1)", "tol")
-        if not self.wall_budget_s > 0:
-            msg = f"{{wall_budget_s}} = {self.wall_budget_s}: must be positive"
-            raise ParameterError(msg, "wall_budget_s")
-        if self.max_iter < 1 or self.anderson < 0:
-            msg = f"{{max_iter}} = {self.max_iter}, {{anderson}} = {self.anderson}: need >= 1, >= 0"
-            raise ParameterError(msg, "max_iter", "anderson")
+        check_iteration(self)
         _ = self.grid  # validates nx, nv and c_max
 
     @property
@@ -195,6 +187,22 @@ class KineticConfig:
             replace(self, nx=nx, estimate_error=False),
             replace(self, nv=nv, estimate_error=False),
         )
+
+
+def check_iteration(config: Any) -> None:
+    """Refuse a configuration's bad ``dt``, ``tol``, ``wall_budget_s``, ``max_iter`` or
+    ``anderson`` (the fields :func:`iterate` reads)."""
+    c = config
+    if not c.dt > 0:
+        raise ParameterError(f"{{dt}} = {c.dt}: must be positive", "dt")
+    if not 0 < c.tol < 1:
+        raise ParameterError(f"{{tol}} = {c.tol}: must lie in (0, 1)", "tol")
+    if not c.wall_budget_s > 0:
+        msg = f"{{wall_budget_s}} = {c.wall_budget_s}: must be positive"
+        raise ParameterError(msg, "wall_budget_s")
+    if c.max_iter < 1 or c.anderson < 0:
+        msg = f"{{max_iter}} = {c.max_iter}, {{anderson}} = {c.anderson}: need >= 1, >= 0"
+        raise ParameterError(msg, "max_iter", "anderson")
 
 
 @dataclass
