@@ -351,7 +351,7 @@ def sponge(
 
 
 def local_terms(
-    f: Array, operator: BoltzmannOperator, grid: PhaseGrid, damping: Array
+    f: Array, operator: BoltzmannOperator, grid: PhaseGrid, damping: Array | float
 ) -> tuple[Array, Array]:
     r"""The local terms of the theta frame at :math:`\beta = 0` and their
     :math:`\beta` derivative (the frame's dilation), for a state (component, position,
@@ -427,24 +427,31 @@ def dilation(frame: LocalFrame, f: Array, grid: PhaseGrid) -> Array:
     return velocity_drift(frame, f, half, np.zeros((grid.nx, 2)), grid, window=edge_window(grid))
 
 
-def homogeneous_rhs(f: Array, operator: BoltzmannOperator, grid: PhaseGrid) -> tuple[Array, float]:
-    """:math:`\\partial_s f` of a homogeneous state and the beta that holds its temperature."""
-    frame = LocalFrame.of(f, grid)
-    Q = operator(f, grid)
-    dilation_ = dilation(frame, f, grid)
+def homogeneous_rhs(
+    f: Array, operator: BoltzmannOperator, grid: PhaseGrid, damping: Array | float = 0.0
+) -> tuple[Array, float]:
+    """:math:`\\partial_s f` of a homogeneous state and the beta that holds its
+    temperature, with the sponge ``damping`` (:func:`sponge`; 0: none)."""
+    Q, dilation_ = local_terms(f, operator, grid, damping)
     beta = -thermal_rate(f, Q, grid) / thermal_rate(f, dilation_, grid)
     return Q + beta * dilation_, beta
 
 
 def _relax(
-    f: Array, operator: BoltzmannOperator, grid: PhaseGrid, dt: float, tol: float, steps: int
+    f: Array,
+    operator: BoltzmannOperator,
+    grid: PhaseGrid,
+    dt: float,
+    tol: float,
+    steps: int,
+    damping: Array | float,
 ) -> tuple[Array, float, float]:
     """Preconditioned pseudo-time steps to ``tol``: (f, beta, residual; nan: diverged)."""
-    _, beta = homogeneous_rhs(f, operator, grid)
-    inverse = 1 / (1 + dt * precondition_rate(f, operator, grid, beta))
+    _, beta = homogeneous_rhs(f, operator, grid, damping)
+    inverse = 1 / (1 + dt * precondition_rate(f, operator, grid, beta, damping))
     residual = math.inf
     for _ in range(steps):
-        rhs, beta = homogeneous_rhs(f, operator, grid)
+        rhs, beta = homogeneous_rhs(f, operator, grid, damping)
         residual = float(np.max(np.abs(rhs)) / np.max(f))
         if not math.isfinite(residual):
             return f, beta, math.nan
@@ -485,19 +492,23 @@ def homogeneous_cooling_state(
     dt: float = 2.0,
     tol: float = 1e-8,
     max_steps: int = 2000,
+    damped: bool = False,
 ) -> HomogeneousState:
     """The HCS of the operator on the velocity grid of ``grid`` (its ``nx`` is ignored).
 
     Pseudo-time steps from the Maxwellian, each divided by one plus ``dt`` times the loss
     frequency (the stiff part, exactly), to a residual below ``tol``; the fixed point
     does not depend on ``dt``, which is halved (up to ``HCS_HALVINGS`` times) if the
-    iteration diverges.  Raises ``RuntimeError`` if it does not converge.
+    iteration diverges.  ``damped``: with the sponge (:func:`sponge`), which alpha 0.8
+    needs (without it a mode at the grid's corners grows; it moves a2 by 3e-5 at
+    alpha 0.9).  Raises ``RuntimeError`` if it does not converge.
     """
     grid = PhaseGrid(grid.dim, grid.l_M, 1, grid.nv, grid.c_max)
     start = grid.state(np.ones(1), np.zeros((1, 2)), np.ones(1))
+    damping = sponge(operator, grid) if damped else 0.0
     for attempt in range(HCS_HALVINGS + 1):
         step = dt / 2**attempt
-        f, beta, residual = _relax(start, operator, grid, step, tol, max_steps)
+        f, beta, residual = _relax(start, operator, grid, step, tol, max_steps, damping)
         if math.isfinite(residual):
             break
     if not residual < tol:

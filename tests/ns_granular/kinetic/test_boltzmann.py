@@ -65,9 +65,15 @@ def operator(
     return BoltzmannOperator.on(grid(nv, c_max), alpha, gamma=gamma, prefactor=prefactor)
 
 
+#: The HCS's grid by alpha: alpha 0.8 needs the sponge, and with it a cut-off of 10
+#: (a2 moves by 8e-7 from 40 points at 10 to 48 at 12).
+HCS_GRIDS = {0.9: (32, 8.0, False), 0.8: (40, 10.0, True)}
+
+
 @cache
 def hcs(alpha: float) -> HomogeneousState:
-    return homogeneous_cooling_state(operator(32, 8.0, alpha), grid(32, 8.0))
+    nv, c_max, damped = HCS_GRIDS[alpha]
+    return homogeneous_cooling_state(operator(nv, c_max, alpha), grid(nv, c_max), damped=damped)
 
 
 def test_compiled_sum_is_the_numpy_reference() -> None:
@@ -148,21 +154,23 @@ def test_bkw_solution(t: float) -> None:
     assert np.max(np.abs(Q - dfdt)) < BKW_TOL * np.max(np.abs(dfdt))
 
 
-def test_hcs_against_the_dsmc_and_the_sonine_theory() -> None:
-    """alpha 0.9: the cooling per collision within COOLING_TOL of the DSMC's and within
+@pytest.mark.parametrize("alpha", sorted(HCS_GRIDS))
+def test_hcs_against_the_dsmc_and_the_sonine_theory(alpha: float) -> None:
+    """The cooling per collision within COOLING_TOL of the DSMC's and within
     SONINE_COOLING_TOL of the first Sonine theory's; a2 within the DSMC's error, and off
-    the first Sonine value by the amount the DSMC measures (3e-3)."""
-    state = hcs(0.9)
-    dsmc = json.loads((ROOT / "docs/data/boltzmann_hcs.json").read_text())["runs"]["0.9"]
+    the first Sonine value by the amount the DSMC measures (3e-3 at 0.9, 5e-3 at 0.8)."""
+    state = hcs(alpha)
+    runs = json.loads((ROOT / "docs/data/boltzmann_hcs.json").read_text())["runs"]
+    dsmc = runs[f"{alpha:g}"]
     a2 = np.array([r["a2"] for r in dsmc])
     cooling = np.mean([r["dlnT_dtau"] for r in dsmc])
     a2_error = a2.std(ddof=1) / math.sqrt(a2.size)
     assert state.cooling_per_collision == pytest.approx(cooling, rel=COOLING_TOL)
     assert state.cooling_per_collision == pytest.approx(
-        hcs_cooling_per_collision(0.9, 2), rel=SONINE_COOLING_TOL
+        hcs_cooling_per_collision(alpha, 2), rel=SONINE_COOLING_TOL
     )
     assert abs(state.a2 - a2.mean()) < A2_SIGMAS * a2_error
-    assert 2e-3 < c_star(0.9, 2) / 2 - state.a2 < 5e-3
+    assert 2e-3 < c_star(alpha, 2) / 2 - state.a2 < 5e-3
 
 
 def test_elastic_viscosity_is_chapman_enskogs() -> None:
