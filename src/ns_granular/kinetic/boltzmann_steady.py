@@ -230,9 +230,13 @@ class BoltzmannIteration(PseudoTimeIteration):
         self.damping = sponge(self.operator, self.grid)
 
     def terms(self, f: Array) -> tuple[Array, Array]:
+        """The collision operator with the sponge, and the dilation
+        (:func:`~ns_granular.kinetic.boltzmann.local_terms`)."""
         return local_terms(f, self.operator, self.grid, self.damping)
 
     def relaxation(self, f: Array) -> Array:
+        """The loss frequency's rate with the sponge's
+        (:func:`~ns_granular.kinetic.boltzmann.precondition_rate`)."""
         rate = precondition_rate(f, self.operator, self.grid, self.beta, self.damping)
         return rate[None, None]
 
