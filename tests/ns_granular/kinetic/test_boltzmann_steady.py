@@ -31,7 +31,7 @@ COARSE_NX = 11
 #: start's to round-off.
 CONSTRAINT_TOL = 1e-6
 #: Observables compared with the DSMC's Boltzmann limits.  Not a_xx: the deterministic
-#: a_xx lies 2.8-3.3% beyond the DSMC's at all five points (3-5 of the limits' errors),
+#: a_xx lies 1.8-3.3% beyond the DSMC's at all five points (1.7-5 of the limits' errors),
 #: while it moves by less than 0.1% over every numerical parameter of the solve; the
 #: record (docs/validation/boltzmann_shear.md) keeps the disagreement open.
 DSMC_KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio")
