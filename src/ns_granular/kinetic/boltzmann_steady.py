@@ -79,11 +79,16 @@ START_TOL = 1e-7
 QUADRATURE_SHARE = 2 / 3
 #: Thermal speeds the box variant's cut-off is below the solve's.
 BOX_STEP = 1.0
-#: The variants' tolerance over the solve's: a coarser grid's residual floor lies higher
-#: (at alpha 0.9, L/L_c 1.5 the coarser velocity grid stalls above 1e-6), and their
-#: iteration error (7e-6 on A_n between 1e-5 and 1e-6 at alpha 0.9) is a small part of
-#: their difference from the solve.
-VARIANT_TOL_FACTOR = 10.0
+#: The variants' tolerance over the solve's: they start from the solve's state, so that
+#: at the solve's own tolerance their difference from it has not developed (omega~'s
+#: from the coarser velocity grid at alpha 0.95, L/L_c 1.2: 8.3e-5 at 1e-6, 1.1e-4 at
+#: 1e-7).
+VARIANT_TOL_SHARE = 0.1
+#: The residual, over ``tol``, below which a variant that stalls counts as converged (a
+#: coarser grid's floor lies higher: 3-7e-7 at alpha 0.9, more at L/L_c 1.5), and the
+#: stall window of the variants (they start at their floor's doorstep).
+VARIANT_FLOOR_FACTOR = 10.0
+VARIANT_STALL_WINDOW = 50
 #: Points per axis fewer of the velocity variant, at the same cut-off.
 VELOCITY_STEP = 6
 
@@ -117,6 +122,9 @@ class BoltzmannConfig:
     stall_window
         Iterations over which the residual must fall by a tenth, or the solve stops
         (the residual's floor, 1e-8 to 1e-6, is the discretisation's).
+    stall_tol
+        A residual below which a solve that stalls counts as converged (0: none; the
+        error estimate's variants take ``VARIANT_FLOOR_FACTOR`` times ``tol``).
     anderson
         Iterates mixed by Anderson acceleration (0: plain iteration).
     estimate_error
@@ -144,6 +152,7 @@ class BoltzmannConfig:
     tol: float = 1e-6
     max_iter: int = 2000
     stall_window: int = 200
+    stall_tol: float = 0.0
     anderson: int = 16
     estimate_error: bool = True
     wall_budget_s: float = math.inf
@@ -199,8 +208,15 @@ class BoltzmannConfig:
             "angles": max(4, round(QUADRATURE_SHARE * int(op.angles))),  # type: ignore[arg-type]
             "phi_points": max(4, round(QUADRATURE_SHARE * int(op.phi_points))),  # type: ignore[arg-type]
         }
+        variant = replace(
+            self,
+            estimate_error=False,
+            tol=VARIANT_TOL_SHARE * self.tol,
+            stall_tol=VARIANT_FLOOR_FACTOR * self.tol,
+            stall_window=VARIANT_STALL_WINDOW,
+        )
         return tuple(
-            replace(self, estimate_error=False, tol=VARIANT_TOL_FACTOR * self.tol, **fields)
+            replace(variant, **fields)
             for fields in (
                 {"nx": nx},
                 {"nv": g.nv - VELOCITY_STEP},
@@ -273,8 +289,9 @@ def solve_boltzmann(
         damped = it.damping > 0
         desc = "boltzmann" if progress else None
         f, beta, residual, steps, stop = iterate(
-            config, it, initial, plain=damped, progress=desc, stall_window=config.stall_window
-        )
+            config, it, initial, plain=damped, progress=desc,
+            stall_window=config.stall_window, stall_tol=config.stall_tol,
+        )  # fmt: skip
     except KeyboardInterrupt:
         msg = "Boltzmann solve interrupted; nothing was kept"
         raise RunInterrupted(msg, checkpoint=None, tau=math.nan) from None

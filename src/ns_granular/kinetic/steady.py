@@ -422,6 +422,7 @@ def iterate(
     plain: NDArray[np.bool_] | None = None,
     progress: str | None = None,
     stall_window: int | None = None,
+    stall_tol: float = 0.0,
 ) -> tuple[Array, float, float, int, str]:
     """Iterate ``it`` from ``start`` with the ``tol``, ``max_iter``, ``anderson`` and
     ``wall_budget_s`` of ``config``; return (f, beta, residual, steps, why it stopped:
@@ -432,7 +433,8 @@ def iterate(
     itself, and stale iterates would only feed it back.  ``progress``: the description
     of a progress bar in the residual's decades (None: no bar).  ``stall_window``: stop
     (``stalled``) when the residual has not fallen by ``STALL_FALL`` over that many
-    iterations (None: never)."""
+    iterations (None: never); a residual below ``stall_tol`` there counts as converged
+    (the discretisation's floor)."""
     deadline = time.perf_counter() + config.wall_budget_s
     f = start.copy()
     mixer = _Anderson(config.anderson)
@@ -461,7 +463,7 @@ def iterate(
             if stall_window is not None and n > stall_window:
                 before = min(history[: n - stall_window])
                 if residual > STALL_FALL * before:
-                    return f, beta, residual, n, "stalled"
+                    return f, beta, residual, n, "converged" if residual < stall_tol else "stalled"
             if config.anderson:
                 mixed = mixer.mix(f, new)
                 # a mixed iterate more negative than the plain step left the physical set
