@@ -20,7 +20,8 @@ The numerical error of each value is the sum of its differences from five varian
 solves, each started from the converged state: fewer points in x, a coarser velocity
 spacing, one velocity point more (the other parity), a box one thermal speed smaller,
 and the operator's angular and radial rules at two thirds of their points; plus the
-residual.
+residual.  The variants iterate to a tenth of the solve's tolerance: started from its
+state, they would otherwise stop before their difference from it has developed.
 """
 
 from __future__ import annotations

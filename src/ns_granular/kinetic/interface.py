@@ -105,8 +105,8 @@ class BoltzmannModel(_SteadyKinetic):
     options: ClassVar[tuple[str, ...]] = (
         "nx", "nv", "c_max", "angles", "phi_points", "tol", "max_iter",
     )  # fmt: skip
-    #: Error estimate included (``benchmarks/boltzmann_speed.py``): 30-40 s at L/L_c
-    #: 1.2, up to two minutes at 1.5.
+    #: Error estimate included (``benchmarks/boltzmann_speed.py``): 50-60 s at L/L_c
+    #: 1.2, minutes at 1.5.
     typical_cost_s: ClassVar[float] = 90.0
 
     def refusal(self, scene: Scene, request: Request) -> str | None:
