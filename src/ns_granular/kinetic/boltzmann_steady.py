@@ -183,7 +183,10 @@ class BoltzmannConfig:
             if value is not None and value < 4:
                 msg = f"{{{name}}} = {value}: at least 4 points (None: the operator's default)"
                 raise ParameterError(msg, name)
-        _ = self.operator  # validates nx, nv, c_max and the operator's parameters
+        g = self.grid  # validates nx, nv and c_max; the operator its own parameters
+        BoltzmannOperator(
+            self.scene.alpha, g.nv, g.h, angles=self.angles, phi_points=self.phi_points
+        )
 
     @property
     def grid(self) -> PhaseGrid:

@@ -27,6 +27,16 @@ __all__ = ["BOLTZMANN", "KINETIC", "BoltzmannModel", "KineticModel"]
 #: Share of a budget given to the kinetic iteration itself (the error estimate's two
 #: coarser solves take the rest).
 KINETIC_BUDGET_SHARE = 0.5
+#: The smallest relative numerical error of the Boltzmann solve's default grid, by
+#: observable, over the 21 points with an error estimate of
+#: ``studies/kinetic_vs_dsmc.py compute --models boltzmann`` (alpha 0.9-0.97, L/L_c
+#: 1.05-1.5): an ``rtol`` below it is out of the default grid's reach.
+BOLTZMANN_LEAST_RELATIVE_ERROR = {
+    "A_n": 1.3e-3, "A_T": 9e-4, "omega_tilde": 5e-5, "cooling_ratio": 1.8e-5,
+    "energy_ratio": 1.4e-5, "a_xx": 4e-4,
+}  # fmt: skip
+#: The Boltzmann solve's options that change its grid.
+BOLTZMANN_GRID_OPTIONS = ("nx", "nv", "c_max", "angles", "phi_points")
 #: The kinetic model whose model error was measured against the DSMC.
 MEASURED_KINETIC_MODEL = "shakhov"
 
@@ -110,10 +120,25 @@ class BoltzmannModel(_SteadyKinetic):
     typical_cost_s: ClassVar[float] = 90.0
 
     def refusal(self, scene: Scene, request: Request) -> str | None:
-        """The default refusals, and a gas other than disks."""
+        """The default refusals, a gas other than disks, and on the default grid an
+        ``rtol`` below its smallest measured numerical error (before solving)."""
         if scene.dim != 2:
             return f"the Boltzmann solver is built for hard disks (d = 2), not d = {scene.dim}"
-        return super().refusal(scene, request)
+        reason = super().refusal(scene, request)
+        options = request.option_dict
+        if reason is not None or request.rtol is None:
+            return reason
+        if any(k in options for k in BOLTZMANN_GRID_OPTIONS):
+            return None
+        for key in request.observables:
+            least = BOLTZMANN_LEAST_RELATIVE_ERROR[key]
+            if least > request.rtol:
+                return (
+                    f"{key}: the default grid's numerical error is at least {least:.2g} "
+                    f"relative (measured over the sweep), above rtol {request.rtol:g} "
+                    f"(before solving; options nx, nv, c_max refine it)"
+                )
+        return None
 
     def configure(self, scene: Scene, request: Request) -> Any:
         from ns_granular.kinetic.boltzmann_steady import BoltzmannConfig

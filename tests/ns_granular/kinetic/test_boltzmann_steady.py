@@ -123,9 +123,14 @@ def test_bad_configurations_are_refused() -> None:
         solve_boltzmann(BoltzmannConfig(scene, nx=COARSE_NX), initial=np.ones((1, 3, 4, 4)))
 
 
-def test_model_refuses_spheres() -> None:
+def test_model_refuses_spheres_and_rtols_out_of_reach() -> None:
     reason = BOLTZMANN.refusal(Scene(0.95, 3, L_over_Lc=1.2), Request())
     assert reason is not None and "d = 2" in reason
     scene = Scene(0.95, 2, L_over_Lc=1.2)
     assert BOLTZMANN.refusal(scene, Request()) is None
+    # an rtol below the default grid's least measured error, unless the grid is given
+    tight = Request(rtol=1e-4, observables=("A_n",))
+    assert "at least" in str(BOLTZMANN.refusal(scene, tight))
+    finer = Request(rtol=1e-4, observables=("A_n",), options=(("nv", 49),))
+    assert BOLTZMANN.refusal(scene, finer) is None
     assert math.isfinite(BOLTZMANN.cost_s(BOLTZMANN.configure(scene, Request())))
