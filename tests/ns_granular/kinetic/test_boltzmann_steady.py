@@ -24,8 +24,8 @@ from ns_granular.kinetic.steady import KineticResult, thermal_energy
 
 ROOT = Path(__file__).resolve().parents[3]
 KEYS = ("A_n", "A_T", "omega_tilde", "cooling_ratio", "a_xx")
-#: The default velocity grid with fewer points in x: the sponge 5 thermal speeds beyond
-#: the flow, an error estimate of a few 1e-4, half a minute.
+#: The default velocity grid with fewer points in x (within 2e-6 of 15 points on A_n):
+#: ten seconds.
 COARSE_NX = 11
 #: The frame's constraints hold to the iteration's tolerance; the mean density is the
 #: start's to round-off.
@@ -56,24 +56,30 @@ def dsmc_error(point: tuple[float, float], key: str) -> float:
     return float(fit["limit_error"] * checked["checked_error"] / checked["limit_error"])
 
 
+#: The numerical error the default run allows the 11-point state without its estimate:
+#: the default grid's bound at (0.95, 1.2) on A_n and A_T (2.6e-4; 1.4e-4 on omega~, 8e-5
+#: on the cooling ratio), which the slow tests check against a finer grid.
+NUMERICAL_ALLOWANCE = 3e-4
+
+
 @cache
 def coarse_state() -> KineticResult:
-    return solve_boltzmann(BoltzmannConfig(Scene(0.95, 2, L_over_Lc=1.2), nx=COARSE_NX))
+    scene = Scene(0.95, 2, L_over_Lc=1.2)
+    return solve_boltzmann(BoltzmannConfig(scene, nx=COARSE_NX, estimate_error=False))
 
 
 def test_coarse_state_agrees_with_the_dsmc_limit_and_keeps_the_frames_constraints() -> None:
     """Two methods for one equation: at (0.95, 1.2) the deterministic state lies within
-    the DSMC limit's checked error plus its own numerical error, for every observable.
+    the DSMC limit's checked error plus NUMERICAL_ALLOWANCE, for A_n, A_T, omega~ and the
+    cooling ratio.
     The state has mean density one, no total momentum and <n T> = 1, and A_T > A_n as
     the DSMC's (Navier-Stokes has them equal)."""
     res = coarse_state()
     assert res.success, res.message
     dsmc = limits()[CHECKED_POINT]
-    for key in KEYS:
-        assert 0 < res.errors[key] < 1e-3, (key, res.errors[key])
     for key in DSMC_KEYS:
         gap = abs(res.values[key] - dsmc[key]["limit"])
-        bound = dsmc_error(CHECKED_POINT, key) + res.errors[key]
+        bound = dsmc_error(CHECKED_POINT, key) + NUMERICAL_ALLOWANCE
         assert gap <= bound, (key, res.values[key], dsmc[key])
     assert res.f is not None and res.grid is not None
     q = conserved(res.f, res.grid)
@@ -96,6 +102,7 @@ def test_error_bounds_the_error_against_a_finer_solution() -> None:
     assert res.success and ref.success
     for key in KEYS:
         assert abs(res.values[key] - ref.values[key]) <= res.errors[key], key
+        assert res.errors[key] < NUMERICAL_ALLOWANCE, key
 
 
 @pytest.mark.slow
