@@ -441,6 +441,7 @@ def iterate(
     beta, residual = math.nan, math.inf
     decades = -math.log10(config.tol)
     history: list[float] = []
+    before = math.inf  # the least residual before the stall window
     with tqdm(
         total=round(decades, 1),
         disable=progress is None,
@@ -461,7 +462,7 @@ def iterate(
                 return f, beta, residual, n, "wall_budget"
             history.append(residual)
             if stall_window is not None and n > stall_window:
-                before = min(history[: n - stall_window])
+                before = min(before, history[n - stall_window - 1])
                 if residual > STALL_FALL * before:
                     return f, beta, residual, n, "converged" if residual < stall_tol else "stalled"
             if config.anderson:
