@@ -209,6 +209,8 @@ def _plain(value: Any) -> Any:
 def _plain_text(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:.6g}"
+    if isinstance(value, list) and value and all(isinstance(v, float) for v in value):
+        return "[" + ", ".join(f"{v:.6g}" for v in value) + "]"
     return str(value)
 
 

@@ -1,4 +1,4 @@
-r"""Steady states of the 2D equations in the square box, by Newton, with their spectra.
+r"""Steady states of the 2D equations in the periodic box, by Newton, with their spectra.
 
 The unknowns are the four fields on the 2D spectral grid of ``evolve --geometry 2d``
 (the :math:`\theta`-rescaled equations, lengths in the scaled unit ``l``, time in ``s``),
@@ -18,7 +18,16 @@ not move along the neutral directions.  Two states are found:
 The spectrum of the Jacobian at the state gives ``leading_eigenvalue``: the largest real
 part among the modes that are not neutral (:data:`NEUTRAL`), with its eigenvector's
 symmetry (the mode number along the bands of the shear state, the exchange's eigenvalue
-at the vortex state).  Each value's error is the larger of its differences from the
+at the vortex state).  At the vortex state the Jacobian is formed whole.  The shear
+state is uniform along the bands (y), so its Jacobian commutes with translations along
+them and is block-diagonal in the wave number ``q`` along y: a perturbation
+:math:`\delta(x)\,e^{iqy}` stays one, with :math:`\partial_y \to iq`.  Each block
+(:func:`band_block`, a complex :math:`4N\times4N` matrix) is formed from the same 2D
+rate on a box one wavelength :math:`2\pi/q` long with three points along y, which hold
+the modes 0 and :math:`\pm1` exactly, so the blocks are the whole Jacobian's to its
+finite-difference error; the blocks of :math:`-q` are the complex conjugates.  A box
+of sides :math:`L` (across the bands) and :math:`aL` (along them, ``aspect`` a) holds
+the blocks :math:`q_m = 2\pi m/(aL)`.  Each value's error is the larger of its differences from the
 same state on 2 and 4 points fewer, times the spectral safety factor of the 1D bound
 (:func:`~ns_granular.navier_stokes.shear_state.error_from_pair`).
 """
@@ -35,7 +44,7 @@ import numpy as np
 import scipy.linalg
 import xarray as xr
 from numpy.typing import NDArray
-from pde import FieldCollection
+from pde import CartesianGrid, FieldCollection
 
 from ns_granular.core.io import metadata
 from ns_granular.core.names import STATE_2D_NAMES
@@ -50,7 +59,15 @@ from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 from ns_granular.navier_stokes.pde import make_grid
 from ns_granular.navier_stokes.shear_state import coarse_grids, error_from_pair
 
-__all__ = ["NEUTRAL", "Steady2DConfig", "Steady2DResult", "solve_steady_2d", "vortex_flow"]
+__all__ = [
+    "NEUTRAL",
+    "Steady2DConfig",
+    "Steady2DResult",
+    "band_block",
+    "band_spectrum",
+    "solve_steady_2d",
+    "vortex_flow",
+]
 
 Array = NDArray[Any]
 
@@ -62,22 +79,29 @@ LSTSQ_COND = 1e-10
 NEUTRAL = 1e-4
 #: The 2D rate at which the vortex state's symmetric approach hands over to Newton.
 APPROACH_TOL = 1e-5
+#: Points along y of a band block's box: the modes 0 and +-1 (module docstring).
+BLOCK_POINTS = 3
 #: The values with an error estimate.
 ERROR_VALUES = ("A_n", "omega_tilde", "cooling_ratio", "energy_x", "energy_y")
 
 
 @dataclass(frozen=True)
 class Steady2DConfig:
-    """A steady 2D state of a square box of hard disks.
+    """A steady 2D state of a periodic box of hard disks.
 
     Attributes
     ----------
     scene
-        Gas and box (d = 2, L/L_c > 1); its initial condition is not used.
+        Gas and box (d = 2, L/L_c > 1, L the side across the bands); its initial
+        condition is not used.
     state
         ``shear`` or ``vortex`` (module docstring).
     grid
-        Points per side (odd, spectral).
+        Points across the bands (odd, spectral); along them the odd number nearest
+        ``aspect * grid``, at least 9.
+    aspect
+        The box's side along the bands over the side across them (the shear state
+        only: the two-vortex state lives in the square box).
     tol
         Max-norm of the 2D rate at convergence.
     max_iter
@@ -94,6 +118,7 @@ class Steady2DConfig:
     _: dataclasses.KW_ONLY
     state: str = "shear"
     grid: int = 15
+    aspect: float = 1.0
     tol: float = 1e-11
     max_iter: int = 12
     approach_s: float = 200.0
@@ -111,9 +136,21 @@ class Steady2DConfig:
         check_integer(self.grid, "grid", minimum=9)
         if self.grid % 2 == 0:
             raise ParameterError(f"{{grid}} = {self.grid} must be odd (spectral)", "grid")
+        check_positive(self.aspect, "aspect")
+        if self.state == "vortex" and self.aspect != 1:
+            msg = (
+                f"the two-vortex state lives in the square box: {{aspect}} must be 1 for "
+                f"{{state}} vortex, got {self.aspect}"
+            )
+            raise ParameterError(msg, "aspect", "state")
         check_positive(self.tol, "tol")
         check_integer(self.max_iter, "max_iter", minimum=1)
         check_positive(self.approach_s, "approach_s")
+
+    @property
+    def points_y(self) -> int:
+        """Points along the bands: the odd number nearest ``aspect * grid``, at least 9."""
+        return max(9, 2 * round((self.aspect * self.grid - 1) / 2) + 1)
 
 
 @dataclass(kw_only=True)
@@ -126,16 +163,19 @@ class Steady2DResult(RunResult):
     Attributes
     ----------
     fields
-        (4, N, N) array of n, u_x, u_y, T; ``None`` for a failed solve.
+        (4, N, N_y) array of n, u_x, u_y, T; ``None`` for a failed solve.
     eigenvalues
         The whole spectrum (per unit s); empty for a failed solve.
     leading_mode
-        (4, N, N) real part of the leading non-neutral mode's eigenvector (unit
+        (4, N, N_y) real part of the leading non-neutral mode's eigenvector (unit
         max-norm); ``None`` without a spectrum.
 
     ``extra`` holds the leading mode's frequency, the unstable and neutral modes'
     counts, and its symmetry in numbers (``leading_m`` along the bands of the shear
-    state, ``leading_exchange`` at the vortex state).
+    state, ``leading_exchange`` at the vortex state).  For the shear state it also
+    holds the spectrum per block: ``block_m``, ``block_q`` (wave number along the
+    bands, per unit l), ``block_leading_real`` and ``block_frequency`` (each block's
+    leading non-neutral eigenvalue).
     """
 
     fields: Array | None
@@ -166,14 +206,17 @@ def vortex_flow(scene: Scene, grid: int, epsilon: float = 0.0) -> FieldCollectio
 
 
 class _Problem:
-    """The 2D rate of a scene on a grid, as a function of the flattened fields."""
+    """The 2D rate of a scene on a grid of ``grid`` by ``points_y`` points in a box of
+    sides l_M and ``aspect`` l_M, as a function of the flattened fields."""
 
-    def __init__(self, scene: Scene, grid: int) -> None:
+    def __init__(self, scene: Scene, grid: int, points_y: int | None = None, aspect: float = 1.0):
         self.scene, self.grid = scene, grid
         self.config = EvolveConfig(scene, geometry="2d", grid=grid)
         self.eq = make_model(self.config)
-        self.mesh = make_grid(scene.l_M, self.config.points, self.eq.grid_dim)
-        self.shape = (4, grid, grid)
+        ny = grid if points_y is None else points_y
+        self.lengths = (scene.l_M, aspect * scene.l_M)
+        self.mesh = CartesianGrid([(0.0, side) for side in self.lengths], [grid, ny], periodic=True)
+        self.shape = (4, grid, ny)
         self.rate, self.beta = self.eq.make_rate_functions(
             fields_from_array(self.mesh, np.ones(self.shape))
         )
@@ -189,13 +232,42 @@ class _Problem:
             jac[:, j] = (self.f(v + step) - self.f(v - step)) / (2 * FD_STEP)
         return jac
 
+    def block(self, profile: Array, q: float) -> Array:
+        r"""The Jacobian's block of wave number ``q`` along y about the y-uniform state
+        ``profile`` (4, N): column j is the response to :math:`e_j e^{iqy}`, read from
+        the rate of :math:`e_j\cos qy` on a box :math:`2\pi/q` long with
+        :data:`BLOCK_POINTS` points along y (module docstring)."""
+        lx = self.lengths[0]
+        ly = 2 * math.pi / q if q > 0 else lx
+        phase = q * ly * (np.arange(BLOCK_POINTS) + 0.5) / BLOCK_POINTS
+        cos, sin = np.cos(phase), np.sin(phase)
+        shape = (4, self.grid, BLOCK_POINTS)
+        base = np.repeat(profile[:, :, None], BLOCK_POINTS, axis=2)
+        kernel, params = self.eq.scheme.kernel, self.eq.kernel_params()
+
+        def rate(data: Array) -> Array:
+            out = np.empty(shape)
+            kernel(np.ascontiguousarray(data), out, lx, ly, params)
+            return out
+
+        # the projections of Re[a e^{iqy}] = a_r cos - a_i sin onto cos and -sin
+        weight = (1.0 if q == 0 else 2.0) / BLOCK_POINTS
+        block = np.empty((profile.size, profile.size), complex)
+        for j in range(profile.size):
+            step = np.zeros(profile.size)
+            step[j] = FD_STEP
+            w = step.reshape(profile.shape)[:, :, None] * cos
+            r = (rate(base + w) - rate(base - w)) / (2 * FD_STEP)
+            block[:, j] = (weight * (r @ cos - 1j * (r @ sin))).reshape(-1)
+        return block
+
     def start(self, state: str, approach_s: float) -> Array | str:
         """The state Newton starts from, or why there is none."""
         if state == "shear":
             one_d = solve_steady(SteadyConfig(self.scene, grid=self.grid, error_estimate=False))
             if one_d.fields is None:
                 return f"no 1D shear state: {one_d.message}"
-            return np.repeat(one_d.fields[:, :, None], self.grid, axis=2).reshape(-1)
+            return np.repeat(one_d.fields[:, :, None], self.shape[2], axis=2).reshape(-1)
         run = EvolveConfig(
             self.scene.with_initial(GivenState(state=vortex_flow(self.scene, self.grid))),
             geometry="2d",
@@ -215,7 +287,8 @@ class _Problem:
         of the bordered system): a time integration's start may carry a drift of it,
         and the state depends on it."""
         row = np.zeros(v.size)
-        row[: self.grid**2] = 1.0 / self.grid**2  # d <n> / d v
+        cells = self.grid * self.shape[2]
+        row[:cells] = 1.0 / cells  # d <n> / d v
 
         def size(v: Array) -> float:
             return max(float(np.max(np.abs(self.f(v)))), abs(self.mass_error(v)))
@@ -244,36 +317,94 @@ class _Problem:
         }
 
 
+def _leading(values: Array) -> tuple[int, Array]:
+    """The index of the largest real part among the non-neutral ``values``, and the
+    neutral mask."""
+    neutral = np.abs(values) < NEUTRAL
+    return int(np.argmax(np.where(neutral, -np.inf, values.real))), neutral
+
+
 def _spectrum(problem: _Problem, v: Array, state: str) -> tuple[Array, dict[str, Any]]:
     """The spectrum, and its leading non-neutral mode: real part, frequency, symmetry
     (the mode number along the bands of the shear state, the exchange's eigenvalue at
     the vortex state) in numbers and in words."""
-    values, vectors = np.linalg.eig(problem.jacobian(v))
-    neutral = np.abs(values) < NEUTRAL
-    lead = int(np.argmax(np.where(neutral, -np.inf, values.real)))
-    mode = vectors[:, lead].reshape(problem.shape)
-    out: dict[str, Any] = {
+    if state == "vortex":
+        values, vectors = np.linalg.eig(problem.jacobian(v))
+        lead, neutral = _leading(values)
+        mode = vectors[:, lead].reshape(problem.shape)
+        real = mode.real
+        exchange = float(np.sum(real * _exchange(real)) / np.sum(real * real))
+        out: dict[str, Any] = {"leading_exchange": exchange}
+        symmetry = "antisymmetric under the exchange" if exchange < 0 else "symmetric"
+    else:
+        values, mode, out = _band_spectrum(problem, v)
+        lead, neutral = _leading(values)
+        symmetry = f"m = {out['leading_m']} along the bands"
+    out |= {
         "leading_eigenvalue": float(values[lead].real),
         "leading_frequency": float(abs(values[lead].imag)),
         "unstable_modes": int(np.sum((values.real > 0) & ~neutral)),
         "neutral_modes": int(neutral.sum()),
     }
-    if state == "vortex":
-        real = mode.real
-        exchange = float(np.sum(real * _exchange(real)) / np.sum(real * real))
-        out["leading_exchange"] = exchange
-        symmetry = "antisymmetric under the exchange" if exchange < 0 else "symmetric"
-    else:  # the shear state is uniform along the bands: one Fourier mode along y
-        power = (np.abs(np.fft.fft(mode, axis=2)) ** 2).sum(axis=(0, 1))
-        m = int(np.argmax(power))
-        out["leading_m"] = min(m, problem.grid - m)
-        symmetry = f"m = {out['leading_m']} along the bands"
     if out["leading_frequency"] > NEUTRAL:
         symmetry += f", oscillatory ({out['leading_frequency']:.4g} per s)"
     out["leading_symmetry"] = symmetry
     real = mode.real if np.abs(mode.real).max() > 0 else mode.imag
     out["leading_mode"] = real / np.abs(real).max()
     return values, out
+
+
+def _band_spectrum(problem: _Problem, v: Array) -> tuple[Array, Array, dict[str, Any]]:
+    """The shear state's spectrum from its blocks m = 0 ... (N_y - 1)/2 along the bands
+    (with the conjugate blocks of -m), the leading mode on the grid, and the per-block
+    report."""
+    fields = v.reshape(problem.shape)
+    profile = fields[:, :, 0]
+    ly = problem.lengths[1]
+    y = problem.mesh.cell_coords[0, :, 1]
+    report: dict[str, list[Any]] = {
+        "block_m": [],
+        "block_q": [],
+        "block_leading_real": [],
+        "block_frequency": [],
+    }
+    spectra, best = [], (-math.inf, 0, 0.0, np.zeros(profile.size, complex))
+    for m in range((problem.shape[2] - 1) // 2 + 1):
+        q = 2 * math.pi * m / ly
+        values, vectors = np.linalg.eig(problem.block(profile, q))
+        lead, _ = _leading(values)
+        report["block_m"].append(m)
+        report["block_q"].append(q)
+        report["block_leading_real"].append(float(values[lead].real))
+        report["block_frequency"].append(float(abs(values[lead].imag)))
+        spectra.append(values if m == 0 else np.concatenate([values, values.conj()]))
+        if values[lead].real > best[0]:
+            best = (float(values[lead].real), m, q, vectors[:, lead])
+    _, m, q, vector = best
+    mode = vector.reshape(profile.shape)[:, :, None] * np.exp(1j * q * y)
+    return np.concatenate(spectra), mode, {"leading_m": m, **report}
+
+
+def band_spectrum(scene: Scene, q: float, *, grid: int = 15) -> Array:
+    r"""The eigenvalues (per unit s) of the 2D equations about the 1D shear state of
+    ``scene`` (spectral, ``grid`` points) for perturbations :math:`\propto e^{iqy}`
+    along the bands, ``q`` in units of 1/l (any real wave number: the box along the
+    bands need not hold it).  Raises if the 1D state does not converge."""
+    if not (math.isfinite(q) and q >= 0):
+        raise ParameterError(f"{{q}} must be finite and >= 0 (per unit l), got {q!r}", "q")
+    one_d = solve_steady(SteadyConfig(scene, grid=grid, error_estimate=False))
+    if one_d.fields is None:
+        raise ParameterError(f"no 1D shear state at {scene}: {one_d.message}", "L_over_Lc")
+    return np.linalg.eigvals(band_block(scene, one_d.fields, q))
+
+
+def band_block(scene: Scene, profile: Array, q: float) -> Array:
+    r"""The block of wave number ``q`` (per unit l) along y of the 2D equations'
+    Jacobian about the y-uniform state ``profile`` (4, N) of n, u_x, u_y, T on the
+    spectral grid of side ``scene.l_M``: the complex matrix acting on
+    :math:`\delta(x)` of perturbations :math:`\delta(x)\,e^{iqy}`, flattened as
+    ``profile`` is (module docstring)."""
+    return _Problem(scene, profile.shape[1]).block(profile, q)
 
 
 def solve_steady_2d(config: Steady2DConfig) -> Steady2DResult:
@@ -283,7 +414,7 @@ def solve_steady_2d(config: Steady2DConfig) -> Steady2DResult:
     result with status :data:`~ns_granular.core.status.STATUS_FAILED`.
     """
     t0 = time.perf_counter()
-    problem = _Problem(config.scene, config.grid)
+    problem = _Problem(config.scene, config.grid, config.points_y, config.aspect)
     start = problem.start(config.state, config.approach_s)
     if isinstance(start, str):
         return Steady2DResult.failed(

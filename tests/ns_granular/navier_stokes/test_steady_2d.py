@@ -130,3 +130,85 @@ def test_a_small_leading_mode_grows_or_decays_at_its_eigenvalue(state: str, rati
     grown = float(np.max(np.abs(run.state.data - res.fields)))
     measured = np.log(grown / eps) / run.s_final
     assert measured == pytest.approx(lam, rel=RATE_MATCH)
+
+
+#: The blocks' spectrum against the whole Jacobian's: both are centred differences
+#: with step 1e-6, about 1e-9 per entry; their eigenvalues agree to 6e-9 here.
+BLOCK_MATCH = 1e-7
+
+
+def _whole_spectrum(scene: Scene, fields: np.ndarray, aspect: float) -> np.ndarray:
+    """The eigenvalues of the whole 2D Jacobian at ``fields``, by centred differences of
+    the model's public rate on the rectangular grid."""
+    from pde import CartesianGrid
+
+    from ns_granular.navier_stokes.initial import fields_from_array
+    from ns_granular.navier_stokes.pde import GranularNS2D
+
+    sides = (scene.l_M, aspect * scene.l_M)
+    grid = CartesianGrid([(0.0, side) for side in sides], list(fields.shape[1:]), periodic=True)
+    rhs, _ = GranularNS2D(scene.alpha, scheme="spectral").make_rate_functions(
+        fields_from_array(grid, fields)
+    )
+    v, h = fields.reshape(-1), 1e-6
+    jac = np.empty((v.size, v.size))
+    for j in range(v.size):
+        step = np.zeros(v.size)
+        step[j] = h
+        plus, minus = (rhs((v + sign * step).reshape(fields.shape)) for sign in (1, -1))
+        jac[:, j] = (plus - minus).reshape(-1) / (2 * h)
+    return np.linalg.eigvals(jac)
+
+
+@pytest.mark.parametrize("aspect", [1.0, 1.6])
+def test_the_band_blocks_hold_the_whole_spectrum(aspect: float) -> None:
+    """Square and longer boxes at (0.95, 1.5): every eigenvalue of the whole Jacobian is
+    one of the blocks' (with their conjugates), and the other way round, so the
+    per-block report is the spectrum."""
+    scene = Scene(0.95, 2, L_over_Lc=1.5)
+    res = solve_steady_2d(Steady2DConfig(scene, grid=11, aspect=aspect, error_estimate=False))
+    assert res.fields is not None and res.fields.shape == (4, 11, 11 if aspect == 1 else 17)
+    whole = _whole_spectrum(scene, res.fields, aspect)
+    blocks = res.eigenvalues
+    assert whole.size == blocks.size
+    assert max(np.min(np.abs(blocks - w)) for w in whole) < BLOCK_MATCH
+    assert max(np.min(np.abs(whole - b)) for b in blocks) < BLOCK_MATCH
+    report = res.extra
+    assert report["block_m"] == list(range(len(report["block_m"])))
+    assert max(report["block_leading_real"]) == res.values["leading_eigenvalue"]
+
+
+def test_a_long_box_destabilises_the_shear_state_along_its_bands() -> None:
+    """At (0.95, 1.5) the square box is stable (its m = 1 block, q = k_m, decays), but a
+    box twice as long holds q = k_m / 2, whose real mode grows.  Integrated with RK4
+    from the state plus 1e-6 of that mode, the perturbation grows at the block's
+    eigenvalue within :data:`RATE_MATCH`."""
+    from ns_granular.navier_stokes.pde import GranularNS2D
+    from ns_granular.navier_stokes.stepping import rk4_steps
+
+    scene = Scene(0.95, 2, L_over_Lc=1.5)
+    square, long = (
+        solve_steady_2d(Steady2DConfig(scene, grid=11, aspect=a, error_estimate=False))
+        for a in (1.0, 2.0)
+    )
+    assert square.values["leading_eigenvalue"] < 0 < long.values["leading_eigenvalue"]
+    assert long.extra["leading_m"] == 1 and long.extra["leading_frequency"] < 1e-6
+    assert long.fields is not None and long.leading_mode is not None
+    lam, eps, dt, steps = long.values["leading_eigenvalue"], 1e-6, 0.05, 600
+    data = np.ascontiguousarray(long.fields + eps * long.leading_mode)
+    eq = GranularNS2D(scene.alpha, scheme="spectral")
+    rk4_steps(eq.scheme.kernel, data, scene.l_M, 2 * scene.l_M, eq.kernel_params(), dt, steps)
+    grown = float(np.max(np.abs(data - long.fields)))
+    assert np.log(grown / eps) / (dt * steps) == pytest.approx(lam, rel=RATE_MATCH)
+
+
+def test_band_spectrum_takes_any_wave_number() -> None:
+    """The block at q = k_m is the square box's m = 1 block; q must be >= 0."""
+    from ns_granular.navier_stokes.steady_2d import band_spectrum
+
+    scene = Scene(0.95, 2, L_over_Lc=1.5)
+    res = solve_steady_2d(Steady2DConfig(scene, grid=11, error_estimate=False))
+    values = band_spectrum(scene, scene.k_m, grid=11)
+    assert np.max(values.real) == pytest.approx(res.extra["block_leading_real"][1], abs=1e-9)
+    with pytest.raises(ParameterError, match="must be finite and >= 0"):
+        band_spectrum(scene, -1.0, grid=11)

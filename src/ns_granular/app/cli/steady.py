@@ -37,6 +37,13 @@ def add_parser(sub: Any) -> None:
         default="shear",
         help="2d: the shear state or the two-vortex state (symmetric under exchanging x and y)",
     )
+    p.add_argument(
+        "--aspect",
+        type=float,
+        default=1.0,
+        help="2d shear state: the box's side along the bands over the side across them "
+        "(default 1, the square box); its spectrum is reported per block along the bands",
+    )
     p.add_argument("--out", default=None, help="netCDF output file (default: none, not written)")
     p.set_defaults(handler=cmd_steady)
 
@@ -45,6 +52,11 @@ def cmd_steady(args: argparse.Namespace) -> int:
     """``ns-granular steady``: Newton solve of the free shear state (1D model)."""
     if args.geometry == "2d":
         return _steady_2d(args)
+    if args.aspect != 1:
+        from ns_granular.core.validate import ParameterError
+
+        msg = "{aspect} is a property of the 2d box: add {geometry} 2d"
+        raise ParameterError(msg, "aspect", "geometry")
     from ns_granular.navier_stokes.newton import SteadyConfig, solve_steady
 
     cfg = SteadyConfig(
@@ -72,5 +84,6 @@ def _steady_2d(args: argparse.Namespace) -> int:
         scene_from_args(args),
         state=args.state,
         grid=15 if args.grid is None else args.grid,
+        aspect=args.aspect,
     )
     return emit(solve_steady_2d(cfg), args, title=f"Steady 2D {args.state} state (Newton)")
