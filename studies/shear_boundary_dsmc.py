@@ -76,12 +76,16 @@ class BandSampler(Sampler):
         x, y = s.pos[:, 0], s.pos[:, 1]
         scale = math.sqrt(float(np.mean(np.sum(s.vel**2, axis=1))))  # sqrt(2 e)
         total = 0.0
+        density: dict[str, float] = {}
         for j in (-1, 0, 1):
             phase = np.exp(1j * k * (j * x + y))
-            total += abs(np.mean(phase)) ** 2
+            mode = complex(np.mean(phase))
+            density[f"density_{j}_re"], density[f"density_{j}_im"] = mode.real, mode.imag
+            total += abs(mode) ** 2
             for c in (0, 1):
                 total += (2 * abs(np.mean(s.vel[:, c] * phase)) / scale) ** 2
         return {
+            **density,
             "modulation": math.sqrt(total),
             "shear_x": 2 * abs(np.mean(s.vel[:, 1] * np.exp(1j * k * x))) / scale,
             "shear_y": 2 * abs(np.mean(s.vel[:, 0] * np.exp(1j * k * y))) / scale,
@@ -119,6 +123,12 @@ def run_seed(ratio: float, seed: int, root: Path, tau_max: float) -> dict[str, A
         "modulation": mod.tolist(),
         "shear_x": b["shear_x"].tolist(),
         "shear_y": b["shear_y"].tolist(),
+        # The density modes at (j k_m, k_m), complex: their phase gives the modulation's
+        # period along the bands.
+        "density_modes": {
+            str(j): {part: b[f"density_{j}_{part}"].tolist() for part in ("re", "im")}
+            for j in (-1, 0, 1)
+        },
         "settings": {
             "alpha": ALPHA,
             "L": cfg.L,

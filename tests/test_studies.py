@@ -465,19 +465,37 @@ def test_vortex_escape_ns_study(tmp_path: Path, capsys: pytest.CaptureFixture[st
 
 def test_shear_stability_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """On a coarse grid: the 1D shear state is a steady state of the 2D equations to
-    round-off, with two neutral modes; stable at L/L_c 1.2, unstable by 1.8 through an
-    oscillatory mode along the bands; the boundary lies between."""
+    round-off, with two neutral modes; the square box is stable at L/L_c 1.2, unstable
+    by 1.8 through an oscillatory mode along the bands, the boundary between; a box
+    twice as long is unstable from the first box on, through a real mode with a large
+    share of the other shear mode (u_x uniform across the bands).
+    The map and the figure are drawn from tiny inputs."""
     study = _load("shear_stability_2d")
-    out = tmp_path / "stability.json"
+    out, growth, png = tmp_path / "stability.json", tmp_path / "map.nc", tmp_path / "fig.png"
     argv = ["compute", "--out", str(out), "--alphas", "0.95", "--grids", "11"]
-    study.main([*argv, "--ratios", "1.2", "1.8", "--ratio-tol", "0.2"])
-    (row,) = json.loads(out.read_text())["rows"]
+    aspects = ["--aspects", "2.0", "--aspect-ratios", "1.1", "1.5"]
+    study.main([*argv, "--ratios", "1.2", "1.8", "--ratio-tol", "0.2", *aspects])
+    data = json.loads(out.read_text())
+    (row,), (long,) = data["rows"], data["aspect_rows"]
     low, high = row["scan"]
     assert low["residual_2d"] < 1e-10 and low["neutral"] == 2
     assert low["leading_real"] < 0 < high["leading_real"]
     assert 1.2 < row["boundary"] < 1.8 and row["mode"]["m"] == 1 and row["mode"]["frequency"] > 0
+    assert long["unstable_from_first"] and long["boundary"] is None
+    assert long["mode"]["other_shear_share"] > 0.25 and long["mode"]["frequency"] < 1e-6
     study.main(["table", "--data", str(out)])
     assert "0.95" in capsys.readouterr().out
+    study.main(
+        ["map", "--out", str(growth), "--ratios", "1.2", "1.8", "--qs", "0.5", "1", "--grid", "11"]
+    )
+    ds = study.read_dataset(growth)
+    assert (
+        ds["growth"].sel(L_over_Lc=1.2, q_over_k=0.5)
+        > 0
+        > ds["growth"].sel(L_over_Lc=1.2, q_over_k=1.0)
+    )
+    study.main(["plot", "--data", str(out), "--map", str(growth), "--png", str(png)])
+    assert png.stat().st_size > 0
 
 
 def test_vortex_state_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -65,6 +65,7 @@ __all__ = [
     "Steady2DResult",
     "band_block",
     "band_spectrum",
+    "shear_profile",
     "solve_steady_2d",
     "vortex_flow",
 ]
@@ -79,6 +80,9 @@ LSTSQ_COND = 1e-10
 NEUTRAL = 1e-4
 #: The 2D rate at which the vortex state's symmetric approach hands over to Newton.
 APPROACH_TOL = 1e-5
+#: Where Newton from the theory's start fails, the 1D state is continued from this
+#: L/L_c in steps of at most this (:func:`shear_profile`).
+MARCH_FROM, MARCH_STEP = 1.1, 0.05
 #: Points along y of a band block's box: the modes 0 and +-1 (module docstring).
 BLOCK_POINTS = 3
 #: The values with an error estimate.
@@ -264,10 +268,10 @@ class _Problem:
     def start(self, state: str, approach_s: float) -> Array | str:
         """The state Newton starts from, or why there is none."""
         if state == "shear":
-            one_d = solve_steady(SteadyConfig(self.scene, grid=self.grid, error_estimate=False))
-            if one_d.fields is None:
-                return f"no 1D shear state: {one_d.message}"
-            return np.repeat(one_d.fields[:, :, None], self.shape[2], axis=2).reshape(-1)
+            profile = shear_profile(self.scene, self.grid)
+            if isinstance(profile, str):
+                return profile
+            return np.repeat(profile[:, :, None], self.shape[2], axis=2).reshape(-1)
         run = EvolveConfig(
             self.scene.with_initial(GivenState(state=vortex_flow(self.scene, self.grid))),
             geometry="2d",
@@ -385,6 +389,40 @@ def _band_spectrum(problem: _Problem, v: Array) -> tuple[Array, Array, dict[str,
     return np.concatenate(spectra), mode, {"leading_m": m, **report}
 
 
+def shear_profile(scene: Scene, grid: int) -> Array | str:
+    """The 1D free shear state's fields (4, ``grid``), or why there is none: Newton
+    from the theory's start, or, where that fails (the theory's amplitude grows past
+    its range), continued from L/L_c :data:`MARCH_FROM` in steps of at most
+    :data:`MARCH_STEP` (halved where a step fails, to a sixteenth), each Newton
+    starting from the last state."""
+    try:
+        res = solve_steady(SteadyConfig(scene, grid=grid, error_estimate=False))
+        if res.fields is not None:
+            return res.fields
+        reason = res.message
+    except ValueError as err:
+        reason = str(err)
+    ratio = scene.ratio()
+    if ratio <= MARCH_FROM:
+        return f"no 1D shear state: {reason}"
+    r, step, fields = MARCH_FROM, MARCH_STEP, None
+    while True:
+        cfg = SteadyConfig(scene.with_box(L_over_Lc=r), grid=grid, error_estimate=False)
+        res = solve_steady(cfg, initial=fields)
+        if res.fields is not None:
+            if r == ratio:
+                return res.fields
+            fields = res.fields
+        elif fields is None or step < MARCH_STEP / 16:
+            return (
+                f"no 1D shear state: {reason}; continued from L/L_c {MARCH_FROM}, "
+                f"lost at {r:.4g}: {res.message}"
+            )
+        else:  # back to the last state, with half the step
+            r, step = r - step, step / 2
+        r = min(r + step, ratio)
+
+
 def band_spectrum(scene: Scene, q: float, *, grid: int = 15) -> Array:
     r"""The eigenvalues (per unit s) of the 2D equations about the 1D shear state of
     ``scene`` (spectral, ``grid`` points) for perturbations :math:`\propto e^{iqy}`
@@ -392,10 +430,10 @@ def band_spectrum(scene: Scene, q: float, *, grid: int = 15) -> Array:
     bands need not hold it).  Raises if the 1D state does not converge."""
     if not (math.isfinite(q) and q >= 0):
         raise ParameterError(f"{{q}} must be finite and >= 0 (per unit l), got {q!r}", "q")
-    one_d = solve_steady(SteadyConfig(scene, grid=grid, error_estimate=False))
-    if one_d.fields is None:
-        raise ParameterError(f"no 1D shear state at {scene}: {one_d.message}", "L_over_Lc")
-    return np.linalg.eigvals(band_block(scene, one_d.fields, q))
+    profile = shear_profile(scene, grid)
+    if isinstance(profile, str):
+        raise ParameterError(f"{profile} ({scene.describe()})", "L_over_Lc")
+    return np.linalg.eigvals(band_block(scene, profile, q))
 
 
 def band_block(scene: Scene, profile: Array, q: float) -> Array:

@@ -1,0 +1,262 @@
+"""Beyond the 2D stability boundary: the modulated shear state of 2D Navier-Stokes
+against the DSMC (the paper's second open question, Sec. V; alpha 0.95, square box).
+
+Past L/L_c 1.568 the 1D shear state loses its stability to an oscillatory m = 1 mode
+along the bands (``studies/shear_stability_2d.py``).  For each L/L_c of ``RATIOS``:
+
+* **linear**: the leading eigenvalue of the m = 1 block
+  (:func:`ns_granular.navier_stokes.steady_2d.band_spectrum`), its rate and frequency
+  per collision per particle, converted with :math:`d\\tau/ds = \\frac{2+d}{2}
+  \\langle\\tilde n^2\\sqrt{\\tilde T}\\rangle` of the 1D state (each particle's
+  collision frequency, :math:`\\propto n\\sqrt T`, averaged over the particles; the
+  HCS's :math:`\\tau = (2+d)s/2` has the factor one);
+* **2D Navier-Stokes** (``evolve --geometry 2d``, ``GRID`` points) from the 1D state plus
+  ``EPSILON`` of that mode, to ``S_MAX``: the density modes at the wave vectors
+  :math:`(jk_m, k_m)`, j = -1, 0, 1, :math:`d_j = \\langle\\tilde n e^{ik_m(jx+y)}\\rangle`,
+  the same as the DSMC's :math:`\\langle e^{ik_m(jx_i+y_i)}\\rangle` over its particles;
+* **the DSMC** seeds of ``studies/shear_boundary_dsmc.py`` (those that recorded the
+  density modes).
+
+From each: the growth rate of the band modulation (a straight-line fit of its
+logarithm where it lies between ``GROWTH_WINDOW`` times the start's and a fraction of
+its late value; the DSMC's from its recorded modulation, the Navier-Stokes one from
+:math:`\\sqrt{\\sum_j|d_j|^2}`), the late density modulation
+:math:`\\sqrt{\\sum_j|d_j|^2}` (median over the last ``LATE_TAU``), the period of
+:math:`\\mathrm{Re}\\,d_1` (the peak of its spectrum over the run's second half), and
+the swing of :math:`|d_1|` (its standard deviation over its mean, late: about 0.48
+for a standing wave :math:`\\propto\\cos\\omega t`, near zero for a travelling one).
+
+Commands::
+
+    python studies/shear_beyond_2d.py compute      # about 3 minutes
+    python studies/shear_beyond_2d.py table        # seconds: with the DSMC seeds
+
+Data: ``docs/data/shear_beyond_2d.json``; the DSMC's in ``docs/data/shear_boundary_dsmc``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ns_granular.core.io import provenance, write_json
+from ns_granular.core.scene import GivenState, Scene
+from ns_granular.navier_stokes.evolve import EvolveConfig, evolve
+from ns_granular.navier_stokes.initial import fields_from_array
+from ns_granular.navier_stokes.pde import make_grid
+from ns_granular.navier_stokes.steady_2d import Steady2DConfig, solve_steady_2d
+
+ALPHA = 0.95
+RATIOS = (1.6, 1.65, 1.75, 2.0)
+GRID = 15
+EPSILON = 1e-3
+#: Scaled time of each run (3000 collisions per particle, as the DSMC's), and the
+#: snapshots' interval (5 collisions per particle, as the DSMC's samples).
+S_MAX = 1500.0
+SNAPSHOT_S = 2.5
+#: The growth fit's window: from this times the start's modulation to this fraction of
+#: the late value.
+GROWTH_WINDOW = (3.0, 0.3)
+LATE_TAU = 300.0
+OUT = Path("docs/data/shear_beyond_2d.json")
+DSMC = Path("docs/data/shear_boundary_dsmc")
+#: No figure: ``table`` prints the comparison.
+FIGURE_FILES: tuple[str, ...] = ()
+JS = (-1, 0, 1)
+
+
+def collision_factor(fields: np.ndarray) -> float:
+    """:math:`d\\tau/ds` over its HCS value, :math:`\\langle\\tilde n^2\\sqrt{\\tilde T}\\rangle
+    / \\langle\\tilde n\\rangle` of fields (4, ...)."""
+    n, T = fields[0], fields[3]
+    return float(np.mean(n**2 * np.sqrt(T)) / np.mean(n))
+
+
+def growth_rate(tau: np.ndarray, modulation: np.ndarray) -> float | None:
+    """The slope of ln(modulation) against tau inside :data:`GROWTH_WINDOW` (None where
+    fewer than 4 samples lie there)."""
+    late = float(np.median(modulation[tau >= tau[-1] - LATE_TAU]))
+    lo, hi = GROWTH_WINDOW[0] * modulation[0], GROWTH_WINDOW[1] * late
+    first_hi = int(np.argmax(modulation > hi))
+    keep = np.flatnonzero(modulation[:first_hi] > lo)
+    if keep.size < 4:
+        return None
+    return float(np.polyfit(tau[keep], np.log(modulation[keep]), 1)[0])
+
+
+def oscillation(tau: np.ndarray, d1: np.ndarray) -> dict[str, float]:
+    """The period of Re d_1 over the second half (the peak of its spectrum, refined by a
+    parabola through the three largest bins) and the swing of |d_1| there."""
+    half = tau >= tau[-1] / 2
+    x = d1[half].real - d1[half].real.mean()
+    power = np.abs(np.fft.rfft(x)) ** 2
+    freq = np.fft.rfftfreq(x.size, d=float(tau[1] - tau[0]))
+    i = int(np.argmax(power[1:-1])) + 1
+    a, b, c = np.log(power[i - 1 : i + 2])
+    shift = 0.5 * (a - c) / (a - 2 * b + c)
+    df = freq[1] - freq[0]
+    amp = np.abs(d1[half])
+    period = float(1 / (freq[i] + shift * df))
+    return {"period_tau": period, "swing": float(amp.std() / amp.mean())}
+
+
+def summarise(
+    tau: np.ndarray, modes: dict[int, np.ndarray], modulation: np.ndarray
+) -> dict[str, Any]:
+    """Growth, late density modulation, period and swing of one run."""
+    density = np.sqrt(sum(np.abs(modes[j]) ** 2 for j in JS))
+    late = tau >= tau[-1] - LATE_TAU
+    return {
+        "growth_per_tau": growth_rate(tau, modulation),
+        "late_density_modulation": float(np.median(density[late])),
+        **oscillation(tau, modes[1]),
+    }
+
+
+def navier_stokes(ratio: float) -> dict[str, Any]:
+    """The linear mode and a 2D run from the 1D state plus :data:`EPSILON` of it."""
+    scene = Scene(ALPHA, 2, L_over_Lc=ratio)
+    res = solve_steady_2d(Steady2DConfig(scene, grid=GRID, error_estimate=False))
+    if res.fields is None or res.leading_mode is None:
+        raise RuntimeError(f"no shear state at L/L_c {ratio}: {res.message}")
+    factor = collision_factor(res.fields)
+    per_tau = 1 / ((2 + 2) / 2 * factor)
+    lam, omega = res.values["leading_eigenvalue"], res.extra["leading_frequency"]
+    start = fields_from_array(
+        make_grid(scene.l_M, GRID, 2), res.fields + EPSILON * res.leading_mode
+    )
+    run = EvolveConfig(
+        scene.with_initial(GivenState(state=start)),
+        geometry="2d",
+        grid=GRID,
+        s_max=S_MAX,
+        snapshot_interval=SNAPSHOT_S,
+        steady_tol=1e-30,
+        wall_budget_s=1800.0,
+    )
+    ds = evolve(run).dataset
+    snaps, s = ds["snapshots"].values, ds["snapshot_s"].values
+    centres = (np.arange(GRID) + 0.5) * scene.l_M / GRID
+    x, y = np.meshgrid(centres, centres, indexing="ij")
+    n = snaps[:, 0]
+    modes = {
+        j: np.sum(n * np.exp(1j * scene.k_m * (j * x + y)), axis=(1, 2)) / np.sum(n, axis=(1, 2))
+        for j in JS
+    }
+    # tau by the collision factor of each snapshot, integrated over s
+    factors = np.array([collision_factor(f) for f in snaps])
+    tau = np.concatenate([[0.0], np.cumsum(2 * 0.5 * (factors[1:] + factors[:-1]) * np.diff(s))])
+    tau += 2 * factors[0] * s[0]
+    density = np.sqrt(sum(np.abs(modes[j]) ** 2 for j in JS))
+    out = {
+        "ratio": ratio,
+        "linear_rate_per_s": lam,
+        "linear_frequency_per_s": omega,
+        "collision_factor": factor,
+        "linear_rate_per_tau": lam * per_tau,
+        "linear_period_tau": 2 * math.pi / (omega * per_tau),
+        "symmetry": res.values["leading_symmetry"],
+        **summarise(tau, modes, density),
+        "s_final": float(s[-1]),
+    }
+    logging.info("L/L_c %g: %s", ratio, {k: v for k, v in out.items() if isinstance(v, float)})
+    return out
+
+
+def dsmc_rows(root: Path) -> list[dict[str, Any]]:
+    """The same summaries of the DSMC seeds (the growth from every seed, the period and
+    the density modulation from those that recorded the density modes)."""
+    rows = []
+    for path in sorted(root.glob("R*_seed_*.json")):
+        r = json.loads(path.read_text())
+        tau, mod = np.array(r["tau"]), np.array(r["modulation"])
+        row: dict[str, Any] = {
+            "ratio": r["ratio"],
+            "seed": r["seed"],
+            "growth_per_tau": growth_rate(tau, mod),
+            "late_modulation_over_noise": r["late_modulation"] / r["noise_floor"],
+        }
+        if "density_modes" in r:
+            modes = {
+                int(j): np.array(m["re"]) + 1j * np.array(m["im"])
+                for j, m in r["density_modes"].items()
+            }
+            row.update(summarise(tau, modes, mod))
+        rows.append(row)
+    return rows
+
+
+def compute(out: Path, ratios: tuple[float, ...]) -> dict[str, Any]:
+    payload = {
+        "alpha": ALPHA,
+        "grid": GRID,
+        "epsilon": EPSILON,
+        "rows": [navier_stokes(r) for r in ratios],
+        **provenance("studies/shear_beyond_2d.py compute"),
+    }
+    write_json(out, payload)
+    return payload
+
+
+def table(data: Path, dsmc: Path) -> list[str]:
+    """Per L/L_c: Navier-Stokes' linear and nonlinear figures beside the DSMC seeds'
+    medians (their range in brackets)."""
+    ns = {r["ratio"]: r for r in json.loads(data.read_text())["rows"]}
+    seeds = dsmc_rows(dsmc)
+    lines = ["L/L_c  source            growth/tau        period (tau)   density modulation  swing"]
+
+    def cell(values: list[float | None], fmt: str) -> str:
+        v = [x for x in values if x is not None]
+        if not v:
+            return "-"
+        med = float(np.median(v))
+        return f"{med:{fmt}} [{min(v):{fmt}}, {max(v):{fmt}}]" if len(v) > 1 else f"{med:{fmt}}"
+
+    for ratio in sorted(set(ns) | {s["ratio"] for s in seeds}):
+        if ratio in ns:
+            r = ns[ratio]
+            lines.append(
+                f"{ratio:<6g} NS linear         {r['linear_rate_per_tau']:<17.4g} "
+                f"{r['linear_period_tau']:<14.4g}"
+            )
+            lines.append(
+                f"{ratio:<6g} NS 2D run         {cell([r['growth_per_tau']], '.4g'):<17} "
+                f"{r['period_tau']:<14.4g} {r['late_density_modulation']:<19.4g} {r['swing']:.2f}"
+            )
+        mine = [s for s in seeds if s["ratio"] == ratio]
+        if mine:
+            growth = cell([s["growth_per_tau"] for s in mine], ".3g")
+            lines.append(
+                f"{ratio:<6g} DSMC ({len(mine)} seeds)    {growth:<17} "
+                f"{cell([s.get('period_tau') for s in mine], '.3g'):<14} "
+                f"{cell([s.get('late_density_modulation') for s in mine], '.3g'):<19} "
+                f"{cell([s.get('swing') for s in mine], '.2f')}"
+            )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> None:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("compute", help="the linear modes and the 2D runs")
+    c.add_argument("--out", type=Path, default=OUT)
+    c.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS))
+    t = sub.add_parser("table", help="Navier-Stokes beside the DSMC")
+    t.add_argument("--data", type=Path, default=OUT)
+    t.add_argument("--dsmc", type=Path, default=DSMC)
+    args = p.parse_args(argv)
+    if args.cmd == "compute":
+        compute(args.out, tuple(args.ratios))
+    else:
+        print("\n".join(table(args.data, args.dsmc)))
+
+
+if __name__ == "__main__":
+    main()
