@@ -17,10 +17,11 @@ along the bands (``studies/shear_stability_2d.py``).  For each L/L_c of ``RATIOS
 * **the DSMC** seeds of ``studies/shear_boundary_dsmc.py`` (those that recorded the
   density modes).
 
-From each: the growth rate of the band modulation (a straight-line fit of its
-logarithm where it lies between ``GROWTH_WINDOW`` times the start's and a fraction of
-its late value; the DSMC's from its recorded modulation, the Navier-Stokes one from
-:math:`\\sqrt{\\sum_j|d_j|^2}`), the late density modulation
+From each: the growth rate of the band modulation (the DSMC's measure: the density
+and flow modes at those wave vectors, the flow over :math:`\\sqrt{\\langle v^2\\rangle}`,
+:math:`v^2 = u^2 + dT` in Navier-Stokes; a straight-line fit of its logarithm where it
+lies between ``GROWTH_WINDOW`` times the start's and a fraction of its late value),
+the late density modulation
 :math:`\\sqrt{\\sum_j|d_j|^2}` (median over the last ``LATE_TAU``), the period of
 :math:`\\mathrm{Re}\\,d_1` (the peak of its spectrum over the run's second half), and
 the swing of :math:`|d_1|` (its standard deviation over its mean, late: about 0.48
@@ -119,41 +120,52 @@ def summarise(
     }
 
 
-def navier_stokes(ratio: float) -> dict[str, Any]:
+def navier_stokes(ratio: float, grid: int = GRID, s_max: float = S_MAX) -> dict[str, Any]:
     """The linear mode and a 2D run from the 1D state plus :data:`EPSILON` of it."""
     scene = Scene(ALPHA, 2, L_over_Lc=ratio)
-    res = solve_steady_2d(Steady2DConfig(scene, grid=GRID, error_estimate=False))
+    res = solve_steady_2d(Steady2DConfig(scene, grid=grid, error_estimate=False))
     if res.fields is None or res.leading_mode is None:
         raise RuntimeError(f"no shear state at L/L_c {ratio}: {res.message}")
     factor = collision_factor(res.fields)
     per_tau = 1 / ((2 + 2) / 2 * factor)
     lam, omega = res.values["leading_eigenvalue"], res.extra["leading_frequency"]
     start = fields_from_array(
-        make_grid(scene.l_M, GRID, 2), res.fields + EPSILON * res.leading_mode
+        make_grid(scene.l_M, grid, 2), res.fields + EPSILON * res.leading_mode
     )
     run = EvolveConfig(
         scene.with_initial(GivenState(state=start)),
         geometry="2d",
-        grid=GRID,
-        s_max=S_MAX,
+        grid=grid,
+        s_max=s_max,
         snapshot_interval=SNAPSHOT_S,
         steady_tol=1e-30,
+        # fourth order: forward Euler adds about omega^2 ds / 2 to an oscillatory
+        # mode's growth rate, a quarter of it here at the default step
+        solver="rk4",
         wall_budget_s=1800.0,
     )
     ds = evolve(run).dataset
     snaps, s = ds["snapshots"].values, ds["snapshot_s"].values
-    centres = (np.arange(GRID) + 0.5) * scene.l_M / GRID
+    centres = (np.arange(grid) + 0.5) * scene.l_M / grid
     x, y = np.meshgrid(centres, centres, indexing="ij")
     n = snaps[:, 0]
-    modes = {
-        j: np.sum(n * np.exp(1j * scene.k_m * (j * x + y)), axis=(1, 2)) / np.sum(n, axis=(1, 2))
-        for j in JS
-    }
+    mass = np.sum(n, axis=(1, 2))
+    # the DSMC's band modulation: its flow modes over sqrt(<v^2>), v^2 = u^2 + d T
+    scale = np.sqrt(
+        np.sum(n * (snaps[:, 1] ** 2 + snaps[:, 2] ** 2 + 2 * snaps[:, 3]), axis=(1, 2)) / mass
+    )
+    modes, squares = {}, np.zeros(s.size)
+    for j in JS:
+        wave = np.exp(1j * scene.k_m * (j * x + y))
+        modes[j] = np.sum(n * wave, axis=(1, 2)) / mass
+        squares += np.abs(modes[j]) ** 2
+        for c in (1, 2):
+            flow = np.sum(n * snaps[:, c] * wave, axis=(1, 2)) / mass
+            squares += (2 * np.abs(flow) / scale) ** 2
     # tau by the collision factor of each snapshot, integrated over s
     factors = np.array([collision_factor(f) for f in snaps])
     tau = np.concatenate([[0.0], np.cumsum(2 * 0.5 * (factors[1:] + factors[:-1]) * np.diff(s))])
     tau += 2 * factors[0] * s[0]
-    density = np.sqrt(sum(np.abs(modes[j]) ** 2 for j in JS))
     out = {
         "ratio": ratio,
         "linear_rate_per_s": lam,
@@ -162,7 +174,7 @@ def navier_stokes(ratio: float) -> dict[str, Any]:
         "linear_rate_per_tau": lam * per_tau,
         "linear_period_tau": 2 * math.pi / (omega * per_tau),
         "symmetry": res.values["leading_symmetry"],
-        **summarise(tau, modes, density),
+        **summarise(tau, modes, np.sqrt(squares)),
         "s_final": float(s[-1]),
     }
     logging.info("L/L_c %g: %s", ratio, {k: v for k, v in out.items() if isinstance(v, float)})
@@ -192,12 +204,15 @@ def dsmc_rows(root: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def compute(out: Path, ratios: tuple[float, ...]) -> dict[str, Any]:
+def compute(
+    out: Path, ratios: tuple[float, ...], grid: int = GRID, s_max: float = S_MAX
+) -> dict[str, Any]:
     payload = {
         "alpha": ALPHA,
-        "grid": GRID,
+        "grid": grid,
         "epsilon": EPSILON,
-        "rows": [navier_stokes(r) for r in ratios],
+        "s_max": s_max,
+        "rows": [navier_stokes(r, grid, s_max) for r in ratios],
         **provenance("studies/shear_beyond_2d.py compute"),
     }
     write_json(out, payload)
@@ -248,12 +263,14 @@ def main(argv: list[str] | None = None) -> None:
     c = sub.add_parser("compute", help="the linear modes and the 2D runs")
     c.add_argument("--out", type=Path, default=OUT)
     c.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS))
+    c.add_argument("--grid", type=int, default=GRID)
+    c.add_argument("--s-max", type=float, default=S_MAX, dest="s_max")
     t = sub.add_parser("table", help="Navier-Stokes beside the DSMC")
     t.add_argument("--data", type=Path, default=OUT)
     t.add_argument("--dsmc", type=Path, default=DSMC)
     args = p.parse_args(argv)
     if args.cmd == "compute":
-        compute(args.out, tuple(args.ratios))
+        compute(args.out, tuple(args.ratios), args.grid, args.s_max)
     else:
         print("\n".join(table(args.data, args.dsmc)))
 
