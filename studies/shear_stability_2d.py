@@ -326,7 +326,7 @@ def table(data: Path) -> list[str]:
 
 def plot(data: Path, growth: Path, png: Path) -> None:
     payload = json.loads(data.read_text())
-    fig, (ax_a, ax_r, ax_m) = plt.subplots(1, 3, figsize=(15, 4.3))
+    fig, (ax_a, ax_r, ax_m) = plt.subplots(1, 3, figsize=(16.5, 4.5))
     for grid, marker in zip(GRIDS, ("o", "x"), strict=False):
         rows = [r for r in payload["rows"] if r["grid"] == grid and r["boundary"] is not None]
         ax_a.plot(
@@ -345,20 +345,22 @@ def plot(data: Path, growth: Path, png: Path) -> None:
     ax_a.axhline(PAPER_RATIO, color="grey", ls="--", label='the paper\'s "about 1.7"')
     ax_a.set(xlabel="alpha", ylabel="L / L_c", title="square box: first unstable L/L_c")
     ax_a.legend(fontsize=8)
-    for grid, marker in zip(GRIDS, ("o", "x"), strict=False):
+    for k, grid in enumerate(GRIDS):
         rows = [r for r in payload["aspect_rows"] if r["grid"] == grid]
-        ok = [r for r in rows if r["boundary"] is not None]
-        ax_r.plot(
-            [r["aspect"] for r in ok], [r["boundary"] for r in ok], marker, label=f"{grid} points"
-        )
-        below = [r for r in rows if r["unstable_from_first"]]
-        ax_r.plot(
-            [r["aspect"] for r in below], [r["scan"][0]["ratio"] for r in below], "v", color="C3"
-        )
+        shift = 0.012 * (k - 0.5)
+        for r in rows:
+            last = r["scan"][-1]["ratio"]
+            for lo, hi in stable_windows(r):
+                ax_r.plot([r["aspect"] + shift] * 2, [lo, last if hi is None else hi], f"C{k}-")
+                if hi is None:
+                    ax_r.plot(r["aspect"] + shift, last, f"C{k}^")
+            if not stable_windows(r):
+                ax_r.plot(r["aspect"] + shift, 1.0, f"C{k}x")
+        ax_r.plot([], [], f"C{k}-", label=f"stable, {grid} points")
     ax_r.set(
-        xlabel="aspect (side along the bands / across)",
+        xlabel="aspect a (side along the bands / across)",
         ylabel="L / L_c",
-        title=f"alpha {ASPECT_ALPHA}: first unstable L/L_c (v: unstable from the first box)",
+        title=f"alpha {ASPECT_ALPHA}: stable ranges (^: beyond, x: none)",
     )
     ax_r.legend(fontsize=8)
     ds = read_dataset(growth)
@@ -378,7 +380,7 @@ def plot(data: Path, growth: Path, png: Path) -> None:
     ax_m.set(
         xlabel="L / L_c",
         ylabel="q / k_m",
-        title=f"alpha {ds.attrs['alpha']}: growth along the bands",
+        title=f"alpha {ds.attrs['alpha']}: max Re lambda(q), zero contour",
     )
     save_figure(fig, png)
     logging.info("wrote %s", png)

@@ -257,5 +257,5 @@ def test_the_1d_models_refuse_past_the_2d_stability_boundary() -> None:
     assert solve(Scene(0.95, 2, L_over_Lc=1.5), model="newton").success
     # between tabulated alphas the smaller neighbour's boundary
     assert stability_ratio(Scene(0.96, 2, L_over_Lc=1.5)) < 1.54
-    assert stability_ratio(Scene(0.8, 2, L_over_Lc=1.5)) is None
+    assert stability_ratio(Scene(0.5, 2, L_over_Lc=1.5)) is None
     assert stability_ratio(Scene(0.95, 3, L_over_Lc=1.5)) is None
