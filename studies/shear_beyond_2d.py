@@ -10,8 +10,13 @@ along the bands (``studies/shear_stability_2d.py``).  For each L/L_c of ``RATIOS
   \\langle\\tilde n^2\\sqrt{\\tilde T}\\rangle` of the 1D state (each particle's
   collision frequency, :math:`\\propto n\\sqrt T`, averaged over the particles; the
   HCS's :math:`\\tau = (2+d)s/2` has the factor one);
-* **2D Navier-Stokes** (``evolve --geometry 2d``, ``GRID`` points) from the 1D state plus
-  ``EPSILON`` of that mode, to ``S_MAX``: the density modes at the wave vectors
+* **2D Navier-Stokes** (``evolve --geometry 2d``, RK4, ``GRID`` points) from the 1D
+  state plus noise, independent normal deviates of size ``EPSILON`` at every point and
+  field (one run per seed of ``SEEDS``), to ``S_MAX``.  Noise, as in the DSMC, starts both of the
+  block's waves, the one travelling up the bands and the one travelling down (its
+  eigenvalues :math:`\\lambda` and :math:`\\bar\\lambda`); a start along one
+  eigenvector would start one wave only, and keep it alone.  Recorded: the density
+  modes at the wave vectors
   :math:`(jk_m, k_m)`, j = -1, 0, 1, :math:`d_j = \\langle\\tilde n e^{ik_m(jx+y)}\\rangle`,
   the same as the DSMC's :math:`\\langle e^{ik_m(jx_i+y_i)}\\rangle` over its particles;
 * **the DSMC** seeds of ``studies/shear_boundary_dsmc.py`` (those that recorded the
@@ -20,16 +25,16 @@ along the bands (``studies/shear_stability_2d.py``).  For each L/L_c of ``RATIOS
 From each: the growth rate of the band modulation (the DSMC's measure: the density
 and flow modes at those wave vectors, the flow over :math:`\\sqrt{\\langle v^2\\rangle}`,
 :math:`v^2 = u^2 + dT` in Navier-Stokes; a straight-line fit of its logarithm where it
-lies between ``GROWTH_WINDOW`` times the start's and a fraction of its late value),
+lies between ``GROWTH_WINDOW`` times its least value and a fraction of its late value),
 the late density modulation
 :math:`\\sqrt{\\sum_j|d_j|^2}` (median over the last ``LATE_TAU``), the period of
-:math:`\\mathrm{Re}\\,d_1` (the peak of its spectrum over the run's second half), and
-the swing of :math:`|d_1|` (its standard deviation over its mean, late: about 0.48
-for a standing wave :math:`\\propto\\cos\\omega t`, near zero for a travelling one).
+:math:`d_1` (the peak of its spectrum over the run's second half), and
+how much of the oscillation travels along the bands (:func:`oscillation`: one for a
+travelling wave, zero for a standing one).
 
 Commands::
 
-    python studies/shear_beyond_2d.py compute      # about 3 minutes
+    python studies/shear_beyond_2d.py compute      # about a minute
     python studies/shear_beyond_2d.py table        # seconds: with the DSMC seeds
 
 Data: ``docs/data/shear_beyond_2d.json``; the DSMC's in ``docs/data/shear_boundary_dsmc``.
@@ -57,12 +62,13 @@ ALPHA = 0.95
 RATIOS = (1.6, 1.65, 1.75, 2.0)
 GRID = 15
 EPSILON = 1e-3
+SEEDS = (0, 1)
 #: Scaled time of each run (3000 collisions per particle, as the DSMC's), and the
 #: snapshots' interval (5 collisions per particle, as the DSMC's samples).
 S_MAX = 1500.0
 SNAPSHOT_S = 2.5
-#: The growth fit's window: from this times the start's modulation to this fraction of
-#: the late value.
+#: The growth fit's window: from this times the least modulation before it grows to
+#: this fraction of the late value (:func:`growth_rate`).
 GROWTH_WINDOW = (3.0, 0.3)
 LATE_TAU = 300.0
 OUT = Path("docs/data/shear_beyond_2d.json")
@@ -80,31 +86,39 @@ def collision_factor(fields: np.ndarray) -> float:
 
 
 def growth_rate(tau: np.ndarray, modulation: np.ndarray) -> float | None:
-    """The slope of ln(modulation) against tau inside :data:`GROWTH_WINDOW` (None where
+    """The slope of ln(modulation) against tau inside :data:`GROWTH_WINDOW`: after its
+    least value before it first exceeds the upper end (a noisy start's other modes
+    decay first), from the lower end's factor times that least value (None where
     fewer than 4 samples lie there)."""
     late = float(np.median(modulation[tau >= tau[-1] - LATE_TAU]))
-    lo, hi = GROWTH_WINDOW[0] * modulation[0], GROWTH_WINDOW[1] * late
-    first_hi = int(np.argmax(modulation > hi))
-    keep = np.flatnonzero(modulation[:first_hi] > lo)
+    first_hi = int(np.argmax(modulation > GROWTH_WINDOW[1] * late))
+    low = int(np.argmin(modulation[:first_hi])) if first_hi > 0 else 0
+    keep = low + np.flatnonzero(modulation[low:first_hi] > GROWTH_WINDOW[0] * modulation[low])
     if keep.size < 4:
         return None
     return float(np.polyfit(tau[keep], np.log(modulation[keep]), 1)[0])
 
 
 def oscillation(tau: np.ndarray, d1: np.ndarray) -> dict[str, float]:
-    """The period of Re d_1 over the second half (the peak of its spectrum, refined by a
-    parabola through the three largest bins) and the swing of |d_1| there."""
+    r"""The period of d_1 over the run's second half and how much of it travels.
+
+    :math:`d_1(\tau) = A_+e^{-i\omega\tau} + A_-e^{i\omega\tau}`: the two waves
+    travelling along the bands, one each way.  Their powers are the complex spectrum's
+    at :math:`\mp\omega`, the peak of the power summed over both signs (refined by a
+    parabola through the three largest bins); the travelling share is
+    :math:`|P_+ - P_-|/(P_+ + P_-)`, one for a travelling wave, zero for a standing one.
+    """
     half = tau >= tau[-1] / 2
-    x = d1[half].real - d1[half].real.mean()
-    power = np.abs(np.fft.rfft(x)) ** 2
-    freq = np.fft.rfftfreq(x.size, d=float(tau[1] - tau[0]))
-    i = int(np.argmax(power[1:-1])) + 1
-    a, b, c = np.log(power[i - 1 : i + 2])
-    shift = 0.5 * (a - c) / (a - 2 * b + c)
-    df = freq[1] - freq[0]
-    amp = np.abs(d1[half])
-    period = float(1 / (freq[i] + shift * df))
-    return {"period_tau": period, "swing": float(amp.std() / amp.mean())}
+    z = d1[half] - d1[half].mean()
+    power = np.abs(np.fft.fft(z)) ** 2
+    freq = np.fft.fftfreq(z.size, d=float(tau[1] - tau[0]))
+    positive = np.arange(1, (z.size - 1) // 2 + 1)
+    both = power[positive] + power[-positive]
+    i = int(np.argmax(both[1:-1])) + 1
+    a, b, c = np.log(both[i - 1 : i + 2])
+    peak = freq[positive[i]] + 0.5 * (a - c) / (a - 2 * b + c) * (freq[1] - freq[0])
+    plus, minus = power[-positive[i]], power[positive[i]]  # e^{-i w tau}, e^{+i w tau}
+    return {"period_tau": float(1 / peak), "travelling": float(abs(plus - minus) / (plus + minus))}
 
 
 def summarise(
@@ -120,8 +134,11 @@ def summarise(
     }
 
 
-def navier_stokes(ratio: float, grid: int = GRID, s_max: float = S_MAX) -> dict[str, Any]:
-    """The linear mode and a 2D run from the 1D state plus :data:`EPSILON` of it."""
+def navier_stokes(
+    ratio: float, grid: int = GRID, s_max: float = S_MAX, start: str = "noise", seed: int = 0
+) -> dict[str, Any]:
+    """The linear mode and a 2D run from the 1D state plus noise (module docstring), or
+    plus :data:`EPSILON` of the leading mode (``start`` ``mode``: one travelling wave)."""
     scene = Scene(ALPHA, 2, L_over_Lc=ratio)
     res = solve_steady_2d(Steady2DConfig(scene, grid=grid, error_estimate=False))
     if res.fields is None or res.leading_mode is None:
@@ -130,7 +147,14 @@ def navier_stokes(ratio: float, grid: int = GRID, s_max: float = S_MAX) -> dict[
     per_tau = 1 / ((2 + 2) / 2 * factor)
     lam, omega = res.values["leading_eigenvalue"], res.extra["leading_frequency"]
     start = fields_from_array(
-        make_grid(scene.l_M, grid, 2), res.fields + EPSILON * res.leading_mode
+        make_grid(scene.l_M, grid, 2),
+        res.fields
+        + EPSILON
+        * (
+            res.leading_mode
+            if start == "mode"
+            else np.random.default_rng(seed).standard_normal(res.fields.shape)
+        ),
     )
     run = EvolveConfig(
         scene.with_initial(GivenState(state=start)),
@@ -168,6 +192,7 @@ def navier_stokes(ratio: float, grid: int = GRID, s_max: float = S_MAX) -> dict[
     tau += 2 * factors[0] * s[0]
     out = {
         "ratio": ratio,
+        "seed": seed,
         "linear_rate_per_s": lam,
         "linear_frequency_per_s": omega,
         "collision_factor": factor,
@@ -205,14 +230,24 @@ def dsmc_rows(root: Path) -> list[dict[str, Any]]:
 
 
 def compute(
-    out: Path, ratios: tuple[float, ...], grid: int = GRID, s_max: float = S_MAX
+    out: Path,
+    ratios: tuple[float, ...],
+    grid: int = GRID,
+    s_max: float = S_MAX,
+    start: str = "noise",
 ) -> dict[str, Any]:
     payload = {
         "alpha": ALPHA,
         "grid": grid,
         "epsilon": EPSILON,
+        "seeds": list(SEEDS) if start == "noise" else [],
+        "start": start,
         "s_max": s_max,
-        "rows": [navier_stokes(r, grid, s_max) for r in ratios],
+        "rows": [
+            navier_stokes(r, grid, s_max, start, seed)
+            for r in ratios
+            for seed in (SEEDS if start == "noise" else (0,))
+        ],
         **provenance("studies/shear_beyond_2d.py compute"),
     }
     write_json(out, payload)
@@ -222,9 +257,10 @@ def compute(
 def table(data: Path, dsmc: Path) -> list[str]:
     """Per L/L_c: Navier-Stokes' linear and nonlinear figures beside the DSMC seeds'
     medians (their range in brackets)."""
-    ns = {r["ratio"]: r for r in json.loads(data.read_text())["rows"]}
+    ns_rows = json.loads(data.read_text())["rows"]
     seeds = dsmc_rows(dsmc)
-    lines = ["L/L_c  source            growth/tau        period (tau)   density modulation  swing"]
+    head = "L/L_c  source            growth/tau        period (tau)   density modulation  "
+    lines = [head + "travelling share"]
 
     def cell(values: list[float | None], fmt: str) -> str:
         v = [x for x in values if x is not None]
@@ -233,26 +269,27 @@ def table(data: Path, dsmc: Path) -> list[str]:
         med = float(np.median(v))
         return f"{med:{fmt}} [{min(v):{fmt}}, {max(v):{fmt}}]" if len(v) > 1 else f"{med:{fmt}}"
 
-    for ratio in sorted(set(ns) | {s["ratio"] for s in seeds}):
-        if ratio in ns:
-            r = ns[ratio]
+    def row(ratio: float, source: str, runs: list[dict[str, Any]]) -> str:
+        growth = cell([r["growth_per_tau"] for r in runs], ".3g")
+        return (
+            f"{ratio:<6g} {source:<17} {growth:<17} "
+            f"{cell([r.get('period_tau') for r in runs], '.3g'):<14} "
+            f"{cell([r.get('late_density_modulation') for r in runs], '.3g'):<19} "
+            f"{cell([r.get('travelling') for r in runs], '.2f')}"
+        )
+
+    for ratio in sorted({r["ratio"] for r in ns_rows} | {s["ratio"] for s in seeds}):
+        runs = [r for r in ns_rows if r["ratio"] == ratio]
+        if runs:
+            r = runs[0]
             lines.append(
-                f"{ratio:<6g} NS linear         {r['linear_rate_per_tau']:<17.4g} "
+                f"{ratio:<6g} {'NS linear':<17} {r['linear_rate_per_tau']:<17.4g} "
                 f"{r['linear_period_tau']:<14.4g}"
             )
-            lines.append(
-                f"{ratio:<6g} NS 2D run         {cell([r['growth_per_tau']], '.4g'):<17} "
-                f"{r['period_tau']:<14.4g} {r['late_density_modulation']:<19.4g} {r['swing']:.2f}"
-            )
+            lines.append(row(ratio, f"NS ({len(runs)} runs)", runs))
         mine = [s for s in seeds if s["ratio"] == ratio]
         if mine:
-            growth = cell([s["growth_per_tau"] for s in mine], ".3g")
-            lines.append(
-                f"{ratio:<6g} DSMC ({len(mine)} seeds)    {growth:<17} "
-                f"{cell([s.get('period_tau') for s in mine], '.3g'):<14} "
-                f"{cell([s.get('late_density_modulation') for s in mine], '.3g'):<19} "
-                f"{cell([s.get('swing') for s in mine], '.2f')}"
-            )
+            lines.append(row(ratio, f"DSMC ({len(mine)} seeds)", mine))
     return lines
 
 
@@ -265,12 +302,18 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS))
     c.add_argument("--grid", type=int, default=GRID)
     c.add_argument("--s-max", type=float, default=S_MAX, dest="s_max")
+    c.add_argument(
+        "--start",
+        choices=("noise", "mode"),
+        default="noise",
+        help="the perturbation of the 1D state: noise, or the leading mode (one wave)",
+    )
     t = sub.add_parser("table", help="Navier-Stokes beside the DSMC")
     t.add_argument("--data", type=Path, default=OUT)
     t.add_argument("--dsmc", type=Path, default=DSMC)
     args = p.parse_args(argv)
     if args.cmd == "compute":
-        compute(args.out, tuple(args.ratios), args.grid, args.s_max)
+        compute(args.out, tuple(args.ratios), args.grid, args.s_max, args.start)
     else:
         print("\n".join(table(args.data, args.dsmc)))
 

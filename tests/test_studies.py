@@ -515,14 +515,14 @@ def test_vortex_state_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[str
 
 
 def test_shear_beyond_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """Past the boundary on a coarse grid, to saturation: the m = 1 mode's linear rate
-    is positive and the run's modulation grows at it (within 2%: the fit's window ends
-    at 0.3 of the saturated value, where the growth has slowed by about 1%), and the
-    table sets it beside the committed DSMC seeds."""
+    """Past the boundary on a coarse grid, to saturation, from the leading mode: the
+    m = 1 mode's linear rate is positive and the run's modulation grows at it (within
+    2%: the fit's window ends at 0.3 of the saturated value, where the growth has
+    slowed by about 1%), and the table sets it beside the committed DSMC seeds."""
     study = _load("shear_beyond_2d")
     out = tmp_path / "beyond.json"
     argv = ["compute", "--out", str(out), "--ratios", "1.75", "--grid", "11", "--s-max", "800"]
-    study.main(argv)
+    study.main([*argv, "--start", "mode"])
     (row,) = json.loads(out.read_text())["rows"]
     assert row["linear_rate_per_tau"] > 0 and row["linear_period_tau"] > 0
     assert row["growth_per_tau"] == pytest.approx(row["linear_rate_per_tau"], rel=0.02)
