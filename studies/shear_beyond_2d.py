@@ -29,7 +29,7 @@ lies between ``GROWTH_WINDOW`` times its least value and a fraction of its late 
 the late density modulation
 :math:`\\sqrt{\\sum_j|d_j|^2}` (median over the last ``LATE_TAU``), the period of
 :math:`d_1` (the peak of its spectrum over the run's second half), and
-how much of the oscillation travels along the bands (:func:`oscillation`: one for a
+how much of the oscillation travels along the bands (``oscillation``: one for a
 travelling wave, zero for a standing one).
 
 Commands::

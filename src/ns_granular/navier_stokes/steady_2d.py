@@ -392,8 +392,8 @@ def _band_spectrum(problem: _Problem, v: Array) -> tuple[Array, Array, dict[str,
 def shear_profile(scene: Scene, grid: int) -> Array | str:
     """The 1D free shear state's fields (4, ``grid``), or why there is none: Newton
     from the theory's start, or, where that fails (the theory's amplitude grows past
-    its range), continued from L/L_c :data:`MARCH_FROM` in steps of at most
-    :data:`MARCH_STEP` (halved where a step fails, to a sixteenth), each Newton
+    its range), continued from L/L_c ``MARCH_FROM`` in steps of at most
+    ``MARCH_STEP`` (halved where a step fails, to a sixteenth), each Newton
     starting from the last state."""
     try:
         res = solve_steady(SteadyConfig(scene, grid=grid, error_estimate=False))
