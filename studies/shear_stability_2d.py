@@ -89,10 +89,7 @@ def spectrum(alpha: float, ratio: float, grid: int, aspect: float = 1.0) -> dict
     (:func:`ns_granular.navier_stokes.steady_2d.solve_steady_2d`)."""
     scene = Scene(alpha, 2, L_over_Lc=ratio)
     cfg = Steady2DConfig(scene, grid=grid, aspect=aspect, error_estimate=False)
-    try:
-        res = solve_steady_2d(cfg)
-    except ValueError as err:  # the theory's start refuses amplitudes near one
-        return {"ratio": ratio, "message": str(err)}
+    res = solve_steady_2d(cfg)
     if not res.success or res.leading_mode is None:
         return {"ratio": ratio, "message": res.message}
     squares = np.sum(res.leading_mode**2, axis=(1, 2))
@@ -110,14 +107,12 @@ def spectrum(alpha: float, ratio: float, grid: int, aspect: float = 1.0) -> dict
     }
 
 
-def _solved(alpha: float, ratio: float, grid: int, aspect: float, tol: float) -> dict[str, Any]:
-    """:func:`spectrum` at ``ratio``, or at a nearby ratio (within a quarter of ``tol``)
-    where Newton from the theory's start fails at ``ratio`` itself."""
-    for nudge in (0.0, 0.125, -0.125, 0.25, -0.25):
-        s = spectrum(alpha, ratio + nudge * tol, grid, aspect)
-        if "leading_real" in s:
-            return s
-    raise RuntimeError(f"no shear state near L/L_c {ratio} (alpha {alpha}): {s['message']}")
+def _solved(alpha: float, ratio: float, grid: int, aspect: float) -> dict[str, Any]:
+    """:func:`spectrum` at ``ratio``; a RuntimeError where there is no shear state."""
+    s = spectrum(alpha, ratio, grid, aspect)
+    if "leading_real" not in s:
+        raise RuntimeError(f"no shear state at L/L_c {ratio} (alpha {alpha}): {s['message']}")
+    return s
 
 
 def crossing(
@@ -125,10 +120,10 @@ def crossing(
 ) -> float:
     """Bisection of the leading real part's zero between ``lo`` and ``hi``, on either
     side of it."""
-    lo_unstable = _solved(alpha, lo, grid, aspect, tol)["leading_real"] > 0
+    lo_unstable = _solved(alpha, lo, grid, aspect)["leading_real"] > 0
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        if (_solved(alpha, mid, grid, aspect, tol)["leading_real"] > 0) == lo_unstable:
+        if (_solved(alpha, mid, grid, aspect)["leading_real"] > 0) == lo_unstable:
             lo = mid
         else:
             hi = mid
@@ -160,7 +155,7 @@ def boundary_row(
             to = "unstable" if unstable[i] else "stable"
             try:
                 at = crossing(alpha, grid, done[i - 1]["ratio"], done[i]["ratio"], aspect, tol)
-                side = _solved(alpha, at + tol if unstable[i] else at - tol, grid, aspect, tol)
+                side = _solved(alpha, at + tol if unstable[i] else at - tol, grid, aspect)
             except RuntimeError as err:  # no 1D state inside the bracket: stop there
                 changes.append({"ratio": None, "to": to, "message": str(err)})
                 break
