@@ -15,20 +15,26 @@ squares (1/N from the density, 2/N from each flow component), so the modulation'
 floor is :math:`\\sqrt{15/N}`.  Also recorded: the two shear amplitudes (u_y along x,
 u_x along y) that tell which state the system reaches.
 
+Also recorded: the complex density modes at those wave vectors, whose spectrum gives
+the modulation's period and whether it travels (``studies/shear_beyond_2d.py``).
+
 Alpha 0.95, cells lambda/2, dt 0.1 mean free times, 10 particles per cell: 82,000
-(L/L_c 1.4), 128,000 (1.75) and 167,000 (2.0) particles.
+(L/L_c 1.4) to 167,000 (2.0) particles.
 
 Commands (each seed resumable from its checkpoint; finished seeds are skipped)::
 
-    for r in 1.4 1.75 2.0; do
+    for r in 1.4 1.5 1.55 1.6 1.65 1.75 2.0; do
         nice -n 19 python studies/shear_boundary_dsmc.py compute --ratio $r --seeds 4
     done
+    nice -n 19 python studies/shear_boundary_dsmc.py compute --ratio 1.75 --first-seed 4 --seeds 2
     python studies/shear_boundary_dsmc.py summary                  # seconds
 
 Data: ``docs/data/shear_boundary_dsmc/R<ratio>_seed_<k>.json`` (one small file per
-finished seed, with its settings and provenance); checkpoints of unfinished seeds in
+finished seed, with its settings and provenance; those of 1.4, 2.0 and 1.75 seeds
+0-3 hold no density modes); checkpoints of unfinished seeds in
 ``docs/data/shear_boundary_dsmc/checkpoints`` (not committed).  Runtime on one core of
-the development machine: about 10 (1.4) and 20 (1.75) minutes per seed.
+the development machine: 1.5-3 minutes per seed (1.4 to 2.0), up to twice that beside
+other work.
 """
 
 from __future__ import annotations
