@@ -20,9 +20,12 @@ Commands::
 
     python studies/vortex_escape_ns.py compute     # about a minute
     python studies/vortex_escape_ns.py compare     # seconds: against the DSMC's seeds
+    python studies/vortex_escape_ns.py plot        # seconds: the figure
 
 Data: ``docs/data/vortex_escape_ns.json`` (escape times by grid and epsilon, the fitted
-rates); ``compare`` reads ``docs/data/vortex_residence`` (``studies/vortex_residence.py``).
+rates); ``compare`` and ``plot`` read ``docs/data/vortex_residence``
+(``studies/vortex_residence.py``); figure ``docs/figures/fig_vortex_escape.png``: the
+escape time against epsilon, with the DSMC's residence times at its epsilon_N.
 """
 
 from __future__ import annotations
@@ -52,8 +55,10 @@ SNAPSHOT_S = 1.0
 S_MAX = 600.0
 OUT = Path("docs/data/vortex_escape_ns.json")
 DSMC = Path("docs/data/vortex_residence")
-#: No figure: ``compare`` prints its table.
-FIGURE_FILES: tuple[str, ...] = ()
+FIGURE = Path("docs/figures/fig_vortex_escape.png")
+FIGURE_FILES = ("fig_vortex_escape.png",)
+#: Collisions per particle per unit s, as ``compare`` converts (exact only in the HCS).
+TAU_PER_S = (2 + 2) / 2
 
 
 def scene() -> Scene:
@@ -133,7 +138,7 @@ def compare(data: Path, dsmc: Path) -> dict[str, Any]:
     epsilon_n = math.sqrt(2 / particles) / a
     fine = ns["grids"][max(ns["grids"], key=int)]
     predicted_s = fine["s0"] + math.log(1 / epsilon_n) / fine["rate"]
-    tau_per_s = (2 + 2) / 2
+    tau_per_s = TAU_PER_S
     return {
         "rate_per_s": ns["rate"],
         "rate_over_hcs_shear_rate": ns["rate"] / ns["hcs_shear_rate"],
@@ -143,6 +148,42 @@ def compare(data: Path, dsmc: Path) -> dict[str, Any]:
         "dsmc_median_tau": float(np.median(taus)),
         "dsmc_quartiles_tau": [float(q) for q in np.percentile(taus, [25, 75])],
     }
+
+
+def plot(data: Path, dsmc: Path, png: Path) -> None:
+    """Escape time (collisions per particle) against epsilon: Navier-Stokes on each grid
+    with its fit, and the DSMC's residence times, one point per seed, at epsilon_N."""
+    import matplotlib.pyplot as plt
+
+    from ns_granular.app.plotting import save_figure
+
+    ns = json.loads(data.read_text())
+    cmp = compare(data, dsmc)
+    seeds = [json.loads(p.read_text()) for p in sorted(dsmc.glob("seed_*.json"))]
+    taus = np.array([r["residence_tau"] for r in seeds if r["residence_tau"] is not None])
+    fig, (ax, hist) = plt.subplots(1, 2, figsize=(11, 4.2), width_ratios=(2, 1))
+    grids = sorted(ns["grids"].items(), key=lambda kv: int(kv[0]))
+    for (grid, row), marker in zip(grids, "ox", strict=False):
+        eps = np.array(row["epsilon"])
+        s_e = np.array([np.nan if t is None else t for t in row["escape_s"]])
+        ax.semilogx(eps, TAU_PER_S * s_e, marker, label=f"Navier-Stokes, {grid} points")
+    fine = ns["grids"][max(ns["grids"], key=int)]
+    line = np.logspace(-7, -0.5, 50)
+    fit = TAU_PER_S * (fine["s0"] + np.log(1 / line) / fine["rate"])
+    ax.semilogx(
+        line, fit, "k-", lw=0.8, label=f"s0 + ln(1/eps)/lambda, lambda {fine['rate']:.4f}/s"
+    )
+    jitter = cmp["epsilon_N"] * np.exp(0.08 * np.random.default_rng(0).standard_normal(taus.size))
+    ax.semilogx(jitter, taus, "C3.", label=f"DSMC, {taus.size} seeds (at epsilon_N)")
+    ax.set(xlabel="antisymmetric perturbation epsilon", ylabel="escape (collisions per particle)")
+    ax.legend(fontsize=8)
+    hist.hist(taus, bins=8, color="C3", alpha=0.7, label="DSMC residence")
+    hist.axvline(cmp["predicted_residence_tau"], color="k", label="Navier-Stokes from epsilon_N")
+    hist.set(xlabel="residence (collisions per particle)", ylabel="seeds")
+    hist.legend(fontsize=8)
+    fig.suptitle(f"The two-vortex saddle's lifetime, alpha {ns['alpha']}, L = {ns['L']:g} lambda")
+    save_figure(fig, png)
+    logging.info("wrote %s", png)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -156,10 +197,16 @@ def main(argv: list[str] | None = None) -> None:
     m = sub.add_parser("compare", help="against the DSMC's residence times")
     m.add_argument("--data", type=Path, default=OUT)
     m.add_argument("--dsmc", type=Path, default=DSMC)
+    f = sub.add_parser("plot", help="the figure")
+    f.add_argument("--data", type=Path, default=OUT)
+    f.add_argument("--dsmc", type=Path, default=DSMC)
+    f.add_argument("--png", type=Path, default=FIGURE)
     args = p.parse_args(argv)
     if args.cmd == "compute":
         out = compute(args.out, tuple(args.grids), tuple(args.epsilons))
         print(json.dumps({k: out[k] for k in ("rate", "rate_grid_error", "hcs_shear_rate")}))
+    elif args.cmd == "plot":
+        plot(args.data, args.dsmc, args.png)
     else:
         print(json.dumps(compare(args.data, args.dsmc), indent=1))
 

@@ -462,6 +462,8 @@ def test_vortex_escape_ns_study(tmp_path: Path, capsys: pytest.CaptureFixture[st
     capsys.readouterr()
     study.main(["compare", "--data", str(out)])
     assert json.loads(capsys.readouterr().out)["dsmc_seeds"] == 16
+    study.main(["plot", "--data", str(out), "--png", str(tmp_path / "escape.png")])
+    assert (tmp_path / "escape.png").stat().st_size > 0
 
 
 def test_shear_stability_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -504,8 +506,10 @@ def test_vortex_state_2d_study(tmp_path: Path, capsys: pytest.CaptureFixture[str
     state, a saddle with one unstable mode, antisymmetric under the exchange, whose rate
     is the escape rate of the vortex (0.064 per s on the fine grids)."""
     study = _load("vortex_state_2d")
-    out = tmp_path / "vortex.json"
-    study.main(["compute", "--out", str(out), "--grids", "11"])
+    out, fields, png = tmp_path / "vortex.json", tmp_path / "fields.nc", tmp_path / "states.png"
+    study.main(["compute", "--out", str(out), "--grids", "11", "--fields", str(fields)])
+    study.main(["plot", "--fields", str(fields), "--png", str(png)])
+    assert png.stat().st_size > 0
     (row,) = json.loads(out.read_text())["rows"]
     assert row["residual_history"][-1] < 1e-11 and len(row["residual_history"]) <= 5
     assert row["unstable"] == 1 and row["leading_exchange_eigenvalue"] == pytest.approx(
