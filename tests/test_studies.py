@@ -433,6 +433,7 @@ def test_boltzmann_hcs_study(
     assert table["0.9"]["dlnT_dtau"] == pytest.approx(-0.0944, rel=5e-3)
 
 
+@pytest.mark.slow  # 20 s alone, 45 s beside another worker: the HCS needs 28 points
 def test_boltzmann_linear_study(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A coarse velocity grid at alpha 0.95: the shear mode's rate at k -> 0 is the
     HCS's -beta/2 (the momentum is anti-damped at the cooling rate; the sponge at 4.5
@@ -446,6 +447,20 @@ def test_boltzmann_linear_study(tmp_path: Path, monkeypatch: pytest.MonkeyPatch)
     (row,) = json.loads(out.read_text())["rows"]
     assert row["zeta"] == pytest.approx(row["minus_beta_over_2"], rel=5e-3)
     assert row["Lc_over_NS"] == pytest.approx(1.0, abs=0.02)
+
+
+def test_boltzmann_linear_study_table(capsys: pytest.CaptureFixture[str]) -> None:
+    """The committed linearisations (36 and 40 points) print and keep what the record
+    says of them: the k -> 0 rate is -beta/2 to within the sponge's leak (5e-4 of the
+    rate on 36 points: 5e-5 absolute), and L_c lies within 1% of Navier-Stokes'."""
+    study = _load("boltzmann_linear")
+    study.main(["table"])
+    rows = json.loads(capsys.readouterr().out)
+    assert {r["alpha"] for r in rows} == {1.0, 0.95, 0.9}
+    for r in rows:
+        assert abs(r["zeta"] - r["minus_beta_over_2"]) < 5e-5
+        if "Lc_over_NS" in r:
+            assert r["Lc_over_NS"] == pytest.approx(1.0, abs=0.01)
 
 
 def test_vortex_escape_ns_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
