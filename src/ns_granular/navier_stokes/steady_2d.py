@@ -27,8 +27,10 @@ rate on a box one wavelength :math:`2\pi/q` long with three points along y, whic
 the modes 0 and :math:`\pm1` exactly, so the blocks are the whole Jacobian's to its
 finite-difference error; the blocks of :math:`-q` are the complex conjugates.  A box
 of sides :math:`L` (across the bands) and :math:`aL` (along them, ``aspect`` a) holds
-the blocks :math:`q_m = 2\pi m/(aL)`.  Each value's error is the larger of its differences from the
-same state on 2 and 4 points fewer, times the spectral safety factor of the 1D bound
+the blocks :math:`q_m = 2\pi m/(aL)`.
+
+Each value's error is the larger of its differences from the same state on 2 and 4
+points fewer, times the spectral safety factor of the 1D bound
 (:func:`~ns_granular.navier_stokes.shear_state.error_from_pair`).
 """
 
