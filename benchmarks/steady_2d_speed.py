@@ -28,7 +28,7 @@ import time  # noqa: E402
 from ns_granular.core.scene import Scene  # noqa: E402
 from ns_granular.navier_stokes.steady_2d import Steady2DConfig, solve_steady_2d  # noqa: E402
 
-#: The issue's target: a state with its leading eigenvalues, on one core.
+#: The target: a state with its leading eigenvalues in under this, on one core.
 TARGET_S = 30.0
 CASES = (
     ("shear", 1.0, False),

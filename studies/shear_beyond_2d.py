@@ -111,7 +111,9 @@ def oscillation(tau: np.ndarray, d1: np.ndarray) -> dict[str, float]:
     half = tau >= tau[-1] / 2
     z = d1[half] - d1[half].mean()
     power = np.abs(np.fft.fft(z)) ** 2
-    freq = np.fft.fftfreq(z.size, d=float(tau[1] - tau[0]))
+    # the mean spacing: Navier-Stokes' tau steps follow the state's collision factor
+    spacing = float(tau[half][-1] - tau[half][0]) / (z.size - 1)
+    freq = np.fft.fftfreq(z.size, d=spacing)
     positive = np.arange(1, (z.size - 1) // 2 + 1)
     both = power[positive] + power[-positive]
     i = int(np.argmax(both[1:-1])) + 1
