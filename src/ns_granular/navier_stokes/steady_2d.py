@@ -430,8 +430,7 @@ def band_spectrum(scene: Scene, q: float, *, grid: int = 15) -> Array:
     ``scene`` (spectral, ``grid`` points) for perturbations :math:`\propto e^{iqy}`
     along the bands, ``q`` in units of 1/l (any real wave number: the box along the
     bands need not hold it).  Raises if the 1D state does not converge."""
-    if not (math.isfinite(q) and q >= 0):
-        raise ParameterError(f"{{q}} must be finite and >= 0 (per unit l), got {q!r}", "q")
+    _check_wave_number(q)
     profile = shear_profile(scene, grid)
     if isinstance(profile, str):
         raise ParameterError(f"{profile} ({scene.describe()})", "L_over_Lc")
@@ -444,7 +443,16 @@ def band_block(scene: Scene, profile: Array, q: float) -> Array:
     spectral grid of side ``scene.l_M``: the complex matrix acting on
     :math:`\delta(x)` of perturbations :math:`\delta(x)\,e^{iqy}`, flattened as
     ``profile`` is (module docstring)."""
+    _check_wave_number(q)
     return _Problem(scene, profile.shape[1]).block(profile, q)
+
+
+def _check_wave_number(q: float) -> None:
+    """Refuse a wave number that is negative (the block of -q is the conjugate of q's)
+    or not finite."""
+    if not (math.isfinite(q) and q >= 0):
+        msg = f"{{q}} must be finite and >= 0 (per unit l; -q's block is q's conjugate), got {q!r}"
+        raise ParameterError(msg, "q")
 
 
 def solve_steady_2d(config: Steady2DConfig) -> Steady2DResult:

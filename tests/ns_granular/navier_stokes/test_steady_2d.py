@@ -204,7 +204,7 @@ def test_a_long_box_destabilises_the_shear_state_along_its_bands() -> None:
 
 def test_band_spectrum_takes_any_wave_number() -> None:
     """The block at q = k_m is the square box's m = 1 block; q must be >= 0."""
-    from ns_granular.navier_stokes.steady_2d import band_spectrum
+    from ns_granular.navier_stokes.steady_2d import band_block, band_spectrum
 
     scene = Scene(0.95, 2, L_over_Lc=1.5)
     res = solve_steady_2d(Steady2DConfig(scene, grid=11, error_estimate=False))
@@ -212,3 +212,6 @@ def test_band_spectrum_takes_any_wave_number() -> None:
     assert np.max(values.real) == pytest.approx(res.extra["block_leading_real"][1], abs=1e-9)
     with pytest.raises(ParameterError, match="must be finite and >= 0"):
         band_spectrum(scene, -1.0, grid=11)
+    assert res.fields is not None
+    with pytest.raises(ParameterError, match="must be finite and >= 0"):
+        band_block(scene, res.fields[:, :, 0], float("nan"))
