@@ -198,6 +198,7 @@ def navier_stokes(
         "linear_rate_per_s": lam,
         "linear_frequency_per_s": omega,
         "collision_factor": factor,
+        "late_collision_factor": float(np.median(factors[tau >= tau[-1] - LATE_TAU])),
         "linear_rate_per_tau": lam * per_tau,
         "linear_period_tau": 2 * math.pi / (omega * per_tau),
         "symmetry": res.values["leading_symmetry"],
