@@ -194,9 +194,9 @@ class Model(ABC):
         stable = stability_ratio(scene)
         if stable is not None and R > stable:
             return (
-                f"L/L_c = {R:.4g} exceeds {stable:.4g}, where the 1D shear state becomes "
-                f"unstable in 2D (an oscillatory mode along the bands): the gas does not "
-                f"stay in it"
+                f"L/L_c = {R:.4g} exceeds {stable:.4g}, where the 1D shear state of the "
+                f"square box becomes unstable in 2D (an oscillatory mode along the bands): "
+                f"the gas does not stay in it"
             )
         if clustering is not None and R > clustering:
             return (
