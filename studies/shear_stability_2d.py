@@ -116,11 +116,16 @@ def _solved(alpha: float, ratio: float, grid: int, aspect: float) -> dict[str, A
 
 
 def crossing(
-    alpha: float, grid: int, lo: float, hi: float, aspect: float = 1.0, tol: float = RATIO_TOL
+    alpha: float,
+    grid: int,
+    lo: float,
+    hi: float,
+    lo_unstable: bool,
+    aspect: float = 1.0,
+    tol: float = RATIO_TOL,
 ) -> float:
-    """Bisection of the leading real part's zero between ``lo`` and ``hi``, on either
-    side of it."""
-    lo_unstable = _solved(alpha, lo, grid, aspect)["leading_real"] > 0
+    """Bisection of the leading real part's zero between ``lo`` (unstable or not, as
+    ``lo_unstable`` says) and ``hi``, on the other side of it."""
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
         if (_solved(alpha, mid, grid, aspect)["leading_real"] > 0) == lo_unstable:
@@ -154,7 +159,8 @@ def boundary_row(
         if unstable[i] != unstable[i - 1]:
             to = "unstable" if unstable[i] else "stable"
             try:
-                at = crossing(alpha, grid, done[i - 1]["ratio"], done[i]["ratio"], aspect, tol)
+                lo, hi = done[i - 1]["ratio"], done[i]["ratio"]
+                at = crossing(alpha, grid, lo, hi, unstable[i - 1], aspect, tol)
                 side = _solved(alpha, at + tol if unstable[i] else at - tol, grid, aspect)
             except RuntimeError as err:  # no 1D state inside the bracket: stop there
                 changes.append({"ratio": None, "to": to, "message": str(err)})
