@@ -78,11 +78,11 @@ FIGURE_FILES: tuple[str, ...] = ()
 JS = (-1, 0, 1)
 
 
-def collision_factor(fields: np.ndarray) -> float:
+def collision_factor(fields: np.ndarray) -> np.ndarray:
     """:math:`d\\tau/ds` over its HCS value, :math:`\\langle\\tilde n^2\\sqrt{\\tilde T}\\rangle
-    / \\langle\\tilde n\\rangle` of fields (4, ...)."""
-    n, T = fields[0], fields[3]
-    return float(np.mean(n**2 * np.sqrt(T)) / np.mean(n))
+    / \\langle\\tilde n\\rangle`, of fields (..., 4, N, N): one value per leading index."""
+    n, T = fields[..., 0, :, :], fields[..., 3, :, :]
+    return np.mean(n**2 * np.sqrt(T), axis=(-2, -1)) / np.mean(n, axis=(-2, -1))
 
 
 def growth_rate(tau: np.ndarray, modulation: np.ndarray) -> float | None:
@@ -126,7 +126,7 @@ def oscillation(tau: np.ndarray, d1: np.ndarray) -> dict[str, float]:
 def summarise(
     tau: np.ndarray, modes: dict[int, np.ndarray], modulation: np.ndarray
 ) -> dict[str, Any]:
-    """Growth, late density modulation, period and swing of one run."""
+    """Growth, late density modulation, period and travelling share of one run."""
     density = np.sqrt(sum(np.abs(modes[j]) ** 2 for j in JS))
     late = tau >= tau[-1] - LATE_TAU
     return {
@@ -145,10 +145,10 @@ def navier_stokes(
     res = solve_steady_2d(Steady2DConfig(scene, grid=grid, error_estimate=False))
     if res.fields is None or res.leading_mode is None:
         raise RuntimeError(f"no shear state at L/L_c {ratio}: {res.message}")
-    factor = collision_factor(res.fields)
+    factor = float(collision_factor(res.fields))
     per_tau = 1 / ((2 + 2) / 2 * factor)
     lam, omega = res.values["leading_eigenvalue"], res.extra["leading_frequency"]
-    start = fields_from_array(
+    perturbed = fields_from_array(
         make_grid(scene.l_M, grid, 2),
         res.fields
         + EPSILON
@@ -159,7 +159,7 @@ def navier_stokes(
         ),
     )
     run = EvolveConfig(
-        scene.with_initial(GivenState(state=start)),
+        scene.with_initial(GivenState(state=perturbed)),
         geometry="2d",
         grid=grid,
         s_max=s_max,
@@ -189,7 +189,7 @@ def navier_stokes(
             flow = np.sum(n * snaps[:, c] * wave, axis=(1, 2)) / mass
             squares += (2 * np.abs(flow) / scale) ** 2
     # tau by the collision factor of each snapshot, integrated over s
-    factors = np.array([collision_factor(f) for f in snaps])
+    factors = collision_factor(snaps)
     tau = np.concatenate([[0.0], np.cumsum(2 * 0.5 * (factors[1:] + factors[:-1]) * np.diff(s))])
     tau += 2 * factors[0] * s[0]
     out = {
